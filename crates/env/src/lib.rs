@@ -1,0 +1,346 @@
+//! Batched goal-conditioned environment API for hacesak.
+//!
+//! A *task* ([`Task`]) describes a goal-conditioned control problem: its spaces ([`TaskSpec`]), its goal
+//! projections, and how to make one simulator instance ([`Env`]). A [`BatchEnv`] holds `n` instances of one
+//! task and steps them together; each instance is reset on its own, so different episodes can end at different
+//! times. States, goals and actions live in contiguous row-major `f32` arrays (`n × dim`).
+//!
+//! Determinism: every instance owns a random stream derived from `(seed, stream, index)` only, so results do not
+//! depend on how many threads step the batch.
+
+use std::sync::Arc;
+
+use rand::SeedableRng;
+use rayon::prelude::*;
+
+/// The random number generator used everywhere in hacesak (small, fast, serialisable state).
+pub type Rng = rand_pcg::Pcg64Mcg;
+
+/// Derives a well-mixed 64-bit seed from a base seed and two stream identifiers (SplitMix64 finaliser).
+pub fn derive_seed(seed: u64, stream: u64, index: u64) -> u64 {
+    let mut z = seed
+        .wrapping_add(stream.wrapping_mul(0x9E37_79B9_7F4A_7C15))
+        .wrapping_add(index.wrapping_mul(0xD1B5_4A32_D192_ED03))
+        .wrapping_add(0x2545_F491_4F6C_DD1D);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Makes an [`Rng`] from a base seed and stream identifiers (see [`derive_seed`]).
+pub fn make_rng(seed: u64, stream: u64, index: u64) -> Rng {
+    Rng::seed_from_u64(derive_seed(seed, stream, index))
+}
+
+/// Errors of the environment API.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// A batch must hold at least one environment.
+    #[error("the number of environments must be at least 1 (got {0})")]
+    ZeroEnvs(usize),
+    /// A task parameter is invalid.
+    #[error("invalid parameter `{key}`: {msg}")]
+    InvalidParam {
+        /// The offending key.
+        key: String,
+        /// What is wrong with it.
+        msg: String,
+    },
+    /// The thread pool could not be built.
+    #[error("could not build a thread pool: {0}")]
+    ThreadPool(String),
+}
+
+/// The static description of a goal-conditioned task: dimensions, bounds, thresholds and budgets.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskSpec {
+    /// Registry name, e.g. `point-four-rooms`.
+    pub name: String,
+    /// One-line description for `hacesak envs`.
+    pub description: String,
+    /// Dimension of the state vector every level observes.
+    pub state_dim: usize,
+    /// Dimension of the primitive action.
+    pub action_dim: usize,
+    /// Lower bound of each primitive action dimension.
+    pub action_low: Vec<f32>,
+    /// Upper bound of each primitive action dimension.
+    pub action_high: Vec<f32>,
+    /// Dimension of the end-goal space (`proj_end(s)`).
+    pub end_goal_dim: usize,
+    /// Per-dimension end-goal thresholds: reached ⇔ `|g − proj_end(s)| ≤ thr` in every dimension.
+    pub end_goal_thresholds: Vec<f32>,
+    /// Dimension of the subgoal space (`proj_sub(s)`).
+    pub subgoal_dim: usize,
+    /// Per-dimension subgoal thresholds.
+    pub subgoal_thresholds: Vec<f32>,
+    /// Lower bound of each subgoal dimension (the action space of levels above 0).
+    pub subgoal_low: Vec<f32>,
+    /// Upper bound of each subgoal dimension.
+    pub subgoal_high: Vec<f32>,
+    /// Primitive-step budget of one episode.
+    pub max_actions: usize,
+    /// Whether reaching the end goal ends the episode.
+    pub terminate_on_goal: bool,
+}
+
+impl TaskSpec {
+    /// Checks the internal consistency of the spec (lengths and bound order).
+    pub fn validate(&self) -> Result<(), EnvError> {
+        let bad = |key: &str, msg: String| {
+            Err(EnvError::InvalidParam {
+                key: format!("{}.{key}", self.name),
+                msg,
+            })
+        };
+        let lens = [
+            ("action_low", self.action_low.len(), self.action_dim),
+            ("action_high", self.action_high.len(), self.action_dim),
+            (
+                "end_goal_thresholds",
+                self.end_goal_thresholds.len(),
+                self.end_goal_dim,
+            ),
+            (
+                "subgoal_thresholds",
+                self.subgoal_thresholds.len(),
+                self.subgoal_dim,
+            ),
+            ("subgoal_low", self.subgoal_low.len(), self.subgoal_dim),
+            ("subgoal_high", self.subgoal_high.len(), self.subgoal_dim),
+        ];
+        for (key, got, want) in lens {
+            if got != want {
+                return bad(key, format!("length {got}, expected {want}"));
+            }
+        }
+        for (lo, hi) in self
+            .action_low
+            .iter()
+            .zip(&self.action_high)
+            .chain(self.subgoal_low.iter().zip(&self.subgoal_high))
+        {
+            if !(lo < hi) {
+                return bad(
+                    "bounds",
+                    format!("lower bound {lo} is not below upper bound {hi}"),
+                );
+            }
+        }
+        if self.max_actions == 0 {
+            return bad("max_actions", "must be at least 1".into());
+        }
+        Ok(())
+    }
+}
+
+/// Whether `achieved` lies within `thresholds` of `goal` in every dimension (equality counts as reached).
+#[inline]
+pub fn goal_reached(goal: &[f32], achieved: &[f32], thresholds: &[f32]) -> bool {
+    goal.iter()
+        .zip(achieved)
+        .zip(thresholds)
+        .all(|((g, a), t)| (g - a).abs() <= *t)
+}
+
+/// A goal-conditioned task: spaces, projections and a factory of simulator instances.
+pub trait Task: Send + Sync {
+    /// The task's spaces and budgets.
+    fn spec(&self) -> &TaskSpec;
+    /// Projects a state into the end-goal space (`out.len() == end_goal_dim`).
+    fn project_end(&self, state: &[f32], out: &mut [f32]);
+    /// Projects a state into the subgoal space (`out.len() == subgoal_dim`).
+    fn project_sub(&self, state: &[f32], out: &mut [f32]);
+    /// Makes one simulator instance.
+    fn new_env(&self) -> Box<dyn Env>;
+    /// Whether one step is expensive enough that a batch should step its instances in parallel.
+    fn parallel_step(&self) -> bool {
+        false
+    }
+}
+
+/// One simulator instance of a [`Task`].
+pub trait Env: Send {
+    /// Samples an end goal (training or test distribution) and resets the simulator; writes the initial state
+    /// and the goal.
+    fn reset(&mut self, rng: &mut Rng, train: bool, state: &mut [f32], goal: &mut [f32]);
+    /// Applies one primitive action (already within bounds) and writes the next state.
+    fn step(&mut self, action: &[f32], state: &mut [f32]);
+}
+
+/// `n` instances of one task, stepped together, each with its own random stream.
+pub struct BatchEnv {
+    task: Arc<dyn Task>,
+    envs: Vec<Box<dyn Env>>,
+    rngs: Vec<Rng>,
+    states: Vec<f32>,
+    goals: Vec<f32>,
+    pool: Option<rayon::ThreadPool>,
+}
+
+impl BatchEnv {
+    /// Makes `n` instances; instance `i` draws from `make_rng(seed, stream, i)`. `threads > 1` steps them in
+    /// parallel when the task says stepping is expensive. Nothing is reset yet: call [`BatchEnv::reset`].
+    pub fn new(
+        task: Arc<dyn Task>,
+        n: usize,
+        seed: u64,
+        stream: u64,
+        threads: usize,
+    ) -> Result<Self, EnvError> {
+        if n == 0 {
+            return Err(EnvError::ZeroEnvs(n));
+        }
+        task.spec().validate()?;
+        let spec = task.spec().clone();
+        let pool = if threads > 1 && task.parallel_step() && n > 1 {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| EnvError::ThreadPool(e.to_string()))?,
+            )
+        } else {
+            None
+        };
+        Ok(Self {
+            envs: (0..n).map(|_| task.new_env()).collect(),
+            rngs: (0..n).map(|i| make_rng(seed, stream, i as u64)).collect(),
+            states: vec![0.0; n * spec.state_dim],
+            goals: vec![0.0; n * spec.end_goal_dim],
+            task,
+            pool,
+        })
+    }
+
+    /// The task.
+    pub fn task(&self) -> &Arc<dyn Task> {
+        &self.task
+    }
+
+    /// The number of instances.
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+
+    /// Always false: a batch holds at least one instance.
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+
+    /// Resets instance `i` with a new goal.
+    pub fn reset(&mut self, i: usize, train: bool) {
+        let sd = self.task.spec().state_dim;
+        let gd = self.task.spec().end_goal_dim;
+        self.envs[i].reset(
+            &mut self.rngs[i],
+            train,
+            &mut self.states[i * sd..(i + 1) * sd],
+            &mut self.goals[i * gd..(i + 1) * gd],
+        );
+    }
+
+    /// Steps every instance with its row of `actions` (`n × action_dim`).
+    pub fn step(&mut self, actions: &[f32]) {
+        let spec = self.task.spec();
+        let (sd, ad) = (spec.state_dim, spec.action_dim);
+        debug_assert_eq!(actions.len(), self.envs.len() * ad);
+        let envs = &mut self.envs;
+        let states = &mut self.states;
+        match &self.pool {
+            Some(pool) => pool.install(|| {
+                envs.par_iter_mut()
+                    .zip(states.par_chunks_mut(sd))
+                    .zip(actions.par_chunks(ad))
+                    .for_each(|((e, s), a)| e.step(a, s));
+            }),
+            None => {
+                for ((e, s), a) in envs
+                    .iter_mut()
+                    .zip(states.chunks_mut(sd))
+                    .zip(actions.chunks(ad))
+                {
+                    e.step(a, s);
+                }
+            }
+        }
+    }
+
+    /// Steps only the instances with `active[i]` (inactive rows of `actions` are ignored).
+    pub fn step_where(&mut self, actions: &[f32], active: &[bool]) {
+        let spec = self.task.spec();
+        let (sd, ad) = (spec.state_dim, spec.action_dim);
+        let envs = &mut self.envs;
+        let states = &mut self.states;
+        let one = |((e, s), (a, on)): ((&mut Box<dyn Env>, &mut [f32]), (&[f32], &bool))| {
+            if *on {
+                e.step(a, s)
+            }
+        };
+        match &self.pool {
+            Some(pool) => pool.install(|| {
+                envs.par_iter_mut()
+                    .zip(states.par_chunks_mut(sd))
+                    .zip(actions.par_chunks(ad).zip(active.par_iter()))
+                    .for_each(one);
+            }),
+            None => envs
+                .iter_mut()
+                .zip(states.chunks_mut(sd))
+                .zip(actions.chunks(ad).zip(active.iter()))
+                .for_each(one),
+        }
+    }
+
+    /// All states, `n × state_dim`.
+    pub fn states(&self) -> &[f32] {
+        &self.states
+    }
+
+    /// The state of instance `i`.
+    pub fn state(&self, i: usize) -> &[f32] {
+        let sd = self.task.spec().state_dim;
+        &self.states[i * sd..(i + 1) * sd]
+    }
+
+    /// The end goal of instance `i`.
+    pub fn goal(&self, i: usize) -> &[f32] {
+        let gd = self.task.spec().end_goal_dim;
+        &self.goals[i * gd..(i + 1) * gd]
+    }
+
+    /// The random streams of all instances (for checkpoints).
+    pub fn rngs(&self) -> &[Rng] {
+        &self.rngs
+    }
+
+    /// Replaces the random streams (when resuming from a checkpoint).
+    pub fn set_rngs(&mut self, rngs: Vec<Rng>) {
+        assert_eq!(
+            rngs.len(),
+            self.rngs.len(),
+            "one random stream per instance"
+        );
+        self.rngs = rngs;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn goal_test_is_inclusive_per_dimension() {
+        assert!(goal_reached(&[0.0, 1.0], &[0.5, 1.0], &[0.5, 0.0]));
+        assert!(!goal_reached(&[0.0, 1.0], &[0.5, 1.01], &[0.5, 0.0]));
+    }
+
+    #[test]
+    fn derived_seeds_differ_by_stream_and_index() {
+        let a = derive_seed(1, 0, 0);
+        assert_ne!(a, derive_seed(1, 0, 1));
+        assert_ne!(a, derive_seed(1, 1, 0));
+        assert_ne!(a, derive_seed(2, 0, 0));
+        assert_eq!(a, derive_seed(1, 0, 0));
+    }
+}

@@ -1,0 +1,468 @@
+//! IterHAC (`docs/hac-e-sak.md` §2, seed Alg. 1): HAC's recursion turned into explicit per-environment state,
+//! so one coordinator advances `n` environments in lock-step and evaluates each level's policy once per step,
+//! batched over the environments that need a decision from it.
+//!
+//! One [`IterHac::step`]:
+//! 1. **reset** the environments whose episode ended (each on its own);
+//! 2. **act, top-down**: for level `i = k−1 … 0`, gather the environments whose level `i` must choose (its
+//!    attempt just ended, or a parent just handed it a new goal), evaluate level `i`'s policy once on that
+//!    sub-batch, perturb each row with that environment's own random stream ([`crate::explore`]), and hand the
+//!    result to level `i−1` as its new goal (opening a new attempt sequence there);
+//! 3. **step** the environments with the primitive actions;
+//! 4. **record, bottom-up**: level 0's attempt always ends; level `i > 0`'s attempt ends when level `i−1`'s
+//!    sequence ended. For each ended attempt: the action-replay transition (hindsight action for `i > 0`), the
+//!    subgoal-testing penalty if the emitted subgoal was tested and the child maxed out, and, when the level's own
+//!    sequence ends (its goal or a higher one reached, `H` attempts used, or the step budget used), its
+//!    hindsight-goal transitions ([`crate::hindsight`]).
+//!
+//! The rules are those of the recursive `train_level` of [HAC §1.3]; `tests/equivalence.rs` checks that with
+//! `n = 1` the same transitions come out in the same order as a recursive reference, and that `n` environments
+//! give the transitions of `n` separate runs.
+
+use std::time::Instant;
+
+use hacesak_env::{BatchEnv, Rng, goal_reached, make_rng};
+
+use crate::explore::{ActionSpace, choose_action};
+use crate::hindsight::HerSequence;
+
+/// One transition `(s, a, r, s′, g, terminal)` handed to a level's store.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition<'a> {
+    /// State at the start of the attempt.
+    pub s: &'a [f32],
+    /// Action (possibly a hindsight action).
+    pub a: &'a [f32],
+    /// Reward: 0 if the goal was reached, −1 otherwise, −H for a penalty.
+    pub r: f32,
+    /// State at the end of the attempt.
+    pub s2: &'a [f32],
+    /// Goal.
+    pub g: &'a [f32],
+    /// Whether the transition is terminal (discount 0).
+    pub terminal: bool,
+}
+
+/// What the coordinator needs from the levels: batched greedy actions and a transition store.
+pub trait Levels {
+    /// Greedy actions of `level` for `n` rows of `[s, g]`, written to `out` (`n × action_dim`).
+    fn act(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>);
+    /// Stores a transition in `level`'s replay buffer.
+    fn store(&mut self, level: usize, t: Transition<'_>);
+}
+
+/// The per-level constants the coordinator uses.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LevelSpec {
+    /// Attempts per goal `H_i`.
+    pub horizon: usize,
+    /// The level's action space (primitive actions at level 0, subgoals above).
+    pub space: ActionSpace,
+    /// Dimension of the goals this level pursues.
+    pub goal_dim: usize,
+    /// Thresholds of this level's goal test.
+    pub thresholds: Vec<f32>,
+}
+
+/// The constants of one coordinator.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoordSpec {
+    /// Levels, bottom first.
+    pub levels: Vec<LevelSpec>,
+    /// Probability `λ` that an emitted subgoal is tested.
+    pub subgoal_test: f64,
+    /// Probability `ρ` of a uniformly random action.
+    pub random_action: f64,
+    /// Hindsight goals `G`.
+    pub her_goals: usize,
+    /// Training (explore and store) or evaluation (greedy, stores nothing, the top level runs to the budget).
+    pub train: bool,
+}
+
+/// What one finished episode looked like.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EpisodeResult {
+    /// The environment index.
+    pub env: usize,
+    /// HAC's success: the end goal was reached at some step.
+    pub success_hac: bool,
+    /// The report's success: `‖proj_end(s_T) − g‖₂ ≤ 0.5` at the final step.
+    pub success_final_l2: bool,
+    /// Primitive steps taken.
+    pub steps: usize,
+    /// Sum over primitive steps of the end-goal reward (0 when reached, else −1).
+    pub ret: f32,
+}
+
+/// Seconds spent in each phase (for `hacesak bench`).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Timing {
+    /// Environment stepping and resets.
+    pub env: f64,
+    /// Batched policy evaluation.
+    pub policy: f64,
+    /// Everything in [`IterHac::step`] else (gathering, exploration, goal tests, hindsight, storing).
+    pub total: f64,
+}
+
+/// Random stream identifier of the mini-agents' exploration and hindsight draws.
+pub const STREAM_AGENT: u64 = 11;
+
+/// Per-environment state of one level.
+struct LevelState {
+    goal: Vec<f32>,
+    action: Vec<f32>,
+    s_start: Vec<f32>,
+    attempts: Vec<usize>,
+    tested: Vec<bool>,
+    next_test: Vec<bool>,
+    maxed_out: Vec<bool>,
+    her: Vec<HerSequence>,
+}
+
+/// The iterative, batched HAC coordinator.
+pub struct IterHac {
+    spec: CoordSpec,
+    n: usize,
+    state_dim: usize,
+    max_actions: usize,
+    terminate_on_goal: bool,
+    lv: Vec<LevelState>,
+    /// Lowest level whose attempt sequence is still open: levels `0..=need_from` choose next step.
+    need_from: Vec<usize>,
+    steps: Vec<usize>,
+    ret: Vec<f32>,
+    success: Vec<bool>,
+    needs_reset: Vec<bool>,
+    active: Vec<bool>,
+    rngs: Vec<Rng>,
+    // Scratch.
+    rows: Vec<f32>,
+    idx: Vec<usize>,
+    out: Vec<f32>,
+    prims: Vec<f32>,
+    proj: Vec<Vec<f32>>,
+    reached: Vec<bool>,
+    /// Time spent per phase.
+    pub timing: Timing,
+}
+
+impl IterHac {
+    /// A coordinator for `env.len()` environments; mini-agent `e` draws from `make_rng(seed, STREAM_AGENT +
+    /// stream, e)`. Every environment starts with a reset on its first step.
+    pub fn new(spec: CoordSpec, env: &BatchEnv, seed: u64, stream: u64) -> Self {
+        let n = env.len();
+        let task = env.task().spec();
+        let k = spec.levels.len();
+        assert!(k >= 1, "at least one level");
+        let sd = task.state_dim;
+        let lv = spec
+            .levels
+            .iter()
+            .map(|l| LevelState {
+                goal: vec![0.0; n * l.goal_dim],
+                action: vec![0.0; n * l.space.dim()],
+                s_start: vec![0.0; n * sd],
+                attempts: vec![0; n],
+                tested: vec![false; n],
+                next_test: vec![false; n],
+                maxed_out: vec![false; n],
+                her: (0..n)
+                    .map(|_| HerSequence::new(sd, l.space.dim(), l.goal_dim, l.horizon))
+                    .collect(),
+            })
+            .collect();
+        Self {
+            n,
+            state_dim: sd,
+            max_actions: task.max_actions,
+            terminate_on_goal: task.terminate_on_goal,
+            lv,
+            need_from: vec![k - 1; n],
+            steps: vec![0; n],
+            ret: vec![0.0; n],
+            success: vec![false; n],
+            needs_reset: vec![true; n],
+            active: vec![true; n],
+            rngs: (0..n)
+                .map(|e| make_rng(seed, STREAM_AGENT + stream, e as u64))
+                .collect(),
+            rows: Vec::new(),
+            idx: Vec::new(),
+            out: Vec::new(),
+            prims: vec![0.0; n * task.action_dim],
+            proj: spec.levels.iter().map(|l| vec![0.0; l.goal_dim]).collect(),
+            reached: vec![false; k],
+            timing: Timing::default(),
+            spec,
+        }
+    }
+
+    /// The number of environments.
+    pub fn len(&self) -> usize {
+        self.n
+    }
+
+    /// Always false (at least one environment).
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    /// Stops (or restarts) environment `e`: an inactive environment is neither reset nor stepped nor recorded.
+    pub fn set_active(&mut self, e: usize, active: bool) {
+        self.active[e] = active;
+    }
+
+    /// Whether environment `e` is active.
+    pub fn is_active(&self, e: usize) -> bool {
+        self.active[e]
+    }
+
+    /// Whether environment `e` will start a new episode on the next step.
+    pub fn needs_reset(&self, e: usize) -> bool {
+        self.needs_reset[e]
+    }
+
+    /// Makes every environment start a new episode on the next step (used after restoring a checkpoint).
+    pub fn reset_all(&mut self) {
+        self.needs_reset.iter_mut().for_each(|r| *r = true);
+    }
+
+    /// The mini-agents' random streams (for checkpoints).
+    pub fn rngs(&self) -> &[Rng] {
+        &self.rngs
+    }
+
+    /// Replaces the mini-agents' random streams (when resuming).
+    pub fn set_rngs(&mut self, rngs: Vec<Rng>) {
+        assert_eq!(rngs.len(), self.n);
+        self.rngs = rngs;
+    }
+
+    fn open_sequence(&mut self, i: usize, e: usize, tested: bool) {
+        let l = &mut self.lv[i];
+        l.attempts[e] = 0;
+        l.maxed_out[e] = false;
+        l.tested[e] = tested;
+        l.her[e].clear();
+    }
+
+    /// Advances every active environment by one primitive step; finished episodes are appended to `done`.
+    pub fn step(
+        &mut self,
+        env: &mut BatchEnv,
+        levels: &mut dyn Levels,
+        done: &mut Vec<EpisodeResult>,
+    ) {
+        let t_start = Instant::now();
+        let k = self.spec.levels.len();
+        let sd = self.state_dim;
+        let train = self.spec.train;
+        // 1. Resets.
+        let t0 = Instant::now();
+        for e in 0..self.n {
+            if self.active[e] && self.needs_reset[e] {
+                env.reset(e, train);
+                let gd = self.spec.levels[k - 1].goal_dim;
+                self.lv[k - 1].goal[e * gd..(e + 1) * gd].copy_from_slice(env.goal(e));
+                self.open_sequence(k - 1, e, false);
+                self.need_from[e] = k - 1;
+                self.steps[e] = 0;
+                self.ret[e] = 0.0;
+                self.success[e] = false;
+                self.needs_reset[e] = false;
+            }
+        }
+        self.timing.env += t0.elapsed().as_secs_f64();
+        // 2. Act, top-down, one batched policy call per level.
+        for i in (0..k).rev() {
+            let gd = self.spec.levels[i].goal_dim;
+            self.idx.clear();
+            self.rows.clear();
+            for e in 0..self.n {
+                if self.active[e] && self.need_from[e] >= i {
+                    self.idx.push(e);
+                    self.rows.extend_from_slice(env.state(e));
+                    self.rows
+                        .extend_from_slice(&self.lv[i].goal[e * gd..(e + 1) * gd]);
+                }
+            }
+            if self.idx.is_empty() {
+                continue;
+            }
+            let t1 = Instant::now();
+            levels.act(i, &self.rows, self.idx.len(), &mut self.out);
+            self.timing.policy += t1.elapsed().as_secs_f64();
+            let ad = self.spec.levels[i].space.dim();
+            for (row, &e) in self.idx.iter().enumerate() {
+                let tested = self.lv[i].tested[e];
+                let greedy = !train || tested;
+                let a = &mut self.lv[i].action[e * ad..(e + 1) * ad];
+                a.copy_from_slice(&self.out[row * ad..(row + 1) * ad]);
+                let next_test = choose_action(
+                    a,
+                    &self.spec.levels[i].space,
+                    greedy,
+                    tested,
+                    self.spec.random_action,
+                    self.spec.subgoal_test,
+                    &mut self.rngs[e],
+                );
+                self.lv[i].next_test[e] = next_test;
+                self.lv[i].s_start[e * sd..(e + 1) * sd].copy_from_slice(env.state(e));
+                if i > 0 {
+                    let (lo, hi) = self.lv.split_at_mut(i);
+                    let cd = self.spec.levels[i - 1].goal_dim;
+                    lo[i - 1].goal[e * cd..(e + 1) * cd]
+                        .copy_from_slice(&hi[0].action[e * ad..(e + 1) * ad]);
+                    let l = &mut lo[i - 1];
+                    l.attempts[e] = 0;
+                    l.maxed_out[e] = false;
+                    l.tested[e] = next_test;
+                    l.her[e].clear();
+                }
+            }
+        }
+        // 3. Step.
+        let ad0 = self.spec.levels[0].space.dim();
+        for e in 0..self.n {
+            if self.active[e] {
+                self.prims[e * ad0..(e + 1) * ad0]
+                    .copy_from_slice(&self.lv[0].action[e * ad0..(e + 1) * ad0]);
+            }
+        }
+        let t2 = Instant::now();
+        env.step_where(&self.prims, &self.active);
+        self.timing.env += t2.elapsed().as_secs_f64();
+        // 4. Record, bottom-up.
+        for e in 0..self.n {
+            if self.active[e] {
+                self.record(e, env, levels, done);
+            }
+        }
+        self.timing.total += t_start.elapsed().as_secs_f64();
+    }
+
+    fn record(
+        &mut self,
+        e: usize,
+        env: &BatchEnv,
+        levels: &mut dyn Levels,
+        done: &mut Vec<EpisodeResult>,
+    ) {
+        let k = self.spec.levels.len();
+        let sd = self.state_dim;
+        let train = self.spec.train;
+        let task = env.task();
+        let s2 = env.state(e);
+        // Goal tests of every level against the new state.
+        let mut maxlay: Option<usize> = None;
+        for i in 0..k {
+            let l = &self.spec.levels[i];
+            if i == k - 1 {
+                task.project_end(s2, &mut self.proj[i]);
+            } else {
+                task.project_sub(s2, &mut self.proj[i]);
+            }
+            let g = &self.lv[i].goal[e * l.goal_dim..(e + 1) * l.goal_dim];
+            self.reached[i] = goal_reached(g, &self.proj[i], &l.thresholds);
+            let counts = i < k - 1 || self.terminate_on_goal;
+            if self.reached[i] && counts {
+                maxlay = Some(i);
+            }
+        }
+        self.steps[e] += 1;
+        let end_reached = self.reached[k - 1];
+        self.ret[e] += if end_reached { 0.0 } else { -1.0 };
+        self.success[e] |= end_reached;
+        let out_of_steps = self.steps[e] >= self.max_actions;
+        for i in 0..k {
+            let spec_i = &self.spec.levels[i];
+            let (ad, gd, h) = (spec_i.space.dim(), spec_i.goal_dim, spec_i.horizon);
+            self.lv[i].attempts[e] += 1;
+            // Hindsight action: the subgoal if the child reached it, else where the child ended up.
+            let mut ha = [0f32; 64];
+            let ha = &mut ha[..ad];
+            if i == 0 || self.reached[i - 1] {
+                ha.copy_from_slice(&self.lv[i].action[e * ad..(e + 1) * ad]);
+            } else {
+                ha.copy_from_slice(&self.proj[i - 1]);
+            }
+            if train {
+                let (lo, hi) = self.lv.split_at_mut(i);
+                let l = &mut hi[0];
+                let s = &l.s_start[e * sd..(e + 1) * sd];
+                let g = &l.goal[e * gd..(e + 1) * gd];
+                let r = if self.reached[i] { 0.0 } else { -1.0 };
+                levels.store(
+                    i,
+                    Transition {
+                        s,
+                        a: ha,
+                        r,
+                        s2,
+                        g,
+                        terminal: self.reached[i],
+                    },
+                );
+                if i > 0 && l.next_test[e] && lo[i - 1].maxed_out[e] {
+                    let a = &l.action[e * ad..(e + 1) * ad];
+                    levels.store(
+                        i,
+                        Transition {
+                            s,
+                            a,
+                            r: -(h as f32),
+                            s2,
+                            g,
+                            terminal: true,
+                        },
+                    );
+                }
+                l.her[e].push(s, ha, s2, &self.proj[i]);
+            }
+            let attempts = self.lv[i].attempts[e];
+            let higher_reached = maxlay.is_some_and(|m| m >= i);
+            let mut seq_end = higher_reached || out_of_steps || attempts >= h;
+            if !train && i == k - 1 {
+                // In evaluation the top level keeps proposing subgoals until the end goal or the budget.
+                seq_end = higher_reached || out_of_steps;
+            }
+            if !seq_end {
+                self.need_from[e] = i;
+                return;
+            }
+            if attempts >= h && !self.reached[i] {
+                self.lv[i].maxed_out[e] = true;
+            }
+            if train {
+                let l = &self.lv[i];
+                l.her[e].finalize(
+                    i,
+                    self.spec.her_goals,
+                    &spec_i.thresholds,
+                    &l.goal[e * gd..(e + 1) * gd],
+                    &mut self.rngs[e],
+                    levels,
+                );
+            }
+        }
+        // The top level's sequence ended: the episode is over.
+        let gd = self.spec.levels[k - 1].goal_dim;
+        let g = &self.lv[k - 1].goal[e * gd..(e + 1) * gd];
+        let dist = g
+            .iter()
+            .zip(&self.proj[k - 1])
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f32>()
+            .sqrt();
+        done.push(EpisodeResult {
+            env: e,
+            success_hac: self.success[e],
+            success_final_l2: dist <= 0.5,
+            steps: self.steps[e],
+            ret: self.ret[e],
+        });
+        self.needs_reset[e] = true;
+    }
+}

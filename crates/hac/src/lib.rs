@@ -1,0 +1,21 @@
+//! IterHAC: Hierarchical Actor-Critic (Levy et al. 2019) as an iterative, batched coordinator.
+//!
+//! - [`coordinator`]: the control flow (`docs/hac-e-sak.md` §2), readable top to bottom;
+//! - [`explore`]: how a level perturbs its action (HAC's independent exploration);
+//! - [`hindsight`]: hindsight-goal relabelling;
+//! - [`replay`]: per-level preallocated replay buffers;
+//! - [`nets`]: per-level DDPG actor and critic on burn;
+//! - [`agent`]: levels = networks + buffers, and the glue from config to coordinator;
+//! - [`config`]: the typed hyperparameters.
+
+pub mod agent;
+pub mod config;
+pub mod coordinator;
+pub mod explore;
+pub mod hindsight;
+pub mod nets;
+pub mod replay;
+
+pub use agent::{Agent, Level, coord_spec};
+pub use config::{ConfigError, HacConfig};
+pub use coordinator::{CoordSpec, EpisodeResult, IterHac, LevelSpec, Levels, Transition};

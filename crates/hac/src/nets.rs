@@ -1,0 +1,350 @@
+//! One level's DDPG actor and critic [HAC §1.8–1.9] on burn's `flex` CPU backend.
+//!
+//! - Actor: `[s, g] → hidden ReLU layers → linear → tanh(z)·b + o` (b, o: half-range and offset of the level's
+//!   action space).
+//! - Critic: `[s, g, a] → hidden ReLU layers → linear → Q = −H·sigmoid(z + q_off)`, with
+//!   `q_off = −ln(H/0.067 − 1)` so that `Q ≈ −0.067` at initialisation.
+//! - Initialisation: hidden weights and biases `U(±1/√fan_in)`, output layer `U(±3·10⁻³)`, drawn from the
+//!   level's own seeded stream (so runs are reproducible).
+//! - Update: target `y = r + γ·(1 − terminal)·Q(s′, g, π(s′, g))` from the current networks (no target networks),
+//!   clipped to `[−H, 0]`; critic step on `mean (y − Q)²`; actor step maximising mean `Q(s, g, π(s, g))` through the
+//!   just-updated critic, applying the actor's gradients only. Adam for both.
+
+use burn::module::{Module, Param};
+use burn::nn::{Linear, LinearConfig};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use burn::store::ModuleRecord;
+use burn::tensor::activation::{relu, sigmoid};
+use burn::tensor::{Bytes, TensorData};
+use rand::RngExt;
+
+use hacesak_env::Rng;
+
+use crate::replay::Batch;
+
+/// A multilayer perceptron with ReLU hidden layers and a linear output.
+#[derive(Module, Debug)]
+pub struct Mlp {
+    layers: Vec<Linear>,
+}
+
+impl Mlp {
+    /// Builds the network with HAC's initialisation drawn from `rng`.
+    pub fn new(
+        input: usize,
+        hidden: &[usize],
+        output: usize,
+        rng: &mut Rng,
+        device: &Device,
+    ) -> Self {
+        let mut sizes = vec![input];
+        sizes.extend_from_slice(hidden);
+        sizes.push(output);
+        let n = sizes.len() - 1;
+        let layers = (0..n)
+            .map(|l| {
+                let (i, o) = (sizes[l], sizes[l + 1]);
+                let bound = if l + 1 == n {
+                    3e-3
+                } else {
+                    1.0 / (i as f32).sqrt()
+                };
+                let mut draw = |len: usize| -> Vec<f32> {
+                    (0..len).map(|_| rng.random_range(-bound..=bound)).collect()
+                };
+                let mut lin = LinearConfig::new(i, o).init(device);
+                lin.weight = Param::from_data(TensorData::new(draw(i * o), [i, o]), device);
+                lin.bias = Some(Param::from_data(TensorData::new(draw(o), [o]), device));
+                lin
+            })
+            .collect();
+        Self { layers }
+    }
+
+    /// Applies the network.
+    pub fn forward(&self, mut x: Tensor<2>) -> Tensor<2> {
+        let last = self.layers.len() - 1;
+        for (l, layer) in self.layers.iter().enumerate() {
+            x = layer.forward(x);
+            if l < last {
+                x = relu(x);
+            }
+        }
+        x
+    }
+}
+
+/// Shapes and constants of one level's networks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NetSpec {
+    /// State dimension.
+    pub state: usize,
+    /// Goal dimension.
+    pub goal: usize,
+    /// Action dimension.
+    pub action: usize,
+    /// Lower action bound per dimension.
+    pub action_low: Vec<f32>,
+    /// Upper action bound per dimension.
+    pub action_high: Vec<f32>,
+    /// Hidden layer widths.
+    pub hidden: Vec<usize>,
+    /// The Q bound `H` (Q ∈ [−H, 0]).
+    pub q_bound: f32,
+    /// Discount γ.
+    pub gamma: f32,
+    /// Actor learning rate.
+    pub lr_actor: f64,
+    /// Critic learning rate.
+    pub lr_critic: f64,
+}
+
+/// Statistics of one update round.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct UpdateStats {
+    /// Mean critic loss.
+    pub critic_loss: f32,
+    /// Mean actor loss (−mean Q of the policy's actions).
+    pub actor_loss: f32,
+    /// Mean Q of the sampled transitions.
+    pub mean_q: f32,
+    /// Number of updates averaged.
+    pub updates: usize,
+}
+
+/// Errors of the networks.
+#[derive(Debug, thiserror::Error)]
+pub enum NetError {
+    /// Weights or optimiser state could not be encoded or decoded.
+    #[error("network state: {0}")]
+    Record(String),
+    /// A loss became NaN or infinite.
+    #[error("non-finite {0} loss in training (learning diverged)")]
+    NonFinite(&'static str),
+}
+
+/// The actor-critic pair of one level with its optimisers and an inference copy of the actor.
+pub struct Ddpg {
+    spec: NetSpec,
+    device: Device,
+    actor: Mlp,
+    critic: Mlp,
+    actor_infer: Mlp,
+    critic_infer: Mlp,
+    opt_actor: ModuleOptimizer,
+    opt_critic: ModuleOptimizer,
+    scale: Vec<f32>,
+    offset: Vec<f32>,
+    q_off: f32,
+    scratch: Vec<f32>,
+}
+
+/// The critic's output offset: `−ln(H/0.067 − 1)`, so that `Q = −H·sigmoid(q_off) = −0.067` at `z = 0`.
+pub fn q_offset(h: f32) -> f32 {
+    -((h / 0.067 - 1.0).ln())
+}
+
+fn rows(data: Vec<f32>, n: usize, d: usize, device: &Device) -> Tensor<2> {
+    Tensor::from_data(TensorData::new(data, [n, d]), device)
+}
+
+fn to_vec(t: Tensor<2>) -> Vec<f32> {
+    t.into_data().try_into_vec::<f32>().unwrap_or_default()
+}
+
+impl Ddpg {
+    /// Builds the networks, initialised from `rng`.
+    pub fn new(spec: NetSpec, rng: &mut Rng) -> Self {
+        let device = Device::flex().autodiff();
+        let actor = Mlp::new(
+            spec.state + spec.goal,
+            &spec.hidden,
+            spec.action,
+            rng,
+            &device,
+        );
+        let critic = Mlp::new(
+            spec.state + spec.goal + spec.action,
+            &spec.hidden,
+            1,
+            rng,
+            &device,
+        );
+        let scale = spec
+            .action_low
+            .iter()
+            .zip(&spec.action_high)
+            .map(|(l, h)| (h - l) / 2.0)
+            .collect::<Vec<_>>();
+        let offset = spec
+            .action_high
+            .iter()
+            .zip(&scale)
+            .map(|(h, b)| h - b)
+            .collect();
+        Self {
+            q_off: q_offset(spec.q_bound),
+            actor_infer: actor.valid(),
+            critic_infer: critic.valid(),
+            actor,
+            critic,
+            opt_actor: AdamConfig::new().init(),
+            opt_critic: AdamConfig::new().init(),
+            scale,
+            offset,
+            device,
+            spec,
+            scratch: Vec::new(),
+        }
+    }
+
+    /// The network spec.
+    pub fn spec(&self) -> &NetSpec {
+        &self.spec
+    }
+
+    fn bounds(&self, n: usize, device: &Device) -> (Tensor<2>, Tensor<2>) {
+        let a = self.spec.action;
+        let rep = |v: &[f32]| v.iter().copied().cycle().take(n * a).collect::<Vec<_>>();
+        (
+            rows(rep(&self.scale), n, a, device),
+            rows(rep(&self.offset), n, a, device),
+        )
+    }
+
+    fn actor_out(&self, net: &Mlp, x: Tensor<2>, n: usize, device: &Device) -> Tensor<2> {
+        let (b, o) = self.bounds(n, device);
+        net.forward(x).tanh() * b + o
+    }
+
+    fn critic_out(&self, net: &Mlp, x: Tensor<2>) -> Tensor<2> {
+        sigmoid(net.forward(x).add_scalar(self.q_off)).mul_scalar(-self.spec.q_bound)
+    }
+
+    /// Greedy actions for `n` rows of `[s, g]` (`inputs.len() == n·(state+goal)`), written to `out`.
+    pub fn act(&self, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
+        let dev = Device::flex();
+        let x = rows(inputs.to_vec(), n, self.spec.state + self.spec.goal, &dev);
+        *out = to_vec(self.actor_out(&self.actor_infer, x, n, &dev));
+    }
+
+    /// Q values for `n` rows of `[s, g, a]`.
+    pub fn q_values(&self, inputs: &[f32], n: usize) -> Vec<f32> {
+        let dev = Device::flex();
+        let x = rows(
+            inputs.to_vec(),
+            n,
+            self.spec.state + self.spec.goal + self.spec.action,
+            &dev,
+        );
+        to_vec(self.critic_out(&self.critic_infer, x))
+    }
+
+    fn cat_rows(&mut self, parts: &[(&[f32], usize)], n: usize) -> Vec<f32> {
+        let width: usize = parts.iter().map(|p| p.1).sum();
+        self.scratch.clear();
+        self.scratch.reserve(n * width);
+        for r in 0..n {
+            for &(v, d) in parts {
+                self.scratch.extend_from_slice(&v[r * d..(r + 1) * d]);
+            }
+        }
+        self.scratch.clone()
+    }
+
+    /// One DDPG update on a minibatch; returns `(critic loss, actor loss, mean Q)`.
+    pub fn update(&mut self, b: &Batch) -> Result<(f32, f32, f32), NetError> {
+        let n = b.len;
+        let sp = self.spec.clone();
+        let (sd, gd, ad) = (sp.state, sp.goal, sp.action);
+        // Targets from the current networks, without autodiff.
+        let s2g = self.cat_rows(&[(&b.s2, sd), (&b.g, gd)], n);
+        let mut a2 = Vec::new();
+        self.act(&s2g, n, &mut a2);
+        let s2ga2 = self.cat_rows(&[(&b.s2, sd), (&b.g, gd), (&a2, ad)], n);
+        let q2 = self.q_values(&s2ga2, n);
+        let y: Vec<f32> = (0..n)
+            .map(|r| (b.r[r] + sp.gamma * (1.0 - b.term[r]) * q2[r]).clamp(-sp.q_bound, 0.0))
+            .collect();
+        let dev = self.device.clone();
+        // Critic step.
+        let sga = self.cat_rows(&[(&b.s, sd), (&b.g, gd), (&b.a, ad)], n);
+        let q = self.critic_out(&self.critic, rows(sga, n, sd + gd + ad, &dev));
+        let mean_q = q.clone().mean().into_scalar();
+        let loss_c = (q - rows(y, n, 1, &dev)).powi_scalar(2).mean();
+        let critic_loss: f32 = loss_c.clone().into_scalar();
+        if !critic_loss.is_finite() {
+            return Err(NetError::NonFinite("critic"));
+        }
+        let grads = GradientsParams::from_grads(loss_c.backward(), &self.critic);
+        self.critic = self
+            .opt_critic
+            .step(sp.lr_critic, self.critic.clone(), grads);
+        // Actor step through the updated critic; only the actor's gradients are applied.
+        let sg = self.cat_rows(&[(&b.s, sd), (&b.g, gd)], n);
+        let sg_t = rows(sg, n, sd + gd, &dev);
+        let pi = self.actor_out(&self.actor, sg_t.clone(), n, &dev);
+        let q_pi = self.critic_out(&self.critic, Tensor::cat(vec![sg_t, pi], 1));
+        let loss_a = q_pi.mean().neg();
+        let actor_loss: f32 = loss_a.clone().into_scalar();
+        if !actor_loss.is_finite() {
+            return Err(NetError::NonFinite("actor"));
+        }
+        let mut grads = loss_a.backward();
+        let grads = GradientsParams::from_module(&mut grads, &self.actor);
+        self.actor = self.opt_actor.step(sp.lr_actor, self.actor.clone(), grads);
+        self.sync_inference();
+        Ok((critic_loss, actor_loss, mean_q))
+    }
+
+    /// Refreshes the inference copies after the training networks changed.
+    pub fn sync_inference(&mut self) {
+        self.actor_infer = self.actor.valid();
+        self.critic_infer = self.critic.valid();
+    }
+
+    /// Encodes actor, critic and both optimiser states.
+    pub fn to_bytes(&self) -> Result<[Vec<u8>; 4], NetError> {
+        let err = |e: burn::store::RecordError| NetError::Record(format!("{e:?}"));
+        let a = self.actor.clone().into_record().into_bytes().map_err(err)?;
+        let c = self
+            .critic
+            .clone()
+            .into_record()
+            .into_bytes()
+            .map_err(err)?;
+        let oa = self.opt_actor.into_bytes().map_err(err)?;
+        let oc = self.opt_critic.into_bytes().map_err(err)?;
+        Ok([a.to_vec(), c.to_vec(), oa.to_vec(), oc.to_vec()])
+    }
+
+    /// Restores what [`Ddpg::to_bytes`] wrote (the spec must match).
+    pub fn load_bytes(&mut self, parts: &[Vec<u8>; 4]) -> Result<(), NetError> {
+        let err = |e: burn::store::RecordError| NetError::Record(format!("{e:?}"));
+        let rec =
+            |b: &Vec<u8>| ModuleRecord::from_bytes(Bytes::from_bytes_vec(b.clone())).map_err(err);
+        self.actor = self
+            .actor
+            .clone()
+            .try_load_record(rec(&parts[0])?)
+            .map_err(err)?;
+        self.critic = self
+            .critic
+            .clone()
+            .try_load_record(rec(&parts[1])?)
+            .map_err(err)?;
+        let oa = AdamConfig::new()
+            .init()
+            .from_bytes(Bytes::from_bytes_vec(parts[2].clone()))
+            .map_err(err)?;
+        let oc = AdamConfig::new()
+            .init()
+            .from_bytes(Bytes::from_bytes_vec(parts[3].clone()))
+            .map_err(err)?;
+        self.opt_actor = oa;
+        self.opt_critic = oc;
+        self.sync_inference();
+        Ok(())
+    }
+}
