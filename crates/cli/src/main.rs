@@ -1,1 +1,343 @@
-fn main() {}
+//! `hacesak`: train, evaluate and benchmark hierarchical agents.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use hacesak_runner::bench;
+use hacesak_runner::config::Overrides;
+use hacesak_runner::run::{Event, default_run_dir};
+use hacesak_runner::{RunConfig, Trainer, variants};
+
+#[derive(Parser)]
+#[command(
+    name = "hacesak",
+    version,
+    about = "Hierarchical Actor-Critic (HAC, HAC-E-SAK) in Rust"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(clap::Args, Clone, Default)]
+struct ConfigArgs {
+    /// Task (see `hacesak envs`).
+    #[arg(long)]
+    env: Option<String>,
+    /// Variant (see `hacesak variants`).
+    #[arg(long)]
+    variant: Option<String>,
+    /// Seed of every random stream.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Training episodes.
+    #[arg(long)]
+    episodes: Option<usize>,
+    /// Environments advanced together.
+    #[arg(long)]
+    envs: Option<usize>,
+    /// Threads (environment stepping; level updates with train.parallel_levels).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// A TOML configuration file.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override one setting, e.g. `--set hac.horizon=12` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Train an agent; writes a run folder with config.toml, metrics.csv, summary.json and checkpoint.bin.
+    Train {
+        #[command(flatten)]
+        c: ConfigArgs,
+        /// Run folder (default: runs/{env}__{variant}__{seed}__{time}).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Continue the run in this folder from its last checkpoint.
+        #[arg(long, conflicts_with_all = ["env", "variant", "seed", "envs", "threads", "config", "sets", "out"])]
+        resume: Option<PathBuf>,
+    },
+    /// Evaluate a saved run greedily.
+    Eval {
+        /// The run folder.
+        run_dir: PathBuf,
+        /// Greedy episodes.
+        #[arg(long, default_value_t = 100)]
+        episodes: usize,
+    },
+    /// List the tasks and their spaces.
+    Envs,
+    /// List the variants.
+    Variants,
+    /// Measure training throughput and its breakdown, batched policy cost and replay memory.
+    Bench {
+        #[command(flatten)]
+        c: ConfigArgs,
+        /// Tasks to measure (default: pendulum and point-four-rooms).
+        #[arg(long = "task", value_delimiter = ',')]
+        tasks: Vec<String>,
+        /// Environment counts to measure.
+        #[arg(long = "n", value_delimiter = ',', default_values_t = vec![1usize, 8, 64])]
+        ns: Vec<usize>,
+        /// Write the results as JSON to this file too.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+}
+
+fn overrides(c: &ConfigArgs) -> Result<Overrides> {
+    let mut o = Overrides::default();
+    if let Some(p) = &c.config {
+        let text = std::fs::read_to_string(p)
+            .with_context(|| format!("cannot read config file {}", p.display()))?;
+        o.file = Some((p.display().to_string(), text));
+    }
+    let s = |v: &str| toml::Value::String(v.to_string());
+    let i = |v: u64| toml::Value::Integer(v.min(i64::MAX as u64) as i64);
+    if let Some(v) = &c.env {
+        o.flags.push(("env".into(), s(v)));
+    }
+    if let Some(v) = &c.variant {
+        o.flags.push(("variant".into(), s(v)));
+    }
+    if let Some(v) = c.seed {
+        o.flags.push(("seed".into(), i(v)));
+    }
+    if let Some(v) = c.episodes {
+        o.flags.push(("train.episodes".into(), i(v as u64)));
+    }
+    if let Some(v) = c.envs {
+        o.flags.push(("train.envs".into(), i(v as u64)));
+    }
+    if let Some(v) = c.threads {
+        o.flags.push(("train.threads".into(), i(v as u64)));
+    }
+    o.sets = c.sets.clone();
+    Ok(o)
+}
+
+fn progress_printer(total: usize) -> impl FnMut(Event<'_>) {
+    let tty = std::io::stderr().is_terminal();
+    let bar = tty.then(|| {
+        let b = ProgressBar::new(total as u64);
+        b.set_style(
+            ProgressStyle::with_template(
+                "{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise} < {eta_precise}]",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        b
+    });
+    let mut success = f64::NAN;
+    move |ev| match ev {
+        Event::Episodes {
+            done,
+            actions_per_s,
+            ..
+        } => {
+            if let Some(b) = &bar {
+                b.set_position(done as u64);
+                b.set_message(format!(
+                    "success {success:.2}  {actions_per_s:.0} actions/s"
+                ));
+            }
+        }
+        Event::Eval(r) => {
+            success = r.eval.success_hac;
+            let line = format!(
+                "episodes {:>6}  steps {:>9}  success_hac {:.2}  success_final_l2 {:.2}  return {:>8.1}  {:.0} actions/s",
+                r.train_episodes,
+                r.env_steps,
+                r.eval.success_hac,
+                r.eval.success_final_l2,
+                r.eval.mean_return,
+                r.env_steps as f64 / r.wall_s.max(1e-9)
+            );
+            match &bar {
+                Some(b) => b.println(line),
+                None => eprintln!("{line}"),
+            }
+        }
+    }
+}
+
+fn train(c: ConfigArgs, out: Option<PathBuf>, resume: Option<PathBuf>) -> Result<()> {
+    let mut t = match resume {
+        Some(dir) => Trainer::resume(dir, c.episodes)?,
+        None => {
+            let cfg = RunConfig::resolve(&overrides(&c)?)?;
+            let dir = out.unwrap_or_else(|| default_run_dir(&PathBuf::from("runs"), &cfg));
+            Trainer::create(cfg, dir)?
+        }
+    };
+    let cfg = t.config().clone();
+    eprintln!(
+        "training {} / {} / seed {} : {} levels, H = {}, {} episodes, {} envs -> {}",
+        cfg.env,
+        cfg.variant,
+        cfg.seed,
+        cfg.levels,
+        cfg.hac.horizon,
+        cfg.train.episodes,
+        cfg.train.envs,
+        t.dir().display()
+    );
+    let s = t.run(true, &mut progress_printer(cfg.train.episodes))?;
+    println!(
+        "done: {} episodes, {} steps, {:.1} s, {:.0} actions/s; final success_hac {:.2}, success_final_l2 {:.2}",
+        s.train_episodes,
+        s.env_steps,
+        s.wall_s,
+        s.actions_per_s,
+        s.final_success_hac,
+        s.final_success_final_l2
+    );
+    println!("curve:   {}", t.dir().join("metrics.csv").display());
+    println!("summary: {}", t.dir().join("summary.json").display());
+    Ok(())
+}
+
+fn bench_cmd(
+    c: ConfigArgs,
+    tasks: Vec<String>,
+    ns: Vec<usize>,
+    json: Option<PathBuf>,
+) -> Result<()> {
+    let tasks = if tasks.is_empty() {
+        vec!["pendulum".to_string(), "point-four-rooms".to_string()]
+    } else {
+        tasks
+    };
+    if ns.contains(&0) {
+        bail!("--n: the number of environments must be at least 1");
+    }
+    let mut all = serde_json::Map::new();
+    for task in &tasks {
+        let mut o = overrides(&c)?;
+        o.flags.retain(|(k, _)| k != "env" && k != "train.envs");
+        o.flags
+            .push(("env".into(), toml::Value::String(task.clone())));
+        let base = RunConfig::resolve(&o)?;
+        let episodes = c.episodes.unwrap_or(20);
+        println!(
+            "== {task}: {} levels, H = {}, batch {}, {} updates/episode, hidden {:?}",
+            base.levels,
+            base.hac.horizon,
+            base.hac.batch_size,
+            base.hac.updates_per_episode,
+            base.hac.hidden
+        );
+        println!(
+            "{:>5} {:>9} {:>12} {:>7} {:>7} {:>8} {:>7} {:>14}",
+            "n", "episodes", "actions/s", "env", "policy", "updates", "other", "other/step"
+        );
+        let mut rows = Vec::new();
+        for &n in &ns {
+            let mut cfg = base.clone();
+            cfg.train.envs = n;
+            let r = bench::train_throughput(&cfg, episodes.max(n))?;
+            println!(
+                "{:>5} {:>9} {:>12.0} {:>6.1}% {:>6.1}% {:>7.1}% {:>6.1}% {:>13.1}%",
+                n,
+                r.episodes,
+                r.actions_per_s,
+                100.0 * r.env_share,
+                100.0 * r.policy_share,
+                100.0 * r.update_share,
+                100.0 * r.bookkeeping_share,
+                100.0 * r.bookkeeping_share_of_step
+            );
+            rows.push(r);
+        }
+        let p = bench::policy_cost(&base, 200)?;
+        println!(
+            "policy: one batched call for 64 envs {:.1} µs, one single call {:.1} µs; 64-batch / 8 singles = {:.2}",
+            p.batched_64_us, p.single_us, p.ratio_64_vs_8_singles
+        );
+        let mem = bench::replay_memory(&base)?;
+        for (i, (cap, bytes, raw)) in mem.iter().enumerate() {
+            println!(
+                "replay level {i}: capacity {cap}, {bytes} bytes/transition stored, {raw} bytes raw f32 payload"
+            );
+        }
+        all.insert(
+            task.clone(),
+            serde_json::json!({ "training": rows, "policy": p, "replay": mem }),
+        );
+    }
+    if let Some(p) = json {
+        std::fs::write(&p, serde_json::to_string_pretty(&all)?)
+            .with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(())
+}
+
+fn run() -> Result<()> {
+    match Cli::parse().cmd {
+        Cmd::Train { c, out, resume } => train(c, out, resume),
+        Cmd::Eval { run_dir, episodes } => {
+            if episodes == 0 {
+                bail!("--episodes must be at least 1");
+            }
+            let (cfg, r) = hacesak_runner::eval_run(&run_dir, episodes)?;
+            println!(
+                "{} / {} / seed {}: {} greedy episodes: success_hac {:.3}, success_final_l2 {:.3}, mean return {:.1}, mean steps {:.1}",
+                cfg.env,
+                cfg.variant,
+                cfg.seed,
+                episodes,
+                r.success_hac,
+                r.success_final_l2,
+                r.mean_return,
+                r.mean_steps
+            );
+            Ok(())
+        }
+        Cmd::Envs => {
+            for (name, desc) in hacesak_envs::list() {
+                let t = hacesak_envs::make(name)?;
+                let s = t.spec();
+                println!("{name:<18} {desc}");
+                println!(
+                    "{:<18} state {}, action {} in [{:?}, {:?}], end goal {} (thr {:?}), subgoal {} (thr {:?}), budget {} actions",
+                    "",
+                    s.state_dim,
+                    s.action_dim,
+                    s.action_low,
+                    s.action_high,
+                    s.end_goal_dim,
+                    s.end_goal_thresholds,
+                    s.subgoal_dim,
+                    s.subgoal_thresholds,
+                    s.max_actions
+                );
+            }
+            Ok(())
+        }
+        Cmd::Variants => {
+            for v in variants::VARIANTS {
+                println!("{:<10} {}", v.name, v.description);
+            }
+            Ok(())
+        }
+        Cmd::Bench { c, tasks, ns, json } => bench_cmd(c, tasks, ns, json),
+    }
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

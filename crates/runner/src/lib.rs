@@ -1,1 +1,11 @@
-//! x
+//! hacesak runs: the typed configuration, the train/evaluate loop, checkpoints, metrics and benchmarks. The
+//! `hacesak` binary is a thin layer over this crate.
+
+pub mod bench;
+pub mod checkpoint;
+pub mod config;
+pub mod run;
+pub mod variants;
+
+pub use config::{Overrides, RunConfig};
+pub use run::{Event, MetricsRow, RunError, Summary, Trainer, eval_run, evaluate};

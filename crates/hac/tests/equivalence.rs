@@ -1,0 +1,1261 @@
+//! Equivalence of IterHAC with the recursive HAC of [HAC §1.3] (`docs/hac-e-sak.md` §2), on a deterministic toy
+//! task, and rule checks of the transitions the coordinator stores.
+//!
+//! - A toy task: a 2-D integrator (`state = [x, y, tag]`, `tag` a per-episode random constant that names the
+//!   episode a transition came from), subgoals = `(x, y)`, end goal = `x` (different projections and thresholds,
+//!   so a mix-up shows).
+//! - Fixed linear policies per level (`a = clip(W·[s, g] + b)`), plain Rust, behind a [`Levels`] recorder that
+//!   logs every policy query and every stored transition, in order.
+//! - A recursive reference of HAC's `train_level` ([`Reference`]), drawing from the same random streams as the
+//!   coordinator and using the same action-choice helper and hindsight index picker.
+//! - Tests: `n = 1` gives the same transitions (f32 bit for bit), in the same order, with the same policy queries
+//!   and episode results as the reference, for 1, 2 and 3 levels; `n = 4` environments give, per environment,
+//!   the transitions of separate runs; rule checks (penalties only when tested and maxed out, sizes of finished
+//!   sequences, hindsight actions and relabelling) derived from the coordinator's log alone; evaluation stores
+//!   nothing.
+
+use std::collections::{HashMap, HashSet};
+use std::sync::Arc;
+
+use rand::RngExt;
+
+use hacesak_env::{BatchEnv, Env, Rng, Task, TaskSpec, goal_reached, make_rng};
+use hacesak_hac::coordinator::STREAM_AGENT;
+use hacesak_hac::explore::{ActionSpace, choose_action};
+use hacesak_hac::hindsight::HerSequence;
+use hacesak_hac::{CoordSpec, EpisodeResult, IterHac, LevelSpec, Levels, Transition};
+
+// ------------------------------------------------------------------------------------------------------------
+// Toy task
+// ------------------------------------------------------------------------------------------------------------
+
+/// State: `[x, y, tag]`.
+const SD: usize = 3;
+/// Positions and subgoals live in `[-BOUND, BOUND]²`.
+const BOUND: f32 = 4.0;
+
+struct Toy {
+    spec: TaskSpec,
+}
+
+fn toy(max_actions: usize, terminate_on_goal: bool) -> Arc<Toy> {
+    Arc::new(Toy {
+        spec: TaskSpec {
+            name: "toy-integrator".into(),
+            description: "2-D integrator; end goal = x".into(),
+            state_dim: SD,
+            action_dim: 2,
+            action_low: vec![-1.0; 2],
+            action_high: vec![1.0; 2],
+            end_goal_dim: 1,
+            end_goal_thresholds: vec![0.25],
+            subgoal_dim: 2,
+            subgoal_thresholds: vec![0.3, 0.3],
+            subgoal_low: vec![-BOUND; 2],
+            subgoal_high: vec![BOUND; 2],
+            max_actions,
+            terminate_on_goal,
+        },
+    })
+}
+
+impl Task for Toy {
+    fn spec(&self) -> &TaskSpec {
+        &self.spec
+    }
+    fn project_end(&self, state: &[f32], out: &mut [f32]) {
+        out[0] = state[0];
+    }
+    fn project_sub(&self, state: &[f32], out: &mut [f32]) {
+        out.copy_from_slice(&state[..2]);
+    }
+    fn new_env(&self) -> Box<dyn Env> {
+        Box::new(ToyEnv {
+            pos: [0.0; 2],
+            tag: 0.0,
+        })
+    }
+}
+
+struct ToyEnv {
+    pos: [f32; 2],
+    tag: f32,
+}
+
+impl ToyEnv {
+    fn write(&self, state: &mut [f32]) {
+        state[..2].copy_from_slice(&self.pos);
+        state[2] = self.tag;
+    }
+}
+
+impl Env for ToyEnv {
+    fn reset(&mut self, rng: &mut Rng, train: bool, state: &mut [f32], goal: &mut [f32]) {
+        let r = if train { 3.0f32 } else { 2.0 };
+        self.pos = [
+            rng.random_range(-3.0f32..3.0),
+            rng.random_range(-3.0f32..3.0),
+        ];
+        self.tag = 1.0 + rng.random::<f32>();
+        goal[0] = rng.random_range(-r..r);
+        self.write(state);
+    }
+    fn step(&mut self, action: &[f32], state: &mut [f32]) {
+        for d in 0..2 {
+            self.pos[d] = (self.pos[d] + 0.5 * action[d]).clamp(-BOUND, BOUND);
+        }
+        self.write(state);
+    }
+}
+
+fn proj(task: &Toy, k: usize, level: usize, s: &[f32]) -> Vec<f32> {
+    if level == k - 1 {
+        let mut out = vec![0.0; task.spec.end_goal_dim];
+        task.project_end(s, &mut out);
+        out
+    } else {
+        let mut out = vec![0.0; task.spec.subgoal_dim];
+        task.project_sub(s, &mut out);
+        out
+    }
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// Configurations
+// ------------------------------------------------------------------------------------------------------------
+
+#[derive(Debug, Clone, Copy)]
+struct Cfg {
+    k: usize,
+    h: usize,
+    max_actions: usize,
+    lambda: f64,
+    rho: f64,
+    her_goals: usize,
+    terminate_on_goal: bool,
+}
+
+const fn cfg(k: usize, h: usize, max_actions: usize) -> Cfg {
+    Cfg {
+        k,
+        h,
+        max_actions,
+        lambda: 0.3,
+        rho: 0.2,
+        her_goals: 3,
+        terminate_on_goal: true,
+    }
+}
+
+fn coord_spec(task: &Toy, c: &Cfg, train: bool) -> CoordSpec {
+    let t = &task.spec;
+    let levels = (0..c.k)
+        .map(|i| {
+            let space = if i == 0 {
+                ActionSpace::new(t.action_low.clone(), t.action_high.clone(), 0.3)
+            } else {
+                ActionSpace::new(t.subgoal_low.clone(), t.subgoal_high.clone(), 0.15)
+            };
+            let (goal_dim, thresholds) = if i == c.k - 1 {
+                (t.end_goal_dim, t.end_goal_thresholds.clone())
+            } else {
+                (t.subgoal_dim, t.subgoal_thresholds.clone())
+            };
+            LevelSpec {
+                // [HAC §1.3]: H_i = H if k > 1, else max_actions.
+                horizon: if c.k == 1 { c.max_actions } else { c.h },
+                space,
+                goal_dim,
+                thresholds,
+            }
+        })
+        .collect();
+    CoordSpec {
+        levels,
+        subgoal_test: c.lambda,
+        random_action: c.rho,
+        her_goals: c.her_goals,
+        train,
+    }
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// Fixed linear policies and the recorder
+// ------------------------------------------------------------------------------------------------------------
+
+/// `a = clip(W·x + b)`, `W` row-major `out × in`.
+#[derive(Clone)]
+struct Linear {
+    w: Vec<f32>,
+    b: Vec<f32>,
+    inp: usize,
+    low: Vec<f32>,
+    high: Vec<f32>,
+}
+
+impl Linear {
+    fn eval(&self, x: &[f32], out: &mut Vec<f32>) {
+        for d in 0..self.b.len() {
+            let mut z = self.b[d];
+            for j in 0..self.inp {
+                z += self.w[d * self.inp + j] * x[j];
+            }
+            out.push(z.clamp(self.low[d], self.high[d]));
+        }
+    }
+}
+
+/// Level 0 steers towards its goal; a level above proposes a waypoint between the state and its goal. Inputs are
+/// `[x, y, tag, goal…]`.
+fn policies(spec: &CoordSpec) -> Vec<Linear> {
+    let k = spec.levels.len();
+    (0..k)
+        .map(|i| {
+            let l = &spec.levels[i];
+            let top = i == k - 1;
+            let (w, b): (Vec<f32>, Vec<f32>) = match (i == 0, top) {
+                // Level 0 below a subgoal level: a = 0.8 (g − p) plus a small rotation.
+                (true, false) => (
+                    vec![
+                        -0.8, -0.05, 0.0, 0.8, 0.05, //
+                        0.05, -0.8, 0.0, -0.05, 0.8,
+                    ],
+                    vec![0.01, -0.02],
+                ),
+                // A flat agent: x towards the end goal, y back to 0.
+                (true, true) => (
+                    vec![
+                        -0.8, 0.0, 0.0, 0.8, //
+                        0.0, -0.4, 0.0, 0.0,
+                    ],
+                    vec![0.01, 0.0],
+                ),
+                // A middle level: waypoint 60 % of the way to its goal.
+                (false, false) => (
+                    vec![
+                        0.4, 0.0, 0.0, 0.6, 0.0, //
+                        0.0, 0.4, 0.0, 0.0, 0.6,
+                    ],
+                    vec![0.05, -0.05],
+                ),
+                // The top level: half way to the end goal in x; y drifts.
+                (false, true) => (
+                    vec![
+                        0.5, 0.0, 0.0, 0.5, //
+                        0.0, 0.5, 0.1, 0.0,
+                    ],
+                    vec![0.0, 0.1],
+                ),
+            };
+            let inp = SD + l.goal_dim;
+            assert_eq!(w.len(), inp * l.space.dim());
+            Linear {
+                w,
+                b,
+                inp,
+                low: l.space.low.clone(),
+                high: l.space.high.clone(),
+            }
+        })
+        .collect()
+}
+
+/// One stored transition, owned.
+#[derive(Debug, Clone)]
+struct Row {
+    s: Vec<f32>,
+    a: Vec<f32>,
+    r: f32,
+    s2: Vec<f32>,
+    g: Vec<f32>,
+    terminal: bool,
+}
+
+type Bits = Vec<u32>;
+
+fn bits(v: &[f32]) -> Bits {
+    v.iter().map(|x| x.to_bits()).collect()
+}
+
+/// The exact (bitwise) identity of a transition.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+struct RowKey(Bits, Bits, u32, Bits, Bits, bool);
+
+impl Row {
+    fn key(&self) -> RowKey {
+        RowKey(
+            bits(&self.s),
+            bits(&self.a),
+            self.r.to_bits(),
+            bits(&self.s2),
+            bits(&self.g),
+            self.terminal,
+        )
+    }
+    fn tag(&self) -> u32 {
+        self.s[2].to_bits()
+    }
+}
+
+#[derive(Debug, Clone)]
+enum Ev {
+    /// A policy query: level, the `n × (state + goal)` inputs, `n`.
+    Act(usize, Vec<f32>, usize),
+    /// A stored transition: level, index into that level's rows.
+    Store(usize, usize),
+    /// An episode ended (pushed by the drivers).
+    EpisodeEnd,
+}
+
+/// Exact identity of a log event (a store by its transition).
+#[derive(Debug, Clone, PartialEq, Eq)]
+enum EvKey {
+    Act(usize, Bits, usize),
+    Store(usize, RowKey),
+    EpisodeEnd,
+}
+
+/// The fixed policies plus a log of everything the coordinator (or the reference) asked and stored.
+struct Rec {
+    pol: Vec<Linear>,
+    rows: Vec<Vec<Row>>,
+    log: Vec<Ev>,
+}
+
+impl Rec {
+    fn new(spec: &CoordSpec) -> Self {
+        Self {
+            pol: policies(spec),
+            rows: vec![Vec::new(); spec.levels.len()],
+            log: Vec::new(),
+        }
+    }
+    fn log_keys(&self) -> Vec<EvKey> {
+        self.log
+            .iter()
+            .map(|e| match e {
+                Ev::Act(l, x, n) => EvKey::Act(*l, bits(x), *n),
+                Ev::Store(l, j) => EvKey::Store(*l, self.rows[*l][*j].key()),
+                Ev::EpisodeEnd => EvKey::EpisodeEnd,
+            })
+            .collect()
+    }
+}
+
+impl Levels for Rec {
+    fn act(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
+        let p = &self.pol[level];
+        assert_eq!(inputs.len(), n * p.inp);
+        out.clear();
+        for r in 0..n {
+            p.eval(&inputs[r * p.inp..(r + 1) * p.inp], out);
+        }
+        self.log.push(Ev::Act(level, inputs.to_vec(), n));
+    }
+    fn store(&mut self, level: usize, t: Transition<'_>) {
+        self.rows[level].push(Row {
+            s: t.s.to_vec(),
+            a: t.a.to_vec(),
+            r: t.r,
+            s2: t.s2.to_vec(),
+            g: t.g.to_vec(),
+            terminal: t.terminal,
+        });
+        self.log.push(Ev::Store(level, self.rows[level].len() - 1));
+    }
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// The recursive reference [HAC §1.3]
+// ------------------------------------------------------------------------------------------------------------
+
+/// How often each branch of the recursion was taken (to show the tests exercise them).
+#[derive(Debug, Default, Clone, Copy)]
+struct Coverage {
+    episodes: usize,
+    successes: usize,
+    budget_ends: usize,
+    top_horizon_ends: usize,
+    own_goal_ends: usize,
+    higher_goal_ends: usize,
+    maxed_out: usize,
+    penalties: usize,
+    child_reached: usize,
+    child_missed: usize,
+}
+
+impl Coverage {
+    fn add(&mut self, o: &Coverage) {
+        self.episodes += o.episodes;
+        self.successes += o.successes;
+        self.budget_ends += o.budget_ends;
+        self.top_horizon_ends += o.top_horizon_ends;
+        self.own_goal_ends += o.own_goal_ends;
+        self.higher_goal_ends += o.higher_goal_ends;
+        self.maxed_out += o.maxed_out;
+        self.penalties += o.penalties;
+        self.child_reached += o.child_reached;
+        self.child_missed += o.child_missed;
+    }
+}
+
+type HerItem = (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>);
+
+/// One environment driven by the recursive `train_level`, with the random streams of environment `index` of a
+/// batch: resets from `make_rng(seed, stream, index)` (as [`BatchEnv`]), agent draws from `make_rng(seed,
+/// STREAM_AGENT + stream, index)` (as [`IterHac`]).
+struct Reference<'a> {
+    task: &'a Toy,
+    spec: &'a CoordSpec,
+    rec: &'a mut Rec,
+    index: usize,
+    env: Box<dyn Env>,
+    env_rng: Rng,
+    rng: Rng,
+    state: Vec<f32>,
+    goals: Vec<Vec<f32>>,
+    maxed_out: Vec<bool>,
+    steps: usize,
+    ret: f32,
+    success: bool,
+    cov: Coverage,
+}
+
+impl<'a> Reference<'a> {
+    fn new(
+        task: &'a Toy,
+        spec: &'a CoordSpec,
+        rec: &'a mut Rec,
+        seed: u64,
+        stream: u64,
+        index: usize,
+    ) -> Self {
+        let k = spec.levels.len();
+        Self {
+            task,
+            spec,
+            rec,
+            index,
+            env: task.new_env(),
+            env_rng: make_rng(seed, stream, index as u64),
+            rng: make_rng(seed, STREAM_AGENT + stream, index as u64),
+            state: vec![0.0; SD],
+            goals: spec.levels.iter().map(|l| vec![0.0; l.goal_dim]).collect(),
+            maxed_out: vec![false; k],
+            steps: 0,
+            ret: 0.0,
+            success: false,
+            cov: Coverage::default(),
+        }
+    }
+
+    fn k(&self) -> usize {
+        self.spec.levels.len()
+    }
+
+    /// One episode: reset with a new end goal, `train_level(k−1, false)`.
+    fn episode(&mut self) -> (EpisodeResult, f32) {
+        let k = self.k();
+        let mut goal = vec![0.0; self.spec.levels[k - 1].goal_dim];
+        self.env.reset(
+            &mut self.env_rng,
+            self.spec.train,
+            &mut self.state,
+            &mut goal,
+        );
+        self.goals[k - 1] = goal;
+        self.steps = 0;
+        self.ret = 0.0;
+        self.success = false;
+        let tag = self.state[2];
+        self.train_level(k - 1, false);
+        let p = proj(self.task, k, k - 1, &self.state);
+        let dist = self.goals[k - 1]
+            .iter()
+            .zip(&p)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum::<f32>()
+            .sqrt();
+        self.cov.episodes += 1;
+        self.cov.successes += self.success as usize;
+        self.rec.log.push(Ev::EpisodeEnd);
+        (
+            EpisodeResult {
+                env: self.index,
+                success_hac: self.success,
+                success_final_l2: dist <= 0.5,
+                steps: self.steps,
+                ret: self.ret,
+            },
+            tag,
+        )
+    }
+
+    /// `check_goals` [HAC §1.2], after every primitive step: every level's goal against the new state.
+    fn check_goals(&mut self) -> (Vec<bool>, Option<usize>) {
+        let k = self.k();
+        let mut status = vec![false; k];
+        let mut maxlay = None;
+        for i in 0..k {
+            let p = proj(self.task, k, i, &self.state);
+            status[i] = goal_reached(&self.goals[i], &p, &self.spec.levels[i].thresholds);
+            // A task with `terminate_on_goal = false` does not end anything on reaching the end goal.
+            if status[i] && (i < k - 1 || self.task.spec.terminate_on_goal) {
+                maxlay = Some(i);
+            }
+        }
+        self.ret += if status[k - 1] { 0.0 } else { -1.0 };
+        self.success |= status[k - 1];
+        (status, maxlay)
+    }
+
+    fn store(
+        &mut self,
+        i: usize,
+        s: &[f32],
+        a: &[f32],
+        r: f32,
+        s2: &[f32],
+        g: &[f32],
+        terminal: bool,
+    ) {
+        self.rec.store(
+            i,
+            Transition {
+                s,
+                a,
+                r,
+                s2,
+                g,
+                terminal,
+            },
+        );
+    }
+
+    /// `finalize_goal_replay` [HAC §1.5].
+    fn finalize_her(&mut self, i: usize, her: &[HerItem]) {
+        let thr = self.spec.levels[i].thresholds.clone();
+        let picks = HerSequence::pick_indices(her.len(), self.spec.her_goals, &mut self.rng);
+        for j in picks {
+            let g2 = her[j].3.clone();
+            for (s, a, s2, ach) in her {
+                let hit = goal_reached(&g2, ach, &thr);
+                self.store(i, s, a, if hit { 0.0 } else { -1.0 }, s2, &g2, hit);
+            }
+        }
+    }
+
+    /// `train_level(i, subgoal_test)` of [HAC §1.3], line by line.
+    fn train_level(&mut self, i: usize, subgoal_test: bool) -> (Vec<bool>, Option<usize>) {
+        let spec = self.spec;
+        let k = self.k();
+        let lvl = &spec.levels[i];
+        let h = lvl.horizon;
+        let train = spec.train;
+        let max_actions = self.task.spec.max_actions;
+        let g_i = self.goals[i].clone();
+        let mut s_i = self.state.clone();
+        self.maxed_out[i] = false;
+        let mut attempts = 0;
+        let mut her: Vec<HerItem> = Vec::new();
+        loop {
+            // a, next_test = choose_action(i, subgoal_test)
+            let mut input = s_i.clone();
+            input.extend_from_slice(&g_i);
+            let mut a = Vec::new();
+            self.rec.act(i, &input, 1, &mut a);
+            let greedy = !train || subgoal_test;
+            let next_test = choose_action(
+                &mut a,
+                &lvl.space,
+                greedy,
+                subgoal_test,
+                spec.random_action,
+                spec.subgoal_test,
+                &mut self.rng,
+            );
+            let (status, maxlay) = if i > 0 {
+                self.goals[i - 1] = a.clone();
+                self.train_level(i - 1, next_test)
+            } else {
+                let mut s2 = vec![0.0; SD];
+                self.env.step(&a, &mut s2);
+                self.state = s2;
+                self.steps += 1;
+                self.check_goals()
+            };
+            attempts += 1;
+            let s2 = self.state.clone();
+            // Hindsight action: the subgoal if the child reached it, else where the child ended up.
+            let ha = if i == 0 || status[i - 1] {
+                a.clone()
+            } else {
+                proj(self.task, k, i - 1, &s2)
+            };
+            if i > 0 {
+                if status[i - 1] {
+                    self.cov.child_reached += 1;
+                } else {
+                    self.cov.child_missed += 1;
+                }
+            }
+            if train {
+                let r = if status[i] { 0.0 } else { -1.0 };
+                self.store(i, &s_i, &ha, r, &s2, &g_i, status[i]);
+                her.push((
+                    s_i.clone(),
+                    ha.clone(),
+                    s2.clone(),
+                    proj(self.task, k, i, &s2),
+                ));
+                if i > 0 && next_test && self.maxed_out[i - 1] {
+                    // Subgoal-testing penalty, with the original subgoal.
+                    self.store(i, &s_i, &a, -(h as f32), &s2, &g_i, true);
+                    self.cov.penalties += 1;
+                }
+            }
+            s_i = s2;
+            let higher = maxlay.is_some_and(|m| m >= i);
+            let budget = self.steps >= max_actions;
+            if higher || budget || attempts >= h {
+                if attempts >= h && !status[i] {
+                    self.maxed_out[i] = true;
+                    if i < k - 1 {
+                        self.cov.maxed_out += 1;
+                    }
+                }
+                if train {
+                    self.finalize_her(i, &her);
+                    her.clear();
+                }
+                let keep_going = !train && i == k - 1 && !higher && !budget;
+                if !keep_going {
+                    if budget {
+                        self.cov.budget_ends += (i == k - 1) as usize;
+                    } else if maxlay.is_some_and(|m| m > i) {
+                        self.cov.higher_goal_ends += 1;
+                    } else if status[i] && i < k - 1 {
+                        self.cov.own_goal_ends += 1;
+                    } else if i == k - 1 && !status[i] {
+                        self.cov.top_horizon_ends += 1;
+                    }
+                    return (status, maxlay);
+                }
+            }
+        }
+    }
+}
+
+struct RefRun {
+    rec: Rec,
+    results: Vec<EpisodeResult>,
+    tags: Vec<f32>,
+    cov: Coverage,
+}
+
+fn run_reference(
+    task: &Toy,
+    spec: &CoordSpec,
+    seed: u64,
+    stream: u64,
+    index: usize,
+    episodes: usize,
+) -> RefRun {
+    let mut rec = Rec::new(spec);
+    let mut results = Vec::new();
+    let mut tags = Vec::new();
+    let cov = {
+        let mut r = Reference::new(task, spec, &mut rec, seed, stream, index);
+        for _ in 0..episodes {
+            let (res, tag) = r.episode();
+            results.push(res);
+            tags.push(tag);
+        }
+        r.cov
+    };
+    RefRun {
+        rec,
+        results,
+        tags,
+        cov,
+    }
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// Driving IterHAC
+// ------------------------------------------------------------------------------------------------------------
+
+/// Runs `n` environments for `episodes` episodes each (an environment is stopped once it has finished them).
+fn run_iter(
+    task: &Arc<Toy>,
+    spec: &CoordSpec,
+    n: usize,
+    seed: u64,
+    stream: u64,
+    episodes: usize,
+) -> (Rec, Vec<EpisodeResult>) {
+    let mut benv = BatchEnv::new(task.clone(), n, seed, stream, 1).unwrap();
+    let mut coord = IterHac::new(spec.clone(), &benv, seed, stream);
+    let mut rec = Rec::new(spec);
+    let mut done = Vec::new();
+    let mut results = Vec::new();
+    let mut count = vec![0usize; n];
+    let mut guard = 0;
+    while (0..n).any(|e| coord.is_active(e)) {
+        done.clear();
+        coord.step(&mut benv, &mut rec, &mut done);
+        for r in &done {
+            rec.log.push(Ev::EpisodeEnd);
+            count[r.env] += 1;
+            if count[r.env] == episodes {
+                coord.set_active(r.env, false);
+            }
+            results.push(*r);
+        }
+        guard += 1;
+        assert!(
+            guard <= n * episodes * task.spec.max_actions,
+            "episodes do not end"
+        );
+    }
+    (rec, results)
+}
+
+fn assert_same_rows(got: &[Row], want: &[Row], what: &str) {
+    let n = got.len().min(want.len());
+    for j in 0..n {
+        assert!(
+            got[j].key() == want[j].key(),
+            "{what}: transition {j} differs\n  IterHac:   {:?}\n  reference: {:?}",
+            got[j],
+            want[j]
+        );
+    }
+    assert_eq!(got.len(), want.len(), "{what}: number of transitions");
+}
+
+const SEEDS: [u64; 5] = [0, 1, 7, 42, 1234];
+
+/// Hierarchies of 1, 2 and 3 levels, with and without a binding step budget, other λ, ρ, G and a task that does
+/// not end on reaching its goal.
+fn configs() -> Vec<Cfg> {
+    vec![
+        cfg(2, 5, 30), // H² = 25 < budget: the top level's H attempts end episodes
+        cfg(2, 6, 30), // H² = 36 > budget: the budget ends some episodes
+        cfg(3, 3, 30), // H³ = 27 < budget
+        cfg(3, 4, 30), // H³ = 64 > budget
+        cfg(1, 0, 20), // flat agent: H = max_actions
+        Cfg {
+            lambda: 0.6,
+            rho: 0.0,
+            her_goals: 2,
+            ..cfg(2, 5, 22)
+        },
+        Cfg {
+            lambda: 0.5,
+            her_goals: 5,
+            ..cfg(3, 3, 20)
+        },
+        Cfg {
+            terminate_on_goal: false,
+            ..cfg(2, 5, 30)
+        },
+    ]
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// Equivalence tests
+// ------------------------------------------------------------------------------------------------------------
+
+#[test]
+fn one_env_matches_recursive_reference() {
+    let episodes = 12;
+    let mut cov = Coverage::default();
+    let mut cov_hier = Coverage::default();
+    let mut total = 0;
+    for c in configs() {
+        let task = toy(c.max_actions, c.terminate_on_goal);
+        let spec = coord_spec(&task, &c, true);
+        for seed in SEEDS {
+            let stream = seed % 3;
+            let what = format!("{c:?}, seed {seed}");
+            let reference = run_reference(&task, &spec, seed, stream, 0, episodes);
+            let (rec, results) = run_iter(&task, &spec, 1, seed, stream, episodes);
+            for l in 0..c.k {
+                assert_same_rows(
+                    &rec.rows[l],
+                    &reference.rec.rows[l],
+                    &format!("{what}, level {l}"),
+                );
+                total += rec.rows[l].len();
+            }
+            assert_eq!(results, reference.results, "{what}: episode results");
+            // Stronger still: the same policy queries and stores, interleaved in the same order.
+            assert!(
+                rec.log_keys() == reference.rec.log_keys(),
+                "{what}: the logs of policy queries and stores differ"
+            );
+            cov.add(&reference.cov);
+            if c.k > 1 {
+                cov_hier.add(&reference.cov);
+            }
+        }
+    }
+    assert!(total > 10_000, "only {total} transitions compared");
+    // Every branch of the recursion was exercised.
+    let c = cov_hier;
+    for (name, v) in [
+        ("successes", c.successes),
+        ("budget ends", c.budget_ends),
+        ("top-level horizon ends", c.top_horizon_ends),
+        ("own-goal ends", c.own_goal_ends),
+        ("higher-goal ends", c.higher_goal_ends),
+        ("maxed-out children", c.maxed_out),
+        ("penalties", c.penalties),
+        ("children that reached", c.child_reached),
+        ("children that missed", c.child_missed),
+    ] {
+        assert!(v > 0, "no {name} in the test runs: {c:?}");
+    }
+    assert!(cov.successes < cov.episodes, "{cov:?}");
+}
+
+#[test]
+fn evaluation_matches_recursive_reference_and_stores_nothing() {
+    for c in configs() {
+        let task = toy(c.max_actions, c.terminate_on_goal);
+        let spec = coord_spec(&task, &c, false);
+        for seed in SEEDS {
+            let what = format!("{c:?}, seed {seed}, evaluation");
+            let reference = run_reference(&task, &spec, seed, 0, 0, 6);
+            let (rec, results) = run_iter(&task, &spec, 1, seed, 0, 6);
+            for l in 0..c.k {
+                assert!(
+                    rec.rows[l].is_empty(),
+                    "{what}: level {l} stored transitions"
+                );
+            }
+            assert!(!rec.log.is_empty());
+            assert_eq!(results, reference.results, "{what}: episode results");
+            assert!(
+                rec.log_keys() == reference.rec.log_keys(),
+                "{what}: the policy queries differ"
+            );
+            // The top level runs until the end goal or the budget.
+            for r in &results {
+                if c.terminate_on_goal {
+                    assert!(r.success_hac || r.steps == c.max_actions, "{what}: {r:?}");
+                    assert!(!r.success_hac || r.ret > -(r.steps as f32), "{what}: {r:?}");
+                } else {
+                    assert_eq!(r.steps, c.max_actions, "{what}: {r:?}");
+                }
+            }
+        }
+    }
+}
+
+/// Groups transitions by the episode tag in their state, keeping their order.
+fn by_episode(rows: &[Row]) -> HashMap<u32, Vec<RowKey>> {
+    let mut m: HashMap<u32, Vec<RowKey>> = HashMap::new();
+    for r in rows {
+        assert_eq!(r.s[2].to_bits(), r.s2[2].to_bits(), "the tag is constant");
+        m.entry(r.tag()).or_default().push(r.key());
+    }
+    m
+}
+
+#[test]
+fn n_envs_give_the_transitions_of_separate_runs() {
+    let n = 4;
+    let episodes = 6;
+    for c in [cfg(2, 5, 30), cfg(3, 4, 30), cfg(2, 6, 30)] {
+        let task = toy(c.max_actions, c.terminate_on_goal);
+        let spec = coord_spec(&task, &c, true);
+        for seed in [3u64, 99] {
+            let stream = 5;
+            let what = format!("{c:?}, seed {seed}, {n} envs");
+            let (rec, results) = run_iter(&task, &spec, n, seed, stream, episodes);
+            let refs: Vec<RefRun> = (0..n)
+                .map(|e| run_reference(&task, &spec, seed, stream, e, episodes))
+                .collect();
+            // Episode tags are unique, so each transition names the (environment, episode) it came from.
+            let tags: HashSet<u32> = refs
+                .iter()
+                .flat_map(|r| r.tags.iter().map(|t| t.to_bits()))
+                .collect();
+            assert_eq!(tags.len(), n * episodes, "{what}: episode tags collide");
+            for l in 0..c.k {
+                let mut want: HashMap<u32, Vec<RowKey>> = HashMap::new();
+                for r in &refs {
+                    want.extend(by_episode(&r.rec.rows[l]));
+                }
+                let got = by_episode(&rec.rows[l]);
+                let total: usize = refs.iter().map(|r| r.rec.rows[l].len()).sum();
+                assert_eq!(rec.rows[l].len(), total, "{what}, level {l}: count");
+                for (tag, rows) in &want {
+                    assert!(
+                        got.get(tag) == Some(rows),
+                        "{what}, level {l}: an episode's transitions differ from its separate run"
+                    );
+                }
+                assert_eq!(got.len(), want.len(), "{what}, level {l}: episodes");
+            }
+            for (e, r) in refs.iter().enumerate() {
+                let mine: Vec<EpisodeResult> =
+                    results.iter().filter(|x| x.env == e).copied().collect();
+                assert_eq!(mine, r.results, "{what}: env {e} episode results");
+            }
+            // The batch really interleaves environments: several rows per policy query.
+            assert!(
+                rec.log
+                    .iter()
+                    .any(|e| matches!(e, Ev::Act(0, _, m) if *m == n)),
+                "{what}: level 0 never evaluated over the whole batch"
+            );
+            // One batched policy evaluation per level per step, top-down.
+            let mut prev: Option<usize> = None;
+            for ev in &rec.log {
+                if let Ev::Act(l, _, _) = ev {
+                    if let Some(p) = prev {
+                        assert!(
+                            p == 0 || *l < p,
+                            "{what}: level {l} evaluated twice in a step"
+                        );
+                    }
+                    prev = Some(*l);
+                }
+            }
+        }
+    }
+}
+
+// ------------------------------------------------------------------------------------------------------------
+// Rule checks on the coordinator's log alone (n = 1, training)
+// ------------------------------------------------------------------------------------------------------------
+
+/// One coordinator step as seen through [`Levels`]: the policy queries (level, state, goal) and the transitions
+/// stored per level, and whether the episode ended.
+struct StepLog {
+    acts: Vec<(usize, Vec<f32>, Vec<f32>)>,
+    stores: Vec<Vec<Row>>,
+    end: bool,
+}
+
+fn parse_steps(rec: &Rec, k: usize) -> Vec<StepLog> {
+    let mut steps: Vec<StepLog> = Vec::new();
+    let mut after_level0 = true;
+    for ev in &rec.log {
+        match ev {
+            Ev::Act(l, x, n) => {
+                assert_eq!(*n, 1);
+                if after_level0 {
+                    steps.push(StepLog {
+                        acts: Vec::new(),
+                        stores: vec![Vec::new(); k],
+                        end: false,
+                    });
+                }
+                let st = steps.last_mut().unwrap();
+                st.acts.push((*l, x[..SD].to_vec(), x[SD..].to_vec()));
+                after_level0 = *l == 0;
+            }
+            Ev::Store(l, j) => steps.last_mut().unwrap().stores[*l].push(rec.rows[*l][*j].clone()),
+            Ev::EpisodeEnd => steps.last_mut().unwrap().end = true,
+        }
+    }
+    steps
+}
+
+#[derive(Debug, Default)]
+struct RuleCounts {
+    sequences: usize,
+    child_maxed_out: usize,
+    penalties: usize,
+    her: usize,
+}
+
+fn same(a: &[f32], b: &[f32]) -> bool {
+    bits(a) == bits(b)
+}
+
+/// Checks, from the policy queries and stores alone, HAC's storing rules [HAC §1.3–1.6]:
+/// - per step, the levels that choose are `j, …, 0` with `j` the lowest level whose sequence is open;
+/// - each ended attempt stores its action transition `(s_start, ha, r, s′, g, r = 0 ⇔ terminal ⇔ reached)`, the
+///   hindsight action being the child's goal if the child reached it, else `proj_sub(s′)`;
+/// - a penalty `(s_start, subgoal, −H, s′, g, terminal)` only if the child maxed out (`H` attempts, goal not
+///   reached); with `λ = 1` exactly then, with `λ = 0` never;
+/// - a sequence ends exactly when its goal or a higher one is reached, after `H` attempts, or at the budget, and
+///   then stores `min(G, T)·T` hindsight transitions: `min(G, T)` blocks relabelling all `T` transitions with an
+///   achieved goal of the sequence (non-decreasing picks, the last one the final achieved goal);
+/// - per finished sequence of `T` attempts: `T + min(G, T)·T + penalties` transitions in all.
+fn check_rules(task: &Toy, spec: &CoordSpec, c: &Cfg, rec: &Rec) -> RuleCounts {
+    let k = spec.levels.len();
+    let steps = parse_steps(rec, k);
+    let thr = |i: usize| &spec.levels[i].thresholds;
+    let mut counts = RuleCounts::default();
+    let mut goal: Vec<Vec<f32>> = vec![Vec::new(); k];
+    let mut start: Vec<Vec<f32>> = vec![Vec::new(); k];
+    let mut seq: Vec<Vec<Row>> = vec![Vec::new(); k];
+    let mut seq_stored = vec![0usize; k];
+    let mut seq_pen = vec![0usize; k];
+    let mut maxed = vec![false; k];
+    let mut from = k - 1;
+    let mut new_episode = true;
+    let mut ep_steps = 0;
+    for (t, st) in steps.iter().enumerate() {
+        let what = format!("{c:?}, step {t}");
+        if new_episode {
+            from = k - 1;
+            ep_steps = 0;
+        }
+        let levels: Vec<usize> = st.acts.iter().map(|a| a.0).collect();
+        assert_eq!(
+            levels,
+            (0..=from).rev().collect::<Vec<_>>(),
+            "{what}: who chooses"
+        );
+        let s_before = st.acts[0].1.clone();
+        for (l, s, g) in &st.acts {
+            assert!(
+                same(s, &s_before),
+                "{what}: all levels see the current state"
+            );
+            let opens = *l < from || new_episode;
+            if opens {
+                // A new goal (from the parent, or the episode's end goal): a new attempt sequence.
+                assert!(
+                    seq[*l].is_empty(),
+                    "{what}: level {l}'s previous sequence was not finalized"
+                );
+                seq_stored[*l] = 0;
+                seq_pen[*l] = 0;
+                goal[*l] = g.clone();
+            } else {
+                assert!(
+                    same(g, &goal[*l]),
+                    "{what}: level {l}'s goal changed within a sequence"
+                );
+            }
+            start[*l] = s.clone();
+        }
+        ep_steps += 1;
+        let s_after = st.stores[0][0].s2.clone();
+        let reached: Vec<bool> = (0..k)
+            .map(|i| goal_reached(&goal[i], &proj(task, k, i, &s_after), thr(i)))
+            .collect();
+        let maxlay = (0..k)
+            .filter(|&i| reached[i] && (i < k - 1 || c.terminate_on_goal))
+            .max();
+        let budget = ep_steps >= c.max_actions;
+        let mut open_level = None;
+        for i in 0..k {
+            let h = spec.levels[i].horizon;
+            if open_level.is_some() {
+                assert!(
+                    st.stores[i].is_empty(),
+                    "{what}: level {i} stored while its attempt goes on"
+                );
+                continue;
+            }
+            // Level i's attempt ended (level 0 always; above, the child's sequence ended).
+            let rows = &st.stores[i];
+            assert!(
+                !rows.is_empty(),
+                "{what}: level {i}'s ended attempt stored nothing"
+            );
+            let a = &rows[0];
+            assert!(
+                same(&a.s, &start[i]),
+                "{what}: level {i}: s is the attempt's start state"
+            );
+            assert!(
+                same(&a.s2, &s_after),
+                "{what}: level {i}: s′ is the new state"
+            );
+            assert!(
+                same(&a.g, &goal[i]),
+                "{what}: level {i}: g is the level's goal"
+            );
+            assert_eq!(
+                (a.r, a.terminal),
+                (if reached[i] { 0.0 } else { -1.0 }, reached[i]),
+                "{what}: level {i}: reward"
+            );
+            if i > 0 {
+                let want = if reached[i - 1] {
+                    goal[i - 1].clone()
+                } else {
+                    proj(task, k, i - 1, &s_after)
+                };
+                assert!(same(&a.a, &want), "{what}: level {i}: hindsight action");
+            }
+            seq[i].push(a.clone());
+            let n_att = seq[i].len();
+            assert!(n_att <= h, "{what}: level {i}: more than H attempts");
+            let mut p = 1;
+            let child_maxed = i > 0 && maxed[i - 1];
+            counts.child_maxed_out += child_maxed as usize;
+            let penalty = rows.len() > p && rows[p].r == -(h as f32);
+            if penalty {
+                let pr = &rows[p];
+                assert!(
+                    child_maxed,
+                    "{what}: level {i}: penalty though the child did not max out"
+                );
+                assert!(
+                    same(&pr.a, &goal[i - 1]),
+                    "{what}: level {i}: penalty action = the subgoal"
+                );
+                assert!(same(&pr.s, &a.s) && same(&pr.s2, &a.s2) && same(&pr.g, &a.g));
+                assert!(pr.terminal, "{what}: penalty is terminal");
+                p += 1;
+                counts.penalties += 1;
+                seq_pen[i] += 1;
+            }
+            if c.lambda == 0.0 {
+                assert!(!penalty, "{what}: level {i}: penalty with λ = 0");
+            }
+            if c.lambda == 1.0 && i > 0 {
+                assert_eq!(
+                    penalty, child_maxed,
+                    "{what}: level {i}: λ = 1, every subgoal is tested"
+                );
+            }
+            seq_stored[i] += rows.len();
+            let seq_end = maxlay.is_some_and(|m| m >= i) || budget || n_att >= h;
+            if !seq_end {
+                assert_eq!(
+                    rows.len(),
+                    p,
+                    "{what}: level {i}: hindsight goals before the sequence ended"
+                );
+                open_level = Some(i);
+                continue;
+            }
+            maxed[i] = n_att >= h && !reached[i];
+            // Hindsight-goal transitions.
+            let tt = n_att;
+            let m = c.her_goals.min(tt);
+            assert_eq!(
+                rows.len() - p,
+                m * tt,
+                "{what}: level {i}: min(G, T)·T hindsight transitions"
+            );
+            let her = &rows[p..];
+            let mut prev = 0;
+            for b in 0..m {
+                let blk = &her[b * tt..(b + 1) * tt];
+                let g2 = &blk[0].g;
+                for (x, y) in blk.iter().zip(&seq[i]) {
+                    assert!(same(&x.s, &y.s) && same(&x.a, &y.a) && same(&x.s2, &y.s2));
+                    assert!(same(&x.g, g2), "{what}: level {i}: one goal per block");
+                    let hit = goal_reached(g2, &proj(task, k, i, &y.s2), thr(i));
+                    assert_eq!((x.r, x.terminal), (if hit { 0.0 } else { -1.0 }, hit));
+                }
+                let j = (prev..tt)
+                    .find(|&j| same(&proj(task, k, i, &seq[i][j].s2), g2))
+                    .unwrap_or_else(|| {
+                        panic!("{what}: level {i}: a hindsight goal not achieved in order")
+                    });
+                prev = j;
+            }
+            let last = proj(task, k, i, &seq[i][tt - 1].s2);
+            assert!(
+                same(&her[(m - 1) * tt].g, &last),
+                "{what}: level {i}: the last goal is the final one"
+            );
+            assert_eq!(
+                seq_stored[i],
+                tt + m * tt + seq_pen[i],
+                "{what}: level {i}: sequence size"
+            );
+            counts.sequences += 1;
+            counts.her += m * tt;
+            seq[i].clear();
+        }
+        match open_level {
+            Some(j) => {
+                assert!(
+                    !st.end,
+                    "{what}: the episode ended with level {j}'s sequence open"
+                );
+                from = j;
+                new_episode = false;
+            }
+            None => {
+                assert!(
+                    st.end,
+                    "{what}: every sequence ended but the episode did not"
+                );
+                new_episode = true;
+            }
+        }
+    }
+    assert!(new_episode, "the run ends at an episode end");
+    counts
+}
+
+fn rule_run(c: &Cfg, seed: u64, episodes: usize) -> RuleCounts {
+    let task = toy(c.max_actions, c.terminate_on_goal);
+    let spec = coord_spec(&task, c, true);
+    let (rec, results) = run_iter(&task, &spec, 1, seed, 0, episodes);
+    assert_eq!(results.len(), episodes);
+    check_rules(&task, &spec, c, &rec)
+}
+
+#[test]
+fn penalties_only_when_tested_and_maxed_out() {
+    for base in [cfg(2, 5, 30), cfg(3, 3, 30), cfg(3, 4, 30)] {
+        let mut never = 0;
+        let mut always = (0, 0);
+        for seed in SEEDS {
+            let off = rule_run(
+                &Cfg {
+                    lambda: 0.0,
+                    ..base
+                },
+                seed,
+                15,
+            );
+            assert_eq!(off.penalties, 0);
+            never += off.child_maxed_out;
+            let on = rule_run(
+                &Cfg {
+                    lambda: 1.0,
+                    ..base
+                },
+                seed,
+                15,
+            );
+            assert_eq!(
+                on.penalties, on.child_maxed_out,
+                "λ = 1: a penalty per maxed-out child"
+            );
+            always.0 += on.penalties;
+            always.1 += on.sequences;
+        }
+        assert!(
+            never > 0,
+            "{base:?}: λ = 0 runs had no maxed-out child to not penalise"
+        );
+        assert!(always.0 > 0, "{base:?}: λ = 1 runs gave no penalty");
+    }
+}
+
+#[test]
+fn stored_counts_per_sequence_follow_the_rules() {
+    let mut seqs = 0;
+    let mut pens = 0;
+    for c in configs() {
+        for seed in SEEDS {
+            let r = rule_run(&c, seed, 12);
+            seqs += r.sequences;
+            pens += r.penalties;
+            assert!(r.her > 0);
+        }
+    }
+    assert!(
+        seqs > 1000 && pens > 0,
+        "{seqs} sequences, {pens} penalties"
+    );
+}

@@ -1,0 +1,120 @@
+//! Throughput benchmarks behind `hacesak bench`: training actions per second with its breakdown, the cost of
+//! a batched policy call, and replay memory per transition.
+
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::config::RunConfig;
+use crate::run::{RunError, Trainer};
+
+/// One training measurement.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainBench {
+    /// Task.
+    pub env: String,
+    /// Environments advanced together.
+    pub envs: usize,
+    /// Training episodes run.
+    pub episodes: usize,
+    /// Primitive steps taken.
+    pub steps: u64,
+    /// Primitive actions per second, learning included.
+    pub actions_per_s: f64,
+    /// Share of time stepping environments.
+    pub env_share: f64,
+    /// Share of time in batched policy inference.
+    pub policy_share: f64,
+    /// Share of time in level updates.
+    pub update_share: f64,
+    /// Share of time in everything else (the coordinator's bookkeeping).
+    pub bookkeeping_share: f64,
+    /// Bookkeeping as a share of the time per step excluding updates.
+    pub bookkeeping_share_of_step: f64,
+}
+
+/// Trains `episodes` episodes (no evaluation, nothing written) with `cfg` and times each phase.
+pub fn train_throughput(cfg: &RunConfig, episodes: usize) -> Result<TrainBench, RunError> {
+    let mut c = cfg.clone();
+    c.train.episodes = episodes.max(1);
+    let mut t = Trainer::detached(c.clone())?;
+    let start = Instant::now();
+    t.run(false, &mut |_| {})?;
+    let total = start.elapsed().as_secs_f64().max(1e-9);
+    let tm = t.coordinator().timing;
+    let learn = t.learn_s;
+    let book = (total - tm.env - tm.policy - learn).max(0.0);
+    Ok(TrainBench {
+        env: c.env.clone(),
+        envs: c.train.envs,
+        episodes: t.train_episodes(),
+        steps: t.env_steps(),
+        actions_per_s: t.env_steps() as f64 / total,
+        env_share: tm.env / total,
+        policy_share: tm.policy / total,
+        update_share: learn / total,
+        bookkeeping_share: book / total,
+        bookkeeping_share_of_step: book / (total - learn).max(1e-9),
+    })
+}
+
+/// Cost of level 0's policy: one call on a batch of 64 rows against 8 calls on one row (µs each, medians
+/// of `reps`).
+#[derive(Debug, Clone, Serialize)]
+pub struct PolicyBench {
+    /// One batched call for 64 environments, µs.
+    pub batched_64_us: f64,
+    /// One call for one environment, µs.
+    pub single_us: f64,
+    /// `batched_64 / (8 × single)`: below 1 means one batched call for 64 is cheaper than 8 single calls.
+    pub ratio_64_vs_8_singles: f64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// Measures [`PolicyBench`] on the networks `cfg` builds.
+pub fn policy_cost(cfg: &RunConfig, reps: usize) -> Result<PolicyBench, RunError> {
+    let mut t = Trainer::detached(cfg.clone())?;
+    let agent = t.agent_mut();
+    let nets = &agent.levels[0].nets;
+    let w = nets.spec().state + nets.spec().goal;
+    let input: Vec<f32> = (0..64 * w).map(|i| ((i % 7) as f32) * 0.1).collect();
+    let mut out = Vec::new();
+    let time = |n: usize, out: &mut Vec<f32>| {
+        let t0 = Instant::now();
+        nets.act(&input[..n * w], n, out);
+        t0.elapsed().as_secs_f64() * 1e6
+    };
+    for _ in 0..20 {
+        time(64, &mut out);
+        time(1, &mut out);
+    }
+    let b = median((0..reps).map(|_| time(64, &mut out)).collect());
+    let s = median((0..reps).map(|_| time(1, &mut out)).collect());
+    Ok(PolicyBench {
+        batched_64_us: b,
+        single_us: s,
+        ratio_64_vs_8_singles: b / (8.0 * s),
+    })
+}
+
+/// Replay storage per level: `(capacity, bytes per transition, raw payload bytes per transition)`.
+pub fn replay_memory(cfg: &RunConfig) -> Result<Vec<(usize, usize, usize)>, RunError> {
+    let mut t = Trainer::detached(cfg.clone())?;
+    Ok(t.agent_mut()
+        .levels
+        .iter()
+        .map(|l| {
+            let d = l.buffer.dims();
+            let raw = (2 * d.state + d.action + d.goal + 2) * 4;
+            (
+                l.buffer.capacity(),
+                l.buffer.storage_bytes() / l.buffer.capacity(),
+                raw,
+            )
+        })
+        .collect())
+}

@@ -1,0 +1,184 @@
+//! Checkpoint files: one self-checking binary file per run, replaced atomically.
+//!
+//! Layout: the magic `HACESAK\x01`, a little-endian `u64` header length, a JSON header ([`Header`]: counters,
+//! random streams, section lengths), the sections (per level: actor, critic, their Adam states, the replay
+//! buffer's rows), and a CRC-32 of everything before it. A truncated or altered file fails the length or CRC
+//! check and is reported as corrupt; nothing is loaded from it.
+
+use std::io::Write;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use hacesak_env::Rng;
+
+const MAGIC: &[u8; 8] = b"HACESAK\x01";
+
+/// Errors reading or writing checkpoints and other run files.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    /// The file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The file is not a valid checkpoint.
+    #[error("{path}: corrupt checkpoint ({msg})")]
+    Corrupt {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        msg: String,
+    },
+}
+
+/// Counters and random streams of a run at a checkpoint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    /// Training episodes finished.
+    pub train_episodes: usize,
+    /// Primitive environment steps in training.
+    pub env_steps: u64,
+    /// Seconds of training so far.
+    pub wall_s: f64,
+    /// Training episodes at which the next evaluation is due.
+    pub next_eval: usize,
+    /// Successful training episodes since the last evaluation, and all since then.
+    pub train_window: (usize, usize),
+    /// Mini-agent streams of the training coordinator.
+    pub agent_rngs: Vec<Rng>,
+    /// Training environments' streams.
+    pub env_rngs: Vec<Rng>,
+    /// Levels' minibatch streams.
+    pub level_rngs: Vec<Rng>,
+    /// Section lengths in bytes, in order.
+    pub sections: Vec<u64>,
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed and synced, then renamed.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
+    let io = |source| CheckpointError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let tmp = path.with_extension(format!(
+        "{}.tmp",
+        path.extension().and_then(|e| e.to_str()).unwrap_or("")
+    ));
+    let mut f = std::fs::File::create(&tmp).map_err(io)?;
+    f.write_all(bytes).map_err(io)?;
+    f.sync_all().map_err(io)?;
+    drop(f);
+    std::fs::rename(&tmp, path).map_err(io)?;
+    if let Some(dir) = path.parent()
+        && let Ok(d) = std::fs::File::open(dir)
+    {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+/// Encodes a checkpoint.
+pub fn encode(mut header: Header, sections: &[Vec<u8>]) -> Vec<u8> {
+    header.sections = sections.iter().map(|s| s.len() as u64).collect();
+    let json = serde_json::to_vec(&header).unwrap_or_default();
+    let mut out =
+        Vec::with_capacity(16 + json.len() + sections.iter().map(Vec::len).sum::<usize>() + 4);
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&(json.len() as u64).to_le_bytes());
+    out.extend_from_slice(&json);
+    for s in sections {
+        out.extend_from_slice(s);
+    }
+    let crc = crc32fast::hash(&out);
+    out.extend_from_slice(&crc.to_le_bytes());
+    out
+}
+
+/// Decodes and verifies a checkpoint.
+pub fn decode(path: &Path, bytes: &[u8]) -> Result<(Header, Vec<Vec<u8>>), CheckpointError> {
+    let bad = |msg: &str| CheckpointError::Corrupt {
+        path: path.display().to_string(),
+        msg: msg.into(),
+    };
+    if bytes.len() < 20 || &bytes[..8] != MAGIC {
+        return Err(bad("not a hacesak checkpoint"));
+    }
+    let (body, crc) = bytes.split_at(bytes.len() - 4);
+    if crc32fast::hash(body) != u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]) {
+        return Err(bad("checksum mismatch: the file is truncated or damaged"));
+    }
+    let hlen =
+        u64::from_le_bytes(body[8..16].try_into().map_err(|_| bad("short header"))?) as usize;
+    if 16 + hlen > body.len() {
+        return Err(bad("header length beyond the end of the file"));
+    }
+    let header: Header =
+        serde_json::from_slice(&body[16..16 + hlen]).map_err(|e| bad(&format!("header: {e}")))?;
+    let mut pos = 16 + hlen;
+    let mut sections = Vec::with_capacity(header.sections.len());
+    for &len in &header.sections {
+        let end = pos
+            .checked_add(len as usize)
+            .filter(|&e| e <= body.len())
+            .ok_or_else(|| bad("section beyond the end"))?;
+        sections.push(body[pos..end].to_vec());
+        pos = end;
+    }
+    if pos != body.len() {
+        return Err(bad("trailing bytes after the last section"));
+    }
+    Ok((header, sections))
+}
+
+/// Reads and verifies a checkpoint file.
+pub fn read(path: &Path) -> Result<(Header, Vec<Vec<u8>>), CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    decode(path, &bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hacesak_env::make_rng;
+
+    fn header() -> Header {
+        Header {
+            train_episodes: 3,
+            env_steps: 99,
+            wall_s: 1.5,
+            next_eval: 10,
+            train_window: (1, 3),
+            agent_rngs: vec![make_rng(1, 2, 3)],
+            env_rngs: vec![make_rng(4, 5, 6)],
+            level_rngs: vec![],
+            sections: vec![],
+        }
+    }
+
+    #[test]
+    fn round_trips_and_detects_damage() {
+        let secs = vec![vec![1u8, 2, 3], vec![], vec![9; 100]];
+        let bytes = encode(header(), &secs);
+        let p = Path::new("x.bin");
+        let (h, s) = decode(p, &bytes).unwrap();
+        assert_eq!(s, secs);
+        assert_eq!(h.agent_rngs, header().agent_rngs);
+        assert!(
+            decode(p, &bytes[..bytes.len() - 1])
+                .unwrap_err()
+                .to_string()
+                .contains("corrupt")
+        );
+        let mut flipped = bytes.clone();
+        flipped[30] ^= 1;
+        assert!(decode(p, &flipped).is_err());
+        assert!(decode(p, b"garbage garbage garbage").is_err());
+    }
+}

@@ -1,0 +1,409 @@
+//! The run configuration: one typed TOML schema with defaults and per-task presets.
+//!
+//! Resolution order (later wins): built-in defaults → the task's preset for its level count [HAC §1.11] → the
+//! `--config` file → command-line flags → `--set key=value` overrides. Every key the user gives must exist in
+//! the schema (unknown keys are rejected, naming the key); every value is range-checked, naming the key. The
+//! resolved configuration is written as `config.toml` in the run folder and is enough to reproduce the run.
+
+use serde::{Deserialize, Serialize};
+use toml::{Table, Value};
+
+use hacesak_hac::HacConfig;
+
+use crate::variants::{self, Variant};
+
+/// A configuration error, naming the key at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// A key not in the schema.
+    #[error("unknown config key `{0}`")]
+    UnknownKey(String),
+    /// A value of the wrong type or outside its range.
+    #[error("invalid value for `{key}`: {msg}")]
+    Invalid {
+        /// Dotted key.
+        key: String,
+        /// What is wrong.
+        msg: String,
+    },
+    /// A `--set` that is not `key=value`.
+    #[error("`--set {0}`: expected key=value")]
+    BadSet(String),
+    /// The TOML could not be parsed.
+    #[error("config {origin}: {msg}")]
+    Parse {
+        /// Where it came from.
+        origin: String,
+        /// The parser's message.
+        msg: String,
+    },
+}
+
+fn invalid(key: &str, msg: impl Into<String>) -> ConfigError {
+    ConfigError::Invalid {
+        key: key.into(),
+        msg: msg.into(),
+    }
+}
+
+/// Training-loop settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Training episodes in all.
+    pub episodes: usize,
+    /// Environments advanced together.
+    pub envs: usize,
+    /// Threads stepping environments (tasks whose steps are expensive) and updating levels.
+    pub threads: usize,
+    /// Update the levels in parallel (one thread each; results do not change).
+    pub parallel_levels: bool,
+    /// Evaluate every this many training episodes.
+    pub eval_every: usize,
+    /// Greedy episodes per evaluation.
+    pub eval_episodes: usize,
+    /// Environments advanced together in evaluation.
+    pub eval_envs: usize,
+    /// Checkpoint every this many training episodes (0: only at the end).
+    pub checkpoint_every: usize,
+}
+
+/// The whole configuration of a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunConfig {
+    /// Task name (`hacesak envs`).
+    pub env: String,
+    /// Variant name (`hacesak variants`).
+    pub variant: String,
+    /// Seed of every random stream.
+    pub seed: u64,
+    /// Number of levels (the variant's by default).
+    pub levels: usize,
+    /// Training loop.
+    pub train: TrainConfig,
+    /// Algorithm hyperparameters.
+    pub hac: HacConfig,
+}
+
+/// Per-task hyperparameters [HAC §1.11] and budgets.
+pub fn preset(env: &str, levels: usize) -> (HacConfig, TrainConfig) {
+    let mut h = HacConfig::default();
+    let mut t = TrainConfig {
+        episodes: 500,
+        envs: 1,
+        threads: 1,
+        parallel_levels: false,
+        eval_every: 50,
+        eval_episodes: 100,
+        eval_envs: 100,
+        checkpoint_every: 50,
+    };
+    match env {
+        "pendulum" => {
+            h.horizon = match levels {
+                3 => 10,
+                4 => 6,
+                _ => 32,
+            };
+            h.atomic_noise = 0.1;
+            h.subgoal_noise = 0.1;
+            h.random_action = 0.2;
+            h.her_goals = 3;
+            h.episodes_to_store = 200;
+            t.episodes = 400;
+        }
+        "point-four-rooms" => {
+            h.horizon = match levels {
+                3 => 5,
+                4 => 4,
+                _ => 10,
+            };
+            h.atomic_noise = 0.2;
+            h.subgoal_noise = 0.1;
+            h.random_action = 0.2;
+            h.her_goals = 3;
+            h.episodes_to_store = 500;
+            t.episodes = 300;
+            t.eval_every = 25;
+            t.checkpoint_every = 25;
+        }
+        _ => {}
+    }
+    h.levels = levels;
+    (h, t)
+}
+
+/// Recursively merges `over` into `base`, rejecting keys `base` does not have.
+fn merge(base: &mut Table, over: &Table, prefix: &str) -> Result<(), ConfigError> {
+    for (k, v) in over {
+        let key = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match (base.get_mut(k), v) {
+            (None, _) => return Err(ConfigError::UnknownKey(key)),
+            (Some(Value::Table(b)), Value::Table(o)) => merge(b, o, &key)?,
+            (Some(Value::Table(_)), _) => {
+                return Err(invalid(&key, "expected a table of settings"));
+            }
+            (Some(slot), v) => {
+                // Integers are accepted where floats are expected (`--set hac.gamma=1`).
+                *slot = match (&*slot, v) {
+                    (Value::Float(_), Value::Integer(i)) => Value::Float(*i as f64),
+                    _ => v.clone(),
+                };
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Parses one `key=value`; the value is read as TOML, or as a plain string if that fails.
+pub fn parse_set(s: &str) -> Result<(Vec<String>, Value), ConfigError> {
+    let (k, v) = s
+        .split_once('=')
+        .ok_or_else(|| ConfigError::BadSet(s.into()))?;
+    let k = k.trim();
+    if k.is_empty() {
+        return Err(ConfigError::BadSet(s.into()));
+    }
+    let v = v.trim();
+    let value = match format!("x = {v}").parse::<Table>() {
+        Ok(mut t) => t.remove("x").unwrap_or(Value::String(v.into())),
+        Err(_) => Value::String(v.into()),
+    };
+    Ok((k.split('.').map(str::to_string).collect(), value))
+}
+
+fn insert_path(t: &mut Table, path: &[String], v: Value) {
+    if path.len() == 1 {
+        t.insert(path[0].clone(), v);
+        return;
+    }
+    let sub = t
+        .entry(path[0].clone())
+        .or_insert_with(|| Value::Table(Table::new()));
+    if !sub.is_table() {
+        *sub = Value::Table(Table::new());
+    }
+    if let Value::Table(s) = sub {
+        insert_path(s, &path[1..], v);
+    }
+}
+
+/// What the user gave: a config file's text (if any), flag values and `--set` strings.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    /// Text of a `--config` file and its name.
+    pub file: Option<(String, String)>,
+    /// Flags, as dotted keys and values (applied after the file).
+    pub flags: Vec<(String, Value)>,
+    /// `--set key=value` strings (applied last).
+    pub sets: Vec<String>,
+}
+
+impl RunConfig {
+    /// Resolves defaults, preset, file, flags and sets into a validated configuration.
+    pub fn resolve(o: &Overrides) -> Result<Self, ConfigError> {
+        let mut user = Table::new();
+        if let Some((origin, text)) = &o.file {
+            user = text.parse::<Table>().map_err(|e| ConfigError::Parse {
+                origin: origin.clone(),
+                msg: e.to_string(),
+            })?;
+        }
+        for (k, v) in &o.flags {
+            insert_path(
+                &mut user,
+                &k.split('.').map(str::to_string).collect::<Vec<_>>(),
+                v.clone(),
+            );
+        }
+        for s in &o.sets {
+            let (path, v) = parse_set(s)?;
+            insert_path(&mut user, &path, v);
+        }
+        let get_str = |k: &str, d: &str| -> Result<String, ConfigError> {
+            match user.get(k) {
+                None => Ok(d.to_string()),
+                Some(Value::String(s)) => Ok(s.clone()),
+                Some(v) => Err(invalid(k, format!("expected a string, got {v}"))),
+            }
+        };
+        let env = get_str("env", "point-four-rooms")?;
+        let variant_name = get_str("variant", "hac-2l")?;
+        let variant: &Variant = variants::find(&variant_name).ok_or_else(|| {
+            invalid(
+                "variant",
+                format!(
+                    "unknown variant `{variant_name}`; known: {}",
+                    variants::names().join(", ")
+                ),
+            )
+        })?;
+        let levels = match user.get("levels") {
+            None => variant.levels,
+            Some(Value::Integer(l)) if (1..=4).contains(l) => *l as usize,
+            Some(v) => return Err(invalid("levels", format!("{v} is not an integer in 1..=4"))),
+        };
+        if hacesak_envs::make(&env).is_err() {
+            let names: Vec<_> = hacesak_envs::list().iter().map(|(n, _)| *n).collect();
+            return Err(invalid(
+                "env",
+                format!("unknown task `{env}`; known: {}", names.join(", ")),
+            ));
+        }
+        let (hac, train) = preset(&env, levels);
+        let base = RunConfig {
+            env,
+            variant: variant_name,
+            seed: 0,
+            levels,
+            train,
+            hac,
+        };
+        let mut table = Table::try_from(&base).map_err(|e| invalid("", e.to_string()))?;
+        merge(&mut table, &user, "")?;
+        let text = toml::to_string(&table).map_err(|e| invalid("", e.to_string()))?;
+        let mut cfg: RunConfig = toml::from_str(&text).map_err(|e| {
+            // serde's message names the field; point at the section too.
+            ConfigError::Parse {
+                origin: "value".into(),
+                msg: e.message().to_string(),
+            }
+        })?;
+        cfg.hac.levels = cfg.levels;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Range checks of every value, naming the key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let t = &self.train;
+        for (k, v) in [
+            ("train.episodes", t.episodes),
+            ("train.envs", t.envs),
+            ("train.threads", t.threads),
+            ("train.eval_every", t.eval_every),
+            ("train.eval_episodes", t.eval_episodes),
+            ("train.eval_envs", t.eval_envs),
+        ] {
+            if v == 0 {
+                return Err(invalid(k, "must be at least 1"));
+            }
+        }
+        if t.envs > 65_536 {
+            return Err(invalid(
+                "train.envs",
+                format!("{} is more than 65536", t.envs),
+            ));
+        }
+        self.hac
+            .validate("hac")
+            .map_err(|e| invalid(&e.key, e.msg))?;
+        Ok(())
+    }
+
+    /// The configuration as TOML text (what `config.toml` holds).
+    pub fn to_toml(&self) -> String {
+        let mut s = String::from(
+            "# hacesak run configuration (resolved; pass it back with --config to repeat the run)\n",
+        );
+        s.push_str(&toml::to_string(self).unwrap_or_default());
+        s
+    }
+
+    /// Reads a resolved configuration written by [`RunConfig::to_toml`].
+    pub fn from_toml(origin: &str, text: &str) -> Result<Self, ConfigError> {
+        let mut cfg: RunConfig = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            origin: origin.into(),
+            msg: e.message().to_string(),
+        })?;
+        cfg.hac.levels = cfg.levels;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sets(s: &[&str]) -> Overrides {
+        Overrides {
+            sets: s.iter().map(|x| x.to_string()).collect(),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn defaults_resolve_to_the_task_preset() {
+        let c = RunConfig::resolve(&sets(&["env=pendulum"])).unwrap();
+        assert_eq!(
+            (c.levels, c.hac.horizon, c.hac.episodes_to_store),
+            (2, 32, 200)
+        );
+        let c = RunConfig::resolve(&sets(&["env=pendulum", "variant=hac-3l"])).unwrap();
+        assert_eq!((c.levels, c.hac.horizon), (3, 10));
+    }
+
+    #[test]
+    fn sets_override_and_round_trip() {
+        let c = RunConfig::resolve(&sets(&[
+            "hac.horizon=7",
+            "train.envs=4",
+            "hac.gamma=1",
+            "seed=9",
+        ]))
+        .unwrap();
+        assert_eq!(
+            (c.hac.horizon, c.train.envs, c.hac.gamma, c.seed),
+            (7, 4, 1.0, 9)
+        );
+        assert_eq!(RunConfig::from_toml("x", &c.to_toml()).unwrap(), c);
+    }
+
+    #[test]
+    fn unknown_keys_and_bad_values_name_the_key() {
+        let e = RunConfig::resolve(&sets(&["hac.horizn=3"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`hac.horizn`"), "{e}");
+        let e = RunConfig::resolve(&sets(&["bogus=1"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`bogus`"), "{e}");
+        let e = RunConfig::resolve(&sets(&["hac.horizon=0"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`hac.horizon`"), "{e}");
+        let e = RunConfig::resolve(&sets(&["hac.horizon=-3"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("horizon"), "{e}");
+        let e = RunConfig::resolve(&sets(&["train.envs=0"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`train.envs`"), "{e}");
+        let e = RunConfig::resolve(&sets(&["env=nope"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unknown task `nope`"), "{e}");
+        let e = RunConfig::resolve(&sets(&["variant=nope"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unknown variant `nope`"), "{e}");
+        let e = RunConfig::resolve(&sets(&["noequals"]))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("key=value"), "{e}");
+        let file = Overrides {
+            file: Some(("f.toml".into(), "[train]\nepisodez = 3\n".into())),
+            ..Default::default()
+        };
+        let e = RunConfig::resolve(&file).unwrap_err().to_string();
+        assert!(e.contains("`train.episodez`"), "{e}");
+    }
+}

@@ -1,0 +1,698 @@
+//! One run: train with periodic greedy evaluation, write metrics, summary and checkpoints; resume; evaluate a
+//! saved run.
+//!
+//! A run folder holds `config.toml` (resolved), `metrics.csv` (one row per evaluation), `summary.json` and
+//! `checkpoint.bin`. Every file is replaced atomically ([`write_atomic`]), so a run killed at any moment leaves
+//! the last complete version of each. Resuming restores networks, optimiser state, replay buffers, random
+//! streams and counters from `checkpoint.bin`; episodes in flight at the checkpoint are restarted (with one
+//! environment a checkpoint falls between episodes, so the resumed run is identical to an uninterrupted one).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use hacesak_env::{BatchEnv, EnvError, Task};
+use hacesak_hac::nets::NetError;
+use hacesak_hac::{Agent, EpisodeResult, IterHac, coord_spec};
+
+use crate::checkpoint::{self, CheckpointError, Header, write_atomic};
+use crate::config::{ConfigError, RunConfig};
+
+/// Random stream of training environments.
+pub const STREAM_ENV_TRAIN: u64 = 1;
+/// Random stream of evaluation environments (the same episodes at every evaluation).
+pub const STREAM_ENV_EVAL: u64 = 2;
+/// Mini-agent stream offset of evaluation coordinators.
+pub const STREAM_AGENT_EVAL: u64 = 100;
+
+/// Errors of a run.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// Bad configuration.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Bad task parameters.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// Checkpoint or file problem.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// Learning failed (e.g. a NaN loss).
+    #[error(transparent)]
+    Net(#[from] NetError),
+    /// A run folder problem.
+    #[error("{0}")]
+    Folder(String),
+}
+
+/// Results of one greedy evaluation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct EvalResult {
+    /// Share of episodes reaching the end goal at some step (HAC's test).
+    pub success_hac: f64,
+    /// Share of episodes ending within L2 distance 0.5 of the goal (the report's test).
+    pub success_final_l2: f64,
+    /// Mean return (primitive steps at −1 until the end goal is reached).
+    pub mean_return: f64,
+    /// Mean episode length.
+    pub mean_steps: f64,
+}
+
+/// Per-level statistics in a metrics row.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct LevelRow {
+    /// Mean critic loss of the updates since the last row.
+    pub critic_loss: f32,
+    /// Mean actor loss (−mean Q of the policy's actions).
+    pub actor_loss: f32,
+    /// Mean Q of the sampled transitions.
+    pub mean_q: f32,
+    /// Transitions stored.
+    pub buffer: usize,
+}
+
+/// One row of `metrics.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MetricsRow {
+    /// Training episodes finished.
+    pub train_episodes: usize,
+    /// Primitive environment steps in training.
+    pub env_steps: u64,
+    /// Seconds of training so far (evaluation excluded).
+    pub wall_s: f64,
+    /// The evaluation.
+    pub eval: EvalResult,
+    /// Success rate of the training episodes since the last row.
+    pub train_success: f64,
+    /// Per-level statistics, bottom first.
+    pub levels: Vec<LevelRow>,
+}
+
+impl MetricsRow {
+    /// The CSV header for `k` levels.
+    pub fn csv_header(k: usize) -> String {
+        let mut h = String::from(
+            "train_episodes,env_steps,wall_s,success_hac,success_final_l2,mean_return,mean_steps,train_success",
+        );
+        for i in 0..k {
+            h.push_str(&format!(
+                ",critic_loss_{i},actor_loss_{i},mean_q_{i},buffer_{i}"
+            ));
+        }
+        h
+    }
+
+    /// The row as CSV.
+    pub fn csv(&self) -> String {
+        let e = &self.eval;
+        let mut s = format!(
+            "{},{},{:.3},{:.4},{:.4},{:.3},{:.3},{:.4}",
+            self.train_episodes,
+            self.env_steps,
+            self.wall_s,
+            e.success_hac,
+            e.success_final_l2,
+            e.mean_return,
+            e.mean_steps,
+            self.train_success
+        );
+        for l in &self.levels {
+            s.push_str(&format!(
+                ",{:.6},{:.6},{:.6},{}",
+                l.critic_loss, l.actor_loss, l.mean_q, l.buffer
+            ));
+        }
+        s
+    }
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Task.
+    pub env: String,
+    /// Variant.
+    pub variant: String,
+    /// Seed.
+    pub seed: u64,
+    /// Levels.
+    pub levels: usize,
+    /// Training episodes finished.
+    pub train_episodes: usize,
+    /// Primitive steps in training.
+    pub env_steps: u64,
+    /// Seconds of training (evaluation excluded).
+    pub wall_s: f64,
+    /// Last evaluation's HAC success.
+    pub final_success_hac: f64,
+    /// Last evaluation's final-L2 success.
+    pub final_success_final_l2: f64,
+    /// Training primitive actions per second, learning included.
+    pub actions_per_s: f64,
+    /// Whether the budget was used up.
+    pub finished: bool,
+}
+
+/// Progress events for the command line.
+#[derive(Debug, Clone)]
+pub enum Event<'a> {
+    /// Training episodes finished so far.
+    Episodes {
+        /// Finished.
+        done: usize,
+        /// Budget.
+        total: usize,
+        /// Training actions per second so far.
+        actions_per_s: f64,
+    },
+    /// An evaluation row was written.
+    Eval(&'a MetricsRow),
+}
+
+/// Runs greedy evaluation episodes of `agent` on `task`: `episodes` episodes, `envs` at a time, the same
+/// episodes (starts and goals) every call for a given seed.
+pub fn evaluate(
+    agent: &mut Agent,
+    task: &Arc<dyn Task>,
+    cfg: &RunConfig,
+    episodes: usize,
+) -> Result<EvalResult, RunError> {
+    let m = cfg.train.eval_envs.min(episodes).max(1);
+    let mut batch = BatchEnv::new(
+        task.clone(),
+        m,
+        cfg.seed,
+        STREAM_ENV_EVAL,
+        cfg.train.threads,
+    )?;
+    let spec = coord_spec(&cfg.hac, task.spec(), false);
+    let mut coord = IterHac::new(spec, &batch, cfg.seed, STREAM_AGENT_EVAL);
+    let (mut started, mut results) = (0usize, Vec::with_capacity(episodes));
+    let mut done = Vec::new();
+    while results.len() < episodes {
+        for e in 0..m {
+            if coord.is_active(e) && coord.needs_reset(e) {
+                if started < episodes {
+                    started += 1;
+                } else {
+                    coord.set_active(e, false);
+                }
+            }
+        }
+        done.clear();
+        coord.step(&mut batch, agent, &mut done);
+        results.extend(done.iter().copied());
+    }
+    Ok(summarise(&results))
+}
+
+fn summarise(r: &[EpisodeResult]) -> EvalResult {
+    let n = r.len().max(1) as f64;
+    EvalResult {
+        success_hac: r.iter().filter(|e| e.success_hac).count() as f64 / n,
+        success_final_l2: r.iter().filter(|e| e.success_final_l2).count() as f64 / n,
+        mean_return: r.iter().map(|e| e.ret as f64).sum::<f64>() / n,
+        mean_steps: r.iter().map(|e| e.steps as f64).sum::<f64>() / n,
+    }
+}
+
+/// Names a new run folder `runs/{env}__{variant}__{seed}__{UTC time}`.
+pub fn default_run_dir(root: &Path, cfg: &RunConfig) -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
+    root.join(format!(
+        "{}__{}__{}__{}",
+        cfg.env,
+        cfg.variant,
+        cfg.seed,
+        utc_stamp(secs)
+    ))
+}
+
+/// `YYYYmmddTHHMMSS` for a Unix time (UTC).
+pub fn utc_stamp(secs: u64) -> String {
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    // Civil-from-days (H. Hinnant).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}{m:02}{d:02}T{:02}{:02}{:02}",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+/// A training run in progress.
+pub struct Trainer {
+    cfg: RunConfig,
+    dir: PathBuf,
+    task: Arc<dyn Task>,
+    agent: Agent,
+    batch: BatchEnv,
+    coord: IterHac,
+    rows: Vec<MetricsRow>,
+    train_episodes: usize,
+    started: usize,
+    env_steps: u64,
+    wall_s: f64,
+    next_eval: usize,
+    next_ckpt: usize,
+    window: (usize, usize),
+    /// Seconds spent in level updates (for `bench`).
+    pub learn_s: f64,
+}
+
+fn folder_err(dir: &Path, what: &str, e: impl std::fmt::Display) -> RunError {
+    RunError::Folder(format!("{}: {what}: {e}", dir.display()))
+}
+
+impl Trainer {
+    fn build(cfg: RunConfig, dir: PathBuf) -> Result<Self, RunError> {
+        cfg.validate()?;
+        let task = hacesak_envs::make(&cfg.env)?;
+        let agent = Agent::new(&cfg.hac, task.spec(), cfg.seed);
+        let batch = BatchEnv::new(
+            task.clone(),
+            cfg.train.envs,
+            cfg.seed,
+            STREAM_ENV_TRAIN,
+            cfg.train.threads,
+        )?;
+        let coord = IterHac::new(coord_spec(&cfg.hac, task.spec(), true), &batch, cfg.seed, 0);
+        Ok(Self {
+            next_eval: 0,
+            next_ckpt: cfg.train.checkpoint_every.max(1),
+            cfg,
+            dir,
+            task,
+            agent,
+            batch,
+            coord,
+            rows: Vec::new(),
+            train_episodes: 0,
+            started: 0,
+            env_steps: 0,
+            wall_s: 0.0,
+            window: (0, 0),
+            learn_s: 0.0,
+        })
+    }
+
+    /// Creates a new run folder (it must not exist or be empty) and writes `config.toml`. Everything that can
+    /// be checked is checked before the folder is made, so bad input leaves nothing behind.
+    pub fn create(cfg: RunConfig, dir: PathBuf) -> Result<Self, RunError> {
+        let t = Self::build(cfg, dir)?;
+        if t.dir.exists()
+            && std::fs::read_dir(&t.dir)
+                .map(|mut d| d.next().is_some())
+                .unwrap_or(true)
+        {
+            return Err(RunError::Folder(format!(
+                "{} already exists and is not empty (use --resume to continue a run)",
+                t.dir.display()
+            )));
+        }
+        std::fs::create_dir_all(&t.dir).map_err(|e| folder_err(&t.dir, "cannot create", e))?;
+        write_atomic(&t.dir.join("config.toml"), t.cfg.to_toml().as_bytes())?;
+        Ok(t)
+    }
+
+    /// A trainer that does not write anything (benchmarks).
+    pub fn detached(cfg: RunConfig) -> Result<Self, RunError> {
+        Self::build(cfg, PathBuf::new())
+    }
+
+    /// Opens a run folder and restores its last checkpoint; `episodes` raises the budget if given.
+    pub fn resume(dir: PathBuf, episodes: Option<usize>) -> Result<Self, RunError> {
+        let cfg_path = dir.join("config.toml");
+        let text = std::fs::read_to_string(&cfg_path)
+            .map_err(|e| folder_err(&cfg_path, "cannot read", e))?;
+        let mut cfg = RunConfig::from_toml(&cfg_path.display().to_string(), &text)?;
+        if let Some(n) = episodes {
+            cfg.train.episodes = n;
+        }
+        let mut t = Self::build(cfg, dir)?;
+        let ckpt = t.dir.join("checkpoint.bin");
+        if !ckpt.exists() {
+            return Err(RunError::Folder(format!(
+                "{}: no checkpoint to resume from",
+                ckpt.display()
+            )));
+        }
+        let (h, sections) = checkpoint::read(&ckpt)?;
+        t.restore(&ckpt, h, sections)?;
+        if episodes.is_some() {
+            write_atomic(&t.dir.join("config.toml"), t.cfg.to_toml().as_bytes())?;
+        }
+        Ok(t)
+    }
+
+    fn restore(&mut self, path: &Path, h: Header, sections: Vec<Vec<u8>>) -> Result<(), RunError> {
+        let k = self.agent.levels.len();
+        let corrupt = |msg: String| CheckpointError::Corrupt {
+            path: path.display().to_string(),
+            msg,
+        };
+        if sections.len() != 5 * k
+            || h.level_rngs.len() != k
+            || h.agent_rngs.len() != self.coord.len()
+            || h.env_rngs.len() != self.batch.len()
+        {
+            return Err(
+                corrupt("it does not match this run's levels or environments".into()).into(),
+            );
+        }
+        for (i, level) in self.agent.levels.iter_mut().enumerate() {
+            let s = &sections[5 * i..5 * i + 5];
+            let nets = [s[0].clone(), s[1].clone(), s[2].clone(), s[3].clone()];
+            level
+                .nets
+                .load_bytes(&nets)
+                .map_err(|e| corrupt(format!("level {i}: {e}")))?;
+            level
+                .buffer
+                .read_from(&s[4])
+                .map_err(|e| corrupt(format!("level {i}: {e}")))?;
+            level.rng = h.level_rngs[i].clone();
+        }
+        self.coord.set_rngs(h.agent_rngs);
+        self.batch.set_rngs(h.env_rngs);
+        self.coord.reset_all();
+        self.train_episodes = h.train_episodes;
+        self.started = h.train_episodes;
+        self.env_steps = h.env_steps;
+        self.wall_s = h.wall_s;
+        self.next_eval = h.next_eval;
+        self.window = h.train_window;
+        let every = self.cfg.train.checkpoint_every.max(1);
+        self.next_ckpt = (h.train_episodes / every + 1) * every;
+        // Keep the metrics rows up to the checkpoint; later rows will be produced again.
+        let mpath = self.dir.join("metrics.csv");
+        if let Ok(text) = std::fs::read_to_string(&mpath) {
+            self.rows = parse_metrics(&text, k)
+                .into_iter()
+                .filter(|r| r.train_episodes <= h.train_episodes)
+                .collect();
+        }
+        Ok(())
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &RunConfig {
+        &self.cfg
+    }
+
+    /// The run folder.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Metrics rows so far.
+    pub fn rows(&self) -> &[MetricsRow] {
+        &self.rows
+    }
+
+    /// The agent.
+    pub fn agent_mut(&mut self) -> &mut Agent {
+        &mut self.agent
+    }
+
+    /// The training coordinator (timings).
+    pub fn coordinator(&self) -> &IterHac {
+        &self.coord
+    }
+
+    /// Primitive steps taken in training.
+    pub fn env_steps(&self) -> u64 {
+        self.env_steps
+    }
+
+    /// Training episodes finished.
+    pub fn train_episodes(&self) -> usize {
+        self.train_episodes
+    }
+
+    fn eval_row(&mut self) -> Result<(), RunError> {
+        let eval = evaluate(
+            &mut self.agent,
+            &self.task,
+            &self.cfg,
+            self.cfg.train.eval_episodes,
+        )?;
+        let levels = self
+            .agent
+            .levels
+            .iter_mut()
+            .map(|l| {
+                let s = l.take_stats();
+                LevelRow {
+                    critic_loss: s.critic_loss,
+                    actor_loss: s.actor_loss,
+                    mean_q: s.mean_q,
+                    buffer: l.buffer.len(),
+                }
+            })
+            .collect();
+        let train_success = if self.window.1 == 0 {
+            0.0
+        } else {
+            self.window.0 as f64 / self.window.1 as f64
+        };
+        self.window = (0, 0);
+        self.rows.push(MetricsRow {
+            train_episodes: self.train_episodes,
+            env_steps: self.env_steps,
+            wall_s: self.wall_s,
+            eval,
+            train_success,
+            levels,
+        });
+        Ok(())
+    }
+
+    fn write_results(&self, finished: bool) -> Result<(), RunError> {
+        if self.dir.as_os_str().is_empty() {
+            return Ok(());
+        }
+        let k = self.agent.levels.len();
+        let mut csv = MetricsRow::csv_header(k);
+        csv.push('\n');
+        for r in &self.rows {
+            csv.push_str(&r.csv());
+            csv.push('\n');
+        }
+        write_atomic(&self.dir.join("metrics.csv"), csv.as_bytes())?;
+        let last = self.rows.last().map(|r| r.eval).unwrap_or_default();
+        let summary = Summary {
+            env: self.cfg.env.clone(),
+            variant: self.cfg.variant.clone(),
+            seed: self.cfg.seed,
+            levels: self.cfg.levels,
+            train_episodes: self.train_episodes,
+            env_steps: self.env_steps,
+            wall_s: self.wall_s,
+            final_success_hac: last.success_hac,
+            final_success_final_l2: last.success_final_l2,
+            actions_per_s: if self.wall_s > 0.0 {
+                self.env_steps as f64 / self.wall_s
+            } else {
+                0.0
+            },
+            finished,
+        };
+        let json = serde_json::to_string_pretty(&summary).unwrap_or_default();
+        write_atomic(&self.dir.join("summary.json"), json.as_bytes())?;
+        Ok(())
+    }
+
+    /// Writes `checkpoint.bin` (atomically).
+    pub fn checkpoint(&self) -> Result<(), RunError> {
+        if self.dir.as_os_str().is_empty() {
+            return Ok(());
+        }
+        let mut sections = Vec::new();
+        for l in &self.agent.levels {
+            let [a, c, oa, oc] = l.nets.to_bytes()?;
+            sections.extend([a, c, oa, oc]);
+            let mut replay = Vec::with_capacity(l.buffer.len() * l.buffer.bytes_per_transition());
+            l.buffer
+                .write_to(&mut replay)
+                .map_err(|e| folder_err(&self.dir, "replay", e))?;
+            sections.push(replay);
+        }
+        let header = Header {
+            train_episodes: self.train_episodes,
+            env_steps: self.env_steps,
+            wall_s: self.wall_s,
+            next_eval: self.next_eval,
+            train_window: self.window,
+            agent_rngs: self.coord.rngs().to_vec(),
+            env_rngs: self.batch.rngs().to_vec(),
+            level_rngs: self.agent.levels.iter().map(|l| l.rng.clone()).collect(),
+            sections: Vec::new(),
+        };
+        write_atomic(
+            &self.dir.join("checkpoint.bin"),
+            &checkpoint::encode(header, &sections),
+        )?;
+        Ok(())
+    }
+
+    /// Trains to the episode budget, evaluating, writing results and checkpointing on schedule. With `evals`
+    /// false nothing is evaluated or written (benchmarks).
+    pub fn run(
+        &mut self,
+        evals: bool,
+        on_event: &mut dyn FnMut(Event<'_>),
+    ) -> Result<Summary, RunError> {
+        let total = self.cfg.train.episodes;
+        let n = self.coord.len();
+        let upd = self.cfg.hac.updates_per_episode;
+        let parallel = self.cfg.train.parallel_levels;
+        let mut done = Vec::new();
+        let mut t_mark = Instant::now();
+        let mut last_report = Instant::now();
+        if evals && self.next_eval <= self.train_episodes && self.train_episodes < total {
+            self.eval_row()?;
+            self.next_eval = self.train_episodes + self.cfg.train.eval_every;
+            self.write_results(false)?;
+            if let Some(r) = self.rows.last() {
+                on_event(Event::Eval(r));
+            }
+            t_mark = Instant::now();
+        }
+        while self.train_episodes < total {
+            for e in 0..n {
+                if self.coord.is_active(e) && self.coord.needs_reset(e) {
+                    if self.started < total {
+                        self.started += 1;
+                    } else {
+                        self.coord.set_active(e, false);
+                    }
+                }
+            }
+            let active = (0..n).filter(|&e| self.coord.is_active(e)).count() as u64;
+            done.clear();
+            self.coord.step(&mut self.batch, &mut self.agent, &mut done);
+            self.env_steps += active;
+            if done.is_empty() {
+                continue;
+            }
+            for r in &done {
+                self.train_episodes += 1;
+                self.window.0 += r.success_hac as usize;
+                self.window.1 += 1;
+            }
+            if self.train_episodes > self.cfg.hac.pretrain_episodes {
+                let t = Instant::now();
+                self.agent.learn(upd * done.len(), parallel)?;
+                self.learn_s += t.elapsed().as_secs_f64();
+            }
+            self.wall_s += t_mark.elapsed().as_secs_f64();
+            if last_report.elapsed().as_secs_f64() > 0.2 || self.train_episodes == total {
+                on_event(Event::Episodes {
+                    done: self.train_episodes,
+                    total,
+                    actions_per_s: self.env_steps as f64 / self.wall_s.max(1e-9),
+                });
+                last_report = Instant::now();
+            }
+            let mut wrote = false;
+            if evals && (self.train_episodes >= self.next_eval || self.train_episodes == total) {
+                self.eval_row()?;
+                self.next_eval = self.train_episodes + self.cfg.train.eval_every;
+                self.write_results(self.train_episodes == total)?;
+                if let Some(r) = self.rows.last() {
+                    on_event(Event::Eval(r));
+                }
+                wrote = true;
+            }
+            if evals && (self.train_episodes >= self.next_ckpt || self.train_episodes == total) {
+                if !wrote {
+                    self.write_results(false)?;
+                }
+                self.checkpoint()?;
+                let every = self.cfg.train.checkpoint_every.max(1);
+                self.next_ckpt = (self.train_episodes / every + 1) * every;
+            }
+            t_mark = Instant::now();
+        }
+        if evals {
+            self.write_results(true)?;
+        }
+        let last = self.rows.last().map(|r| r.eval).unwrap_or_default();
+        Ok(Summary {
+            env: self.cfg.env.clone(),
+            variant: self.cfg.variant.clone(),
+            seed: self.cfg.seed,
+            levels: self.cfg.levels,
+            train_episodes: self.train_episodes,
+            env_steps: self.env_steps,
+            wall_s: self.wall_s,
+            final_success_hac: last.success_hac,
+            final_success_final_l2: last.success_final_l2,
+            actions_per_s: self.env_steps as f64 / self.wall_s.max(1e-9),
+            finished: self.train_episodes >= total,
+        })
+    }
+}
+
+/// Reads the rows of a `metrics.csv` written for `k` levels (malformed lines are skipped).
+pub fn parse_metrics(text: &str, k: usize) -> Vec<MetricsRow> {
+    text.lines()
+        .skip(1)
+        .filter_map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            if f.len() != 8 + 4 * k {
+                return None;
+            }
+            let p = |i: usize| f[i].parse::<f64>().ok();
+            let levels = (0..k)
+                .map(|i| {
+                    let b = 8 + 4 * i;
+                    Some(LevelRow {
+                        critic_loss: p(b)? as f32,
+                        actor_loss: p(b + 1)? as f32,
+                        mean_q: p(b + 2)? as f32,
+                        buffer: f[b + 3].parse().ok()?,
+                    })
+                })
+                .collect::<Option<Vec<_>>>()?;
+            Some(MetricsRow {
+                train_episodes: f[0].parse().ok()?,
+                env_steps: f[1].parse().ok()?,
+                wall_s: p(2)?,
+                eval: EvalResult {
+                    success_hac: p(3)?,
+                    success_final_l2: p(4)?,
+                    mean_return: p(5)?,
+                    mean_steps: p(6)?,
+                },
+                train_success: p(7)?,
+                levels,
+            })
+        })
+        .collect()
+}
+
+/// Evaluates a saved run from its checkpoint: `episodes` greedy episodes.
+pub fn eval_run(dir: &Path, episodes: usize) -> Result<(RunConfig, EvalResult), RunError> {
+    let mut t = Trainer::resume(dir.to_path_buf(), None)?;
+    let cfg = t.cfg.clone();
+    let task = t.task.clone();
+    let r = evaluate(&mut t.agent, &task, &cfg, episodes.max(1))?;
+    Ok((cfg, r))
+}
