@@ -145,6 +145,11 @@ pub fn q_offset(h: f32) -> f32 {
     -((h / 0.067 - 1.0).ln())
 }
 
+/// The critic target `y = r + γ·(1 − terminal)·Q′`, clipped to `[−H, 0]` [HAC §1.9].
+pub fn td_target(r: f32, terminal: f32, q_next: f32, gamma: f32, h: f32) -> f32 {
+    (r + gamma * (1.0 - terminal) * q_next).clamp(-h, 0.0)
+}
+
 fn rows(data: Vec<f32>, n: usize, d: usize, device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(data, [n, d]), device)
 }
@@ -265,7 +270,7 @@ impl Ddpg {
         let s2ga2 = self.cat_rows(&[(&b.s2, sd), (&b.g, gd), (&a2, ad)], n);
         let q2 = self.q_values(&s2ga2, n);
         let y: Vec<f32> = (0..n)
-            .map(|r| (b.r[r] + sp.gamma * (1.0 - b.term[r]) * q2[r]).clamp(-sp.q_bound, 0.0))
+            .map(|r| td_target(b.r[r], b.term[r], q2[r], sp.gamma, sp.q_bound))
             .collect();
         let dev = self.device.clone();
         // Critic step.
@@ -346,5 +351,98 @@ impl Ddpg {
         self.opt_critic = oc;
         self.sync_inference();
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hacesak_env::make_rng;
+
+    fn spec(h: f32) -> NetSpec {
+        NetSpec {
+            state: 3,
+            goal: 2,
+            action: 2,
+            action_low: vec![-2.0, 0.0],
+            action_high: vec![2.0, 10.0],
+            hidden: vec![64, 64, 64],
+            q_bound: h,
+            gamma: 0.98,
+            lr_actor: 1e-3,
+            lr_critic: 1e-3,
+        }
+    }
+
+    #[test]
+    fn q_offsets_match_hac() {
+        assert!((q_offset(10.0) + 4.999).abs() < 2e-3);
+        assert!((q_offset(23.0) + 5.836).abs() < 2e-3);
+        assert!((q_offset(27.0) + 5.996).abs() < 2e-3);
+    }
+
+    #[test]
+    fn q_is_about_minus_0_067_at_initialisation_and_actions_in_bounds() {
+        let d = Ddpg::new(spec(10.0), &mut make_rng(0, 0, 0));
+        let mut rng = make_rng(1, 0, 0);
+        let x: Vec<f32> = (0..100 * 7).map(|_| rng.random_range(-3.0..3.0)).collect();
+        let q = d.q_values(&x, 100);
+        for v in q {
+            assert!((v + 0.067).abs() < 0.01, "{v}");
+        }
+        let mut a = Vec::new();
+        d.act(&x[..100 * 5], 100, &mut a);
+        for r in a.chunks(2) {
+            assert!(
+                (-2.0..=2.0).contains(&r[0]) && (0.0..=10.0).contains(&r[1]),
+                "{r:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn targets_are_clipped_to_minus_h_and_zero() {
+        assert_eq!(td_target(-1.0, 0.0, -30.0, 0.98, 10.0), -10.0);
+        assert_eq!(td_target(0.0, 0.0, 5.0, 0.98, 10.0), 0.0);
+        assert_eq!(td_target(-1.0, 1.0, -30.0, 0.98, 10.0), -1.0);
+        assert!((td_target(-1.0, 0.0, -2.0, 0.98, 10.0) + 2.96).abs() < 1e-6);
+    }
+
+    #[test]
+    fn updates_fit_the_critic_and_serialisation_round_trips() {
+        let mut d = Ddpg::new(spec(10.0), &mut make_rng(0, 0, 0));
+        let mut rng = make_rng(2, 0, 0);
+        let n = 256;
+        let mut b = Batch {
+            len: n,
+            ..Default::default()
+        };
+        for _ in 0..n {
+            b.s.extend((0..3).map(|_| rng.random_range(-1.0..1.0f32)));
+            b.s2.extend((0..3).map(|_| rng.random_range(-1.0..1.0f32)));
+            b.g.extend((0..2).map(|_| rng.random_range(-1.0..1.0f32)));
+            b.a.extend([
+                rng.random_range(-2.0..2.0f32),
+                rng.random_range(0.0..10.0f32),
+            ]);
+            b.r.push(-1.0);
+            b.term.push(1.0); // terminal: the target is exactly −1
+        }
+        let (first, _, _) = d.update(&b).unwrap();
+        let mut last = first;
+        for _ in 0..200 {
+            last = d.update(&b).unwrap().0;
+        }
+        assert!(last < 0.1 * first, "critic loss {first} -> {last}");
+        let bytes = d.to_bytes().unwrap();
+        let mut e = Ddpg::new(spec(10.0), &mut make_rng(9, 9, 9));
+        e.load_bytes(&bytes).unwrap();
+        let x: Vec<f32> = (0..10 * 7).map(|i| (i % 5) as f32 * 0.3).collect();
+        assert_eq!(d.q_values(&x, 10), e.q_values(&x, 10));
+        // Training continues identically (optimiser state restored).
+        assert_eq!(d.update(&b).unwrap(), e.update(&b).unwrap());
+        let mut bad = bytes.clone();
+        bad[0] = vec![1, 2, 3];
+        assert!(e.load_bytes(&bad).is_err());
     }
 }

@@ -149,9 +149,22 @@ fn merge(base: &mut Table, over: &Table, prefix: &str) -> Result<(), ConfigError
                 return Err(invalid(&key, "expected a table of settings"));
             }
             (Some(slot), v) => {
-                // Integers are accepted where floats are expected (`--set hac.gamma=1`).
                 *slot = match (&*slot, v) {
+                    // Integers are accepted where floats are expected (`--set hac.gamma=1`).
                     (Value::Float(_), Value::Integer(i)) => Value::Float(*i as f64),
+                    // Every integer setting is a count or a seed.
+                    (Value::Integer(_), Value::Integer(i)) if *i < 0 => {
+                        return Err(invalid(
+                            &key,
+                            format!("{i} is negative; expected a non-negative integer"),
+                        ));
+                    }
+                    (a, b) if a.type_str() != b.type_str() => {
+                        return Err(invalid(
+                            &key,
+                            format!("expected {}, got {} `{b}`", a.type_str(), b.type_str()),
+                        ));
+                    }
                     _ => v.clone(),
                 };
             }

@@ -1,0 +1,284 @@
+//! End-to-end checks of the `hacesak` binary: bad input, determinism, checkpoint and resume.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hacesak"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hacesak-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// A tiny, fast configuration of point-four-rooms.
+const TINY: &[&str] = &[
+    "--env",
+    "point-four-rooms",
+    "--set",
+    "hac.batch_size=64",
+    "--set",
+    "hac.min_buffer=32",
+    "--set",
+    "hac.updates_per_episode=5",
+    "--set",
+    "train.eval_every=3",
+    "--set",
+    "train.eval_episodes=10",
+    "--set",
+    "train.checkpoint_every=3",
+];
+
+fn train(out: &Path, episodes: usize, extra: &[&str]) -> Output {
+    bin()
+        .arg("train")
+        .args(TINY)
+        .args(["--episodes", &episodes.to_string(), "--out"])
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap()
+}
+
+/// `metrics.csv` without the wall-clock column (the only one that may differ between identical runs).
+fn metrics_without_wall(dir: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let wall = header.iter().position(|h| *h == "wall_s").unwrap();
+    text.lines()
+        .map(|l| {
+            l.split(',')
+                .enumerate()
+                .filter(|(i, _)| *i != wall)
+                .map(|(_, v)| v)
+                .collect::<Vec<_>>()
+                .join(",")
+        })
+        .collect()
+}
+
+fn assert_clean_error(o: &Output, needle: &str) {
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "should fail: {err}");
+    assert!(
+        err.contains(needle),
+        "stderr should mention {needle:?}: {err}"
+    );
+    assert!(!err.contains("panicked"), "no panic: {err}");
+    assert_eq!(err.trim().lines().count(), 1, "one-line error: {err}");
+}
+
+#[test]
+fn bad_input_gives_one_line_errors_and_no_run_folder() {
+    let cases: &[(&[&str], &str)] = &[
+        (&["--env", "nope"], "unknown task `nope`"),
+        (&["--variant", "nope"], "unknown variant `nope`"),
+        (&["--set", "hac.nope=1"], "unknown config key `hac.nope`"),
+        (&["--set", "hac.horizon=0"], "`hac.horizon`"),
+        (&["--set", "hac.horizon=-2"], "horizon"),
+        (&["--envs", "0"], "`train.envs`"),
+        (&["--set", "hac.gamma=abc"], "gamma"),
+    ];
+    for (args, needle) in cases {
+        let out = tmp("bad");
+        let o = bin()
+            .arg("train")
+            .args(*args)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert_clean_error(&o, needle);
+        assert!(!out.exists(), "no partial run folder for {args:?}");
+    }
+    let cfg = tmp("badcfg.toml");
+    std::fs::write(&cfg, "[train]\nepisodez = 3\n").unwrap();
+    let out = tmp("bad2");
+    let o = bin()
+        .arg("train")
+        .arg("--config")
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_clean_error(&o, "`train.episodez`");
+    assert!(!out.exists());
+}
+
+#[test]
+fn missing_or_corrupt_checkpoints_are_clear_errors() {
+    let o = bin()
+        .args(["train", "--resume", "/nonexistent/run"])
+        .output()
+        .unwrap();
+    assert_clean_error(&o, "/nonexistent/run");
+    let o = bin().args(["eval", "/nonexistent/run"]).output().unwrap();
+    assert_clean_error(&o, "/nonexistent/run");
+
+    let dir = tmp("corrupt");
+    let o = train(&dir, 3, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ckpt = dir.join("checkpoint.bin");
+    let mut bytes = std::fs::read(&ckpt).unwrap();
+    let good = bytes.clone();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0xff;
+    std::fs::write(&ckpt, &bytes).unwrap();
+    let o = bin()
+        .arg("train")
+        .arg("--resume")
+        .arg(&dir)
+        .args(["--episodes", "6"])
+        .output()
+        .unwrap();
+    assert_clean_error(&o, "corrupt checkpoint");
+    std::fs::write(&ckpt, &good[..good.len() / 3]).unwrap();
+    let o = bin().arg("eval").arg(&dir).output().unwrap();
+    assert_clean_error(&o, "corrupt checkpoint");
+    std::fs::remove_file(&ckpt).unwrap();
+    let o = bin()
+        .arg("train")
+        .arg("--resume")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_clean_error(&o, "no checkpoint");
+    // Nothing was lost: the results of the run are still there.
+    assert!(dir.join("metrics.csv").exists() && dir.join("summary.json").exists());
+}
+
+#[test]
+fn same_seed_same_metrics_and_run_folder_contents() {
+    let (a, b) = (tmp("det-a"), tmp("det-b"));
+    for d in [&a, &b] {
+        let o = train(d, 9, &["--seed", "5"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    assert_eq!(metrics_without_wall(&a), metrics_without_wall(&b));
+    assert_eq!(
+        metrics_without_wall(&a).len(),
+        1 + 4,
+        "rows at 0, 3, 6, 9 episodes"
+    );
+    for f in [
+        "config.toml",
+        "metrics.csv",
+        "summary.json",
+        "checkpoint.bin",
+    ] {
+        assert!(a.join(f).exists(), "{f}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    for k in [
+        "env",
+        "variant",
+        "seed",
+        "train_episodes",
+        "env_steps",
+        "wall_s",
+        "final_success_hac",
+        "final_success_final_l2",
+        "actions_per_s",
+    ] {
+        assert!(summary.get(k).is_some(), "summary.json has {k}");
+    }
+    assert_eq!(summary["train_episodes"], 9);
+    // A different seed gives a different run.
+    let c = tmp("det-c");
+    assert!(train(&c, 9, &["--seed", "6"]).status.success());
+    assert_ne!(metrics_without_wall(&a), metrics_without_wall(&c));
+    // The resolved config reproduces the run.
+    let d = tmp("det-d");
+    let o = bin()
+        .arg("train")
+        .arg("--config")
+        .arg(a.join("config.toml"))
+        .arg("--out")
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(metrics_without_wall(&a), metrics_without_wall(&d));
+}
+
+#[test]
+fn resumed_run_equals_uninterrupted_run() {
+    let (a, b) = (tmp("res-a"), tmp("res-b"));
+    assert!(train(&a, 12, &[]).status.success());
+    assert!(train(&b, 6, &[]).status.success());
+    let o = bin()
+        .arg("train")
+        .arg("--resume")
+        .arg(&b)
+        .args(["--episodes", "12"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(metrics_without_wall(&a), metrics_without_wall(&b));
+}
+
+#[test]
+fn sigkill_loses_at_most_one_checkpoint_interval() {
+    let dir = tmp("kill");
+    let mut child = bin()
+        .arg("train")
+        .args(TINY)
+        .args([
+            "--episodes",
+            "400",
+            "--set",
+            "train.checkpoint_every=2",
+            "--out",
+        ])
+        .arg(&dir)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let ckpt = dir.join("checkpoint.bin");
+    let t0 = std::time::Instant::now();
+    while !ckpt.exists() && t0.elapsed().as_secs() < 120 {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(ckpt.exists());
+    // Every file is whole: the summary parses, the checkpoint loads (eval uses it).
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["finished"], false);
+    let o = bin()
+        .arg("eval")
+        .arg(&dir)
+        .args(["--episodes", "5"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = bin()
+        .arg("train")
+        .arg("--resume")
+        .arg(&dir)
+        .args(["--episodes", "20"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    if s["train_episodes"].as_u64().unwrap() < 20 {
+        panic!("resumed run did not reach the budget: {s}");
+    }
+}
+
+#[test]
+fn listing_commands_work() {
+    let o = bin().arg("envs").output().unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && s.contains("pendulum") && s.contains("point-four-rooms"));
+    let o = bin().arg("variants").output().unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && s.contains("hac-2l") && s.contains("hac-3l"));
+}
