@@ -216,7 +216,13 @@ impl Agent {
 impl Levels for Agent {
     fn act(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
         let l = &self.levels[level];
-        self.pools[level].install(|| l.nets.act(inputs, n, out));
+        // Below this many rows no burn-flex kernel splits across threads, so the call stays on this thread
+        // without a hand-off to the level's one-thread pool.
+        if n <= 1024 {
+            l.nets.act(inputs, n, out);
+        } else {
+            self.pools[level].install(|| l.nets.act(inputs, n, out));
+        }
     }
 
     fn store(&mut self, level: usize, t: Transition<'_>) {

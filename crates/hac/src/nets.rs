@@ -231,7 +231,14 @@ impl Ddpg {
     pub fn act(&self, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
         let dev = Device::flex();
         let x = rows(inputs.to_vec(), n, self.spec.state + self.spec.goal, &dev);
-        *out = to_vec(self.actor_out(&self.actor_infer, x, n, &dev));
+        // tanh on the tensor; scale and offset on the host (cheaper than two more tensors per call).
+        *out = to_vec(self.actor_infer.forward(x).tanh());
+        let ad = self.spec.action;
+        for row in out.chunks_mut(ad) {
+            for ((v, b), o) in row.iter_mut().zip(&self.scale).zip(&self.offset) {
+                *v = *v * b + o;
+            }
+        }
     }
 
     /// Q values for `n` rows of `[s, g, a]`.

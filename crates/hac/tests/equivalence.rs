@@ -101,8 +101,8 @@ impl Env for ToyEnv {
         self.write(state);
     }
     fn step(&mut self, action: &[f32], state: &mut [f32]) {
-        for d in 0..2 {
-            self.pos[d] = (self.pos[d] + 0.5 * action[d]).clamp(-BOUND, BOUND);
+        for (p, a) in self.pos.iter_mut().zip(action) {
+            *p = (*p + 0.5 * a).clamp(-BOUND, BOUND);
         }
         self.write(state);
     }
@@ -197,8 +197,8 @@ impl Linear {
     fn eval(&self, x: &[f32], out: &mut Vec<f32>) {
         for d in 0..self.b.len() {
             let mut z = self.b[d];
-            for j in 0..self.inp {
-                z += self.w[d * self.inp + j] * x[j];
+            for (w, xj) in self.w[d * self.inp..(d + 1) * self.inp].iter().zip(x) {
+                z += w * xj;
             }
             out.push(z.clamp(self.low[d], self.high[d]));
         }
@@ -494,42 +494,19 @@ impl<'a> Reference<'a> {
     /// `check_goals` [HAC §1.2], after every primitive step: every level's goal against the new state.
     fn check_goals(&mut self) -> (Vec<bool>, Option<usize>) {
         let k = self.k();
-        let mut status = vec![false; k];
-        let mut maxlay = None;
-        for i in 0..k {
-            let p = proj(self.task, k, i, &self.state);
-            status[i] = goal_reached(&self.goals[i], &p, &self.spec.levels[i].thresholds);
-            // A task with `terminate_on_goal = false` does not end anything on reaching the end goal.
-            if status[i] && (i < k - 1 || self.task.spec.terminate_on_goal) {
-                maxlay = Some(i);
-            }
-        }
+        let status: Vec<bool> = (0..k)
+            .map(|i| {
+                let p = proj(self.task, k, i, &self.state);
+                goal_reached(&self.goals[i], &p, &self.spec.levels[i].thresholds)
+            })
+            .collect();
+        // A task with `terminate_on_goal = false` does not end anything on reaching the end goal.
+        let maxlay = (0..k)
+            .filter(|&i| status[i] && (i < k - 1 || self.task.spec.terminate_on_goal))
+            .max();
         self.ret += if status[k - 1] { 0.0 } else { -1.0 };
         self.success |= status[k - 1];
         (status, maxlay)
-    }
-
-    fn store(
-        &mut self,
-        i: usize,
-        s: &[f32],
-        a: &[f32],
-        r: f32,
-        s2: &[f32],
-        g: &[f32],
-        terminal: bool,
-    ) {
-        self.rec.store(
-            i,
-            Transition {
-                s,
-                a,
-                r,
-                s2,
-                g,
-                terminal,
-            },
-        );
     }
 
     /// `finalize_goal_replay` [HAC §1.5].
@@ -540,7 +517,16 @@ impl<'a> Reference<'a> {
             let g2 = her[j].3.clone();
             for (s, a, s2, ach) in her {
                 let hit = goal_reached(&g2, ach, &thr);
-                self.store(i, s, a, if hit { 0.0 } else { -1.0 }, s2, &g2, hit);
+                let r = if hit { 0.0 } else { -1.0 };
+                let t = Transition {
+                    s,
+                    a,
+                    r,
+                    s2,
+                    g: &g2,
+                    terminal: hit,
+                };
+                self.rec.store(i, t);
             }
         }
     }
@@ -601,7 +587,15 @@ impl<'a> Reference<'a> {
             }
             if train {
                 let r = if status[i] { 0.0 } else { -1.0 };
-                self.store(i, &s_i, &ha, r, &s2, &g_i, status[i]);
+                let t = Transition {
+                    s: &s_i,
+                    a: &ha,
+                    r,
+                    s2: &s2,
+                    g: &g_i,
+                    terminal: status[i],
+                };
+                self.rec.store(i, t);
                 her.push((
                     s_i.clone(),
                     ha.clone(),
@@ -610,7 +604,16 @@ impl<'a> Reference<'a> {
                 ));
                 if i > 0 && next_test && self.maxed_out[i - 1] {
                     // Subgoal-testing penalty, with the original subgoal.
-                    self.store(i, &s_i, &a, -(h as f32), &s2, &g_i, true);
+                    let r = -(h as f32);
+                    let t = Transition {
+                        s: &s_i,
+                        a: &a,
+                        r,
+                        s2: &s2,
+                        g: &g_i,
+                        terminal: true,
+                    };
+                    self.rec.store(i, t);
                     self.cov.penalties += 1;
                 }
             }
