@@ -120,7 +120,7 @@ impl TaskSpec {
             .zip(&self.action_high)
             .chain(self.subgoal_low.iter().zip(&self.subgoal_high))
         {
-            if !(lo < hi) {
+            if lo.partial_cmp(hi) != Some(std::cmp::Ordering::Less) {
                 return bad(
                     "bounds",
                     format!("lower bound {lo} is not below upper bound {hi}"),
@@ -242,9 +242,19 @@ impl BatchEnv {
 
     /// Steps every instance with its row of `actions` (`n × action_dim`).
     pub fn step(&mut self, actions: &[f32]) {
+        self.step_rows(actions, None);
+    }
+
+    /// Steps only the instances with `active[i]` (inactive rows of `actions` are ignored).
+    pub fn step_where(&mut self, actions: &[f32], active: &[bool]) {
+        self.step_rows(actions, Some(active));
+    }
+
+    fn step_rows(&mut self, actions: &[f32], active: Option<&[bool]>) {
         let spec = self.task.spec();
         let (sd, ad) = (spec.state_dim, spec.action_dim);
         debug_assert_eq!(actions.len(), self.envs.len() * ad);
+        let on = |i: usize| active.is_none_or(|a| a[i]);
         let envs = &mut self.envs;
         let states = &mut self.states;
         match &self.pool {
@@ -252,43 +262,25 @@ impl BatchEnv {
                 envs.par_iter_mut()
                     .zip(states.par_chunks_mut(sd))
                     .zip(actions.par_chunks(ad))
-                    .for_each(|((e, s), a)| e.step(a, s));
+                    .enumerate()
+                    .for_each(|(i, ((e, s), a))| {
+                        if on(i) {
+                            e.step(a, s)
+                        }
+                    });
             }),
             None => {
-                for ((e, s), a) in envs
+                for (i, ((e, s), a)) in envs
                     .iter_mut()
                     .zip(states.chunks_mut(sd))
                     .zip(actions.chunks(ad))
+                    .enumerate()
                 {
-                    e.step(a, s);
+                    if on(i) {
+                        e.step(a, s);
+                    }
                 }
             }
-        }
-    }
-
-    /// Steps only the instances with `active[i]` (inactive rows of `actions` are ignored).
-    pub fn step_where(&mut self, actions: &[f32], active: &[bool]) {
-        let spec = self.task.spec();
-        let (sd, ad) = (spec.state_dim, spec.action_dim);
-        let envs = &mut self.envs;
-        let states = &mut self.states;
-        let one = |((e, s), (a, on)): ((&mut Box<dyn Env>, &mut [f32]), (&[f32], &bool))| {
-            if *on {
-                e.step(a, s)
-            }
-        };
-        match &self.pool {
-            Some(pool) => pool.install(|| {
-                envs.par_iter_mut()
-                    .zip(states.par_chunks_mut(sd))
-                    .zip(actions.par_chunks(ad).zip(active.par_iter()))
-                    .for_each(one);
-            }),
-            None => envs
-                .iter_mut()
-                .zip(states.chunks_mut(sd))
-                .zip(actions.chunks(ad).zip(active.iter()))
-                .for_each(one),
         }
     }
 

@@ -78,16 +78,15 @@ pub struct Level {
 }
 
 impl Level {
-    /// Runs `n` updates with minibatches of `min(len, batch_size)` if the buffer holds more than `min_buffer`.
+    /// Runs `n` updates with minibatches of `min(len, batch_size)` if the buffer holds more than `min_buffer`
+    /// transitions.
     pub fn learn(
         &mut self,
         n: usize,
         batch_size: usize,
         min_buffer: usize,
     ) -> Result<(), NetError> {
-        if self.buffer.len() <= min_buffer.min(batch_size.saturating_sub(1)).max(0)
-            || self.buffer.is_empty()
-        {
+        if self.buffer.len() <= min_buffer || self.buffer.is_empty() {
             return Ok(());
         }
         let b = batch_size.min(self.buffer.len());

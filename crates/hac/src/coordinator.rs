@@ -26,22 +26,7 @@ use hacesak_env::{BatchEnv, Rng, goal_reached, make_rng};
 use crate::explore::{ActionSpace, choose_action};
 use crate::hindsight::HerSequence;
 
-/// One transition `(s, a, r, s′, g, terminal)` handed to a level's store.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Transition<'a> {
-    /// State at the start of the attempt.
-    pub s: &'a [f32],
-    /// Action (possibly a hindsight action).
-    pub a: &'a [f32],
-    /// Reward: 0 if the goal was reached, −1 otherwise, −H for a penalty.
-    pub r: f32,
-    /// State at the end of the attempt.
-    pub s2: &'a [f32],
-    /// Goal.
-    pub g: &'a [f32],
-    /// Whether the transition is terminal (discount 0).
-    pub terminal: bool,
-}
+pub use crate::replay::Transition;
 
 /// What the coordinator needs from the levels: batched greedy actions and a transition store.
 pub trait Levels {

@@ -37,6 +37,23 @@ pub struct Dims {
     pub goal: usize,
 }
 
+/// One transition `(s, a, r, s′, g, terminal)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition<'a> {
+    /// State at the start of the attempt.
+    pub s: &'a [f32],
+    /// Action (possibly a hindsight action).
+    pub a: &'a [f32],
+    /// Reward: 0 if the goal was reached, −1 otherwise, −H for a penalty.
+    pub r: f32,
+    /// State at the end of the attempt.
+    pub s2: &'a [f32],
+    /// Goal.
+    pub g: &'a [f32],
+    /// Whether the transition is terminal (discount 0).
+    pub terminal: bool,
+}
+
 /// A minibatch in structure-of-arrays layout (reused between samples).
 #[derive(Debug, Clone, Default)]
 pub struct Batch {
@@ -148,7 +165,7 @@ impl ReplayBuffer {
     }
 
     /// The `k`-th oldest stored transition as `(s, a, r, s′, g, terminal)`.
-    pub fn get(&self, k: usize) -> (&[f32], &[f32], f32, &[f32], &[f32], bool) {
+    pub fn get(&self, k: usize) -> Transition<'_> {
         assert!(
             k < self.len,
             "index {k} out of {} stored transitions",
@@ -156,14 +173,14 @@ impl ReplayBuffer {
         );
         let d = self.dims;
         let i = (self.head + k) % self.cap;
-        (
-            &self.s[i * d.state..(i + 1) * d.state],
-            &self.a[i * d.action..(i + 1) * d.action],
-            self.r[i],
-            &self.s2[i * d.state..(i + 1) * d.state],
-            &self.g[i * d.goal..(i + 1) * d.goal],
-            self.term[i] > 0.5,
-        )
+        Transition {
+            s: &self.s[i * d.state..(i + 1) * d.state],
+            a: &self.a[i * d.action..(i + 1) * d.action],
+            r: self.r[i],
+            s2: &self.s2[i * d.state..(i + 1) * d.state],
+            g: &self.g[i * d.goal..(i + 1) * d.goal],
+            terminal: self.term[i] > 0.5,
+        }
     }
 
     /// Samples `n` transitions uniformly with replacement into `out` (its vectors are reused).
@@ -204,14 +221,14 @@ impl ReplayBuffer {
         let d = self.dims;
         let mut row = Vec::with_capacity(2 * d.state + d.action + d.goal + 2);
         for k in 0..self.len {
-            let (s, a, r, s2, g, t) = self.get(k);
+            let t = self.get(k);
             row.clear();
-            row.extend_from_slice(s);
-            row.extend_from_slice(a);
-            row.push(r);
-            row.extend_from_slice(s2);
-            row.extend_from_slice(g);
-            row.push(if t { 1.0 } else { 0.0 });
+            row.extend_from_slice(t.s);
+            row.extend_from_slice(t.a);
+            row.push(t.r);
+            row.extend_from_slice(t.s2);
+            row.extend_from_slice(t.g);
+            row.push(if t.terminal { 1.0 } else { 0.0 });
             for v in &row {
                 w.write_all(&v.to_le_bytes())?;
             }
@@ -223,7 +240,7 @@ impl ReplayBuffer {
     pub fn read_from(&mut self, bytes: &[u8]) -> Result<(), String> {
         let d = self.dims;
         let row = 2 * d.state + d.action + d.goal + 2;
-        if bytes.len() % (row * 4) != 0 {
+        if !bytes.len().is_multiple_of(row * 4) {
             return Err(format!(
                 "replay data of {} bytes is not a whole number of {}-byte rows",
                 bytes.len(),
@@ -294,12 +311,12 @@ mod tests {
         push_id(&mut b, 12.0);
         // ⌊12/6⌋ = 2 oldest (0 and 1) dropped, then 12 appended.
         assert_eq!(b.len(), 11);
-        assert_eq!(b.get(0).0, &[2.0, 2.0]);
-        assert_eq!(b.get(10).0, &[12.0, 12.0]);
+        assert_eq!(b.get(0).s, &[2.0, 2.0]);
+        assert_eq!(b.get(10).s, &[12.0, 12.0]);
         for i in 13..40 {
             push_id(&mut b, i as f32);
         }
-        let ids: Vec<f32> = (0..b.len()).map(|k| b.get(k).1[0]).collect();
+        let ids: Vec<f32> = (0..b.len()).map(|k| b.get(k).a[0]).collect();
         let want: Vec<f32> = ((40 - ids.len())..40).map(|i| i as f32).collect();
         assert_eq!(ids, want, "kept entries are the newest, in order");
         assert!(b.len() <= 12 && b.len() >= 10);
