@@ -185,8 +185,9 @@ mod tests {
         for _ in 0..50 {
             e.step(&[0.0], &mut s);
         }
+        // Linearised and undamped: θ(t) = θ₀ cosh(√(mgl/I)·t) ≈ 0.41 after 1 s; damping takes a little off.
         assert!(
-            e.theta > 0.5,
+            e.theta > 0.3 && e.theta < 0.42,
             "gravity pushes away from upright: {}",
             e.theta
         );
