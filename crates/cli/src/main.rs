@@ -236,16 +236,25 @@ fn bench_cmd(
             base.hac.hidden
         );
         println!(
-            "{:>5} {:>9} {:>12} {:>7} {:>7} {:>8} {:>7} {:>14}",
-            "n", "episodes", "actions/s", "env", "policy", "updates", "other", "other/step"
+            "{:>5} {:>9} {:>11} {:>7} {:>7} {:>8} {:>7} {:>12}   {}",
+            "n",
+            "episodes",
+            "actions/s",
+            "env",
+            "policy",
+            "updates",
+            "other",
+            "other/no-upd",
+            "µs per step: env policy other updates"
         );
         let mut rows = Vec::new();
         for &n in &ns {
             let mut cfg = base.clone();
             cfg.train.envs = n;
             let r = bench::train_throughput(&cfg, episodes.max(n))?;
+            let u = r.us_per_step;
             println!(
-                "{:>5} {:>9} {:>12.0} {:>6.1}% {:>6.1}% {:>7.1}% {:>6.1}% {:>13.1}%",
+                "{:>5} {:>9} {:>11.0} {:>6.1}% {:>6.1}% {:>7.1}% {:>6.1}% {:>11.1}%   {:>7.2} {:>6.2} {:>5.2} {:>7.1}",
                 n,
                 r.episodes,
                 r.actions_per_s,
@@ -253,7 +262,11 @@ fn bench_cmd(
                 100.0 * r.policy_share,
                 100.0 * r.update_share,
                 100.0 * r.bookkeeping_share,
-                100.0 * r.bookkeeping_share_of_step
+                100.0 * r.bookkeeping_share_of_step,
+                u[0],
+                u[1],
+                u[2],
+                u[3]
             );
             rows.push(r);
         }

@@ -31,6 +31,8 @@ pub struct TrainBench {
     pub bookkeeping_share: f64,
     /// Bookkeeping as a share of the time per step excluding updates.
     pub bookkeeping_share_of_step: f64,
+    /// Microseconds per primitive step: environment, policy, bookkeeping, updates (amortised).
+    pub us_per_step: [f64; 4],
 }
 
 /// Trains `episodes` episodes (no evaluation, nothing written) with `cfg` and times each phase.
@@ -55,6 +57,10 @@ pub fn train_throughput(cfg: &RunConfig, episodes: usize) -> Result<TrainBench, 
         update_share: learn / total,
         bookkeeping_share: book / total,
         bookkeeping_share_of_step: book / (total - learn).max(1e-9),
+        us_per_step: {
+            let per = 1e6 / (t.env_steps().max(1) as f64);
+            [tm.env * per, tm.policy * per, book * per, learn * per]
+        },
     })
 }
 
