@@ -200,7 +200,11 @@ fn train(c: ConfigArgs, out: Option<PathBuf>, resume: Option<PathBuf>) -> Result
         s.final_success_hac,
         s.final_success_final_l2
     );
-    println!("curve:   {}", t.dir().join("metrics.csv").display());
+    println!(
+        "curve:   {} (data: {})",
+        t.dir().join("curve.svg").display(),
+        t.dir().join("metrics.csv").display()
+    );
     println!("summary: {}", t.dir().join("summary.json").display());
     Ok(())
 }
@@ -236,16 +240,8 @@ fn bench_cmd(
             base.hac.hidden
         );
         println!(
-            "{:>5} {:>9} {:>11} {:>7} {:>7} {:>8} {:>7} {:>12}   {}",
-            "n",
-            "episodes",
-            "actions/s",
-            "env",
-            "policy",
-            "updates",
-            "other",
-            "other/no-upd",
-            "µs per step: env policy other updates"
+            "{:>5} {:>9} {:>11} {:>7} {:>7} {:>8} {:>7} {:>12}   µs per step: env policy other updates",
+            "n", "episodes", "actions/s", "env", "policy", "updates", "other", "other/no-upd",
         );
         let mut rows = Vec::new();
         for &n in &ns {

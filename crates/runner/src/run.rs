@@ -1,8 +1,8 @@
 //! One run: train with periodic greedy evaluation, write metrics, summary and checkpoints; resume; evaluate a
 //! saved run.
 //!
-//! A run folder holds `config.toml` (resolved), `metrics.csv` (one row per evaluation), `summary.json` and
-//! `checkpoint.bin`. Every file is replaced atomically ([`write_atomic`]), so a run killed at any moment leaves
+//! A run folder holds `config.toml` (resolved), `metrics.csv` (one row per evaluation), `curve.svg` (its
+//! picture), `summary.json` and `checkpoint.bin`. Every file is replaced atomically ([`write_atomic`]), so a run killed at any moment leaves
 //! the last complete version of each. Resuming restores networks, optimiser state, replay buffers, random
 //! streams and counters from `checkpoint.bin`; episodes in flight at the checkpoint are restarted (with one
 //! environment a checkpoint falls between episodes, so the resumed run is identical to an uninterrupted one).
@@ -495,6 +495,14 @@ impl Trainer {
             csv.push('\n');
         }
         write_atomic(&self.dir.join("metrics.csv"), csv.as_bytes())?;
+        let title = format!(
+            "{} / {} / seed {}",
+            self.cfg.env, self.cfg.variant, self.cfg.seed
+        );
+        write_atomic(
+            &self.dir.join("curve.svg"),
+            crate::plot::curve_svg(&self.rows, &title).as_bytes(),
+        )?;
         let last = self.rows.last().map(|r| r.eval).unwrap_or_default();
         let summary = Summary {
             env: self.cfg.env.clone(),
