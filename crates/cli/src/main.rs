@@ -14,11 +14,7 @@ use hacesak_runner::run::{Event, default_run_dir};
 use hacesak_runner::{RunConfig, Trainer, variants};
 
 #[derive(Parser)]
-#[command(
-    name = "hacesak",
-    version,
-    about = "Hierarchical Actor-Critic (HAC, HAC-E-SAK) in Rust"
-)]
+#[command(name = "hacesak", version, about = "Hierarchical Actor-Critic (HAC, HAC-E-SAK) in Rust")]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -96,8 +92,7 @@ enum Cmd {
 fn overrides(c: &ConfigArgs) -> Result<Overrides> {
     let mut o = Overrides::default();
     if let Some(p) = &c.config {
-        let text = std::fs::read_to_string(p)
-            .with_context(|| format!("cannot read config file {}", p.display()))?;
+        let text = std::fs::read_to_string(p).with_context(|| format!("cannot read config file {}", p.display()))?;
         o.file = Some((p.display().to_string(), text));
     }
     let s = |v: &str| toml::Value::String(v.to_string());
@@ -129,25 +124,17 @@ fn progress_printer(total: usize) -> impl FnMut(Event<'_>) {
     let bar = tty.then(|| {
         let b = ProgressBar::new(total as u64);
         b.set_style(
-            ProgressStyle::with_template(
-                "{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise} < {eta_precise}]",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            ProgressStyle::with_template("{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise} < {eta_precise}]")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         b
     });
     let mut success = f64::NAN;
     move |ev| match ev {
-        Event::Episodes {
-            done,
-            actions_per_s,
-            ..
-        } => {
+        Event::Episodes { done, actions_per_s, .. } => {
             if let Some(b) = &bar {
                 b.set_position(done as u64);
-                b.set_message(format!(
-                    "success {success:.2}  {actions_per_s:.0} actions/s"
-                ));
+                b.set_message(format!("success {success:.2}  {actions_per_s:.0} actions/s"));
             }
         }
         Event::Eval(r) => {
@@ -193,33 +180,15 @@ fn train(c: ConfigArgs, out: Option<PathBuf>, resume: Option<PathBuf>) -> Result
     let s = t.run(true, &mut progress_printer(cfg.train.episodes))?;
     println!(
         "done: {} episodes, {} steps, {:.1} s, {:.0} actions/s; final success_hac {:.2}, success_final_l2 {:.2}",
-        s.train_episodes,
-        s.env_steps,
-        s.wall_s,
-        s.actions_per_s,
-        s.final_success_hac,
-        s.final_success_final_l2
+        s.train_episodes, s.env_steps, s.wall_s, s.actions_per_s, s.final_success_hac, s.final_success_final_l2
     );
-    println!(
-        "curve:   {} (data: {})",
-        t.dir().join("curve.svg").display(),
-        t.dir().join("metrics.csv").display()
-    );
+    println!("curve:   {} (data: {})", t.dir().join("curve.svg").display(), t.dir().join("metrics.csv").display());
     println!("summary: {}", t.dir().join("summary.json").display());
     Ok(())
 }
 
-fn bench_cmd(
-    c: ConfigArgs,
-    tasks: Vec<String>,
-    ns: Vec<usize>,
-    json: Option<PathBuf>,
-) -> Result<()> {
-    let tasks = if tasks.is_empty() {
-        vec!["pendulum".to_string(), "point-four-rooms".to_string()]
-    } else {
-        tasks
-    };
+fn bench_cmd(c: ConfigArgs, tasks: Vec<String>, ns: Vec<usize>, json: Option<PathBuf>) -> Result<()> {
+    let tasks = if tasks.is_empty() { vec!["pendulum".to_string(), "point-four-rooms".to_string()] } else { tasks };
     if ns.contains(&0) {
         bail!("--n: the number of environments must be at least 1");
     }
@@ -227,17 +196,12 @@ fn bench_cmd(
     for task in &tasks {
         let mut o = overrides(&c)?;
         o.flags.retain(|(k, _)| k != "env" && k != "train.envs");
-        o.flags
-            .push(("env".into(), toml::Value::String(task.clone())));
+        o.flags.push(("env".into(), toml::Value::String(task.clone())));
         let base = RunConfig::resolve(&o)?;
         let episodes = c.episodes.unwrap_or(20);
         println!(
             "== {task}: {} levels, H = {}, batch {}, {} updates/episode, hidden {:?}",
-            base.levels,
-            base.hac.horizon,
-            base.hac.batch_size,
-            base.hac.updates_per_episode,
-            base.hac.hidden
+            base.levels, base.hac.horizon, base.hac.batch_size, base.hac.updates_per_episode, base.hac.hidden
         );
         println!(
             "{:>5} {:>9} {:>11} {:>7} {:>7} {:>8} {:>7} {:>12}   µs per step: env policy other updates",
@@ -273,14 +237,9 @@ fn bench_cmd(
         );
         let mem = bench::replay_memory(&base)?;
         for (i, (cap, bytes, raw)) in mem.iter().enumerate() {
-            println!(
-                "replay level {i}: capacity {cap}, {bytes} bytes/transition stored, {raw} bytes raw f32 payload"
-            );
+            println!("replay level {i}: capacity {cap}, {bytes} bytes/transition stored, {raw} bytes raw f32 payload");
         }
-        all.insert(
-            task.clone(),
-            serde_json::json!({ "training": rows, "policy": p, "replay": mem }),
-        );
+        all.insert(task.clone(), serde_json::json!({ "training": rows, "policy": p, "replay": mem }));
     }
     if let Some(p) = json {
         std::fs::write(&p, serde_json::to_string_pretty(&all)?)

@@ -48,24 +48,14 @@ fn metrics_without_wall(dir: &Path) -> Vec<String> {
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
     let wall = header.iter().position(|h| *h == "wall_s").unwrap();
     text.lines()
-        .map(|l| {
-            l.split(',')
-                .enumerate()
-                .filter(|(i, _)| *i != wall)
-                .map(|(_, v)| v)
-                .collect::<Vec<_>>()
-                .join(",")
-        })
+        .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != wall).map(|(_, v)| v).collect::<Vec<_>>().join(","))
         .collect()
 }
 
 fn assert_clean_error(o: &Output, needle: &str) {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success(), "should fail: {err}");
-    assert!(
-        err.contains(needle),
-        "stderr should mention {needle:?}: {err}"
-    );
+    assert!(err.contains(needle), "stderr should mention {needle:?}: {err}");
     assert!(!err.contains("panicked"), "no panic: {err}");
     assert_eq!(err.trim().lines().count(), 1, "one-line error: {err}");
 }
@@ -83,37 +73,21 @@ fn bad_input_gives_one_line_errors_and_no_run_folder() {
     ];
     for (args, needle) in cases {
         let out = tmp("bad");
-        let o = bin()
-            .arg("train")
-            .args(*args)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
+        let o = bin().arg("train").args(*args).arg("--out").arg(&out).output().unwrap();
         assert_clean_error(&o, needle);
         assert!(!out.exists(), "no partial run folder for {args:?}");
     }
     let cfg = tmp("badcfg.toml");
     std::fs::write(&cfg, "[train]\nepisodez = 3\n").unwrap();
     let out = tmp("bad2");
-    let o = bin()
-        .arg("train")
-        .arg("--config")
-        .arg(&cfg)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = bin().arg("train").arg("--config").arg(&cfg).arg("--out").arg(&out).output().unwrap();
     assert_clean_error(&o, "`train.episodez`");
     assert!(!out.exists());
 }
 
 #[test]
 fn missing_or_corrupt_checkpoints_are_clear_errors() {
-    let o = bin()
-        .args(["train", "--resume", "/nonexistent/run"])
-        .output()
-        .unwrap();
+    let o = bin().args(["train", "--resume", "/nonexistent/run"]).output().unwrap();
     assert_clean_error(&o, "/nonexistent/run");
     let o = bin().args(["eval", "/nonexistent/run"]).output().unwrap();
     assert_clean_error(&o, "/nonexistent/run");
@@ -127,24 +101,13 @@ fn missing_or_corrupt_checkpoints_are_clear_errors() {
     let mid = bytes.len() / 2;
     bytes[mid] ^= 0xff;
     std::fs::write(&ckpt, &bytes).unwrap();
-    let o = bin()
-        .arg("train")
-        .arg("--resume")
-        .arg(&dir)
-        .args(["--episodes", "6"])
-        .output()
-        .unwrap();
+    let o = bin().arg("train").arg("--resume").arg(&dir).args(["--episodes", "6"]).output().unwrap();
     assert_clean_error(&o, "corrupt checkpoint");
     std::fs::write(&ckpt, &good[..good.len() / 3]).unwrap();
     let o = bin().arg("eval").arg(&dir).output().unwrap();
     assert_clean_error(&o, "corrupt checkpoint");
     std::fs::remove_file(&ckpt).unwrap();
-    let o = bin()
-        .arg("train")
-        .arg("--resume")
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let o = bin().arg("train").arg("--resume").arg(&dir).output().unwrap();
     assert_clean_error(&o, "no checkpoint");
     // Nothing was lost: the results of the run are still there.
     assert!(dir.join("metrics.csv").exists() && dir.join("summary.json").exists());
@@ -158,17 +121,8 @@ fn same_seed_same_metrics_and_run_folder_contents() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
     assert_eq!(metrics_without_wall(&a), metrics_without_wall(&b));
-    assert_eq!(
-        metrics_without_wall(&a).len(),
-        1 + 4,
-        "rows at 0, 3, 6, 9 episodes"
-    );
-    for f in [
-        "config.toml",
-        "metrics.csv",
-        "summary.json",
-        "checkpoint.bin",
-    ] {
+    assert_eq!(metrics_without_wall(&a).len(), 1 + 4, "rows at 0, 3, 6, 9 episodes");
+    for f in ["config.toml", "metrics.csv", "summary.json", "checkpoint.bin"] {
         assert!(a.join(f).exists(), "{f}");
     }
     let summary: serde_json::Value =
@@ -193,14 +147,7 @@ fn same_seed_same_metrics_and_run_folder_contents() {
     assert_ne!(metrics_without_wall(&a), metrics_without_wall(&c));
     // The resolved config reproduces the run.
     let d = tmp("det-d");
-    let o = bin()
-        .arg("train")
-        .arg("--config")
-        .arg(a.join("config.toml"))
-        .arg("--out")
-        .arg(&d)
-        .output()
-        .unwrap();
+    let o = bin().arg("train").arg("--config").arg(a.join("config.toml")).arg("--out").arg(&d).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(metrics_without_wall(&a), metrics_without_wall(&d));
 }
@@ -210,13 +157,7 @@ fn resumed_run_equals_uninterrupted_run() {
     let (a, b) = (tmp("res-a"), tmp("res-b"));
     assert!(train(&a, 12, &[]).status.success());
     assert!(train(&b, 6, &[]).status.success());
-    let o = bin()
-        .arg("train")
-        .arg("--resume")
-        .arg(&b)
-        .args(["--episodes", "12"])
-        .output()
-        .unwrap();
+    let o = bin().arg("train").arg("--resume").arg(&b).args(["--episodes", "12"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(metrics_without_wall(&a), metrics_without_wall(&b));
 }
@@ -227,13 +168,7 @@ fn sigkill_loses_at_most_one_checkpoint_interval() {
     let mut child = bin()
         .arg("train")
         .args(TINY)
-        .args([
-            "--episodes",
-            "400",
-            "--set",
-            "train.checkpoint_every=2",
-            "--out",
-        ])
+        .args(["--episodes", "400", "--set", "train.checkpoint_every=2", "--out"])
         .arg(&dir)
         .stderr(std::process::Stdio::null())
         .spawn()
@@ -251,20 +186,9 @@ fn sigkill_loses_at_most_one_checkpoint_interval() {
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["finished"], false);
-    let o = bin()
-        .arg("eval")
-        .arg(&dir)
-        .args(["--episodes", "5"])
-        .output()
-        .unwrap();
+    let o = bin().arg("eval").arg(&dir).args(["--episodes", "5"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = bin()
-        .arg("train")
-        .arg("--resume")
-        .arg(&dir)
-        .args(["--episodes", "20"])
-        .output()
-        .unwrap();
+    let o = bin().arg("train").arg("--resume").arg(&dir).args(["--episodes", "20"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();

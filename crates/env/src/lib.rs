@@ -87,25 +87,12 @@ pub struct TaskSpec {
 impl TaskSpec {
     /// Checks the internal consistency of the spec (lengths and bound order).
     pub fn validate(&self) -> Result<(), EnvError> {
-        let bad = |key: &str, msg: String| {
-            Err(EnvError::InvalidParam {
-                key: format!("{}.{key}", self.name),
-                msg,
-            })
-        };
+        let bad = |key: &str, msg: String| Err(EnvError::InvalidParam { key: format!("{}.{key}", self.name), msg });
         let lens = [
             ("action_low", self.action_low.len(), self.action_dim),
             ("action_high", self.action_high.len(), self.action_dim),
-            (
-                "end_goal_thresholds",
-                self.end_goal_thresholds.len(),
-                self.end_goal_dim,
-            ),
-            (
-                "subgoal_thresholds",
-                self.subgoal_thresholds.len(),
-                self.subgoal_dim,
-            ),
+            ("end_goal_thresholds", self.end_goal_thresholds.len(), self.end_goal_dim),
+            ("subgoal_thresholds", self.subgoal_thresholds.len(), self.subgoal_dim),
             ("subgoal_low", self.subgoal_low.len(), self.subgoal_dim),
             ("subgoal_high", self.subgoal_high.len(), self.subgoal_dim),
         ];
@@ -114,17 +101,11 @@ impl TaskSpec {
                 return bad(key, format!("length {got}, expected {want}"));
             }
         }
-        for (lo, hi) in self
-            .action_low
-            .iter()
-            .zip(&self.action_high)
-            .chain(self.subgoal_low.iter().zip(&self.subgoal_high))
+        for (lo, hi) in
+            self.action_low.iter().zip(&self.action_high).chain(self.subgoal_low.iter().zip(&self.subgoal_high))
         {
             if lo.partial_cmp(hi) != Some(std::cmp::Ordering::Less) {
-                return bad(
-                    "bounds",
-                    format!("lower bound {lo} is not below upper bound {hi}"),
-                );
+                return bad("bounds", format!("lower bound {lo} is not below upper bound {hi}"));
             }
         }
         if self.max_actions == 0 {
@@ -137,10 +118,7 @@ impl TaskSpec {
 /// Whether `achieved` lies within `thresholds` of `goal` in every dimension (equality counts as reached).
 #[inline]
 pub fn goal_reached(goal: &[f32], achieved: &[f32], thresholds: &[f32]) -> bool {
-    goal.iter()
-        .zip(achieved)
-        .zip(thresholds)
-        .all(|((g, a), t)| (g - a).abs() <= *t)
+    goal.iter().zip(achieved).zip(thresholds).all(|((g, a), t)| (g - a).abs() <= *t)
 }
 
 /// A goal-conditioned task: spaces, projections and a factory of simulator instances.
@@ -181,13 +159,7 @@ pub struct BatchEnv {
 impl BatchEnv {
     /// Makes `n` instances; instance `i` draws from `make_rng(seed, stream, i)`. `threads > 1` steps them in
     /// parallel when the task says stepping is expensive. Nothing is reset yet: call [`BatchEnv::reset`].
-    pub fn new(
-        task: Arc<dyn Task>,
-        n: usize,
-        seed: u64,
-        stream: u64,
-        threads: usize,
-    ) -> Result<Self, EnvError> {
+    pub fn new(task: Arc<dyn Task>, n: usize, seed: u64, stream: u64, threads: usize) -> Result<Self, EnvError> {
         if n == 0 {
             return Err(EnvError::ZeroEnvs(n));
         }
@@ -259,23 +231,16 @@ impl BatchEnv {
         let states = &mut self.states;
         match &self.pool {
             Some(pool) => pool.install(|| {
-                envs.par_iter_mut()
-                    .zip(states.par_chunks_mut(sd))
-                    .zip(actions.par_chunks(ad))
-                    .enumerate()
-                    .for_each(|(i, ((e, s), a))| {
+                envs.par_iter_mut().zip(states.par_chunks_mut(sd)).zip(actions.par_chunks(ad)).enumerate().for_each(
+                    |(i, ((e, s), a))| {
                         if on(i) {
                             e.step(a, s)
                         }
-                    });
+                    },
+                );
             }),
             None => {
-                for (i, ((e, s), a)) in envs
-                    .iter_mut()
-                    .zip(states.chunks_mut(sd))
-                    .zip(actions.chunks(ad))
-                    .enumerate()
-                {
+                for (i, ((e, s), a)) in envs.iter_mut().zip(states.chunks_mut(sd)).zip(actions.chunks(ad)).enumerate() {
                     if on(i) {
                         e.step(a, s);
                     }
@@ -308,11 +273,7 @@ impl BatchEnv {
 
     /// Replaces the random streams (when resuming from a checkpoint).
     pub fn set_rngs(&mut self, rngs: Vec<Rng>) {
-        assert_eq!(
-            rngs.len(),
-            self.rngs.len(),
-            "one random stream per instance"
-        );
+        assert_eq!(rngs.len(), self.rngs.len(), "one random stream per instance");
         self.rngs = rngs;
     }
 }

@@ -14,10 +14,7 @@ pub mod point_four_rooms;
 
 /// Names and one-line descriptions of every registered task.
 pub fn list() -> Vec<(&'static str, &'static str)> {
-    vec![
-        (pendulum::NAME, pendulum::DESCRIPTION),
-        (point_four_rooms::NAME, point_four_rooms::DESCRIPTION),
-    ]
+    vec![(pendulum::NAME, pendulum::DESCRIPTION), (point_four_rooms::NAME, point_four_rooms::DESCRIPTION)]
 }
 
 /// Makes a task by its registry name.
@@ -29,11 +26,7 @@ pub fn make(name: &str) -> Result<Arc<dyn Task>, EnvError> {
             key: "env".into(),
             msg: format!(
                 "unknown task `{other}`; known tasks: {}",
-                list()
-                    .iter()
-                    .map(|(n, _)| *n)
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                list().iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
             ),
         }),
     }
@@ -55,9 +48,6 @@ mod tests {
     #[test]
     fn unknown_task_is_a_clear_error() {
         let e = make("nope").err().unwrap().to_string();
-        assert!(
-            e.contains("unknown task `nope`") && e.contains("pendulum"),
-            "{e}"
-        );
+        assert!(e.contains("unknown task `nope`") && e.contains("pendulum"), "{e}");
     }
 }

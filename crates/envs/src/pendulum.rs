@@ -93,10 +93,7 @@ impl Task for Pendulum {
         project(state, out)
     }
     fn new_env(&self) -> Box<dyn Env> {
-        Box::new(PendulumEnv {
-            theta: 0.0,
-            omega: 0.0,
-        })
+        Box::new(PendulumEnv { theta: 0.0, omega: 0.0 })
     }
 }
 
@@ -150,10 +147,7 @@ mod tests {
         for x in [-10.0f32, -PI, -3.0, 0.0, 3.0, PI, 7.0, 100.0] {
             let y = wrap_angle(x);
             assert!(y > -PI && y <= PI, "{x} -> {y}");
-            assert!(
-                ((x - y) / (2.0 * PI)).fract().abs() < 1e-4
-                    || ((x - y) / (2.0 * PI)).fract().abs() > 1.0 - 1e-4
-            );
+            assert!(((x - y) / (2.0 * PI)).fract().abs() < 1e-4 || ((x - y) / (2.0 * PI)).fract().abs() > 1.0 - 1e-4);
         }
     }
 
@@ -177,24 +171,15 @@ mod tests {
 
     #[test]
     fn pendulum_falls_from_near_upright_and_energy_decays_without_torque() {
-        let mut e = PendulumEnv {
-            theta: 0.01,
-            omega: 0.0,
-        };
+        let mut e = PendulumEnv { theta: 0.01, omega: 0.0 };
         let mut s = [0f32; 3];
         for _ in 0..50 {
             e.step(&[0.0], &mut s);
         }
         // Linearised and undamped: θ(t) = θ₀ cosh(√(mgl/I)·t) ≈ 0.41 after 1 s; damping takes a little off.
-        assert!(
-            e.theta > 0.3 && e.theta < 0.42,
-            "gravity pushes away from upright: {}",
-            e.theta
-        );
+        assert!(e.theta > 0.3 && e.theta < 0.42, "gravity pushes away from upright: {}", e.theta);
         // Energy (with θ = 0 upright): E = ½ I ω² + m g l cos θ; damping only removes energy.
-        let energy = |e: &PendulumEnv| {
-            0.5 * INERTIA * e.omega.powi(2) + MASS * GRAVITY * LENGTH * e.theta.cos()
-        };
+        let energy = |e: &PendulumEnv| 0.5 * INERTIA * e.omega.powi(2) + MASS * GRAVITY * LENGTH * e.theta.cos();
         let mut last = energy(&e);
         for _ in 0..200 {
             e.step(&[0.0], &mut s);
@@ -206,14 +191,8 @@ mod tests {
 
     #[test]
     fn torque_is_clipped_to_bounds() {
-        let mut a = PendulumEnv {
-            theta: PI as f64,
-            omega: 0.0,
-        };
-        let mut b = PendulumEnv {
-            theta: PI as f64,
-            omega: 0.0,
-        };
+        let mut a = PendulumEnv { theta: PI as f64, omega: 0.0 };
+        let mut b = PendulumEnv { theta: PI as f64, omega: 0.0 };
         let mut s = [0f32; 3];
         a.step(&[2.0], &mut s);
         b.step(&[50.0], &mut s);

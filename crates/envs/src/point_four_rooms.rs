@@ -23,7 +23,8 @@ use rand::RngExt;
 /// Registry name.
 pub const NAME: &str = "point-four-rooms";
 /// One-line description.
-pub const DESCRIPTION: &str = "a point mass in the Ant Four Rooms walls: reach a goal in another room (state 2, action 2, goal [x, y])";
+pub const DESCRIPTION: &str =
+    "a point mass in the Ant Four Rooms walls: reach a goal in another room (state 2, action 2, goal [x, y])";
 
 /// Half-width of the free interior.
 pub const CAGE: f32 = 8.0;
@@ -125,10 +126,7 @@ pub struct PointEnv {
 
 fn in_room(rng: &mut Rng, r: usize) -> (f32, f32) {
     let (sx, sy) = SIGNS[r];
-    (
-        sx * rng.random_range(3.0..6.5f32),
-        sy * rng.random_range(3.0..6.5f32),
-    )
+    (sx * rng.random_range(3.0..6.5f32), sy * rng.random_range(3.0..6.5f32))
 }
 
 impl Env for PointEnv {
@@ -180,11 +178,7 @@ mod tests {
             }
             pairs.insert((room(s[0], s[1]), room(g[0], g[1])));
         }
-        assert_eq!(
-            pairs.len(),
-            12,
-            "every ordered pair of distinct rooms occurs"
-        );
+        assert_eq!(pairs.len(), 12, "every ordered pair of distinct rooms occurs");
     }
 
     #[test]
@@ -196,10 +190,7 @@ mod tests {
         for _ in 0..20 {
             e.step(&[-1.0, 0.0], &mut s);
         }
-        assert!(
-            (s[0] - (0.5 + RADIUS)).abs() < SPEED / SUBSTEPS as f32 + 1e-5 && s[0] >= 0.5 + RADIUS,
-            "{s:?}"
-        );
+        assert!((s[0] - (0.5 + RADIUS)).abs() < SPEED / SUBSTEPS as f32 + 1e-5 && s[0] >= 0.5 + RADIUS, "{s:?}");
         // Through the north doorway (y = 5) the point crosses into room 1.
         let mut e = PointEnv { x: 3.0, y: 5.0 };
         for _ in 0..20 {
@@ -220,10 +211,7 @@ mod tests {
         let mut e = PointEnv { x: 5.0, y: 5.0 };
         let mut s = [0f32; 2];
         for _ in 0..20_000 {
-            let a = [
-                rng.random_range(-1.0..1.0f32),
-                rng.random_range(-1.0..1.0f32),
-            ];
+            let a = [rng.random_range(-1.0..1.0f32), rng.random_range(-1.0..1.0f32)];
             e.step(&a, &mut s);
             assert!(!blocked(s[0], s[1]), "{s:?}");
         }

@@ -5,9 +5,10 @@ use hacesak_env::{Rng, TaskSpec, make_rng};
 
 use crate::config::HacConfig;
 use crate::coordinator::{CoordSpec, LevelSpec, Levels, Transition};
-use crate::explore::ActionSpace;
+use crate::explore::{ActionSpace, ExploreParams, ExplorerKind};
 use crate::nets::{Ddpg, NetError, NetSpec, UpdateStats};
 use crate::replay::{Batch, Dims, ReplayBuffer, hac_capacity};
+use crate::surprise::{Surprise, SurpriseSpec};
 
 /// Random stream of network initialisation.
 pub const STREAM_INIT: u64 = 21;
@@ -16,11 +17,7 @@ pub const STREAM_SAMPLE: u64 = 22;
 
 /// Per-level horizon: `H` when `k > 1`, else the task's step budget [HAC §1.3].
 pub fn level_horizon(cfg: &HacConfig, task: &TaskSpec) -> usize {
-    if cfg.levels > 1 {
-        cfg.horizon
-    } else {
-        task.max_actions
-    }
+    if cfg.levels > 1 { cfg.horizon } else { task.max_actions }
 }
 
 /// The coordinator constants of a hierarchy for `task`.
@@ -30,38 +27,27 @@ pub fn coord_spec(cfg: &HacConfig, task: &TaskSpec, train: bool) -> CoordSpec {
     let levels = (0..k)
         .map(|i| {
             let space = if i == 0 {
-                ActionSpace::new(
-                    task.action_low.clone(),
-                    task.action_high.clone(),
-                    cfg.atomic_noise,
-                )
+                ActionSpace::new(task.action_low.clone(), task.action_high.clone(), cfg.atomic_noise)
             } else {
-                ActionSpace::new(
-                    task.subgoal_low.clone(),
-                    task.subgoal_high.clone(),
-                    cfg.subgoal_noise,
-                )
+                ActionSpace::new(task.subgoal_low.clone(), task.subgoal_high.clone(), cfg.subgoal_noise)
             };
             let (goal_dim, thresholds) = if i == k - 1 {
                 (task.end_goal_dim, task.end_goal_thresholds.clone())
             } else {
                 (task.subgoal_dim, task.subgoal_thresholds.clone())
             };
-            LevelSpec {
-                horizon: h,
-                space,
-                goal_dim,
-                thresholds,
-            }
+            let explore = ExploreParams {
+                sync: cfg.sync,
+                gamma: cfg.perturb_prob_of(i),
+                rho: cfg.random_action,
+                lambda: cfg.subgoal_test,
+                kind: cfg.explorer,
+                ou_theta: cfg.ou_theta,
+            };
+            LevelSpec { horizon: h, space, goal_dim, thresholds, explore }
         })
         .collect();
-    CoordSpec {
-        levels,
-        subgoal_test: cfg.subgoal_test,
-        random_action: cfg.random_action,
-        her_goals: cfg.her_goals,
-        train,
-    }
+    CoordSpec { levels, her_goals: cfg.her_goals, train }
 }
 
 /// One level: networks, replay buffer, sampling stream and the statistics of its last update round.
@@ -75,17 +61,43 @@ pub struct Level {
     batch: Batch,
     /// Statistics of the updates since they were last taken.
     pub stats: UpdateStats,
+    /// The adversarial-surprise explorer, for levels that use one.
+    pub surprise: Option<SurpriseLevel>,
+}
+
+/// A level's surprise explorer with its training schedule and held-out transitions.
+pub struct SurpriseLevel {
+    /// Lewis and Clark.
+    pub nets: Surprise,
+    /// Transitions kept out of training, for Clark's held-out error.
+    pub held_out: ReplayBuffer,
+    /// One stored transition in this many goes to `held_out`.
+    pub every: u64,
+    /// Transitions stored so far.
+    pub stored: u64,
+    /// Minibatch of one Lewis/Clark step.
+    pub batch_size: usize,
+    /// Lewis/Clark steps per actor-critic update.
+    pub steps_per_update: usize,
+    batch: Batch,
+}
+
+impl SurpriseLevel {
+    /// Clark's error on up to 1024 held-out transitions with their own actions (`None` without any).
+    pub fn held_out_error(&self, rng: &mut Rng) -> Option<f32> {
+        if self.held_out.is_empty() {
+            return None;
+        }
+        let mut b = Batch::default();
+        self.held_out.sample(rng, 1024.min(self.held_out.len()), &mut b);
+        Some(self.nets.clark_error(&b, &b.a))
+    }
 }
 
 impl Level {
     /// Runs `n` updates with minibatches of `min(len, batch_size)` if the buffer holds more than `min_buffer`
     /// transitions.
-    pub fn learn(
-        &mut self,
-        n: usize,
-        batch_size: usize,
-        min_buffer: usize,
-    ) -> Result<(), NetError> {
+    pub fn learn(&mut self, n: usize, batch_size: usize, min_buffer: usize) -> Result<(), NetError> {
         if self.buffer.len() <= min_buffer || self.buffer.is_empty() {
             return Ok(());
         }
@@ -98,6 +110,13 @@ impl Level {
             s.actor_loss += a;
             s.mean_q += q;
             s.updates += 1;
+            if let Some(sp) = &mut self.surprise {
+                let sb = sp.batch_size.min(self.buffer.len());
+                for _ in 0..sp.steps_per_update {
+                    self.buffer.sample(&mut self.rng, sb, &mut sp.batch);
+                    sp.nets.train_step(&sp.batch)?;
+                }
+            }
         }
         Ok(())
     }
@@ -136,11 +155,7 @@ impl Agent {
             .iter()
             .enumerate()
             .map(|(i, l)| {
-                let dims = Dims {
-                    state: task.state_dim,
-                    action: l.space.dim(),
-                    goal: l.goal_dim,
-                };
+                let dims = Dims { state: task.state_dim, action: l.space.dim(), goal: l.goal_dim };
                 let cap = hac_capacity(i, k, l.horizon, cfg.her_goals, cfg.episodes_to_store);
                 let net = NetSpec {
                     state: task.state_dim,
@@ -154,30 +169,44 @@ impl Agent {
                     lr_actor: cfg.lr_actor,
                     lr_critic: cfg.lr_critic,
                 };
+                let mut init = make_rng(seed, STREAM_INIT, i as u64);
+                let nets = Ddpg::new(net, &mut init);
+                let surprise = (cfg.explorer == ExplorerKind::Surprise).then(|| {
+                    let sc = &cfg.surprise;
+                    let spec = SurpriseSpec {
+                        state: task.state_dim,
+                        action: l.space.dim(),
+                        low: l.space.low.clone(),
+                        high: l.space.high.clone(),
+                        scale: l.space.noise_std.clone(),
+                        hidden: sc.hidden.clone(),
+                        lr: sc.lr,
+                    };
+                    SurpriseLevel {
+                        nets: Surprise::new(spec, &mut init),
+                        held_out: ReplayBuffer::new(dims, (cap / sc.held_out_every).clamp(64, 100_000)),
+                        every: sc.held_out_every as u64,
+                        stored: 0,
+                        batch_size: sc.batch_size,
+                        steps_per_update: sc.steps_per_update,
+                        batch: Batch::default(),
+                    }
+                });
                 Level {
-                    nets: Ddpg::new(net, &mut make_rng(seed, STREAM_INIT, i as u64)),
+                    nets,
                     buffer: ReplayBuffer::new(dims, cap),
                     rng: make_rng(seed, STREAM_SAMPLE, i as u64),
                     batch: Batch::default(),
                     stats: UpdateStats::default(),
+                    surprise,
                 }
             })
             .collect();
         // One single-threaded pool per level: each network's math stays on one thread (see docs/stack.md), and
         // levels can update in parallel.
-        let pools = (0..k)
-            .map(|_| {
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(1)
-                    .build()
-                    .expect("a 1-thread pool")
-            })
-            .collect();
-        Self {
-            levels,
-            cfg: cfg.clone(),
-            pools,
-        }
+        let pools =
+            (0..k).map(|_| rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a 1-thread pool")).collect();
+        Self { levels, cfg: cfg.clone(), pools }
     }
 
     /// The configuration it was built with.
@@ -197,10 +226,7 @@ impl Agent {
                     .zip(&self.pools)
                     .map(|(l, p)| scope.spawn(move || p.install(|| l.learn(n, bs, mb))))
                     .collect();
-                handles
-                    .into_iter()
-                    .map(|h| h.join().unwrap_or(Err(NetError::NonFinite("panicked"))))
-                    .collect()
+                handles.into_iter().map(|h| h.join().unwrap_or(Err(NetError::NonFinite("panicked")))).collect()
             });
             results.into_iter().collect()
         } else {
@@ -225,8 +251,24 @@ impl Levels for Agent {
     }
 
     fn store(&mut self, level: usize, t: Transition<'_>) {
-        self.levels[level]
-            .buffer
-            .push(t.s, t.a, t.r, t.s2, t.g, t.terminal);
+        let l = &mut self.levels[level];
+        if let Some(sp) = &mut l.surprise {
+            sp.stored += 1;
+            if sp.stored % sp.every == 0 {
+                sp.held_out.push(t.s, t.a, t.r, t.s2, t.g, t.terminal);
+                return;
+            }
+        }
+        l.buffer.push(t.s, t.a, t.r, t.s2, t.g, t.terminal);
+    }
+
+    fn lewis(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
+        match &self.levels[level].surprise {
+            Some(sp) => sp.nets.propose(inputs, n, out),
+            None => {
+                out.clear();
+                out.resize(n * self.levels[level].nets.spec().action, 0.0);
+            }
+        }
     }
 }

@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::explore::ExplorerKind;
+
 /// Errors of configuration validation.
 #[derive(Debug, thiserror::Error)]
 #[error("invalid value for `{key}`: {msg}")]
@@ -15,10 +17,7 @@ pub struct ConfigError {
 impl ConfigError {
     /// Makes an error for `key`.
     pub fn new(key: impl Into<String>, msg: impl Into<String>) -> Self {
-        Self {
-            key: key.into(),
-            msg: msg.into(),
-        }
+        Self { key: key.into(), msg: msg.into() }
     }
 }
 
@@ -59,6 +58,40 @@ pub struct HacConfig {
     pub lr_actor: f64,
     /// Critic learning rate.
     pub lr_critic: f64,
+    /// Synchronized exploration (`docs/hac-e-sak.md` §3); `false` is HAC's independent exploration.
+    pub sync: bool,
+    /// The explorer of every level: `gaussian`, `ou` or `surprise`.
+    pub explorer: ExplorerKind,
+    /// `γ_i`, the probability that a synchronized `Free` level perturbs a decision: one value for every level,
+    /// or one per level (bottom first).
+    pub perturb_prob: Vec<f64>,
+    /// Ornstein–Uhlenbeck mean reversion `θ`.
+    pub ou_theta: f32,
+    /// The adversarial-surprise explorer's networks.
+    pub surprise: SurpriseConfig,
+}
+
+/// Settings of the Lewis (perturbation) and Clark (next-state predictor) networks of a surprise explorer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SurpriseConfig {
+    /// Hidden widths of both networks.
+    pub hidden: Vec<usize>,
+    /// Adam learning rate of both networks.
+    pub lr: f64,
+    /// Minibatch of one Lewis/Clark step.
+    pub batch_size: usize,
+    /// Lewis/Clark steps per actor-critic update.
+    pub steps_per_update: usize,
+    /// Every this many stored transitions, one goes to a held-out set instead of the replay buffer (Clark's
+    /// held-out error is measured on it).
+    pub held_out_every: usize,
+}
+
+impl Default for SurpriseConfig {
+    fn default() -> Self {
+        Self { hidden: vec![64, 64], lr: 1e-3, batch_size: 256, steps_per_update: 1, held_out_every: 20 }
+    }
 }
 
 impl Default for HacConfig {
@@ -80,6 +113,11 @@ impl Default for HacConfig {
             hidden: vec![64, 64, 64],
             lr_actor: 1e-3,
             lr_critic: 1e-3,
+            sync: false,
+            explorer: ExplorerKind::Gaussian,
+            perturb_prob: vec![0.5],
+            ou_theta: 0.15,
+            surprise: SurpriseConfig::default(),
         }
     }
 }
@@ -92,64 +130,69 @@ impl HacConfig {
             if (0.0..=1.0).contains(&v) {
                 Ok(())
             } else {
-                Err(ConfigError::new(
-                    key(k),
-                    format!("{v} is not a probability in [0, 1]"),
-                ))
+                Err(ConfigError::new(key(k), format!("{v} is not a probability in [0, 1]")))
             }
         };
         if !(1..=4).contains(&self.levels) {
-            return Err(ConfigError::new(
-                key("levels"),
-                format!("{} is not in 1..=4", self.levels),
-            ));
+            return Err(ConfigError::new(key("levels"), format!("{} is not in 1..=4", self.levels)));
         }
         if self.horizon == 0 {
             return Err(ConfigError::new(key("horizon"), "H must be at least 1"));
         }
         prob("subgoal_test", self.subgoal_test)?;
         prob("random_action", self.random_action)?;
-        for (k, v) in [
-            ("atomic_noise", self.atomic_noise),
-            ("subgoal_noise", self.subgoal_noise),
-        ] {
+        for (k, v) in [("atomic_noise", self.atomic_noise), ("subgoal_noise", self.subgoal_noise)] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(ConfigError::new(
-                    key(k),
-                    format!("{v} must be a finite non-negative fraction"),
-                ));
+                return Err(ConfigError::new(key(k), format!("{v} must be a finite non-negative fraction")));
             }
         }
         if !(self.gamma > 0.0 && self.gamma <= 1.0) {
-            return Err(ConfigError::new(
-                key("gamma"),
-                format!("{} is not in (0, 1]", self.gamma),
-            ));
+            return Err(ConfigError::new(key("gamma"), format!("{} is not in (0, 1]", self.gamma)));
         }
         if self.batch_size == 0 {
             return Err(ConfigError::new(key("batch_size"), "must be at least 1"));
         }
         if self.episodes_to_store == 0 {
-            return Err(ConfigError::new(
-                key("episodes_to_store"),
-                "must be at least 1",
-            ));
+            return Err(ConfigError::new(key("episodes_to_store"), "must be at least 1"));
         }
         if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return Err(ConfigError::new(
-                key("hidden"),
-                "needs at least one layer, each of width ≥ 1",
-            ));
+            return Err(ConfigError::new(key("hidden"), "needs at least one layer, each of width ≥ 1"));
         }
         for (k, v) in [("lr_actor", self.lr_actor), ("lr_critic", self.lr_critic)] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(ConfigError::new(
-                    key(k),
-                    format!("{v} must be a positive learning rate"),
-                ));
+                return Err(ConfigError::new(key(k), format!("{v} must be a positive learning rate")));
+            }
+        }
+        if self.perturb_prob.len() != 1 && self.perturb_prob.len() != self.levels {
+            return Err(ConfigError::new(
+                key("perturb_prob"),
+                format!("give one value or one per level ({}), not {}", self.levels, self.perturb_prob.len()),
+            ));
+        }
+        for &g in &self.perturb_prob {
+            prob("perturb_prob", g)?;
+        }
+        if !(self.ou_theta.is_finite() && self.ou_theta > 0.0 && self.ou_theta <= 1.0) {
+            return Err(ConfigError::new(key("ou_theta"), format!("{} is not in (0, 1]", self.ou_theta)));
+        }
+        let sc = &self.surprise;
+        if sc.hidden.is_empty() || sc.hidden.contains(&0) {
+            return Err(ConfigError::new(key("surprise.hidden"), "needs at least one layer, each of width ≥ 1"));
+        }
+        if !(sc.lr.is_finite() && sc.lr > 0.0) {
+            return Err(ConfigError::new(key("surprise.lr"), format!("{} must be a positive learning rate", sc.lr)));
+        }
+        for (k, v) in [("surprise.batch_size", sc.batch_size), ("surprise.held_out_every", sc.held_out_every)] {
+            if v == 0 {
+                return Err(ConfigError::new(key(k), "must be at least 1"));
             }
         }
         Ok(())
+    }
+
+    /// `γ_i` of level `i`.
+    pub fn perturb_prob_of(&self, i: usize) -> f64 {
+        if self.perturb_prob.len() == 1 { self.perturb_prob[0] } else { self.perturb_prob[i] }
     }
 }
 
@@ -160,35 +203,11 @@ mod tests {
     #[test]
     fn defaults_validate_and_bad_values_name_their_key() {
         HacConfig::default().validate("hac").unwrap();
-        let c = HacConfig {
-            horizon: 0,
-            ..Default::default()
-        };
-        assert!(
-            c.validate("hac")
-                .unwrap_err()
-                .to_string()
-                .contains("`hac.horizon`")
-        );
-        let c = HacConfig {
-            levels: 5,
-            ..Default::default()
-        };
-        assert!(
-            c.validate("hac")
-                .unwrap_err()
-                .to_string()
-                .contains("`hac.levels`")
-        );
-        let c = HacConfig {
-            subgoal_test: 1.5,
-            ..Default::default()
-        };
-        assert!(
-            c.validate("hac")
-                .unwrap_err()
-                .to_string()
-                .contains("`hac.subgoal_test`")
-        );
+        let c = HacConfig { horizon: 0, ..Default::default() };
+        assert!(c.validate("hac").unwrap_err().to_string().contains("`hac.horizon`"));
+        let c = HacConfig { levels: 5, ..Default::default() };
+        assert!(c.validate("hac").unwrap_err().to_string().contains("`hac.levels`"));
+        let c = HacConfig { subgoal_test: 1.5, ..Default::default() };
+        assert!(c.validate("hac").unwrap_err().to_string().contains("`hac.subgoal_test`"));
     }
 }

@@ -23,7 +23,7 @@ use std::time::Instant;
 
 use hacesak_env::{BatchEnv, Rng, goal_reached, make_rng};
 
-use crate::explore::{ActionSpace, choose_action};
+use crate::explore::{ActionSpace, ExploreParams, ExplorerKind, Mode, Noise, decide};
 use crate::hindsight::HerSequence;
 
 pub use crate::replay::Transition;
@@ -34,6 +34,12 @@ pub trait Levels {
     fn act(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>);
     /// Stores a transition in `level`'s replay buffer.
     fn store(&mut self, level: usize, t: Transition<'_>);
+    /// Lewis's perturbation proposals `δ ∈ [−1, 1]^d` of `level` for `n` rows of `[s, a]` (surprise explorers
+    /// only; the default proposes nothing).
+    fn lewis(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
+        let _ = (level, inputs, n);
+        out.clear();
+    }
 }
 
 /// The per-level constants the coordinator uses.
@@ -43,6 +49,8 @@ pub struct LevelSpec {
     pub horizon: usize,
     /// The level's action space (primitive actions at level 0, subgoals above).
     pub space: ActionSpace,
+    /// How the level explores.
+    pub explore: ExploreParams,
     /// Dimension of the goals this level pursues.
     pub goal_dim: usize,
     /// Thresholds of this level's goal test.
@@ -54,10 +62,6 @@ pub struct LevelSpec {
 pub struct CoordSpec {
     /// Levels, bottom first.
     pub levels: Vec<LevelSpec>,
-    /// Probability `λ` that an emitted subgoal is tested.
-    pub subgoal_test: f64,
-    /// Probability `ρ` of a uniformly random action.
-    pub random_action: f64,
     /// Hindsight goals `G`.
     pub her_goals: usize,
     /// Training (explore and store) or evaluation (greedy, stores nothing, the top level runs to the budget).
@@ -90,6 +94,30 @@ pub struct Timing {
     pub total: f64,
 }
 
+/// Exploration counters of one level since they were last taken.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ExploreStats {
+    /// Decisions taken in `Test`, `Explore` and `Free` mode.
+    pub decisions: [u64; 3],
+    /// Decisions perturbed.
+    pub perturbed: u64,
+    /// Sum over perturbed decisions of `‖(a_taken − a_greedy) / b‖₂`.
+    pub perturbation_norm: f64,
+}
+
+impl ExploreStats {
+    /// Share of decisions in each mode (`Test`, `Explore`, `Free`).
+    pub fn mode_shares(&self) -> [f64; 3] {
+        let n = self.decisions.iter().sum::<u64>().max(1) as f64;
+        self.decisions.map(|d| d as f64 / n)
+    }
+
+    /// Mean normalised perturbation norm over perturbed decisions.
+    pub fn mean_perturbation(&self) -> f64 {
+        if self.perturbed == 0 { 0.0 } else { self.perturbation_norm / self.perturbed as f64 }
+    }
+}
+
 /// Random stream identifier of the mini-agents' exploration and hindsight draws.
 pub const STREAM_AGENT: u64 = 11;
 
@@ -99,8 +127,9 @@ struct LevelState {
     action: Vec<f32>,
     s_start: Vec<f32>,
     attempts: Vec<usize>,
-    tested: Vec<bool>,
+    mode: Vec<Mode>,
     next_test: Vec<bool>,
+    ou: Vec<f32>,
     maxed_out: Vec<bool>,
     her: Vec<HerSequence>,
 }
@@ -125,6 +154,9 @@ pub struct IterHac {
     rows: Vec<f32>,
     idx: Vec<usize>,
     out: Vec<f32>,
+    lewis_rows: Vec<f32>,
+    lewis_out: Vec<f32>,
+    stats: Vec<ExploreStats>,
     prims: Vec<f32>,
     proj: Vec<Vec<f32>>,
     reached: Vec<bool>,
@@ -149,12 +181,11 @@ impl IterHac {
                 action: vec![0.0; n * l.space.dim()],
                 s_start: vec![0.0; n * sd],
                 attempts: vec![0; n],
-                tested: vec![false; n],
+                mode: vec![Mode::Free; n],
                 next_test: vec![false; n],
+                ou: vec![0.0; n * l.space.dim()],
                 maxed_out: vec![false; n],
-                her: (0..n)
-                    .map(|_| HerSequence::new(sd, l.space.dim(), l.goal_dim, l.horizon))
-                    .collect(),
+                her: (0..n).map(|_| HerSequence::new(sd, l.space.dim(), l.goal_dim, l.horizon)).collect(),
             })
             .collect();
         Self {
@@ -169,12 +200,13 @@ impl IterHac {
             success: vec![false; n],
             needs_reset: vec![true; n],
             active: vec![true; n],
-            rngs: (0..n)
-                .map(|e| make_rng(seed, STREAM_AGENT + stream, e as u64))
-                .collect(),
+            rngs: (0..n).map(|e| make_rng(seed, STREAM_AGENT + stream, e as u64)).collect(),
             rows: Vec::new(),
             idx: Vec::new(),
             out: Vec::new(),
+            lewis_rows: Vec::new(),
+            lewis_out: Vec::new(),
+            stats: vec![ExploreStats::default(); k],
             prims: vec![0.0; n * task.action_dim],
             proj: spec.levels.iter().map(|l| vec![0.0; l.goal_dim]).collect(),
             reached: vec![false; k],
@@ -224,21 +256,22 @@ impl IterHac {
         self.rngs = rngs;
     }
 
-    fn open_sequence(&mut self, i: usize, e: usize, tested: bool) {
+    /// Takes the exploration counters of every level (bottom first) and resets them.
+    pub fn take_explore_stats(&mut self) -> Vec<ExploreStats> {
+        let k = self.stats.len();
+        std::mem::replace(&mut self.stats, vec![ExploreStats::default(); k])
+    }
+
+    fn open_sequence(&mut self, i: usize, e: usize, mode: Mode) {
         let l = &mut self.lv[i];
         l.attempts[e] = 0;
         l.maxed_out[e] = false;
-        l.tested[e] = tested;
+        l.mode[e] = mode;
         l.her[e].clear();
     }
 
     /// Advances every active environment by one primitive step; finished episodes are appended to `done`.
-    pub fn step(
-        &mut self,
-        env: &mut BatchEnv,
-        levels: &mut dyn Levels,
-        done: &mut Vec<EpisodeResult>,
-    ) {
+    pub fn step(&mut self, env: &mut BatchEnv, levels: &mut dyn Levels, done: &mut Vec<EpisodeResult>) {
         let t_start = Instant::now();
         let k = self.spec.levels.len();
         let sd = self.state_dim;
@@ -250,7 +283,12 @@ impl IterHac {
                 env.reset(e, train);
                 let gd = self.spec.levels[k - 1].goal_dim;
                 self.lv[k - 1].goal[e * gd..(e + 1) * gd].copy_from_slice(env.goal(e));
-                self.open_sequence(k - 1, e, false);
+                // A new episode: the top level is Free in training and greedy in evaluation; OU processes restart.
+                self.open_sequence(k - 1, e, if train { Mode::Free } else { Mode::Test });
+                for l in &mut self.lv {
+                    let ad = l.ou.len() / self.n;
+                    l.ou[e * ad..(e + 1) * ad].iter_mut().for_each(|x| *x = 0.0);
+                }
                 self.need_from[e] = k - 1;
                 self.steps[e] = 0;
                 self.ret[e] = 0.0;
@@ -268,8 +306,7 @@ impl IterHac {
                 if self.active[e] && self.need_from[e] >= i {
                     self.idx.push(e);
                     self.rows.extend_from_slice(env.state(e));
-                    self.rows
-                        .extend_from_slice(&self.lv[i].goal[e * gd..(e + 1) * gd]);
+                    self.rows.extend_from_slice(&self.lv[i].goal[e * gd..(e + 1) * gd]);
                 }
             }
             if self.idx.is_empty() {
@@ -279,32 +316,50 @@ impl IterHac {
             levels.act(i, &self.rows, self.idx.len(), &mut self.out);
             self.timing.policy += t1.elapsed().as_secs_f64();
             let ad = self.spec.levels[i].space.dim();
+            let surprise = train && self.spec.levels[i].explore.kind == ExplorerKind::Surprise;
+            if surprise {
+                self.lewis_rows.clear();
+                for (row, &e) in self.idx.iter().enumerate() {
+                    self.lewis_rows.extend_from_slice(env.state(e));
+                    self.lewis_rows.extend_from_slice(&self.out[row * ad..(row + 1) * ad]);
+                }
+                levels.lewis(i, &self.lewis_rows, self.idx.len(), &mut self.lewis_out);
+                // Rows Lewis did not fill are not perturbed by it.
+                self.lewis_out.resize(self.idx.len() * ad, 0.0);
+            }
             for (row, &e) in self.idx.iter().enumerate() {
-                let tested = self.lv[i].tested[e];
-                let greedy = !train || tested;
-                let a = &mut self.lv[i].action[e * ad..(e + 1) * ad];
-                a.copy_from_slice(&self.out[row * ad..(row + 1) * ad]);
-                let next_test = choose_action(
-                    a,
-                    &self.spec.levels[i].space,
-                    greedy,
-                    tested,
-                    self.spec.random_action,
-                    self.spec.subgoal_test,
-                    &mut self.rngs[e],
-                );
-                self.lv[i].next_test[e] = next_test;
-                self.lv[i].s_start[e * sd..(e + 1) * sd].copy_from_slice(env.state(e));
+                let mode = self.lv[i].mode[e];
+                let spec_i = &self.spec.levels[i];
+                let greedy = &self.out[row * ad..(row + 1) * ad];
+                let l = &mut self.lv[i];
+                let a = &mut l.action[e * ad..(e + 1) * ad];
+                a.copy_from_slice(greedy);
+                let noise = match spec_i.explore.kind {
+                    ExplorerKind::Gaussian => Noise::Gaussian,
+                    ExplorerKind::Ou => Noise::Ou(&mut l.ou[e * ad..(e + 1) * ad]),
+                    ExplorerKind::Surprise if surprise => Noise::Surprise(&self.lewis_out[row * ad..(row + 1) * ad]),
+                    ExplorerKind::Surprise => Noise::Gaussian,
+                };
+                let d = decide(a, &spec_i.space, mode, &spec_i.explore, noise, &mut self.rngs[e]);
+                let st = &mut self.stats[i];
+                st.decisions[mode.index()] += 1;
+                if d.perturbed {
+                    st.perturbed += 1;
+                    let norm2: f32 =
+                        a.iter().zip(greedy).zip(&spec_i.space.half).map(|((x, g), b)| ((x - g) / b).powi(2)).sum();
+                    st.perturbation_norm += f64::from(norm2.sqrt());
+                }
+                l.next_test[e] = d.child == Mode::Test;
+                l.s_start[e * sd..(e + 1) * sd].copy_from_slice(env.state(e));
                 if i > 0 {
                     let (lo, hi) = self.lv.split_at_mut(i);
                     let cd = self.spec.levels[i - 1].goal_dim;
-                    lo[i - 1].goal[e * cd..(e + 1) * cd]
-                        .copy_from_slice(&hi[0].action[e * ad..(e + 1) * ad]);
-                    let l = &mut lo[i - 1];
-                    l.attempts[e] = 0;
-                    l.maxed_out[e] = false;
-                    l.tested[e] = next_test;
-                    l.her[e].clear();
+                    lo[i - 1].goal[e * cd..(e + 1) * cd].copy_from_slice(&hi[0].action[e * ad..(e + 1) * ad]);
+                    let c = &mut lo[i - 1];
+                    c.attempts[e] = 0;
+                    c.maxed_out[e] = false;
+                    c.mode[e] = d.child;
+                    c.her[e].clear();
                 }
             }
         }
@@ -312,8 +367,7 @@ impl IterHac {
         let ad0 = self.spec.levels[0].space.dim();
         for e in 0..self.n {
             if self.active[e] {
-                self.prims[e * ad0..(e + 1) * ad0]
-                    .copy_from_slice(&self.lv[0].action[e * ad0..(e + 1) * ad0]);
+                self.prims[e * ad0..(e + 1) * ad0].copy_from_slice(&self.lv[0].action[e * ad0..(e + 1) * ad0]);
             }
         }
         let t2 = Instant::now();
@@ -328,13 +382,7 @@ impl IterHac {
         self.timing.total += t_start.elapsed().as_secs_f64();
     }
 
-    fn record(
-        &mut self,
-        e: usize,
-        env: &BatchEnv,
-        levels: &mut dyn Levels,
-        done: &mut Vec<EpisodeResult>,
-    ) {
+    fn record(&mut self, e: usize, env: &BatchEnv, levels: &mut dyn Levels, done: &mut Vec<EpisodeResult>) {
         let k = self.spec.levels.len();
         let sd = self.state_dim;
         let train = self.spec.train;
@@ -379,30 +427,10 @@ impl IterHac {
                 let s = &l.s_start[e * sd..(e + 1) * sd];
                 let g = &l.goal[e * gd..(e + 1) * gd];
                 let r = if self.reached[i] { 0.0 } else { -1.0 };
-                levels.store(
-                    i,
-                    Transition {
-                        s,
-                        a: ha,
-                        r,
-                        s2,
-                        g,
-                        terminal: self.reached[i],
-                    },
-                );
+                levels.store(i, Transition { s, a: ha, r, s2, g, terminal: self.reached[i] });
                 if i > 0 && l.next_test[e] && lo[i - 1].maxed_out[e] {
                     let a = &l.action[e * ad..(e + 1) * ad];
-                    levels.store(
-                        i,
-                        Transition {
-                            s,
-                            a,
-                            r: -(h as f32),
-                            s2,
-                            g,
-                            terminal: true,
-                        },
-                    );
+                    levels.store(i, Transition { s, a, r: -(h as f32), s2, g, terminal: true });
                 }
                 l.her[e].push(s, ha, s2, &self.proj[i]);
             }
@@ -435,12 +463,7 @@ impl IterHac {
         // The top level's sequence ended: the episode is over.
         let gd = self.spec.levels[k - 1].goal_dim;
         let g = &self.lv[k - 1].goal[e * gd..(e + 1) * gd];
-        let dist = g
-            .iter()
-            .zip(&self.proj[k - 1])
-            .map(|(a, b)| (a - b) * (a - b))
-            .sum::<f32>()
-            .sqrt();
+        let dist = g.iter().zip(&self.proj[k - 1]).map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt();
         done.push(EpisodeResult {
             env: e,
             success_hac: self.success[e],

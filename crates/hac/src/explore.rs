@@ -1,43 +1,86 @@
-//! HAC's independent exploration [HAC §1.4]: how a level turns its greedy action into the action it takes.
+//! How a level turns its greedy action into the action it takes: exploration modes (`docs/hac-e-sak.md` §3)
+//! and explorers (§4).
 //!
-//! - Greedy (evaluation, or the level is being subgoal-tested): the policy's action, unchanged; the emitted
-//!   subgoal is tested iff this level is tested (testing propagates down).
-//! - Otherwise: with probability `ρ` a uniform action over the level's bounds, else the policy's action plus
-//!   `N(0, (σ·b)²)` per dimension (σ a fraction, b the half-range), clipped to the bounds; then, independently,
-//!   the emitted subgoal is tested with probability `λ`.
+//! Every level has a [`Mode`] for the whole attempt sequence of its current goal, set by its parent when the
+//! goal is emitted (the top level: [`Mode::Free`] in training, [`Mode::Test`] in evaluation):
+//! - `Test`: greedy; the emitted subgoal puts the child in `Test` too.
+//! - `Explore`: every action perturbed; the child inherits `Explore` (unless a test is drawn).
+//! - `Free`: with `sync = false` (HAC's independent exploration) every action is perturbed and the child is
+//!   `Free`; with `sync = true` the action is perturbed with probability `γ_i`, and a perturbed subgoal puts
+//!   the child in `Explore`, so the whole sub-hierarchy explores together.
 //!
-//! Draw order (fixed, so runs are reproducible and the recursive reference can match it): one uniform for the
-//! ρ choice, then one value per dimension (uniform or normal), then one uniform for the λ choice.
+//! In any mode but `Test`, the emitted subgoal is tested with probability `λ` (the child then acts in `Test`);
+//! a tested subgoal may itself be perturbed, as in HAC.
+//!
+//! A perturbation is, with probability `ρ`, a uniform action over the level's bounds; otherwise the level's
+//! explorer ([`Noise`]): Gaussian `a + b ⊙ N(0, σ²)`, Ornstein–Uhlenbeck `a + b ⊙ x`, or adversarial surprise
+//! `a + σ b ⊙ δ` with `δ = Lewis(s, a)`. The result is clipped to the bounds.
+//!
+//! Draw order, fixed: the `γ` draw (synchronized `Free` only), the `ρ` draw, one value per dimension (uniform,
+//! normal, or OU innovation; none for surprise), the `λ` draw. With `sync = false` and a Gaussian explorer this
+//! is exactly HAC's `choose_action`.
 
 use rand::RngExt;
 use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
 
 use hacesak_env::Rng;
 
-/// A level's action space and its Gaussian noise scale.
+/// A level's exploration mode for one attempt sequence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Mode {
+    /// Greedy; children are tested too.
+    Test,
+    /// Every action perturbed; children inherit `Explore`.
+    Explore,
+    /// The level decides for itself.
+    Free,
+}
+
+impl Mode {
+    /// Index for per-mode counters (`Test`, `Explore`, `Free`).
+    pub fn index(self) -> usize {
+        match self {
+            Mode::Test => 0,
+            Mode::Explore => 1,
+            Mode::Free => 2,
+        }
+    }
+}
+
+/// Which explorer a level uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ExplorerKind {
+    /// `a + b ⊙ N(0, σ²)`.
+    Gaussian,
+    /// `a + b ⊙ x`, `x ← x − θ x + σ ε`, one process per environment and level, reset at episode start.
+    Ou,
+    /// Knowledge-based adversarial surprise: `a + σ b ⊙ Lewis(s, a)`.
+    Surprise,
+}
+
+/// A level's action space and its noise scale.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ActionSpace {
     /// Lower bounds.
     pub low: Vec<f32>,
     /// Upper bounds.
     pub high: Vec<f32>,
-    /// Noise std per dimension: `σ × (high − low)/2`.
+    /// Half-range `b` per dimension.
+    pub half: Vec<f32>,
+    /// Noise fraction `σ`.
+    pub sigma: f32,
+    /// Noise std per dimension: `σ × b`.
     pub noise_std: Vec<f32>,
 }
 
 impl ActionSpace {
     /// Bounds with noise std `sigma` × half-range.
     pub fn new(low: Vec<f32>, high: Vec<f32>, sigma: f32) -> Self {
-        let noise_std = low
-            .iter()
-            .zip(&high)
-            .map(|(l, h)| sigma * (h - l) / 2.0)
-            .collect();
-        Self {
-            low,
-            high,
-            noise_std,
-        }
+        let half: Vec<f32> = low.iter().zip(&high).map(|(l, h)| (h - l) / 2.0).collect();
+        let noise_std = half.iter().map(|b| sigma * b).collect();
+        Self { low, high, half, sigma, noise_std }
     }
 
     /// Dimension.
@@ -46,8 +89,103 @@ impl ActionSpace {
     }
 }
 
-/// Turns the greedy action in `a` into the action taken (in place); returns whether the emitted subgoal is
-/// tested. `greedy` = evaluation or tested level; `tested` = this level is being tested.
+/// The exploration constants of one level.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExploreParams {
+    /// Synchronized (`true`) or independent (`false`, HAC) exploration.
+    pub sync: bool,
+    /// `γ_i`: probability that a synchronized `Free` level perturbs a decision.
+    pub gamma: f64,
+    /// `ρ`: probability of a uniform random action when perturbing.
+    pub rho: f64,
+    /// `λ`: probability that an emitted subgoal is tested.
+    pub lambda: f64,
+    /// The explorer.
+    pub kind: ExplorerKind,
+    /// OU mean reversion `θ`.
+    pub ou_theta: f32,
+}
+
+/// The explorer-specific source of a perturbation for one decision.
+pub enum Noise<'a> {
+    /// Fresh Gaussian noise.
+    Gaussian,
+    /// This environment's OU process state for the level (advanced when used).
+    Ou(&'a mut [f32]),
+    /// Lewis's proposal `δ ∈ [−1, 1]^d` for this row.
+    Surprise(&'a [f32]),
+}
+
+/// What one decision did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Decision {
+    /// Whether the action was perturbed.
+    pub perturbed: bool,
+    /// The mode handed to the child with the emitted subgoal.
+    pub child: Mode,
+}
+
+/// Turns the greedy action in `a` into the action taken (in place), following the level's `mode`.
+pub fn decide(
+    a: &mut [f32],
+    space: &ActionSpace,
+    mode: Mode,
+    p: &ExploreParams,
+    noise: Noise<'_>,
+    rng: &mut Rng,
+) -> Decision {
+    if mode == Mode::Test {
+        return Decision { perturbed: false, child: Mode::Test };
+    }
+    let perturbed = match (p.sync, mode) {
+        (false, _) | (true, Mode::Explore) => true,
+        _ => rng.random::<f64>() < p.gamma,
+    };
+    if perturbed {
+        if rng.random::<f64>() < p.rho {
+            for (d, x) in a.iter_mut().enumerate() {
+                *x = rng.random_range(space.low[d]..=space.high[d]);
+            }
+        } else {
+            match noise {
+                Noise::Gaussian => {
+                    for (d, x) in a.iter_mut().enumerate() {
+                        let z: f32 = StandardNormal.sample(rng);
+                        *x += space.noise_std[d] * z;
+                    }
+                }
+                Noise::Ou(state) => {
+                    for (d, x) in a.iter_mut().enumerate() {
+                        let z: f32 = StandardNormal.sample(rng);
+                        state[d] += -p.ou_theta * state[d] + space.sigma * z;
+                        *x += space.half[d] * state[d];
+                    }
+                }
+                Noise::Surprise(delta) => {
+                    for (d, x) in a.iter_mut().enumerate() {
+                        *x += space.noise_std[d] * delta[d];
+                    }
+                }
+            }
+            for (d, x) in a.iter_mut().enumerate() {
+                *x = x.clamp(space.low[d], space.high[d]);
+            }
+        }
+    }
+    let tested = rng.random::<f64>() < p.lambda;
+    let child = if tested {
+        Mode::Test
+    } else if p.sync && perturbed {
+        Mode::Explore
+    } else {
+        Mode::Free
+    };
+    Decision { perturbed, child }
+}
+
+/// HAC's `choose_action` [HAC §1.4]: greedy when `greedy` (evaluation or a tested level; the emitted subgoal is
+/// then tested iff this level is), otherwise Gaussian/uniform perturbation and a `λ` test draw. Returns whether
+/// the emitted subgoal is tested. Equal to [`decide`] with `sync = false` and a Gaussian explorer.
 pub fn choose_action(
     a: &mut [f32],
     space: &ActionSpace,
@@ -60,23 +198,18 @@ pub fn choose_action(
     if greedy {
         return tested;
     }
-    if rng.random::<f64>() < rho {
-        for (d, x) in a.iter_mut().enumerate() {
-            *x = rng.random_range(space.low[d]..=space.high[d]);
-        }
-    } else {
-        for (d, x) in a.iter_mut().enumerate() {
-            let z: f32 = StandardNormal.sample(rng);
-            *x = (*x + space.noise_std[d] * z).clamp(space.low[d], space.high[d]);
-        }
-    }
-    rng.random::<f64>() < lambda
+    let p = ExploreParams { sync: false, gamma: 1.0, rho, lambda, kind: ExplorerKind::Gaussian, ou_theta: 0.0 };
+    decide(a, space, Mode::Free, &p, Noise::Gaussian, rng).child == Mode::Test
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use hacesak_env::make_rng;
+
+    fn params(sync: bool, kind: ExplorerKind) -> ExploreParams {
+        ExploreParams { sync, gamma: 0.5, rho: 0.0, lambda: 0.0, kind, ou_theta: 0.15 }
+    }
 
     #[test]
     fn noise_std_is_sigma_times_half_range() {
@@ -92,10 +225,7 @@ mod tests {
             sum[1] += (a[1] as f64 - 5.0).powi(2);
         }
         let std = [(sum[0] / n as f64).sqrt(), (sum[1] / n as f64).sqrt()];
-        assert!(
-            (std[0] - 0.2).abs() < 0.01 && (std[1] - 0.5).abs() < 0.02,
-            "{std:?}"
-        );
+        assert!((std[0] - 0.2).abs() < 0.01 && (std[1] - 0.5).abs() < 0.02, "{std:?}");
     }
 
     #[test]
@@ -106,6 +236,11 @@ mod tests {
         assert!(choose_action(&mut a, &sp, true, true, 1.0, 0.0, &mut rng));
         assert!(!choose_action(&mut a, &sp, true, false, 1.0, 1.0, &mut rng));
         assert_eq!(a, [0.3]);
+        for sync in [false, true] {
+            let d = decide(&mut a, &sp, Mode::Test, &params(sync, ExplorerKind::Gaussian), Noise::Gaussian, &mut rng);
+            assert_eq!(d, Decision { perturbed: false, child: Mode::Test });
+            assert_eq!(a, [0.3]);
+        }
     }
 
     #[test]
@@ -116,14 +251,85 @@ mod tests {
         for _ in 0..10_000 {
             let mut a = [0.9, 3.9];
             tested += choose_action(&mut a, &sp, false, false, 0.2, 0.3, &mut rng) as usize;
-            assert!(
-                (-1.0..=1.0).contains(&a[0]) && (3.0..=4.0).contains(&a[1]),
-                "{a:?}"
-            );
+            assert!((-1.0..=1.0).contains(&a[0]) && (3.0..=4.0).contains(&a[1]), "{a:?}");
         }
-        assert!(
-            (2800..3200).contains(&tested),
-            "λ = 0.3 gives {tested} / 10000"
-        );
+        assert!((2800..3200).contains(&tested), "λ = 0.3 gives {tested} / 10000");
+        let mut ou = [0.0f32; 2];
+        for kind in [ExplorerKind::Ou, ExplorerKind::Surprise] {
+            for _ in 0..2000 {
+                let mut a = [0.9, 3.9];
+                let noise = match kind {
+                    ExplorerKind::Ou => Noise::Ou(&mut ou),
+                    _ => Noise::Surprise(&[1.0, 1.0]),
+                };
+                decide(&mut a, &sp, Mode::Explore, &params(true, kind), noise, &mut rng);
+                assert!((-1.0..=1.0).contains(&a[0]) && (3.0..=4.0).contains(&a[1]), "{a:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn mode_rules() {
+        let sp = ActionSpace::new(vec![-1.0], vec![1.0], 0.1);
+        let mut rng = make_rng(2, 0, 0);
+        let count = |mode: Mode, p: &ExploreParams, rng: &mut Rng| {
+            let (mut perturbed, mut children) = (0, [0usize; 3]);
+            for _ in 0..10_000 {
+                let mut a = [0.0];
+                let d = decide(&mut a, &sp, mode, p, Noise::Gaussian, rng);
+                perturbed += d.perturbed as usize;
+                children[d.child.index()] += 1;
+            }
+            (perturbed, children)
+        };
+        // Independent: Free always perturbs and never hands down Explore.
+        let ind = params(false, ExplorerKind::Gaussian);
+        let (pert, ch) = count(Mode::Free, &ind, &mut rng);
+        assert_eq!((pert, ch), (10_000, [0, 0, 10_000]));
+        // Synchronized Free: perturbs with γ = 0.5, and exactly the perturbed decisions hand down Explore.
+        let syn = params(true, ExplorerKind::Gaussian);
+        let (pert, ch) = count(Mode::Free, &syn, &mut rng);
+        assert!((4800..5200).contains(&pert), "{pert}");
+        assert_eq!(ch, [0, pert, 10_000 - pert]);
+        // Explore always perturbs and propagates Explore.
+        let (pert, ch) = count(Mode::Explore, &syn, &mut rng);
+        assert_eq!((pert, ch), (10_000, [0, 10_000, 0]));
+        // A test draw dominates: λ = 1 hands down Test whatever the mode.
+        let all = ExploreParams { lambda: 1.0, ..syn.clone() };
+        for m in [Mode::Explore, Mode::Free] {
+            assert_eq!(count(m, &all, &mut rng).1, [10_000, 0, 0]);
+        }
+    }
+
+    /// OU as implemented: `x_{t+1} = (1 − θ) x_t + σ ε_t`, so the lag-k autocorrelation is `(1 − θ)^k` and the
+    /// stationary variance `σ² / (1 − (1 − θ)²)`.
+    #[test]
+    fn ou_autocorrelation_and_stationary_spread_match_the_process() {
+        let theta = 0.15f32;
+        // σ small enough that |x| stays far below 1, so nothing is clipped to the bounds ±b.
+        let sp = ActionSpace::new(vec![-10.0], vec![10.0], 0.05);
+        let p =
+            ExploreParams { sync: true, gamma: 1.0, rho: 0.0, lambda: 0.0, kind: ExplorerKind::Ou, ou_theta: theta };
+        let mut rng = make_rng(3, 0, 0);
+        let mut x = [0.0f32];
+        let n = 200_000;
+        let mut xs = Vec::with_capacity(n);
+        for t in 0..n + 1000 {
+            let mut a = [0.0];
+            decide(&mut a, &sp, Mode::Explore, &p, Noise::Ou(&mut x), &mut rng);
+            assert!((a[0] - 10.0 * x[0]).abs() < 1e-5, "a = a₀ + b·x: {} vs {}", a[0], x[0]);
+            if t >= 1000 {
+                xs.push(x[0] as f64);
+            }
+        }
+        let mean = xs.iter().sum::<f64>() / n as f64;
+        let var = xs.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64;
+        let want_var = 0.05f64.powi(2) / (1.0 - (1.0 - theta as f64).powi(2));
+        assert!((var / want_var - 1.0).abs() < 0.05, "variance {var} vs {want_var}");
+        for k in [1usize, 5, 10] {
+            let c = xs.windows(k + 1).map(|w| (w[0] - mean) * (w[k] - mean)).sum::<f64>() / (n - k) as f64 / var;
+            let want = (1.0 - theta as f64).powi(k as i32);
+            assert!((c - want).abs() < 0.03, "lag {k}: {c} vs {want}");
+        }
     }
 }

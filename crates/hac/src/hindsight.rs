@@ -76,9 +76,7 @@ impl HerSequence {
             return Vec::new();
         }
         let m = g.min(n);
-        let mut idx: Vec<usize> = (0..m.saturating_sub(1))
-            .map(|_| rng.random_range(0..n))
-            .collect();
+        let mut idx: Vec<usize> = (0..m.saturating_sub(1)).map(|_| rng.random_range(0..n)).collect();
         idx.push(n - 1);
         idx.sort_unstable();
         idx

@@ -1,7 +1,8 @@
 //! IterHAC: Hierarchical Actor-Critic (Levy et al. 2019) as an iterative, batched coordinator.
 //!
 //! - [`coordinator`]: the control flow (`docs/hac-e-sak.md` §2), readable top to bottom;
-//! - [`explore`]: how a level perturbs its action (HAC's independent exploration);
+//! - [`explore`]: exploration modes and how a level perturbs its action (Gaussian, OU, surprise);
+//! - [`surprise`]: the Lewis/Clark adversarial-surprise networks of a level;
 //! - [`hindsight`]: hindsight-goal relabelling;
 //! - [`replay`]: per-level preallocated replay buffers;
 //! - [`nets`]: per-level DDPG actor and critic on burn;
@@ -15,6 +16,7 @@ pub mod explore;
 pub mod hindsight;
 pub mod nets;
 pub mod replay;
+pub mod surprise;
 
 pub use agent::{Agent, Level, coord_spec};
 pub use config::{ConfigError, HacConfig};

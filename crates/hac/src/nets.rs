@@ -31,13 +31,7 @@ pub struct Mlp {
 
 impl Mlp {
     /// Builds the network with HAC's initialisation drawn from `rng`.
-    pub fn new(
-        input: usize,
-        hidden: &[usize],
-        output: usize,
-        rng: &mut Rng,
-        device: &Device,
-    ) -> Self {
+    pub fn new(input: usize, hidden: &[usize], output: usize, rng: &mut Rng, device: &Device) -> Self {
         let mut sizes = vec![input];
         sizes.extend_from_slice(hidden);
         sizes.push(output);
@@ -45,14 +39,9 @@ impl Mlp {
         let layers = (0..n)
             .map(|l| {
                 let (i, o) = (sizes[l], sizes[l + 1]);
-                let bound = if l + 1 == n {
-                    3e-3
-                } else {
-                    1.0 / (i as f32).sqrt()
-                };
-                let mut draw = |len: usize| -> Vec<f32> {
-                    (0..len).map(|_| rng.random_range(-bound..=bound)).collect()
-                };
+                let bound = if l + 1 == n { 3e-3 } else { 1.0 / (i as f32).sqrt() };
+                let mut draw =
+                    |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-bound..=bound)).collect() };
                 let mut lin = LinearConfig::new(i, o).init(device);
                 lin.weight = Param::from_data(TensorData::new(draw(i * o), [i, o]), device);
                 lin.bias = Some(Param::from_data(TensorData::new(draw(o), [o]), device));
@@ -60,6 +49,18 @@ impl Mlp {
             })
             .collect();
         Self { layers }
+    }
+
+    /// Every weight and bias, layer by layer (for tests and diagnostics).
+    pub fn parameters(&self) -> Vec<f32> {
+        let mut v = Vec::new();
+        for l in &self.layers {
+            v.extend(l.weight.val().into_data().try_into_vec::<f32>().unwrap_or_default());
+            if let Some(b) = &l.bias {
+                v.extend(b.val().into_data().try_into_vec::<f32>().unwrap_or_default());
+            }
+        }
+        v
     }
 
     /// Applies the network.
@@ -162,32 +163,10 @@ impl Ddpg {
     /// Builds the networks, initialised from `rng`.
     pub fn new(spec: NetSpec, rng: &mut Rng) -> Self {
         let device = Device::flex().autodiff();
-        let actor = Mlp::new(
-            spec.state + spec.goal,
-            &spec.hidden,
-            spec.action,
-            rng,
-            &device,
-        );
-        let critic = Mlp::new(
-            spec.state + spec.goal + spec.action,
-            &spec.hidden,
-            1,
-            rng,
-            &device,
-        );
-        let scale = spec
-            .action_low
-            .iter()
-            .zip(&spec.action_high)
-            .map(|(l, h)| (h - l) / 2.0)
-            .collect::<Vec<_>>();
-        let offset = spec
-            .action_high
-            .iter()
-            .zip(&scale)
-            .map(|(h, b)| h - b)
-            .collect();
+        let actor = Mlp::new(spec.state + spec.goal, &spec.hidden, spec.action, rng, &device);
+        let critic = Mlp::new(spec.state + spec.goal + spec.action, &spec.hidden, 1, rng, &device);
+        let scale = spec.action_low.iter().zip(&spec.action_high).map(|(l, h)| (h - l) / 2.0).collect::<Vec<_>>();
+        let offset = spec.action_high.iter().zip(&scale).map(|(h, b)| h - b).collect();
         Self {
             q_off: q_offset(spec.q_bound),
             actor_infer: actor.valid(),
@@ -212,10 +191,7 @@ impl Ddpg {
     fn bounds(&self, n: usize, device: &Device) -> (Tensor<2>, Tensor<2>) {
         let a = self.spec.action;
         let rep = |v: &[f32]| v.iter().copied().cycle().take(n * a).collect::<Vec<_>>();
-        (
-            rows(rep(&self.scale), n, a, device),
-            rows(rep(&self.offset), n, a, device),
-        )
+        (rows(rep(&self.scale), n, a, device), rows(rep(&self.offset), n, a, device))
     }
 
     fn actor_out(&self, net: &Mlp, x: Tensor<2>, n: usize, device: &Device) -> Tensor<2> {
@@ -244,12 +220,7 @@ impl Ddpg {
     /// Q values for `n` rows of `[s, g, a]`.
     pub fn q_values(&self, inputs: &[f32], n: usize) -> Vec<f32> {
         let dev = Device::flex();
-        let x = rows(
-            inputs.to_vec(),
-            n,
-            self.spec.state + self.spec.goal + self.spec.action,
-            &dev,
-        );
+        let x = rows(inputs.to_vec(), n, self.spec.state + self.spec.goal + self.spec.action, &dev);
         to_vec(self.critic_out(&self.critic_infer, x))
     }
 
@@ -276,9 +247,7 @@ impl Ddpg {
         self.act(&s2g, n, &mut a2);
         let s2ga2 = self.cat_rows(&[(&b.s2, sd), (&b.g, gd), (&a2, ad)], n);
         let q2 = self.q_values(&s2ga2, n);
-        let y: Vec<f32> = (0..n)
-            .map(|r| td_target(b.r[r], b.term[r], q2[r], sp.gamma, sp.q_bound))
-            .collect();
+        let y: Vec<f32> = (0..n).map(|r| td_target(b.r[r], b.term[r], q2[r], sp.gamma, sp.q_bound)).collect();
         let dev = self.device.clone();
         // Critic step.
         let sga = self.cat_rows(&[(&b.s, sd), (&b.g, gd), (&b.a, ad)], n);
@@ -290,9 +259,7 @@ impl Ddpg {
             return Err(NetError::NonFinite("critic"));
         }
         let grads = GradientsParams::from_grads(loss_c.backward(), &self.critic);
-        self.critic = self
-            .opt_critic
-            .step(sp.lr_critic, self.critic.clone(), grads);
+        self.critic = self.opt_critic.step(sp.lr_critic, self.critic.clone(), grads);
         // Actor step through the updated critic; only the actor's gradients are applied.
         let sg = self.cat_rows(&[(&b.s, sd), (&b.g, gd)], n);
         let sg_t = rows(sg, n, sd + gd, &dev);
@@ -320,12 +287,7 @@ impl Ddpg {
     pub fn to_bytes(&self) -> Result<[Vec<u8>; 4], NetError> {
         let err = |e: burn::store::RecordError| NetError::Record(format!("{e:?}"));
         let a = self.actor.clone().into_record().into_bytes().map_err(err)?;
-        let c = self
-            .critic
-            .clone()
-            .into_record()
-            .into_bytes()
-            .map_err(err)?;
+        let c = self.critic.clone().into_record().into_bytes().map_err(err)?;
         let oa = self.opt_actor.into_bytes().map_err(err)?;
         let oc = self.opt_critic.into_bytes().map_err(err)?;
         Ok([a.to_vec(), c.to_vec(), oa.to_vec(), oc.to_vec()])
@@ -334,26 +296,11 @@ impl Ddpg {
     /// Restores what [`Ddpg::to_bytes`] wrote (the spec must match).
     pub fn load_bytes(&mut self, parts: &[Vec<u8>; 4]) -> Result<(), NetError> {
         let err = |e: burn::store::RecordError| NetError::Record(format!("{e:?}"));
-        let rec =
-            |b: &Vec<u8>| ModuleRecord::from_bytes(Bytes::from_bytes_vec(b.clone())).map_err(err);
-        self.actor = self
-            .actor
-            .clone()
-            .try_load_record(rec(&parts[0])?)
-            .map_err(err)?;
-        self.critic = self
-            .critic
-            .clone()
-            .try_load_record(rec(&parts[1])?)
-            .map_err(err)?;
-        let oa = AdamConfig::new()
-            .init()
-            .from_bytes(Bytes::from_bytes_vec(parts[2].clone()))
-            .map_err(err)?;
-        let oc = AdamConfig::new()
-            .init()
-            .from_bytes(Bytes::from_bytes_vec(parts[3].clone()))
-            .map_err(err)?;
+        let rec = |b: &Vec<u8>| ModuleRecord::from_bytes(Bytes::from_bytes_vec(b.clone())).map_err(err);
+        self.actor = self.actor.clone().try_load_record(rec(&parts[0])?).map_err(err)?;
+        self.critic = self.critic.clone().try_load_record(rec(&parts[1])?).map_err(err)?;
+        let oa = AdamConfig::new().init().from_bytes(Bytes::from_bytes_vec(parts[2].clone())).map_err(err)?;
+        let oc = AdamConfig::new().init().from_bytes(Bytes::from_bytes_vec(parts[3].clone())).map_err(err)?;
         self.opt_actor = oa;
         self.opt_critic = oc;
         self.sync_inference();
@@ -400,10 +347,7 @@ mod tests {
         let mut a = Vec::new();
         d.act(&x[..100 * 5], 100, &mut a);
         for r in a.chunks(2) {
-            assert!(
-                (-2.0..=2.0).contains(&r[0]) && (0.0..=10.0).contains(&r[1]),
-                "{r:?}"
-            );
+            assert!((-2.0..=2.0).contains(&r[0]) && (0.0..=10.0).contains(&r[1]), "{r:?}");
         }
     }
 
@@ -420,18 +364,12 @@ mod tests {
         let mut d = Ddpg::new(spec(10.0), &mut make_rng(0, 0, 0));
         let mut rng = make_rng(2, 0, 0);
         let n = 256;
-        let mut b = Batch {
-            len: n,
-            ..Default::default()
-        };
+        let mut b = Batch { len: n, ..Default::default() };
         for _ in 0..n {
             b.s.extend((0..3).map(|_| rng.random_range(-1.0..1.0f32)));
             b.s2.extend((0..3).map(|_| rng.random_range(-1.0..1.0f32)));
             b.g.extend((0..2).map(|_| rng.random_range(-1.0..1.0f32)));
-            b.a.extend([
-                rng.random_range(-2.0..2.0f32),
-                rng.random_range(0.0..10.0f32),
-            ]);
+            b.a.extend([rng.random_range(-2.0..2.0f32), rng.random_range(0.0..10.0f32)]);
             b.r.push(-1.0);
             b.term.push(1.0); // terminal: the target is exactly −1
         }

@@ -17,11 +17,7 @@ use hacesak_env::Rng;
 /// episodes to store: `min(T_att · h^(k−1−i) · e, 10⁷)`, `T_att = (1+g)·h` at level 0 and `(1+g)·h + ⌊h/3⌋`
 /// above.
 pub fn hac_capacity(i: usize, k: usize, h: usize, g: usize, e: usize) -> usize {
-    let t_att = if i == 0 {
-        (1 + g) * h
-    } else {
-        (1 + g) * h + h / 3
-    };
+    let t_att = if i == 0 { (1 + g) * h } else { (1 + g) * h + h / 3 };
     let pow = h.saturating_pow((k - 1 - i) as u32);
     t_att.saturating_mul(pow).saturating_mul(e).min(10_000_000)
 }
@@ -145,10 +141,7 @@ impl ReplayBuffer {
     /// Adds one transition, evicting the oldest `⌊capacity/6⌋` first when full.
     pub fn push(&mut self, s: &[f32], a: &[f32], r: f32, s2: &[f32], g: &[f32], terminal: bool) {
         let d = self.dims;
-        debug_assert_eq!(
-            (s.len(), a.len(), s2.len(), g.len()),
-            (d.state, d.action, d.state, d.goal)
-        );
+        debug_assert_eq!((s.len(), a.len(), s2.len(), g.len()), (d.state, d.action, d.state, d.goal));
         if self.len >= self.cap {
             let drop = self.cap / 6;
             self.head = (self.head + drop) % self.cap;
@@ -166,11 +159,7 @@ impl ReplayBuffer {
 
     /// The `k`-th oldest stored transition as `(s, a, r, s′, g, terminal)`.
     pub fn get(&self, k: usize) -> Transition<'_> {
-        assert!(
-            k < self.len,
-            "index {k} out of {} stored transitions",
-            self.len
-        );
+        assert!(k < self.len, "index {k} out of {} stored transitions", self.len);
         let d = self.dims;
         let i = (self.head + k) % self.cap;
         Transition {
@@ -186,14 +175,7 @@ impl ReplayBuffer {
     /// Samples `n` transitions uniformly with replacement into `out` (its vectors are reused).
     pub fn sample(&self, rng: &mut Rng, n: usize, out: &mut Batch) {
         let d = self.dims;
-        for v in [
-            &mut out.s,
-            &mut out.a,
-            &mut out.r,
-            &mut out.s2,
-            &mut out.g,
-            &mut out.term,
-        ] {
+        for v in [&mut out.s, &mut out.a, &mut out.r, &mut out.s2, &mut out.g, &mut out.term] {
             v.clear();
         }
         out.len = n;
@@ -203,15 +185,11 @@ impl ReplayBuffer {
         }
         for _ in 0..n {
             let i = (self.head + rng.random_range(0..self.len)) % self.cap;
-            out.s
-                .extend_from_slice(&self.s[i * d.state..(i + 1) * d.state]);
-            out.a
-                .extend_from_slice(&self.a[i * d.action..(i + 1) * d.action]);
+            out.s.extend_from_slice(&self.s[i * d.state..(i + 1) * d.state]);
+            out.a.extend_from_slice(&self.a[i * d.action..(i + 1) * d.action]);
             out.r.push(self.r[i]);
-            out.s2
-                .extend_from_slice(&self.s2[i * d.state..(i + 1) * d.state]);
-            out.g
-                .extend_from_slice(&self.g[i * d.goal..(i + 1) * d.goal]);
+            out.s2.extend_from_slice(&self.s2[i * d.state..(i + 1) * d.state]);
+            out.g.extend_from_slice(&self.g[i * d.goal..(i + 1) * d.goal]);
             out.term.push(self.term[i]);
         }
     }
@@ -241,18 +219,11 @@ impl ReplayBuffer {
         let d = self.dims;
         let row = 2 * d.state + d.action + d.goal + 2;
         if !bytes.len().is_multiple_of(row * 4) {
-            return Err(format!(
-                "replay data of {} bytes is not a whole number of {}-byte rows",
-                bytes.len(),
-                row * 4
-            ));
+            return Err(format!("replay data of {} bytes is not a whole number of {}-byte rows", bytes.len(), row * 4));
         }
         let n = bytes.len() / (row * 4);
         if n > self.cap {
-            return Err(format!(
-                "replay data holds {n} transitions, more than the capacity {}",
-                self.cap
-            ));
+            return Err(format!("replay data holds {n} transitions, more than the capacity {}", self.cap));
         }
         self.head = 0;
         self.len = 0;
@@ -277,11 +248,7 @@ mod tests {
     use super::*;
     use hacesak_env::make_rng;
 
-    const D: Dims = Dims {
-        state: 2,
-        action: 1,
-        goal: 1,
-    };
+    const D: Dims = Dims { state: 2, action: 1, goal: 1 };
 
     fn push_id(b: &mut ReplayBuffer, id: f32) {
         b.push(&[id, id], &[id], -1.0, &[id, id], &[id], false);
@@ -349,14 +316,7 @@ mod tests {
         assert_eq!(b.bytes_per_transition(), (2 * 2 + 1 + 1 + 2) * 4);
         assert_eq!(b.storage_bytes(), 1000 * b.bytes_per_transition());
         for i in 0..50 {
-            b.push(
-                &[i as f32, 1.0],
-                &[0.5],
-                -1.0,
-                &[2.0, 3.0],
-                &[i as f32],
-                i % 3 == 0,
-            );
+            b.push(&[i as f32, 1.0], &[0.5], -1.0, &[2.0, 3.0], &[i as f32], i % 3 == 0);
         }
         let mut bytes = Vec::new();
         b.write_to(&mut bytes).unwrap();

@@ -21,7 +21,7 @@ use rand::RngExt;
 
 use hacesak_env::{BatchEnv, Env, Rng, Task, TaskSpec, goal_reached, make_rng};
 use hacesak_hac::coordinator::STREAM_AGENT;
-use hacesak_hac::explore::{ActionSpace, choose_action};
+use hacesak_hac::explore::{ActionSpace, ExploreParams, ExplorerKind, choose_action};
 use hacesak_hac::hindsight::HerSequence;
 use hacesak_hac::{CoordSpec, EpisodeResult, IterHac, LevelSpec, Levels, Transition};
 
@@ -70,10 +70,7 @@ impl Task for Toy {
         out.copy_from_slice(&state[..2]);
     }
     fn new_env(&self) -> Box<dyn Env> {
-        Box::new(ToyEnv {
-            pos: [0.0; 2],
-            tag: 0.0,
-        })
+        Box::new(ToyEnv { pos: [0.0; 2], tag: 0.0 })
     }
 }
 
@@ -92,10 +89,7 @@ impl ToyEnv {
 impl Env for ToyEnv {
     fn reset(&mut self, rng: &mut Rng, train: bool, state: &mut [f32], goal: &mut [f32]) {
         let r = if train { 3.0f32 } else { 2.0 };
-        self.pos = [
-            rng.random_range(-3.0f32..3.0),
-            rng.random_range(-3.0f32..3.0),
-        ];
+        self.pos = [rng.random_range(-3.0f32..3.0), rng.random_range(-3.0f32..3.0)];
         self.tag = 1.0 + rng.random::<f32>();
         goal[0] = rng.random_range(-r..r);
         self.write(state);
@@ -136,15 +130,7 @@ struct Cfg {
 }
 
 const fn cfg(k: usize, h: usize, max_actions: usize) -> Cfg {
-    Cfg {
-        k,
-        h,
-        max_actions,
-        lambda: 0.3,
-        rho: 0.2,
-        her_goals: 3,
-        terminate_on_goal: true,
-    }
+    Cfg { k, h, max_actions, lambda: 0.3, rho: 0.2, her_goals: 3, terminate_on_goal: true }
 }
 
 fn coord_spec(task: &Toy, c: &Cfg, train: bool) -> CoordSpec {
@@ -167,16 +153,19 @@ fn coord_spec(task: &Toy, c: &Cfg, train: bool) -> CoordSpec {
                 space,
                 goal_dim,
                 thresholds,
+                // HAC's independent Gaussian exploration.
+                explore: ExploreParams {
+                    sync: false,
+                    gamma: 1.0,
+                    rho: c.rho,
+                    lambda: c.lambda,
+                    kind: ExplorerKind::Gaussian,
+                    ou_theta: 0.15,
+                },
             }
         })
         .collect();
-    CoordSpec {
-        levels,
-        subgoal_test: c.lambda,
-        random_action: c.rho,
-        her_goals: c.her_goals,
-        train,
-    }
+    CoordSpec { levels, her_goals: c.her_goals, train }
 }
 
 // ------------------------------------------------------------------------------------------------------------
@@ -249,13 +238,7 @@ fn policies(spec: &CoordSpec) -> Vec<Linear> {
             };
             let inp = SD + l.goal_dim;
             assert_eq!(w.len(), inp * l.space.dim());
-            Linear {
-                w,
-                b,
-                inp,
-                low: l.space.low.clone(),
-                high: l.space.high.clone(),
-            }
+            Linear { w, b, inp, low: l.space.low.clone(), high: l.space.high.clone() }
         })
         .collect()
 }
@@ -283,14 +266,7 @@ struct RowKey(Bits, Bits, u32, Bits, Bits, bool);
 
 impl Row {
     fn key(&self) -> RowKey {
-        RowKey(
-            bits(&self.s),
-            bits(&self.a),
-            self.r.to_bits(),
-            bits(&self.s2),
-            bits(&self.g),
-            self.terminal,
-        )
+        RowKey(bits(&self.s), bits(&self.a), self.r.to_bits(), bits(&self.s2), bits(&self.g), self.terminal)
     }
     fn tag(&self) -> u32 {
         self.s[2].to_bits()
@@ -324,11 +300,7 @@ struct Rec {
 
 impl Rec {
     fn new(spec: &CoordSpec) -> Self {
-        Self {
-            pol: policies(spec),
-            rows: vec![Vec::new(); spec.levels.len()],
-            log: Vec::new(),
-        }
+        Self { pol: policies(spec), rows: vec![Vec::new(); spec.levels.len()], log: Vec::new() }
     }
     fn log_keys(&self) -> Vec<EvKey> {
         self.log
@@ -422,14 +394,7 @@ struct Reference<'a> {
 }
 
 impl<'a> Reference<'a> {
-    fn new(
-        task: &'a Toy,
-        spec: &'a CoordSpec,
-        rec: &'a mut Rec,
-        seed: u64,
-        stream: u64,
-        index: usize,
-    ) -> Self {
+    fn new(task: &'a Toy, spec: &'a CoordSpec, rec: &'a mut Rec, seed: u64, stream: u64, index: usize) -> Self {
         let k = spec.levels.len();
         Self {
             task,
@@ -457,12 +422,7 @@ impl<'a> Reference<'a> {
     fn episode(&mut self) -> (EpisodeResult, f32) {
         let k = self.k();
         let mut goal = vec![0.0; self.spec.levels[k - 1].goal_dim];
-        self.env.reset(
-            &mut self.env_rng,
-            self.spec.train,
-            &mut self.state,
-            &mut goal,
-        );
+        self.env.reset(&mut self.env_rng, self.spec.train, &mut self.state, &mut goal);
         self.goals[k - 1] = goal;
         self.steps = 0;
         self.ret = 0.0;
@@ -470,12 +430,7 @@ impl<'a> Reference<'a> {
         let tag = self.state[2];
         self.train_level(k - 1, false);
         let p = proj(self.task, k, k - 1, &self.state);
-        let dist = self.goals[k - 1]
-            .iter()
-            .zip(&p)
-            .map(|(a, b)| (a - b) * (a - b))
-            .sum::<f32>()
-            .sqrt();
+        let dist = self.goals[k - 1].iter().zip(&p).map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt();
         self.cov.episodes += 1;
         self.cov.successes += self.success as usize;
         self.rec.log.push(Ev::EpisodeEnd);
@@ -501,9 +456,7 @@ impl<'a> Reference<'a> {
             })
             .collect();
         // A task with `terminate_on_goal = false` does not end anything on reaching the end goal.
-        let maxlay = (0..k)
-            .filter(|&i| status[i] && (i < k - 1 || self.task.spec.terminate_on_goal))
-            .max();
+        let maxlay = (0..k).filter(|&i| status[i] && (i < k - 1 || self.task.spec.terminate_on_goal)).max();
         self.ret += if status[k - 1] { 0.0 } else { -1.0 };
         self.success |= status[k - 1];
         (status, maxlay)
@@ -518,14 +471,7 @@ impl<'a> Reference<'a> {
             for (s, a, s2, ach) in her {
                 let hit = goal_reached(&g2, ach, &thr);
                 let r = if hit { 0.0 } else { -1.0 };
-                let t = Transition {
-                    s,
-                    a,
-                    r,
-                    s2,
-                    g: &g2,
-                    terminal: hit,
-                };
+                let t = Transition { s, a, r, s2, g: &g2, terminal: hit };
                 self.rec.store(i, t);
             }
         }
@@ -556,8 +502,8 @@ impl<'a> Reference<'a> {
                 &lvl.space,
                 greedy,
                 subgoal_test,
-                spec.random_action,
-                spec.subgoal_test,
+                lvl.explore.rho,
+                lvl.explore.lambda,
                 &mut self.rng,
             );
             let (status, maxlay) = if i > 0 {
@@ -573,11 +519,7 @@ impl<'a> Reference<'a> {
             attempts += 1;
             let s2 = self.state.clone();
             // Hindsight action: the subgoal if the child reached it, else where the child ended up.
-            let ha = if i == 0 || status[i - 1] {
-                a.clone()
-            } else {
-                proj(self.task, k, i - 1, &s2)
-            };
+            let ha = if i == 0 || status[i - 1] { a.clone() } else { proj(self.task, k, i - 1, &s2) };
             if i > 0 {
                 if status[i - 1] {
                     self.cov.child_reached += 1;
@@ -587,32 +529,13 @@ impl<'a> Reference<'a> {
             }
             if train {
                 let r = if status[i] { 0.0 } else { -1.0 };
-                let t = Transition {
-                    s: &s_i,
-                    a: &ha,
-                    r,
-                    s2: &s2,
-                    g: &g_i,
-                    terminal: status[i],
-                };
+                let t = Transition { s: &s_i, a: &ha, r, s2: &s2, g: &g_i, terminal: status[i] };
                 self.rec.store(i, t);
-                her.push((
-                    s_i.clone(),
-                    ha.clone(),
-                    s2.clone(),
-                    proj(self.task, k, i, &s2),
-                ));
+                her.push((s_i.clone(), ha.clone(), s2.clone(), proj(self.task, k, i, &s2)));
                 if i > 0 && next_test && self.maxed_out[i - 1] {
                     // Subgoal-testing penalty, with the original subgoal.
                     let r = -(h as f32);
-                    let t = Transition {
-                        s: &s_i,
-                        a: &a,
-                        r,
-                        s2: &s2,
-                        g: &g_i,
-                        terminal: true,
-                    };
+                    let t = Transition { s: &s_i, a: &a, r, s2: &s2, g: &g_i, terminal: true };
                     self.rec.store(i, t);
                     self.cov.penalties += 1;
                 }
@@ -656,14 +579,7 @@ struct RefRun {
     cov: Coverage,
 }
 
-fn run_reference(
-    task: &Toy,
-    spec: &CoordSpec,
-    seed: u64,
-    stream: u64,
-    index: usize,
-    episodes: usize,
-) -> RefRun {
+fn run_reference(task: &Toy, spec: &CoordSpec, seed: u64, stream: u64, index: usize, episodes: usize) -> RefRun {
     let mut rec = Rec::new(spec);
     let mut results = Vec::new();
     let mut tags = Vec::new();
@@ -676,12 +592,7 @@ fn run_reference(
         }
         r.cov
     };
-    RefRun {
-        rec,
-        results,
-        tags,
-        cov,
-    }
+    RefRun { rec, results, tags, cov }
 }
 
 // ------------------------------------------------------------------------------------------------------------
@@ -716,10 +627,7 @@ fn run_iter(
             results.push(*r);
         }
         guard += 1;
-        assert!(
-            guard <= n * episodes * task.spec.max_actions,
-            "episodes do not end"
-        );
+        assert!(guard <= n * episodes * task.spec.max_actions, "episodes do not end");
     }
     (rec, results)
 }
@@ -748,21 +656,9 @@ fn configs() -> Vec<Cfg> {
         cfg(3, 3, 30), // H³ = 27 < budget
         cfg(3, 4, 30), // H³ = 64 > budget
         cfg(1, 0, 20), // flat agent: H = max_actions
-        Cfg {
-            lambda: 0.6,
-            rho: 0.0,
-            her_goals: 2,
-            ..cfg(2, 5, 22)
-        },
-        Cfg {
-            lambda: 0.5,
-            her_goals: 5,
-            ..cfg(3, 3, 20)
-        },
-        Cfg {
-            terminate_on_goal: false,
-            ..cfg(2, 5, 30)
-        },
+        Cfg { lambda: 0.6, rho: 0.0, her_goals: 2, ..cfg(2, 5, 22) },
+        Cfg { lambda: 0.5, her_goals: 5, ..cfg(3, 3, 20) },
+        Cfg { terminate_on_goal: false, ..cfg(2, 5, 30) },
     ]
 }
 
@@ -785,19 +681,12 @@ fn one_env_matches_recursive_reference() {
             let reference = run_reference(&task, &spec, seed, stream, 0, episodes);
             let (rec, results) = run_iter(&task, &spec, 1, seed, stream, episodes);
             for l in 0..c.k {
-                assert_same_rows(
-                    &rec.rows[l],
-                    &reference.rec.rows[l],
-                    &format!("{what}, level {l}"),
-                );
+                assert_same_rows(&rec.rows[l], &reference.rec.rows[l], &format!("{what}, level {l}"));
                 total += rec.rows[l].len();
             }
             assert_eq!(results, reference.results, "{what}: episode results");
             // Stronger still: the same policy queries and stores, interleaved in the same order.
-            assert!(
-                rec.log_keys() == reference.rec.log_keys(),
-                "{what}: the logs of policy queries and stores differ"
-            );
+            assert!(rec.log_keys() == reference.rec.log_keys(), "{what}: the logs of policy queries and stores differ");
             cov.add(&reference.cov);
             if c.k > 1 {
                 cov_hier.add(&reference.cov);
@@ -833,17 +722,11 @@ fn evaluation_matches_recursive_reference_and_stores_nothing() {
             let reference = run_reference(&task, &spec, seed, 0, 0, 6);
             let (rec, results) = run_iter(&task, &spec, 1, seed, 0, 6);
             for l in 0..c.k {
-                assert!(
-                    rec.rows[l].is_empty(),
-                    "{what}: level {l} stored transitions"
-                );
+                assert!(rec.rows[l].is_empty(), "{what}: level {l} stored transitions");
             }
             assert!(!rec.log.is_empty());
             assert_eq!(results, reference.results, "{what}: episode results");
-            assert!(
-                rec.log_keys() == reference.rec.log_keys(),
-                "{what}: the policy queries differ"
-            );
+            assert!(rec.log_keys() == reference.rec.log_keys(), "{what}: the policy queries differ");
             // The top level runs until the end goal or the budget.
             for r in &results {
                 if c.terminate_on_goal {
@@ -878,14 +761,9 @@ fn n_envs_give_the_transitions_of_separate_runs() {
             let stream = 5;
             let what = format!("{c:?}, seed {seed}, {n} envs");
             let (rec, results) = run_iter(&task, &spec, n, seed, stream, episodes);
-            let refs: Vec<RefRun> = (0..n)
-                .map(|e| run_reference(&task, &spec, seed, stream, e, episodes))
-                .collect();
+            let refs: Vec<RefRun> = (0..n).map(|e| run_reference(&task, &spec, seed, stream, e, episodes)).collect();
             // Episode tags are unique, so each transition names the (environment, episode) it came from.
-            let tags: HashSet<u32> = refs
-                .iter()
-                .flat_map(|r| r.tags.iter().map(|t| t.to_bits()))
-                .collect();
+            let tags: HashSet<u32> = refs.iter().flat_map(|r| r.tags.iter().map(|t| t.to_bits())).collect();
             assert_eq!(tags.len(), n * episodes, "{what}: episode tags collide");
             for l in 0..c.k {
                 let mut want: HashMap<u32, Vec<RowKey>> = HashMap::new();
@@ -904,15 +782,12 @@ fn n_envs_give_the_transitions_of_separate_runs() {
                 assert_eq!(got.len(), want.len(), "{what}, level {l}: episodes");
             }
             for (e, r) in refs.iter().enumerate() {
-                let mine: Vec<EpisodeResult> =
-                    results.iter().filter(|x| x.env == e).copied().collect();
+                let mine: Vec<EpisodeResult> = results.iter().filter(|x| x.env == e).copied().collect();
                 assert_eq!(mine, r.results, "{what}: env {e} episode results");
             }
             // The batch really interleaves environments: several rows per policy query.
             assert!(
-                rec.log
-                    .iter()
-                    .any(|e| matches!(e, Ev::Act(0, _, m) if *m == n)),
+                rec.log.iter().any(|e| matches!(e, Ev::Act(0, _, m) if *m == n)),
                 "{what}: level 0 never evaluated over the whole batch"
             );
             // One batched policy evaluation per level per step, top-down.
@@ -920,10 +795,7 @@ fn n_envs_give_the_transitions_of_separate_runs() {
             for ev in &rec.log {
                 if let Ev::Act(l, _, _) = ev {
                     if let Some(p) = prev {
-                        assert!(
-                            p == 0 || *l < p,
-                            "{what}: level {l} evaluated twice in a step"
-                        );
+                        assert!(p == 0 || *l < p, "{what}: level {l} evaluated twice in a step");
                     }
                     prev = Some(*l);
                 }
@@ -952,11 +824,7 @@ fn parse_steps(rec: &Rec, k: usize) -> Vec<StepLog> {
             Ev::Act(l, x, n) => {
                 assert_eq!(*n, 1);
                 if after_level0 {
-                    steps.push(StepLog {
-                        acts: Vec::new(),
-                        stores: vec![Vec::new(); k],
-                        end: false,
-                    });
+                    steps.push(StepLog { acts: Vec::new(), stores: vec![Vec::new(); k], end: false });
                 }
                 let st = steps.last_mut().unwrap();
                 st.acts.push((*l, x[..SD].to_vec(), x[SD..].to_vec()));
@@ -1012,84 +880,48 @@ fn check_rules(task: &Toy, spec: &CoordSpec, c: &Cfg, rec: &Rec) -> RuleCounts {
             ep_steps = 0;
         }
         let levels: Vec<usize> = st.acts.iter().map(|a| a.0).collect();
-        assert_eq!(
-            levels,
-            (0..=from).rev().collect::<Vec<_>>(),
-            "{what}: who chooses"
-        );
+        assert_eq!(levels, (0..=from).rev().collect::<Vec<_>>(), "{what}: who chooses");
         let s_before = st.acts[0].1.clone();
         for (l, s, g) in &st.acts {
-            assert!(
-                same(s, &s_before),
-                "{what}: all levels see the current state"
-            );
+            assert!(same(s, &s_before), "{what}: all levels see the current state");
             let opens = *l < from || new_episode;
             if opens {
                 // A new goal (from the parent, or the episode's end goal): a new attempt sequence.
-                assert!(
-                    seq[*l].is_empty(),
-                    "{what}: level {l}'s previous sequence was not finalized"
-                );
+                assert!(seq[*l].is_empty(), "{what}: level {l}'s previous sequence was not finalized");
                 seq_stored[*l] = 0;
                 seq_pen[*l] = 0;
                 goal[*l] = g.clone();
             } else {
-                assert!(
-                    same(g, &goal[*l]),
-                    "{what}: level {l}'s goal changed within a sequence"
-                );
+                assert!(same(g, &goal[*l]), "{what}: level {l}'s goal changed within a sequence");
             }
             start[*l] = s.clone();
         }
         ep_steps += 1;
         let s_after = st.stores[0][0].s2.clone();
-        let reached: Vec<bool> = (0..k)
-            .map(|i| goal_reached(&goal[i], &proj(task, k, i, &s_after), thr(i)))
-            .collect();
-        let maxlay = (0..k)
-            .filter(|&i| reached[i] && (i < k - 1 || c.terminate_on_goal))
-            .max();
+        let reached: Vec<bool> = (0..k).map(|i| goal_reached(&goal[i], &proj(task, k, i, &s_after), thr(i))).collect();
+        let maxlay = (0..k).filter(|&i| reached[i] && (i < k - 1 || c.terminate_on_goal)).max();
         let budget = ep_steps >= c.max_actions;
         let mut open_level = None;
         for i in 0..k {
             let h = spec.levels[i].horizon;
             if open_level.is_some() {
-                assert!(
-                    st.stores[i].is_empty(),
-                    "{what}: level {i} stored while its attempt goes on"
-                );
+                assert!(st.stores[i].is_empty(), "{what}: level {i} stored while its attempt goes on");
                 continue;
             }
             // Level i's attempt ended (level 0 always; above, the child's sequence ended).
             let rows = &st.stores[i];
-            assert!(
-                !rows.is_empty(),
-                "{what}: level {i}'s ended attempt stored nothing"
-            );
+            assert!(!rows.is_empty(), "{what}: level {i}'s ended attempt stored nothing");
             let a = &rows[0];
-            assert!(
-                same(&a.s, &start[i]),
-                "{what}: level {i}: s is the attempt's start state"
-            );
-            assert!(
-                same(&a.s2, &s_after),
-                "{what}: level {i}: s′ is the new state"
-            );
-            assert!(
-                same(&a.g, &goal[i]),
-                "{what}: level {i}: g is the level's goal"
-            );
+            assert!(same(&a.s, &start[i]), "{what}: level {i}: s is the attempt's start state");
+            assert!(same(&a.s2, &s_after), "{what}: level {i}: s′ is the new state");
+            assert!(same(&a.g, &goal[i]), "{what}: level {i}: g is the level's goal");
             assert_eq!(
                 (a.r, a.terminal),
                 (if reached[i] { 0.0 } else { -1.0 }, reached[i]),
                 "{what}: level {i}: reward"
             );
             if i > 0 {
-                let want = if reached[i - 1] {
-                    goal[i - 1].clone()
-                } else {
-                    proj(task, k, i - 1, &s_after)
-                };
+                let want = if reached[i - 1] { goal[i - 1].clone() } else { proj(task, k, i - 1, &s_after) };
                 assert!(same(&a.a, &want), "{what}: level {i}: hindsight action");
             }
             seq[i].push(a.clone());
@@ -1101,14 +933,8 @@ fn check_rules(task: &Toy, spec: &CoordSpec, c: &Cfg, rec: &Rec) -> RuleCounts {
             let penalty = rows.len() > p && rows[p].r == -(h as f32);
             if penalty {
                 let pr = &rows[p];
-                assert!(
-                    child_maxed,
-                    "{what}: level {i}: penalty though the child did not max out"
-                );
-                assert!(
-                    same(&pr.a, &goal[i - 1]),
-                    "{what}: level {i}: penalty action = the subgoal"
-                );
+                assert!(child_maxed, "{what}: level {i}: penalty though the child did not max out");
+                assert!(same(&pr.a, &goal[i - 1]), "{what}: level {i}: penalty action = the subgoal");
                 assert!(same(&pr.s, &a.s) && same(&pr.s2, &a.s2) && same(&pr.g, &a.g));
                 assert!(pr.terminal, "{what}: penalty is terminal");
                 p += 1;
@@ -1119,19 +945,12 @@ fn check_rules(task: &Toy, spec: &CoordSpec, c: &Cfg, rec: &Rec) -> RuleCounts {
                 assert!(!penalty, "{what}: level {i}: penalty with λ = 0");
             }
             if c.lambda == 1.0 && i > 0 {
-                assert_eq!(
-                    penalty, child_maxed,
-                    "{what}: level {i}: λ = 1, every subgoal is tested"
-                );
+                assert_eq!(penalty, child_maxed, "{what}: level {i}: λ = 1, every subgoal is tested");
             }
             seq_stored[i] += rows.len();
             let seq_end = maxlay.is_some_and(|m| m >= i) || budget || n_att >= h;
             if !seq_end {
-                assert_eq!(
-                    rows.len(),
-                    p,
-                    "{what}: level {i}: hindsight goals before the sequence ended"
-                );
+                assert_eq!(rows.len(), p, "{what}: level {i}: hindsight goals before the sequence ended");
                 open_level = Some(i);
                 continue;
             }
@@ -1139,11 +958,7 @@ fn check_rules(task: &Toy, spec: &CoordSpec, c: &Cfg, rec: &Rec) -> RuleCounts {
             // Hindsight-goal transitions.
             let tt = n_att;
             let m = c.her_goals.min(tt);
-            assert_eq!(
-                rows.len() - p,
-                m * tt,
-                "{what}: level {i}: min(G, T)·T hindsight transitions"
-            );
+            assert_eq!(rows.len() - p, m * tt, "{what}: level {i}: min(G, T)·T hindsight transitions");
             let her = &rows[p..];
             let mut prev = 0;
             for b in 0..m {
@@ -1157,39 +972,24 @@ fn check_rules(task: &Toy, spec: &CoordSpec, c: &Cfg, rec: &Rec) -> RuleCounts {
                 }
                 let j = (prev..tt)
                     .find(|&j| same(&proj(task, k, i, &seq[i][j].s2), g2))
-                    .unwrap_or_else(|| {
-                        panic!("{what}: level {i}: a hindsight goal not achieved in order")
-                    });
+                    .unwrap_or_else(|| panic!("{what}: level {i}: a hindsight goal not achieved in order"));
                 prev = j;
             }
             let last = proj(task, k, i, &seq[i][tt - 1].s2);
-            assert!(
-                same(&her[(m - 1) * tt].g, &last),
-                "{what}: level {i}: the last goal is the final one"
-            );
-            assert_eq!(
-                seq_stored[i],
-                tt + m * tt + seq_pen[i],
-                "{what}: level {i}: sequence size"
-            );
+            assert!(same(&her[(m - 1) * tt].g, &last), "{what}: level {i}: the last goal is the final one");
+            assert_eq!(seq_stored[i], tt + m * tt + seq_pen[i], "{what}: level {i}: sequence size");
             counts.sequences += 1;
             counts.her += m * tt;
             seq[i].clear();
         }
         match open_level {
             Some(j) => {
-                assert!(
-                    !st.end,
-                    "{what}: the episode ended with level {j}'s sequence open"
-                );
+                assert!(!st.end, "{what}: the episode ended with level {j}'s sequence open");
                 from = j;
                 new_episode = false;
             }
             None => {
-                assert!(
-                    st.end,
-                    "{what}: every sequence ended but the episode did not"
-                );
+                assert!(st.end, "{what}: every sequence ended but the episode did not");
                 new_episode = true;
             }
         }
@@ -1212,35 +1012,15 @@ fn penalties_only_when_tested_and_maxed_out() {
         let mut never = 0;
         let mut always = (0, 0);
         for seed in SEEDS {
-            let off = rule_run(
-                &Cfg {
-                    lambda: 0.0,
-                    ..base
-                },
-                seed,
-                15,
-            );
+            let off = rule_run(&Cfg { lambda: 0.0, ..base }, seed, 15);
             assert_eq!(off.penalties, 0);
             never += off.child_maxed_out;
-            let on = rule_run(
-                &Cfg {
-                    lambda: 1.0,
-                    ..base
-                },
-                seed,
-                15,
-            );
-            assert_eq!(
-                on.penalties, on.child_maxed_out,
-                "λ = 1: a penalty per maxed-out child"
-            );
+            let on = rule_run(&Cfg { lambda: 1.0, ..base }, seed, 15);
+            assert_eq!(on.penalties, on.child_maxed_out, "λ = 1: a penalty per maxed-out child");
             always.0 += on.penalties;
             always.1 += on.sequences;
         }
-        assert!(
-            never > 0,
-            "{base:?}: λ = 0 runs had no maxed-out child to not penalise"
-        );
+        assert!(never > 0, "{base:?}: λ = 0 runs had no maxed-out child to not penalise");
         assert!(always.0 > 0, "{base:?}: λ = 1 runs gave no penalty");
     }
 }
@@ -1257,8 +1037,5 @@ fn stored_counts_per_sequence_follow_the_rules() {
             assert!(r.her > 0);
         }
     }
-    assert!(
-        seqs > 1000 && pens > 0,
-        "{seqs} sequences, {pens} penalties"
-    );
+    assert!(seqs > 1000 && pens > 0, "{seqs} sequences, {pens} penalties");
 }

@@ -11,11 +11,7 @@ use hacesak_hac::{Agent, IterHac, coord_spec};
 use hacesak_runner::config::{Overrides, RunConfig};
 
 fn cfg(env: &str) -> RunConfig {
-    RunConfig::resolve(&Overrides {
-        sets: vec![format!("env={env}")],
-        ..Default::default()
-    })
-    .expect("config")
+    RunConfig::resolve(&Overrides { sets: vec![format!("env={env}")], ..Default::default() }).expect("config")
 }
 
 fn benches(c: &mut Criterion) {
@@ -24,38 +20,24 @@ fn benches(c: &mut Criterion) {
     let mut agent = Agent::new(&cfg.hac, task.spec(), 0);
 
     // Replay: push and sample a 1024 minibatch.
-    let dims = Dims {
-        state: 2,
-        action: 2,
-        goal: 2,
-    };
+    let dims = Dims { state: 2, action: 2, goal: 2 };
     let mut buf = ReplayBuffer::new(dims, 200_000);
     let row = [0.5f32; 2];
-    c.bench_function("replay_push", |b| {
-        b.iter(|| buf.push(&row, &row, -1.0, &row, &row, false))
-    });
+    c.bench_function("replay_push", |b| b.iter(|| buf.push(&row, &row, -1.0, &row, &row, false)));
     let mut rng = make_rng(0, 0, 0);
     let mut batch = Batch::default();
-    c.bench_function("replay_sample_1024", |b| {
-        b.iter(|| buf.sample(&mut rng, 1024, &mut batch))
-    });
+    c.bench_function("replay_sample_1024", |b| b.iter(|| buf.sample(&mut rng, 1024, &mut batch)));
 
     // Networks: policy calls and one update.
     let nets = &mut agent.levels[0].nets;
     let w = nets.spec().state + nets.spec().goal;
     let x: Vec<f32> = (0..64 * w).map(|i| (i % 9) as f32 * 0.1).collect();
     let mut out = Vec::new();
-    c.bench_function("policy_b1", |b| {
-        b.iter(|| nets.act(black_box(&x[..w]), 1, &mut out))
-    });
-    c.bench_function("policy_b64", |b| {
-        b.iter(|| nets.act(black_box(&x), 64, &mut out))
-    });
+    c.bench_function("policy_b1", |b| b.iter(|| nets.act(black_box(&x[..w]), 1, &mut out)));
+    c.bench_function("policy_b64", |b| b.iter(|| nets.act(black_box(&x), 64, &mut out)));
     let mut batch = Batch::default();
     buf.sample(&mut rng, 1024, &mut batch);
-    c.bench_function("ddpg_update_1024", |b| {
-        b.iter(|| nets.update(&batch).expect("update"))
-    });
+    c.bench_function("ddpg_update_1024", |b| b.iter(|| nets.update(&batch).expect("update")));
 
     // One coordinator step over 64 environments (acting, stepping, recording; no learning).
     let mut envs = BatchEnv::new(task.clone(), 64, 0, 1, 1).expect("batch");

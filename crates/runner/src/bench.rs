@@ -100,11 +100,7 @@ pub fn policy_cost(cfg: &RunConfig, reps: usize) -> Result<PolicyBench, RunError
     }
     let b = median((0..reps).map(|_| time(64, &mut out)).collect());
     let s = median((0..reps).map(|_| time(1, &mut out)).collect());
-    Ok(PolicyBench {
-        batched_64_us: b,
-        single_us: s,
-        ratio_64_vs_8_singles: b / (8.0 * s),
-    })
+    Ok(PolicyBench { batched_64_us: b, single_us: s, ratio_64_vs_8_singles: b / (8.0 * s) })
 }
 
 /// Replay storage per level: `(capacity, bytes per transition, raw payload bytes per transition)`.
@@ -116,11 +112,7 @@ pub fn replay_memory(cfg: &RunConfig) -> Result<Vec<(usize, usize, usize)>, RunE
         .map(|l| {
             let d = l.buffer.dims();
             let raw = (2 * d.state + d.action + d.goal + 2) * 4;
-            (
-                l.buffer.capacity(),
-                l.buffer.storage_bytes() / l.buffer.capacity(),
-                raw,
-            )
+            (l.buffer.capacity(), l.buffer.storage_bytes() / l.buffer.capacity(), raw)
         })
         .collect())
 }

@@ -54,20 +54,17 @@ pub struct Header {
     pub env_rngs: Vec<Rng>,
     /// Levels' minibatch streams.
     pub level_rngs: Vec<Rng>,
+    /// Per level, transitions stored so far by a surprise explorer (decides which go to the held-out set).
+    #[serde(default)]
+    pub surprise_stored: Vec<u64>,
     /// Section lengths in bytes, in order.
     pub sections: Vec<u64>,
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed and synced, then renamed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
-    let io = |source| CheckpointError::Io {
-        path: path.display().to_string(),
-        source,
-    };
-    let tmp = path.with_extension(format!(
-        "{}.tmp",
-        path.extension().and_then(|e| e.to_str()).unwrap_or("")
-    ));
+    let io = |source| CheckpointError::Io { path: path.display().to_string(), source };
+    let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
     let mut f = std::fs::File::create(&tmp).map_err(io)?;
     f.write_all(bytes).map_err(io)?;
     f.sync_all().map_err(io)?;
@@ -85,8 +82,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
 pub fn encode(mut header: Header, sections: &[Vec<u8>]) -> Vec<u8> {
     header.sections = sections.iter().map(|s| s.len() as u64).collect();
     let json = serde_json::to_vec(&header).unwrap_or_default();
-    let mut out =
-        Vec::with_capacity(16 + json.len() + sections.iter().map(Vec::len).sum::<usize>() + 4);
+    let mut out = Vec::with_capacity(16 + json.len() + sections.iter().map(Vec::len).sum::<usize>() + 4);
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&(json.len() as u64).to_le_bytes());
     out.extend_from_slice(&json);
@@ -100,10 +96,7 @@ pub fn encode(mut header: Header, sections: &[Vec<u8>]) -> Vec<u8> {
 
 /// Decodes and verifies a checkpoint.
 pub fn decode(path: &Path, bytes: &[u8]) -> Result<(Header, Vec<Vec<u8>>), CheckpointError> {
-    let bad = |msg: &str| CheckpointError::Corrupt {
-        path: path.display().to_string(),
-        msg: msg.into(),
-    };
+    let bad = |msg: &str| CheckpointError::Corrupt { path: path.display().to_string(), msg: msg.into() };
     if bytes.len() < 20 || &bytes[..8] != MAGIC {
         return Err(bad("not a hacesak checkpoint"));
     }
@@ -111,20 +104,16 @@ pub fn decode(path: &Path, bytes: &[u8]) -> Result<(Header, Vec<Vec<u8>>), Check
     if crc32fast::hash(body) != u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]) {
         return Err(bad("checksum mismatch: the file is truncated or damaged"));
     }
-    let hlen =
-        u64::from_le_bytes(body[8..16].try_into().map_err(|_| bad("short header"))?) as usize;
+    let hlen = u64::from_le_bytes(body[8..16].try_into().map_err(|_| bad("short header"))?) as usize;
     if 16 + hlen > body.len() {
         return Err(bad("header length beyond the end of the file"));
     }
-    let header: Header =
-        serde_json::from_slice(&body[16..16 + hlen]).map_err(|e| bad(&format!("header: {e}")))?;
+    let header: Header = serde_json::from_slice(&body[16..16 + hlen]).map_err(|e| bad(&format!("header: {e}")))?;
     let mut pos = 16 + hlen;
     let mut sections = Vec::with_capacity(header.sections.len());
     for &len in &header.sections {
-        let end = pos
-            .checked_add(len as usize)
-            .filter(|&e| e <= body.len())
-            .ok_or_else(|| bad("section beyond the end"))?;
+        let end =
+            pos.checked_add(len as usize).filter(|&e| e <= body.len()).ok_or_else(|| bad("section beyond the end"))?;
         sections.push(body[pos..end].to_vec());
         pos = end;
     }
@@ -136,10 +125,8 @@ pub fn decode(path: &Path, bytes: &[u8]) -> Result<(Header, Vec<Vec<u8>>), Check
 
 /// Reads and verifies a checkpoint file.
 pub fn read(path: &Path) -> Result<(Header, Vec<Vec<u8>>), CheckpointError> {
-    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
-        path: path.display().to_string(),
-        source,
-    })?;
+    let bytes =
+        std::fs::read(path).map_err(|source| CheckpointError::Io { path: path.display().to_string(), source })?;
     decode(path, &bytes)
 }
 
@@ -158,6 +145,7 @@ mod tests {
             agent_rngs: vec![make_rng(1, 2, 3)],
             env_rngs: vec![make_rng(4, 5, 6)],
             level_rngs: vec![],
+            surprise_stored: vec![],
             sections: vec![],
         }
     }
@@ -170,12 +158,7 @@ mod tests {
         let (h, s) = decode(p, &bytes).unwrap();
         assert_eq!(s, secs);
         assert_eq!(h.agent_rngs, header().agent_rngs);
-        assert!(
-            decode(p, &bytes[..bytes.len() - 1])
-                .unwrap_err()
-                .to_string()
-                .contains("corrupt")
-        );
+        assert!(decode(p, &bytes[..bytes.len() - 1]).unwrap_err().to_string().contains("corrupt"));
         let mut flipped = bytes.clone();
         flipped[30] ^= 1;
         assert!(decode(p, &flipped).is_err());

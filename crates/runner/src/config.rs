@@ -40,10 +40,7 @@ pub enum ConfigError {
 }
 
 fn invalid(key: &str, msg: impl Into<String>) -> ConfigError {
-    ConfigError::Invalid {
-        key: key.into(),
-        msg: msg.into(),
-    }
+    ConfigError::Invalid { key: key.into(), msg: msg.into() }
 }
 
 /// Training-loop settings.
@@ -137,11 +134,7 @@ pub fn preset(env: &str, levels: usize) -> (HacConfig, TrainConfig) {
 /// Recursively merges `over` into `base`, rejecting keys `base` does not have.
 fn merge(base: &mut Table, over: &Table, prefix: &str) -> Result<(), ConfigError> {
     for (k, v) in over {
-        let key = if prefix.is_empty() {
-            k.clone()
-        } else {
-            format!("{prefix}.{k}")
-        };
+        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
         match (base.get_mut(k), v) {
             (None, _) => return Err(ConfigError::UnknownKey(key)),
             (Some(Value::Table(b)), Value::Table(o)) => merge(b, o, &key)?,
@@ -154,16 +147,10 @@ fn merge(base: &mut Table, over: &Table, prefix: &str) -> Result<(), ConfigError
                     (Value::Float(_), Value::Integer(i)) => Value::Float(*i as f64),
                     // Every integer setting is a count or a seed.
                     (Value::Integer(_), Value::Integer(i)) if *i < 0 => {
-                        return Err(invalid(
-                            &key,
-                            format!("{i} is negative; expected a non-negative integer"),
-                        ));
+                        return Err(invalid(&key, format!("{i} is negative; expected a non-negative integer")));
                     }
                     (a, b) if a.type_str() != b.type_str() => {
-                        return Err(invalid(
-                            &key,
-                            format!("expected {}, got {} `{b}`", a.type_str(), b.type_str()),
-                        ));
+                        return Err(invalid(&key, format!("expected {}, got {} `{b}`", a.type_str(), b.type_str())));
                     }
                     _ => v.clone(),
                 };
@@ -175,9 +162,7 @@ fn merge(base: &mut Table, over: &Table, prefix: &str) -> Result<(), ConfigError
 
 /// Parses one `key=value`; the value is read as TOML, or as a plain string if that fails.
 pub fn parse_set(s: &str) -> Result<(Vec<String>, Value), ConfigError> {
-    let (k, v) = s
-        .split_once('=')
-        .ok_or_else(|| ConfigError::BadSet(s.into()))?;
+    let (k, v) = s.split_once('=').ok_or_else(|| ConfigError::BadSet(s.into()))?;
     let k = k.trim();
     if k.is_empty() {
         return Err(ConfigError::BadSet(s.into()));
@@ -195,9 +180,7 @@ fn insert_path(t: &mut Table, path: &[String], v: Value) {
         t.insert(path[0].clone(), v);
         return;
     }
-    let sub = t
-        .entry(path[0].clone())
-        .or_insert_with(|| Value::Table(Table::new()));
+    let sub = t.entry(path[0].clone()).or_insert_with(|| Value::Table(Table::new()));
     if !sub.is_table() {
         *sub = Value::Table(Table::new());
     }
@@ -222,17 +205,11 @@ impl RunConfig {
     pub fn resolve(o: &Overrides) -> Result<Self, ConfigError> {
         let mut user = Table::new();
         if let Some((origin, text)) = &o.file {
-            user = text.parse::<Table>().map_err(|e| ConfigError::Parse {
-                origin: origin.clone(),
-                msg: e.to_string(),
-            })?;
+            user =
+                text.parse::<Table>().map_err(|e| ConfigError::Parse { origin: origin.clone(), msg: e.to_string() })?;
         }
         for (k, v) in &o.flags {
-            insert_path(
-                &mut user,
-                &k.split('.').map(str::to_string).collect::<Vec<_>>(),
-                v.clone(),
-            );
+            insert_path(&mut user, &k.split('.').map(str::to_string).collect::<Vec<_>>(), v.clone());
         }
         for s in &o.sets {
             let (path, v) = parse_set(s)?;
@@ -248,13 +225,7 @@ impl RunConfig {
         let env = get_str("env", "point-four-rooms")?;
         let variant_name = get_str("variant", "hac-2l")?;
         let variant: &Variant = variants::find(&variant_name).ok_or_else(|| {
-            invalid(
-                "variant",
-                format!(
-                    "unknown variant `{variant_name}`; known: {}",
-                    variants::names().join(", ")
-                ),
-            )
+            invalid("variant", format!("unknown variant `{variant_name}`; known: {}", variants::names().join(", ")))
         })?;
         let levels = match user.get("levels") {
             None => variant.levels,
@@ -263,29 +234,18 @@ impl RunConfig {
         };
         if hacesak_envs::make(&env).is_err() {
             let names: Vec<_> = hacesak_envs::list().iter().map(|(n, _)| *n).collect();
-            return Err(invalid(
-                "env",
-                format!("unknown task `{env}`; known: {}", names.join(", ")),
-            ));
+            return Err(invalid("env", format!("unknown task `{env}`; known: {}", names.join(", "))));
         }
-        let (hac, train) = preset(&env, levels);
-        let base = RunConfig {
-            env,
-            variant: variant_name,
-            seed: 0,
-            levels,
-            train,
-            hac,
-        };
+        let (mut hac, train) = preset(&env, levels);
+        hac.sync = variant.sync;
+        hac.explorer = variant.explorer;
+        let base = RunConfig { env, variant: variant_name, seed: 0, levels, train, hac };
         let mut table = Table::try_from(&base).map_err(|e| invalid("", e.to_string()))?;
         merge(&mut table, &user, "")?;
         let text = toml::to_string(&table).map_err(|e| invalid("", e.to_string()))?;
         let mut cfg: RunConfig = toml::from_str(&text).map_err(|e| {
             // serde's message names the field; point at the section too.
-            ConfigError::Parse {
-                origin: "value".into(),
-                msg: e.message().to_string(),
-            }
+            ConfigError::Parse { origin: "value".into(), msg: e.message().to_string() }
         })?;
         cfg.hac.levels = cfg.levels;
         cfg.validate()?;
@@ -308,32 +268,24 @@ impl RunConfig {
             }
         }
         if t.envs > 65_536 {
-            return Err(invalid(
-                "train.envs",
-                format!("{} is more than 65536", t.envs),
-            ));
+            return Err(invalid("train.envs", format!("{} is more than 65536", t.envs)));
         }
-        self.hac
-            .validate("hac")
-            .map_err(|e| invalid(&e.key, e.msg))?;
+        self.hac.validate("hac").map_err(|e| invalid(&e.key, e.msg))?;
         Ok(())
     }
 
     /// The configuration as TOML text (what `config.toml` holds).
     pub fn to_toml(&self) -> String {
-        let mut s = String::from(
-            "# hacesak run configuration (resolved; pass it back with --config to repeat the run)\n",
-        );
+        let mut s =
+            String::from("# hacesak run configuration (resolved; pass it back with --config to repeat the run)\n");
         s.push_str(&toml::to_string(self).unwrap_or_default());
         s
     }
 
     /// Reads a resolved configuration written by [`RunConfig::to_toml`].
     pub fn from_toml(origin: &str, text: &str) -> Result<Self, ConfigError> {
-        let mut cfg: RunConfig = toml::from_str(text).map_err(|e| ConfigError::Parse {
-            origin: origin.into(),
-            msg: e.message().to_string(),
-        })?;
+        let mut cfg: RunConfig = toml::from_str(text)
+            .map_err(|e| ConfigError::Parse { origin: origin.into(), msg: e.message().to_string() })?;
         cfg.hac.levels = cfg.levels;
         cfg.validate()?;
         Ok(cfg)
@@ -345,77 +297,47 @@ mod tests {
     use super::*;
 
     fn sets(s: &[&str]) -> Overrides {
-        Overrides {
-            sets: s.iter().map(|x| x.to_string()).collect(),
-            ..Default::default()
-        }
+        Overrides { sets: s.iter().map(|x| x.to_string()).collect(), ..Default::default() }
     }
 
     #[test]
     fn defaults_resolve_to_the_task_preset() {
         let c = RunConfig::resolve(&sets(&["env=pendulum"])).unwrap();
-        assert_eq!(
-            (c.levels, c.hac.horizon, c.hac.episodes_to_store),
-            (2, 32, 200)
-        );
+        assert_eq!((c.levels, c.hac.horizon, c.hac.episodes_to_store), (2, 32, 200));
         let c = RunConfig::resolve(&sets(&["env=pendulum", "variant=hac-3l"])).unwrap();
         assert_eq!((c.levels, c.hac.horizon), (3, 10));
+        let c = RunConfig::resolve(&sets(&["variant=hac-e-sak", "levels=3"])).unwrap();
+        assert_eq!((c.levels, c.hac.sync, c.hac.explorer), (3, true, hacesak_hac::explore::ExplorerKind::Surprise));
+        let c = RunConfig::resolve(&sets(&["variant=hac-e-on"])).unwrap();
+        assert_eq!((c.levels, c.hac.sync, c.hac.explorer), (2, false, hacesak_hac::explore::ExplorerKind::Ou));
     }
 
     #[test]
     fn sets_override_and_round_trip() {
-        let c = RunConfig::resolve(&sets(&[
-            "hac.horizon=7",
-            "train.envs=4",
-            "hac.gamma=1",
-            "seed=9",
-        ]))
-        .unwrap();
-        assert_eq!(
-            (c.hac.horizon, c.train.envs, c.hac.gamma, c.seed),
-            (7, 4, 1.0, 9)
-        );
+        let c = RunConfig::resolve(&sets(&["hac.horizon=7", "train.envs=4", "hac.gamma=1", "seed=9"])).unwrap();
+        assert_eq!((c.hac.horizon, c.train.envs, c.hac.gamma, c.seed), (7, 4, 1.0, 9));
         assert_eq!(RunConfig::from_toml("x", &c.to_toml()).unwrap(), c);
     }
 
     #[test]
     fn unknown_keys_and_bad_values_name_the_key() {
-        let e = RunConfig::resolve(&sets(&["hac.horizn=3"]))
-            .unwrap_err()
-            .to_string();
+        let e = RunConfig::resolve(&sets(&["hac.horizn=3"])).unwrap_err().to_string();
         assert!(e.contains("`hac.horizn`"), "{e}");
-        let e = RunConfig::resolve(&sets(&["bogus=1"]))
-            .unwrap_err()
-            .to_string();
+        let e = RunConfig::resolve(&sets(&["bogus=1"])).unwrap_err().to_string();
         assert!(e.contains("`bogus`"), "{e}");
-        let e = RunConfig::resolve(&sets(&["hac.horizon=0"]))
-            .unwrap_err()
-            .to_string();
+        let e = RunConfig::resolve(&sets(&["hac.horizon=0"])).unwrap_err().to_string();
         assert!(e.contains("`hac.horizon`"), "{e}");
-        let e = RunConfig::resolve(&sets(&["hac.horizon=-3"]))
-            .unwrap_err()
-            .to_string();
+        let e = RunConfig::resolve(&sets(&["hac.horizon=-3"])).unwrap_err().to_string();
         assert!(e.contains("horizon"), "{e}");
-        let e = RunConfig::resolve(&sets(&["train.envs=0"]))
-            .unwrap_err()
-            .to_string();
+        let e = RunConfig::resolve(&sets(&["train.envs=0"])).unwrap_err().to_string();
         assert!(e.contains("`train.envs`"), "{e}");
-        let e = RunConfig::resolve(&sets(&["env=nope"]))
-            .unwrap_err()
-            .to_string();
+        let e = RunConfig::resolve(&sets(&["env=nope"])).unwrap_err().to_string();
         assert!(e.contains("unknown task `nope`"), "{e}");
-        let e = RunConfig::resolve(&sets(&["variant=nope"]))
-            .unwrap_err()
-            .to_string();
+        let e = RunConfig::resolve(&sets(&["variant=nope"])).unwrap_err().to_string();
         assert!(e.contains("unknown variant `nope`"), "{e}");
-        let e = RunConfig::resolve(&sets(&["noequals"]))
-            .unwrap_err()
-            .to_string();
+        let e = RunConfig::resolve(&sets(&["noequals"])).unwrap_err().to_string();
         assert!(e.contains("key=value"), "{e}");
-        let file = Overrides {
-            file: Some(("f.toml".into(), "[train]\nepisodez = 3\n".into())),
-            ..Default::default()
-        };
+        let file = Overrides { file: Some(("f.toml".into(), "[train]\nepisodez = 3\n".into())), ..Default::default() };
         let e = RunConfig::resolve(&file).unwrap_err().to_string();
         assert!(e.contains("`train.episodez`"), "{e}");
     }

@@ -11,12 +11,7 @@ const B: f64 = 50.0;
 
 /// Greedy success (HAC's and final-L2) against training episodes, as an SVG document.
 pub fn curve_svg(rows: &[MetricsRow], title: &str) -> String {
-    let max_x = rows
-        .iter()
-        .map(|r| r.train_episodes)
-        .max()
-        .unwrap_or(0)
-        .max(1) as f64;
+    let max_x = rows.iter().map(|r| r.train_episodes).max().unwrap_or(0).max(1) as f64;
     let px = |x: f64| L + (W - L - R) * x / max_x;
     let py = |y: f64| T + (H - T - B) * (1.0 - y.clamp(0.0, 1.0));
     let mut s = format!(
@@ -36,12 +31,7 @@ pub fn curve_svg(rows: &[MetricsRow], title: &str) -> String {
     }
     for k in 0..=5 {
         let x = max_x * k as f64 / 5.0;
-        s += &format!(
-            "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{:.0}</text>\n",
-            px(x),
-            H - B + 18.0,
-            x
-        );
+        s += &format!("<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{:.0}</text>\n", px(x), H - B + 18.0, x);
     }
     s += &format!(
         "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">training episodes</text>\n\
@@ -57,14 +47,9 @@ pub fn curve_svg(rows: &[MetricsRow], title: &str) -> String {
         ("success_final_l2", "#ff7f0e", |r| r.eval.success_final_l2),
     ];
     for (i, (name, color, f)) in series.iter().enumerate() {
-        let pts: Vec<String> = rows
-            .iter()
-            .map(|r| format!("{:.1},{:.1}", px(r.train_episodes as f64), py(f(r))))
-            .collect();
-        s += &format!(
-            "<polyline fill=\"none\" stroke=\"{color}\" stroke-width=\"2\" points=\"{}\"/>\n",
-            pts.join(" ")
-        );
+        let pts: Vec<String> =
+            rows.iter().map(|r| format!("{:.1},{:.1}", px(r.train_episodes as f64), py(f(r)))).collect();
+        s += &format!("<polyline fill=\"none\" stroke=\"{color}\" stroke-width=\"2\" points=\"{}\"/>\n", pts.join(" "));
         let ly = T + 14.0 + 16.0 * i as f64;
         s += &format!(
             "<line x1=\"{:.1}\" x2=\"{:.1}\" y1=\"{ly:.1}\" y2=\"{ly:.1}\" stroke=\"{color}\" stroke-width=\"2\"/>\
@@ -80,9 +65,7 @@ pub fn curve_svg(rows: &[MetricsRow], title: &str) -> String {
 }
 
 fn escape(t: &str) -> String {
-    t.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
+    t.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
 
 #[cfg(test)]
@@ -113,11 +96,7 @@ mod tests {
         let polys: Vec<&str> = svg.lines().filter(|l| l.starts_with("<polyline")).collect();
         assert_eq!(polys.len(), 2);
         for p in polys {
-            let pts = p
-                .split("points=\"")
-                .nth(1)
-                .unwrap()
-                .trim_end_matches("\"/>");
+            let pts = p.split("points=\"").nth(1).unwrap().trim_end_matches("\"/>");
             assert_eq!(pts.split(' ').count(), 4);
         }
         // success 0 at episode 0 is the bottom-left corner of the plot area.

@@ -24,6 +24,12 @@ use crate::config::{ConfigError, RunConfig};
 pub const STREAM_ENV_TRAIN: u64 = 1;
 /// Random stream of evaluation environments (the same episodes at every evaluation).
 pub const STREAM_ENV_EVAL: u64 = 2;
+/// Checkpoint sections per level: actor, critic, their Adam states, replay rows; then Lewis, Clark, their Adam
+/// states and the held-out rows (empty for levels without a surprise explorer).
+const SECTIONS_PER_LEVEL: usize = 10;
+
+/// Random stream of the held-out samples behind `clark_held_out`.
+pub const STREAM_HELD_OUT: u64 = 3;
 /// Mini-agent stream offset of evaluation coordinators.
 pub const STREAM_AGENT_EVAL: u64 = 100;
 
@@ -71,7 +77,28 @@ pub struct LevelRow {
     pub mean_q: f32,
     /// Transitions stored.
     pub buffer: usize,
+    /// Share of this level's training decisions taken in `Test`, `Explore` and `Free` mode.
+    pub mode_shares: [f64; 3],
+    /// Mean `‖(a_taken − a_greedy)/b‖₂` over perturbed training decisions.
+    pub perturbation: f64,
+    /// Surprise explorers: Clark's training loss, its held-out error, and Lewis's objective (0 otherwise).
+    pub surprise: [f64; 3],
 }
+
+/// Per-level CSV columns, in order (suffixed with the level index).
+pub const LEVEL_COLUMNS: [&str; 11] = [
+    "critic_loss",
+    "actor_loss",
+    "mean_q",
+    "buffer",
+    "mode_test",
+    "mode_explore",
+    "mode_free",
+    "perturbation",
+    "clark_loss",
+    "clark_held_out",
+    "lewis_objective",
+];
 
 /// One row of `metrics.csv`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -97,9 +124,9 @@ impl MetricsRow {
             "train_episodes,env_steps,wall_s,success_hac,success_final_l2,mean_return,mean_steps,train_success",
         );
         for i in 0..k {
-            h.push_str(&format!(
-                ",critic_loss_{i},actor_loss_{i},mean_q_{i},buffer_{i}"
-            ));
+            for c in LEVEL_COLUMNS {
+                h.push_str(&format!(",{c}_{i}"));
+            }
         }
         h
     }
@@ -119,10 +146,11 @@ impl MetricsRow {
             self.train_success
         );
         for l in &self.levels {
-            s.push_str(&format!(
-                ",{:.6},{:.6},{:.6},{}",
-                l.critic_loss, l.actor_loss, l.mean_q, l.buffer
-            ));
+            s.push_str(&format!(",{:.6},{:.6},{:.6},{}", l.critic_loss, l.actor_loss, l.mean_q, l.buffer));
+            let [t, e, f] = l.mode_shares;
+            s.push_str(&format!(",{t:.4},{e:.4},{f:.4},{:.5}", l.perturbation));
+            let [c, h, o] = l.surprise;
+            s.push_str(&format!(",{c:.6},{h:.6},{o:.6}"));
         }
         s
     }
@@ -180,13 +208,7 @@ pub fn evaluate(
     episodes: usize,
 ) -> Result<EvalResult, RunError> {
     let m = cfg.train.eval_envs.min(episodes).max(1);
-    let mut batch = BatchEnv::new(
-        task.clone(),
-        m,
-        cfg.seed,
-        STREAM_ENV_EVAL,
-        cfg.train.threads,
-    )?;
+    let mut batch = BatchEnv::new(task.clone(), m, cfg.seed, STREAM_ENV_EVAL, cfg.train.threads)?;
     let spec = coord_spec(&cfg.hac, task.spec(), false);
     let mut coord = IterHac::new(spec, &batch, cfg.seed, STREAM_AGENT_EVAL);
     let (mut started, mut results) = (0usize, Vec::with_capacity(episodes));
@@ -220,17 +242,8 @@ fn summarise(r: &[EpisodeResult]) -> EvalResult {
 
 /// Names a new run folder `runs/{env}__{variant}__{seed}__{UTC time}`.
 pub fn default_run_dir(root: &Path, cfg: &RunConfig) -> PathBuf {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
-    root.join(format!(
-        "{}__{}__{}__{}",
-        cfg.env,
-        cfg.variant,
-        cfg.seed,
-        utc_stamp(secs)
-    ))
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    root.join(format!("{}__{}__{}__{}", cfg.env, cfg.variant, cfg.seed, utc_stamp(secs)))
 }
 
 /// `YYYYmmddTHHMMSS` for a Unix time (UTC).
@@ -247,12 +260,7 @@ pub fn utc_stamp(secs: u64) -> String {
     let d = doy - (153 * mp + 2) / 5 + 1;
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     let y = yoe + era * 400 + i64::from(m <= 2);
-    format!(
-        "{y:04}{m:02}{d:02}T{:02}{:02}{:02}",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
+    format!("{y:04}{m:02}{d:02}T{:02}{:02}{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
 }
 
 /// A training run in progress.
@@ -284,13 +292,7 @@ impl Trainer {
         cfg.validate()?;
         let task = hacesak_envs::make(&cfg.env)?;
         let agent = Agent::new(&cfg.hac, task.spec(), cfg.seed);
-        let batch = BatchEnv::new(
-            task.clone(),
-            cfg.train.envs,
-            cfg.seed,
-            STREAM_ENV_TRAIN,
-            cfg.train.threads,
-        )?;
+        let batch = BatchEnv::new(task.clone(), cfg.train.envs, cfg.seed, STREAM_ENV_TRAIN, cfg.train.threads)?;
         let coord = IterHac::new(coord_spec(&cfg.hac, task.spec(), true), &batch, cfg.seed, 0);
         Ok(Self {
             next_eval: 0,
@@ -315,11 +317,7 @@ impl Trainer {
     /// be checked is checked before the folder is made, so bad input leaves nothing behind.
     pub fn create(cfg: RunConfig, dir: PathBuf) -> Result<Self, RunError> {
         let t = Self::build(cfg, dir)?;
-        if t.dir.exists()
-            && std::fs::read_dir(&t.dir)
-                .map(|mut d| d.next().is_some())
-                .unwrap_or(true)
-        {
+        if t.dir.exists() && std::fs::read_dir(&t.dir).map(|mut d| d.next().is_some()).unwrap_or(true) {
             return Err(RunError::Folder(format!(
                 "{} already exists and is not empty (use --resume to continue a run)",
                 t.dir.display()
@@ -338,8 +336,7 @@ impl Trainer {
     /// Opens a run folder and restores its last checkpoint; `episodes` raises the budget if given.
     pub fn resume(dir: PathBuf, episodes: Option<usize>) -> Result<Self, RunError> {
         let cfg_path = dir.join("config.toml");
-        let text = std::fs::read_to_string(&cfg_path)
-            .map_err(|e| folder_err(&cfg_path, "cannot read", e))?;
+        let text = std::fs::read_to_string(&cfg_path).map_err(|e| folder_err(&cfg_path, "cannot read", e))?;
         let mut cfg = RunConfig::from_toml(&cfg_path.display().to_string(), &text)?;
         if let Some(n) = episodes {
             cfg.train.episodes = n;
@@ -347,10 +344,7 @@ impl Trainer {
         let mut t = Self::build(cfg, dir)?;
         let ckpt = t.dir.join("checkpoint.bin");
         if !ckpt.exists() {
-            return Err(RunError::Folder(format!(
-                "{}: no checkpoint to resume from",
-                ckpt.display()
-            )));
+            return Err(RunError::Folder(format!("{}: no checkpoint to resume from", ckpt.display())));
         }
         let (h, sections) = checkpoint::read(&ckpt)?;
         t.restore(&ckpt, h, sections)?;
@@ -362,30 +356,25 @@ impl Trainer {
 
     fn restore(&mut self, path: &Path, h: Header, sections: Vec<Vec<u8>>) -> Result<(), RunError> {
         let k = self.agent.levels.len();
-        let corrupt = |msg: String| CheckpointError::Corrupt {
-            path: path.display().to_string(),
-            msg,
-        };
-        if sections.len() != 5 * k
+        let corrupt = |msg: String| CheckpointError::Corrupt { path: path.display().to_string(), msg };
+        if sections.len() != SECTIONS_PER_LEVEL * k
             || h.level_rngs.len() != k
             || h.agent_rngs.len() != self.coord.len()
             || h.env_rngs.len() != self.batch.len()
         {
-            return Err(
-                corrupt("it does not match this run's levels or environments".into()).into(),
-            );
+            return Err(corrupt("it does not match this run's levels or environments".into()).into());
         }
         for (i, level) in self.agent.levels.iter_mut().enumerate() {
-            let s = &sections[5 * i..5 * i + 5];
+            let s = &sections[SECTIONS_PER_LEVEL * i..SECTIONS_PER_LEVEL * (i + 1)];
             let nets = [s[0].clone(), s[1].clone(), s[2].clone(), s[3].clone()];
-            level
-                .nets
-                .load_bytes(&nets)
-                .map_err(|e| corrupt(format!("level {i}: {e}")))?;
-            level
-                .buffer
-                .read_from(&s[4])
-                .map_err(|e| corrupt(format!("level {i}: {e}")))?;
+            level.nets.load_bytes(&nets).map_err(|e| corrupt(format!("level {i}: {e}")))?;
+            level.buffer.read_from(&s[4]).map_err(|e| corrupt(format!("level {i}: {e}")))?;
+            if let Some(sp) = &mut level.surprise {
+                let nets = [s[5].clone(), s[6].clone(), s[7].clone(), s[8].clone()];
+                sp.nets.load_bytes(&nets).map_err(|e| corrupt(format!("level {i} surprise: {e}")))?;
+                sp.held_out.read_from(&s[9]).map_err(|e| corrupt(format!("level {i} held-out: {e}")))?;
+                sp.stored = h.surprise_stored.get(i).copied().unwrap_or(0);
+            }
             level.rng = h.level_rngs[i].clone();
         }
         self.coord.set_rngs(h.agent_rngs);
@@ -402,10 +391,7 @@ impl Trainer {
         // Keep the metrics rows up to the checkpoint; later rows will be produced again.
         let mpath = self.dir.join("metrics.csv");
         if let Ok(text) = std::fs::read_to_string(&mpath) {
-            self.rows = parse_metrics(&text, k)
-                .into_iter()
-                .filter(|r| r.train_episodes <= h.train_episodes)
-                .collect();
+            self.rows = parse_metrics(&text, k).into_iter().filter(|r| r.train_episodes <= h.train_episodes).collect();
         }
         Ok(())
     }
@@ -446,31 +432,36 @@ impl Trainer {
     }
 
     fn eval_row(&mut self) -> Result<(), RunError> {
-        let eval = evaluate(
-            &mut self.agent,
-            &self.task,
-            &self.cfg,
-            self.cfg.train.eval_episodes,
-        )?;
+        let eval = evaluate(&mut self.agent, &self.task, &self.cfg, self.cfg.train.eval_episodes)?;
+        let explore = self.coord.take_explore_stats();
+        let mut held_rng = hacesak_env::make_rng(self.cfg.seed, STREAM_HELD_OUT, self.rows.len() as u64);
         let levels = self
             .agent
             .levels
             .iter_mut()
-            .map(|l| {
+            .zip(&explore)
+            .map(|(l, x)| {
                 let s = l.take_stats();
+                let surprise = match &mut l.surprise {
+                    Some(sp) => {
+                        let held = sp.held_out_error(&mut held_rng).unwrap_or(f32::NAN);
+                        let st = sp.nets.take_stats();
+                        [st.clark_loss, f64::from(held), st.lewis_objective]
+                    }
+                    None => [0.0; 3],
+                };
                 LevelRow {
                     critic_loss: s.critic_loss,
                     actor_loss: s.actor_loss,
                     mean_q: s.mean_q,
                     buffer: l.buffer.len(),
+                    mode_shares: x.mode_shares(),
+                    perturbation: x.mean_perturbation(),
+                    surprise,
                 }
             })
             .collect();
-        let train_success = if self.window.1 == 0 {
-            0.0
-        } else {
-            self.window.0 as f64 / self.window.1 as f64
-        };
+        let train_success = if self.window.1 == 0 { 0.0 } else { self.window.0 as f64 / self.window.1 as f64 };
         self.window = (0, 0);
         self.rows.push(MetricsRow {
             train_episodes: self.train_episodes,
@@ -495,14 +486,8 @@ impl Trainer {
             csv.push('\n');
         }
         write_atomic(&self.dir.join("metrics.csv"), csv.as_bytes())?;
-        let title = format!(
-            "{} / {} / seed {}",
-            self.cfg.env, self.cfg.variant, self.cfg.seed
-        );
-        write_atomic(
-            &self.dir.join("curve.svg"),
-            crate::plot::curve_svg(&self.rows, &title).as_bytes(),
-        )?;
+        let title = format!("{} / {} / seed {}", self.cfg.env, self.cfg.variant, self.cfg.seed);
+        write_atomic(&self.dir.join("curve.svg"), crate::plot::curve_svg(&self.rows, &title).as_bytes())?;
         let last = self.rows.last().map(|r| r.eval).unwrap_or_default();
         let summary = Summary {
             env: self.cfg.env.clone(),
@@ -514,11 +499,7 @@ impl Trainer {
             wall_s: self.wall_s,
             final_success_hac: last.success_hac,
             final_success_final_l2: last.success_final_l2,
-            actions_per_s: if self.wall_s > 0.0 {
-                self.env_steps as f64 / self.wall_s
-            } else {
-                0.0
-            },
+            actions_per_s: if self.wall_s > 0.0 { self.env_steps as f64 / self.wall_s } else { 0.0 },
             finished,
         };
         let json = serde_json::to_string_pretty(&summary).unwrap_or_default();
@@ -532,14 +513,21 @@ impl Trainer {
             return Ok(());
         }
         let mut sections = Vec::new();
+        let rows = |b: &hacesak_hac::replay::ReplayBuffer| -> Result<Vec<u8>, RunError> {
+            let mut v = Vec::with_capacity(b.len() * b.bytes_per_transition());
+            b.write_to(&mut v).map_err(|e| folder_err(&self.dir, "replay", e))?;
+            Ok(v)
+        };
         for l in &self.agent.levels {
-            let [a, c, oa, oc] = l.nets.to_bytes()?;
-            sections.extend([a, c, oa, oc]);
-            let mut replay = Vec::with_capacity(l.buffer.len() * l.buffer.bytes_per_transition());
-            l.buffer
-                .write_to(&mut replay)
-                .map_err(|e| folder_err(&self.dir, "replay", e))?;
-            sections.push(replay);
+            sections.extend(l.nets.to_bytes()?);
+            sections.push(rows(&l.buffer)?);
+            match &l.surprise {
+                Some(sp) => {
+                    sections.extend(sp.nets.to_bytes()?);
+                    sections.push(rows(&sp.held_out)?);
+                }
+                None => sections.extend(std::iter::repeat_n(Vec::new(), SECTIONS_PER_LEVEL - 5)),
+            }
         }
         let header = Header {
             train_episodes: self.train_episodes,
@@ -550,22 +538,16 @@ impl Trainer {
             agent_rngs: self.coord.rngs().to_vec(),
             env_rngs: self.batch.rngs().to_vec(),
             level_rngs: self.agent.levels.iter().map(|l| l.rng.clone()).collect(),
+            surprise_stored: self.agent.levels.iter().map(|l| l.surprise.as_ref().map_or(0, |s| s.stored)).collect(),
             sections: Vec::new(),
         };
-        write_atomic(
-            &self.dir.join("checkpoint.bin"),
-            &checkpoint::encode(header, &sections),
-        )?;
+        write_atomic(&self.dir.join("checkpoint.bin"), &checkpoint::encode(header, &sections))?;
         Ok(())
     }
 
     /// Trains to the episode budget, evaluating, writing results and checkpointing on schedule. With `evals`
     /// false nothing is evaluated or written (benchmarks).
-    pub fn run(
-        &mut self,
-        evals: bool,
-        on_event: &mut dyn FnMut(Event<'_>),
-    ) -> Result<Summary, RunError> {
+    pub fn run(&mut self, evals: bool, on_event: &mut dyn FnMut(Event<'_>)) -> Result<Summary, RunError> {
         let total = self.cfg.train.episodes;
         let n = self.coord.len();
         let upd = self.cfg.hac.updates_per_episode;
@@ -660,22 +642,26 @@ impl Trainer {
 
 /// Reads the rows of a `metrics.csv` written for `k` levels (malformed lines are skipped).
 pub fn parse_metrics(text: &str, k: usize) -> Vec<MetricsRow> {
+    let w = LEVEL_COLUMNS.len();
     text.lines()
         .skip(1)
         .filter_map(|line| {
             let f: Vec<&str> = line.split(',').collect();
-            if f.len() != 8 + 4 * k {
+            if f.len() != 8 + w * k {
                 return None;
             }
             let p = |i: usize| f[i].parse::<f64>().ok();
             let levels = (0..k)
                 .map(|i| {
-                    let b = 8 + 4 * i;
+                    let b = 8 + w * i;
                     Some(LevelRow {
                         critic_loss: p(b)? as f32,
                         actor_loss: p(b + 1)? as f32,
                         mean_q: p(b + 2)? as f32,
                         buffer: f[b + 3].parse().ok()?,
+                        mode_shares: [p(b + 4)?, p(b + 5)?, p(b + 6)?],
+                        perturbation: p(b + 7)?,
+                        surprise: [p(b + 8)?, p(b + 9)?, p(b + 10)?],
                     })
                 })
                 .collect::<Option<Vec<_>>>()?;
@@ -683,12 +669,7 @@ pub fn parse_metrics(text: &str, k: usize) -> Vec<MetricsRow> {
                 train_episodes: f[0].parse().ok()?,
                 env_steps: f[1].parse().ok()?,
                 wall_s: p(2)?,
-                eval: EvalResult {
-                    success_hac: p(3)?,
-                    success_final_l2: p(4)?,
-                    mean_return: p(5)?,
-                    mean_steps: p(6)?,
-                },
+                eval: EvalResult { success_hac: p(3)?, success_final_l2: p(4)?, mean_return: p(5)?, mean_steps: p(6)? },
                 train_success: p(7)?,
                 levels,
             })

@@ -5,21 +5,13 @@ use hacesak_runner::config::Overrides;
 use hacesak_runner::{RunConfig, Trainer};
 
 fn train(sets: &[&str]) -> Vec<(usize, f64)> {
-    let o = Overrides {
-        sets: sets.iter().map(|s| s.to_string()).collect(),
-        ..Default::default()
-    };
+    let o = Overrides { sets: sets.iter().map(|s| s.to_string()).collect(), ..Default::default() };
     let cfg = RunConfig::resolve(&o).unwrap();
-    let dir =
-        std::env::temp_dir().join(format!("hacesak-learn-{}-{}", std::process::id(), cfg.env));
+    let dir = std::env::temp_dir().join(format!("hacesak-learn-{}-{}", std::process::id(), cfg.env));
     let _ = std::fs::remove_dir_all(&dir);
     let mut t = Trainer::create(cfg, dir.clone()).unwrap();
     t.run(true, &mut |_| {}).unwrap();
-    let curve = t
-        .rows()
-        .iter()
-        .map(|r| (r.train_episodes, r.eval.success_hac))
-        .collect();
+    let curve = t.rows().iter().map(|r| (r.train_episodes, r.eval.success_hac)).collect();
     let _ = std::fs::remove_dir_all(&dir);
     curve
 }
@@ -40,16 +32,8 @@ fn hac_2l_learns_point_four_rooms() {
 /// broken learner stays at 0 (the first 300 episodes of seed 0 all evaluate at 0.0).
 #[test]
 fn hac_2l_learns_pendulum_short_run() {
-    let curve = train(&[
-        "env=pendulum",
-        "variant=hac-2l",
-        "seed=0",
-        "train.episodes=350",
-    ]);
+    let curve = train(&["env=pendulum", "variant=hac-2l", "seed=0", "train.episodes=350"]);
     eprintln!("pendulum hac-2l seed 0: {curve:?}");
     let best = curve.iter().map(|c| c.1).fold(0.0, f64::max);
-    assert!(
-        best >= 0.5,
-        "greedy success never reached 0.5 in 350 episodes: {curve:?}"
-    );
+    assert!(best >= 0.5, "greedy success never reached 0.5 in 350 episodes: {curve:?}");
 }
