@@ -148,11 +148,25 @@ impl Surprise {
 
     /// One Clark step then one Lewis step (see the module doc); returns `(Clark's loss, Lewis's objective)`.
     pub fn train_step(&mut self, b: &Batch) -> Result<(f32, f32), NetError> {
+        let clark_loss = self.clark_step(b)?;
+        let objective = self.lewis_step(b)?;
+        self.stats.clark_loss += f64::from(clark_loss);
+        self.stats.lewis_objective += f64::from(objective);
+        self.stats.steps += 1;
+        Ok((clark_loss, objective))
+    }
+
+    fn target(&self, b: &Batch, dev: &Device) -> Tensor<2> {
+        let target: Vec<f32> = b.s2.iter().zip(&b.s).map(|(s2, s)| s2 - s).collect();
+        rows(target, b.len, self.spec.state, dev)
+    }
+
+    /// Clark's step: decrease `R` with Lewis's perturbed actions held fixed; returns Clark's loss.
+    pub fn clark_step(&mut self, b: &Batch) -> Result<f32, NetError> {
         let (sd, ad, n) = (self.spec.state, self.spec.action, b.len);
         let dev = self.device.clone();
-        let target: Vec<f32> = b.s2.iter().zip(&b.s).map(|(s2, s)| s2 - s).collect();
-        let target = rows(target, n, sd, &dev);
-        // Clark: A_e held fixed (computed without gradients).
+        let target = self.target(b, &dev);
+        // A_e held fixed (computed without gradients).
         let a_e = self.perturbed(b);
         let x = rows(state_action(b, sd, ad, &a_e), n, sd + ad, &dev);
         let loss_c = (self.clark.forward(x) - target.clone()).powi_scalar(2).mean();
@@ -162,6 +176,16 @@ impl Surprise {
         }
         let grads = GradientsParams::from_grads(loss_c.backward(), &self.clark);
         self.clark = self.opt_clark.step(self.spec.lr, self.clark.clone(), grads);
+        self.clark_infer = self.clark.valid();
+        Ok(clark_loss)
+    }
+
+    /// Lewis's step: increase `R`, the gradient flowing through Clark, whose weights this step leaves alone;
+    /// returns `R` before the step (Lewis's objective).
+    pub fn lewis_step(&mut self, b: &Batch) -> Result<f32, NetError> {
+        let (sd, ad, n) = (self.spec.state, self.spec.action, b.len);
+        let dev = self.device.clone();
+        let target = self.target(b, &dev);
         // Lewis: maximise Clark's error, the gradient flowing through the (just-updated) Clark; only Lewis's
         // parameters are stepped.
         let sa = rows(state_action(b, sd, ad, &b.a), n, sd + ad, &dev);
@@ -179,11 +203,7 @@ impl Surprise {
         let grads = GradientsParams::from_module(&mut grads, &self.lewis);
         self.lewis = self.opt_lewis.step(self.spec.lr, self.lewis.clone(), grads);
         self.lewis_infer = self.lewis.valid();
-        self.clark_infer = self.clark.valid();
-        self.stats.clark_loss += f64::from(clark_loss);
-        self.stats.lewis_objective += f64::from(objective);
-        self.stats.steps += 1;
-        Ok((clark_loss, objective))
+        Ok(objective)
     }
 
     /// Mean statistics since the last call (then reset).
@@ -222,5 +242,151 @@ impl Surprise {
         self.lewis_infer = self.lewis.valid();
         self.clark_infer = self.clark.valid();
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hacesak_env::make_rng;
+    use rand::RngExt;
+    use rand_distr::{Distribution, StandardNormal};
+
+    /// Transitions of a fixed nonlinear system: `s′ = s + 0.3·tanh(a + s) + 0.2·sin(3 s₁)·a₀`.
+    fn dataset(n: usize, seed: u64) -> Batch {
+        let mut rng = make_rng(seed, 7, 0);
+        let mut b = Batch { len: n, ..Default::default() };
+        for _ in 0..n {
+            let s = [rng.random_range(-1.0..1.0f32), rng.random_range(-1.0..1.0f32)];
+            let a = [rng.random_range(-1.0..1.0f32), rng.random_range(-1.0..1.0f32)];
+            let s2 = [
+                s[0] + 0.3 * (a[0] + s[0]).tanh() + 0.2 * (3.0 * s[1]).sin() * a[0],
+                s[1] + 0.3 * (a[1] + s[1]).tanh(),
+            ];
+            b.s.extend(s);
+            b.a.extend(a);
+            b.s2.extend(s2);
+            b.r.push(-1.0);
+            b.g.extend([0.0, 0.0]);
+            b.term.push(0.0);
+        }
+        b
+    }
+
+    fn explorer() -> Surprise {
+        let spec = SurpriseSpec {
+            state: 2,
+            action: 2,
+            low: vec![-1.0; 2],
+            high: vec![1.0; 2],
+            scale: vec![0.3; 2],
+            hidden: vec![64, 64],
+            lr: 1e-3,
+        };
+        Surprise::new(spec, &mut make_rng(0, 0, 0))
+    }
+
+    fn minibatch(b: &Batch, rng: &mut Rng, n: usize) -> Batch {
+        let mut m = Batch { len: n, ..Default::default() };
+        for _ in 0..n {
+            let i = rng.random_range(0..b.len);
+            m.s.extend_from_slice(&b.s[2 * i..2 * i + 2]);
+            m.a.extend_from_slice(&b.a[2 * i..2 * i + 2]);
+            m.s2.extend_from_slice(&b.s2[2 * i..2 * i + 2]);
+            m.r.push(b.r[i]);
+            m.g.extend_from_slice(&b.g[2 * i..2 * i + 2]);
+            m.term.push(b.term[i]);
+        }
+        m
+    }
+
+    #[test]
+    fn clark_learns_and_lewis_weights_move() {
+        let train = dataset(4096, 1);
+        let held = dataset(2048, 2);
+        let mut x = explorer();
+        let lewis0 = x.lewis_weights();
+        let err0 = x.clark_error(&held, &held.a);
+        let mut rng = make_rng(5, 0, 0);
+        for _ in 0..1500 {
+            let m = minibatch(&train, &mut rng, 256);
+            x.train_step(&m).unwrap();
+        }
+        // Clark's error on the real transitions falls with training.
+        let err1 = x.clark_error(&held, &held.a);
+        assert!(err1 < 0.5 * err0, "Clark's held-out error {err0} -> {err1}");
+        // Lewis's weights change (the report's public code leaves them exactly unchanged).
+        let lewis1 = x.lewis_weights();
+        let moved = lewis0.iter().zip(&lewis1).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(moved > 1e-3, "Lewis's largest weight change is {moved}");
+        let st = x.take_stats();
+        assert_eq!(st.steps, 1500);
+        assert!(st.lewis_objective > 0.0 && st.clark_loss > 0.0);
+        // In the joint game Clark is trained on Lewis's perturbed actions, so it adapts to them: on this data
+        // Lewis's perturbations end *less* surprising than random ones of the same size (printed, not asserted;
+        // see docs/results.md).
+        let (e_lewis, e_rand) = surprise_vs_random(&x, &held, &mut rng);
+        eprintln!("joint game: Clark's held-out error under Lewis {e_lewis:.5}, under random {e_rand:.5}");
+        // The joint game drives Lewis's tanh into saturation (δ at ±1 almost everywhere), where its gradient
+        // vanishes: measured, not asserted.
+        let mut delta = Vec::new();
+        x.propose(&state_action(&held, 2, 2, &held.a), held.len, &mut delta);
+        let saturated = delta.iter().filter(|d| d.abs() > 0.99).count() as f32 / delta.len() as f32;
+        eprintln!("joint game: share of Lewis's outputs saturated at ±1: {saturated:.3}");
+    }
+
+    /// Against a fixed, trained Clark, Lewis's gradient (through Clark) finds perturbations that raise Clark's
+    /// error on held-out transitions above random perturbations of the same norm.
+    #[test]
+    fn lewis_ascends_clarks_error_through_clark() {
+        let train = dataset(4096, 1);
+        let held = dataset(2048, 2);
+        let mut x = explorer();
+        let mut rng = make_rng(8, 0, 0);
+        for _ in 0..800 {
+            x.clark_step(&minibatch(&train, &mut rng, 256)).unwrap();
+        }
+        let clark_before = x.clark_error(&held, &held.a);
+        let (l0, r0) = surprise_vs_random(&x, &held, &mut rng);
+        for _ in 0..300 {
+            x.lewis_step(&minibatch(&train, &mut rng, 256)).unwrap();
+        }
+        assert_eq!(x.clark_error(&held, &held.a), clark_before, "Lewis's steps leave Clark unchanged");
+        let (l1, r1) = surprise_vs_random(&x, &held, &mut rng);
+        eprintln!("fixed Clark: Lewis {l0:.5} -> {l1:.5}; random of the same norm {r0:.5} -> {r1:.5}");
+        assert!(l1 > l0, "Lewis's steps raise Clark's error: {l0} -> {l1}");
+        assert!(l1 > r1, "Lewis beats random perturbations of the same norm: {l1} vs {r1}");
+    }
+
+    /// Clark's held-out error under Lewis's perturbations and under random ones of the same per-row norm.
+    fn surprise_vs_random(x: &Surprise, held: &Batch, rng: &mut Rng) -> (f32, f32) {
+        let lewis_a = x.perturbed(held);
+        let mut rand_a = Vec::with_capacity(lewis_a.len());
+        for r in 0..held.len {
+            let a = &held.a[2 * r..2 * r + 2];
+            let d = [lewis_a[2 * r] - a[0], lewis_a[2 * r + 1] - a[1]];
+            let norm = (d[0] * d[0] + d[1] * d[1]).sqrt();
+            let z: [f32; 2] = [StandardNormal.sample(rng), StandardNormal.sample(rng)];
+            let zn = (z[0] * z[0] + z[1] * z[1]).sqrt().max(1e-6);
+            rand_a.push((a[0] + norm * z[0] / zn).clamp(-1.0, 1.0));
+            rand_a.push((a[1] + norm * z[1] / zn).clamp(-1.0, 1.0));
+        }
+        (x.clark_error(held, &lewis_a), x.clark_error(held, &rand_a))
+    }
+
+    #[test]
+    fn serialisation_round_trips() {
+        let mut x = explorer();
+        let train = dataset(512, 3);
+        let mut rng = make_rng(6, 0, 0);
+        for _ in 0..20 {
+            x.train_step(&minibatch(&train, &mut rng, 64)).unwrap();
+        }
+        let bytes = x.to_bytes().unwrap();
+        let mut y = explorer();
+        y.load_bytes(&bytes).unwrap();
+        assert_eq!(x.lewis_weights(), y.lewis_weights());
+        let m = minibatch(&train, &mut rng, 64);
+        assert_eq!(x.train_step(&m).unwrap(), y.train_step(&m).unwrap());
     }
 }
