@@ -73,6 +73,15 @@ enum Cmd {
     Envs,
     /// List the variants.
     Variants,
+    /// Draw where training explores on point-four-rooms (PNG heat map with the walls) and print coverage.
+    /// `--variant all` draws every variant side by side, in the order of `hacesak variants`.
+    Explore {
+        #[command(flatten)]
+        c: ConfigArgs,
+        /// The PNG to write.
+        #[arg(long, default_value = "explore.png")]
+        out: PathBuf,
+    },
     /// Measure training throughput and its breakdown, batched policy cost and replay memory.
     Bench {
         #[command(flatten)]
@@ -248,6 +257,32 @@ fn bench_cmd(c: ConfigArgs, tasks: Vec<String>, ns: Vec<usize>, json: Option<Pat
     Ok(())
 }
 
+fn explore_cmd(mut c: ConfigArgs, out: PathBuf) -> Result<()> {
+    if c.episodes.is_none() {
+        c.episodes = Some(50);
+    }
+    let names: Vec<String> = match c.variant.as_deref() {
+        Some("all") => variants::names().iter().map(|s| s.to_string()).collect(),
+        Some(v) => vec![v.to_string()],
+        None => vec!["hac-2l".to_string()],
+    };
+    let mut maps = Vec::new();
+    for v in &names {
+        let mut cv = c.clone();
+        cv.variant = Some(v.clone());
+        if cv.env.is_none() {
+            cv.env = Some("point-four-rooms".into());
+        }
+        let cfg = RunConfig::resolve(&overrides(&cv)?)?;
+        let map = hacesak_runner::explore_map::record(&cfg)?;
+        println!("{v:<10} {} training episodes, seed {}: coverage {:.3}", cfg.train.episodes, cfg.seed, map.coverage());
+        maps.push(map);
+    }
+    hacesak_runner::explore_map::write_png(&out, &maps)?;
+    println!("map: {} (panels left to right: {})", out.display(), names.join(", "));
+    Ok(())
+}
+
 fn run() -> Result<()> {
     match Cli::parse().cmd {
         Cmd::Train { c, out, resume } => train(c, out, resume),
@@ -297,6 +332,7 @@ fn run() -> Result<()> {
             Ok(())
         }
         Cmd::Bench { c, tasks, ns, json } => bench_cmd(c, tasks, ns, json),
+        Cmd::Explore { c, out } => explore_cmd(c, out),
     }
 }
 

@@ -281,7 +281,11 @@ pub struct Trainer {
     window: (usize, usize),
     /// Seconds spent in level updates (for `bench`).
     pub learn_s: f64,
+    observer: Option<StateObserver>,
 }
+
+/// Called after every training step with the state of each active environment.
+pub type StateObserver = Box<dyn FnMut(&[f32])>;
 
 fn folder_err(dir: &Path, what: &str, e: impl std::fmt::Display) -> RunError {
     RunError::Folder(format!("{}: {what}: {e}", dir.display()))
@@ -310,6 +314,7 @@ impl Trainer {
             wall_s: 0.0,
             window: (0, 0),
             learn_s: 0.0,
+            observer: None,
         })
     }
 
@@ -394,6 +399,11 @@ impl Trainer {
             self.rows = parse_metrics(&text, k).into_iter().filter(|r| r.train_episodes <= h.train_episodes).collect();
         }
         Ok(())
+    }
+
+    /// Observes the state of every active training environment after every step (exploration maps).
+    pub fn set_observer(&mut self, f: StateObserver) {
+        self.observer = Some(f);
     }
 
     /// The configuration.
@@ -578,6 +588,11 @@ impl Trainer {
             done.clear();
             self.coord.step(&mut self.batch, &mut self.agent, &mut done);
             self.env_steps += active;
+            if let Some(f) = &mut self.observer {
+                for e in (0..n).filter(|&e| self.coord.is_active(e)) {
+                    f(self.batch.state(e));
+                }
+            }
             if done.is_empty() {
                 continue;
             }

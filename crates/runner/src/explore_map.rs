@@ -1,0 +1,157 @@
+//! Pictures of exploration on `point-four-rooms`: a heat map of the positions visited in training, with the
+//! walls, and the share of free grid cells visited (coverage).
+
+use std::cell::RefCell;
+use std::path::Path;
+use std::rc::Rc;
+
+use hacesak_envs::point_four_rooms::{CAGE, blocked};
+
+use crate::checkpoint::{CheckpointError, write_atomic};
+use crate::config::RunConfig;
+use crate::run::{RunError, Trainer};
+
+/// Grid cells per side over `[−8, 8]²` (0.2 units each).
+pub const CELLS: usize = 80;
+/// Pixels per cell side in the PNG.
+const PX: usize = 4;
+
+/// Visit counts on a `CELLS × CELLS` grid (row 0 at the top, y = +8).
+#[derive(Debug, Clone, PartialEq)]
+pub struct VisitMap {
+    /// Visits per cell, row-major.
+    pub counts: Vec<u64>,
+}
+
+fn cell_center(i: usize) -> f32 {
+    -CAGE + (i as f32 + 0.5) * (2.0 * CAGE / CELLS as f32)
+}
+
+impl VisitMap {
+    /// An empty map.
+    pub fn new() -> Self {
+        Self { counts: vec![0; CELLS * CELLS] }
+    }
+
+    /// Counts a visit to `(x, y)`.
+    pub fn visit(&mut self, x: f32, y: f32) {
+        let c = |v: f32| (((v + CAGE) / (2.0 * CAGE) * CELLS as f32).floor() as isize).clamp(0, CELLS as isize - 1);
+        let (col, row) = (c(x) as usize, CELLS - 1 - c(y) as usize);
+        self.counts[row * CELLS + col] += 1;
+    }
+
+    /// Whether the centre of a cell is free space.
+    pub fn free(row: usize, col: usize) -> bool {
+        !blocked(cell_center(col), cell_center(CELLS - 1 - row))
+    }
+
+    /// Share of free cells visited at least once.
+    pub fn coverage(&self) -> f64 {
+        let (mut free, mut seen) = (0usize, 0usize);
+        for r in 0..CELLS {
+            for c in 0..CELLS {
+                if Self::free(r, c) {
+                    free += 1;
+                    seen += (self.counts[r * CELLS + c] > 0) as usize;
+                }
+            }
+        }
+        seen as f64 / free.max(1) as f64
+    }
+
+    /// RGB pixels of the map (`CELLS·4` square): walls dark grey, unvisited white, visits from yellow to dark
+    /// red on a log scale.
+    pub fn pixels(&self) -> Vec<[u8; 3]> {
+        let max = self.counts.iter().copied().max().unwrap_or(0).max(1) as f64;
+        let side = CELLS * PX;
+        let mut px = vec![[255u8; 3]; side * side];
+        for r in 0..CELLS {
+            for c in 0..CELLS {
+                let n = self.counts[r * CELLS + c];
+                let color = if !Self::free(r, c) {
+                    [60, 60, 60]
+                } else if n == 0 {
+                    [255, 255, 255]
+                } else {
+                    let t = ((n as f64).ln_1p() / max.ln_1p()).clamp(0.0, 1.0);
+                    [(255.0 - 115.0 * t) as u8, (230.0 * (1.0 - t)) as u8, (80.0 * (1.0 - t)) as u8]
+                };
+                for dy in 0..PX {
+                    for dx in 0..PX {
+                        px[(r * PX + dy) * side + c * PX + dx] = color;
+                    }
+                }
+            }
+        }
+        px
+    }
+}
+
+impl Default for VisitMap {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Trains `cfg` (nothing written) while recording visited positions.
+pub fn record(cfg: &RunConfig) -> Result<VisitMap, RunError> {
+    if cfg.env != "point-four-rooms" {
+        return Err(RunError::Folder(format!("exploration maps are drawn for point-four-rooms, not `{}`", cfg.env)));
+    }
+    let map = Rc::new(RefCell::new(VisitMap::new()));
+    let mut t = Trainer::detached(cfg.clone())?;
+    let m = map.clone();
+    t.set_observer(Box::new(move |s: &[f32]| m.borrow_mut().visit(s[0], s[1])));
+    t.run(false, &mut |_| {})?;
+    drop(t);
+    Ok(Rc::try_unwrap(map).map(RefCell::into_inner).unwrap_or_default())
+}
+
+/// Writes maps side by side (8-pixel grey gaps) as one PNG, atomically.
+pub fn write_png(path: &Path, maps: &[VisitMap]) -> Result<(), RunError> {
+    let side = CELLS * PX;
+    let gap = 8;
+    let w = maps.len() * side + (maps.len().saturating_sub(1)) * gap;
+    let mut rgb = vec![200u8; w * side * 3];
+    for (k, m) in maps.iter().enumerate() {
+        let x0 = k * (side + gap);
+        for (i, p) in m.pixels().iter().enumerate() {
+            let (y, x) = (i / side, i % side);
+            let o = (y * w + x0 + x) * 3;
+            rgb[o..o + 3].copy_from_slice(p);
+        }
+    }
+    let mut bytes = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut bytes, w as u32, side as u32);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let err = |e: png::EncodingError| RunError::Folder(format!("{}: PNG encoding: {e}", path.display()));
+        let mut writer = enc.write_header().map_err(err)?;
+        writer.write_image_data(&rgb).map_err(err)?;
+    }
+    write_atomic(path, &bytes).map_err(|e: CheckpointError| e.into())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coverage_counts_free_cells_and_walls_are_not_free() {
+        let mut m = VisitMap::new();
+        assert_eq!(m.coverage(), 0.0);
+        assert!(!VisitMap::free(CELLS / 2, CELLS / 2), "the centre of the cross is a wall");
+        m.visit(5.0, 5.0);
+        m.visit(5.01, 5.01);
+        let one = m.coverage();
+        assert!(one > 0.0 && one < 0.001);
+        for i in 0..CELLS {
+            for j in 0..CELLS {
+                m.visit(cell_center(j), cell_center(i));
+            }
+        }
+        assert_eq!(m.coverage(), 1.0);
+        assert_eq!(m.pixels().len(), (CELLS * PX).pow(2));
+    }
+}
