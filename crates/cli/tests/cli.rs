@@ -154,12 +154,15 @@ fn same_seed_same_metrics_and_run_folder_contents() {
 
 #[test]
 fn resumed_run_equals_uninterrupted_run() {
-    let (a, b) = (tmp("res-a"), tmp("res-b"));
-    assert!(train(&a, 12, &[]).status.success());
-    assert!(train(&b, 6, &[]).status.success());
-    let o = bin().arg("train").arg("--resume").arg(&b).args(["--episodes", "12"]).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(metrics_without_wall(&a), metrics_without_wall(&b));
+    for variant in ["hac-2l", "hac-e-son", "hac-e-sak"] {
+        let (a, b) = (tmp(&format!("res-a-{variant}")), tmp(&format!("res-b-{variant}")));
+        let v = ["--variant", variant];
+        assert!(train(&a, 12, &v).status.success());
+        assert!(train(&b, 6, &v).status.success());
+        let o = bin().arg("train").arg("--resume").arg(&b).args(["--episodes", "12"]).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(metrics_without_wall(&a), metrics_without_wall(&b), "{variant}");
+    }
 }
 
 #[test]
@@ -204,5 +207,25 @@ fn listing_commands_work() {
     assert!(o.status.success() && s.contains("pendulum") && s.contains("point-four-rooms"));
     let o = bin().arg("variants").output().unwrap();
     let s = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success() && s.contains("hac-2l") && s.contains("hac-3l"));
+    assert!(o.status.success());
+    for v in ["hac-2l", "hac-3l", "hac-e-snn", "hac-e-son", "hac-e-sak", "hac-e-on", "hac-e-ak"] {
+        assert_eq!(s.lines().filter(|l| l.starts_with(v) && l.len() > v.len() + 10).count(), 1, "{v}: {s}");
+    }
+}
+
+#[test]
+fn explore_writes_a_heat_map_and_coverage() {
+    let png = tmp("map.png");
+    let o = bin()
+        .args(["explore", "--variant", "hac-e-snn", "--episodes", "3", "--set", "hac.batch_size=64", "--out"])
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("coverage 0."), "{s}");
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+    let o = bin().args(["explore", "--env", "pendulum", "--out"]).arg(tmp("p.png")).output().unwrap();
+    assert_clean_error(&o, "point-four-rooms");
 }
