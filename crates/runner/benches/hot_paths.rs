@@ -11,7 +11,12 @@ use hacesak_hac::{Agent, IterHac, coord_spec};
 use hacesak_runner::config::{Overrides, RunConfig};
 
 fn cfg(env: &str) -> RunConfig {
-    RunConfig::resolve(&Overrides { sets: vec![format!("env={env}")], ..Default::default() }).expect("config")
+    cfg_variant(env, "hac-2l")
+}
+
+fn cfg_variant(env: &str, variant: &str) -> RunConfig {
+    let sets = vec![format!("env={env}"), format!("variant={variant}")];
+    RunConfig::resolve(&Overrides { sets, ..Default::default() }).expect("config")
 }
 
 fn benches(c: &mut Criterion) {
@@ -38,6 +43,16 @@ fn benches(c: &mut Criterion) {
     let mut batch = Batch::default();
     buf.sample(&mut rng, 1024, &mut batch);
     c.bench_function("ddpg_update_1024", |b| b.iter(|| nets.update(&batch).expect("update")));
+
+    // The surprise explorer of level 0: one Lewis/Clark step (its default minibatch) and one proposal.
+    let scfg = cfg_variant("point-four-rooms", "hac-e-sak");
+    let sagent = Agent::new(&scfg.hac, task.spec(), 0);
+    let mut sp = sagent.levels.into_iter().next().and_then(|l| l.surprise).expect("a surprise level");
+    let mut small = Batch::default();
+    buf.sample(&mut rng, scfg.hac.surprise.batch_size, &mut small);
+    c.bench_function("surprise_step_256", |b| b.iter(|| sp.nets.train_step(&small).expect("step")));
+    let sa: Vec<f32> = (0..4).map(|i| i as f32 * 0.1).collect();
+    c.bench_function("lewis_propose_b1", |b| b.iter(|| sp.nets.propose(black_box(&sa), 1, &mut out)));
 
     // One coordinator step over 64 environments (acting, stepping, recording; no learning).
     let mut envs = BatchEnv::new(task.clone(), 64, 0, 1, 1).expect("batch");

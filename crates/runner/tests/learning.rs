@@ -7,7 +7,7 @@ use hacesak_runner::{RunConfig, Trainer};
 fn train(sets: &[&str]) -> Vec<(usize, f64)> {
     let o = Overrides { sets: sets.iter().map(|s| s.to_string()).collect(), ..Default::default() };
     let cfg = RunConfig::resolve(&o).unwrap();
-    let dir = std::env::temp_dir().join(format!("hacesak-learn-{}-{}", std::process::id(), cfg.env));
+    let dir = std::env::temp_dir().join(format!("hacesak-learn-{}-{}-{}", std::process::id(), cfg.env, cfg.variant));
     let _ = std::fs::remove_dir_all(&dir);
     let mut t = Trainer::create(cfg, dir.clone()).unwrap();
     t.run(true, &mut |_| {}).unwrap();
@@ -16,16 +16,51 @@ fn train(sets: &[&str]) -> Vec<(usize, f64)> {
     curve
 }
 
-/// 2-level HAC on point-four-rooms with the task's default budget (300 episodes, one environment).
-#[test]
-fn hac_2l_learns_point_four_rooms() {
-    let curve = train(&["env=point-four-rooms", "variant=hac-2l", "seed=0"]);
-    eprintln!("point-four-rooms hac-2l seed 0: {curve:?}");
+/// Each variant on point-four-rooms with the task's default budget (300 episodes, one environment), seed 0:
+/// the best greedy evaluation reaches 0.8 and the last one has not collapsed.
+fn learns_point_four_rooms(variant: &str) {
+    let curve = train(&["env=point-four-rooms", &format!("variant={variant}"), "seed=0"]);
+    eprintln!("point-four-rooms {variant} seed 0: {curve:?}");
     let best = curve.iter().map(|c| c.1).fold(0.0, f64::max);
     assert_eq!(curve[0].1, 0.0, "the untrained policy does not succeed");
-    assert!(best >= 0.8, "greedy success never reached 0.8: {curve:?}");
+    assert!(best >= 0.8, "{variant}: greedy success never reached 0.8: {curve:?}");
     let last = curve.last().unwrap().1;
-    assert!(last >= 0.6, "success collapsed by the end: {curve:?}");
+    assert!(last >= 0.6, "{variant}: success collapsed by the end: {curve:?}");
+}
+
+#[test]
+fn hac_2l_learns_point_four_rooms() {
+    learns_point_four_rooms("hac-2l");
+}
+
+#[test]
+fn hac_3l_learns_point_four_rooms() {
+    learns_point_four_rooms("hac-3l");
+}
+
+#[test]
+fn hac_e_snn_learns_point_four_rooms() {
+    learns_point_four_rooms("hac-e-snn");
+}
+
+#[test]
+fn hac_e_son_learns_point_four_rooms() {
+    learns_point_four_rooms("hac-e-son");
+}
+
+#[test]
+fn hac_e_sak_learns_point_four_rooms() {
+    learns_point_four_rooms("hac-e-sak");
+}
+
+#[test]
+fn hac_e_on_learns_point_four_rooms() {
+    learns_point_four_rooms("hac-e-on");
+}
+
+#[test]
+fn hac_e_ak_learns_point_four_rooms() {
+    learns_point_four_rooms("hac-e-ak");
 }
 
 /// 2-level HAC on pendulum, a shorter run than the default 400 episodes with a lower bar: an untrained or
