@@ -172,6 +172,7 @@ impl IterHac {
         let task = env.task().spec();
         let k = spec.levels.len();
         assert!(k >= 1, "at least one level");
+        assert!(spec.levels.iter().all(|l| l.space.dim() <= 64), "action and subgoal dimensions up to 64");
         let sd = task.state_dim;
         let lv = spec
             .levels

@@ -285,27 +285,35 @@ impl Ddpg {
 
     /// Encodes actor, critic and both optimiser states.
     pub fn to_bytes(&self) -> Result<[Vec<u8>; 4], NetError> {
-        let err = |e: burn::store::RecordError| NetError::Record(format!("{e:?}"));
-        let a = self.actor.clone().into_record().into_bytes().map_err(err)?;
-        let c = self.critic.clone().into_record().into_bytes().map_err(err)?;
-        let oa = self.opt_actor.into_bytes().map_err(err)?;
-        let oc = self.opt_critic.into_bytes().map_err(err)?;
-        Ok([a.to_vec(), c.to_vec(), oa.to_vec(), oc.to_vec()])
+        encode_pair([(&self.actor, &self.opt_actor), (&self.critic, &self.opt_critic)])
     }
 
     /// Restores what [`Ddpg::to_bytes`] wrote (the spec must match).
     pub fn load_bytes(&mut self, parts: &[Vec<u8>; 4]) -> Result<(), NetError> {
-        let err = |e: burn::store::RecordError| NetError::Record(format!("{e:?}"));
-        let rec = |b: &Vec<u8>| ModuleRecord::from_bytes(Bytes::from_bytes_vec(b.clone())).map_err(err);
-        self.actor = self.actor.clone().try_load_record(rec(&parts[0])?).map_err(err)?;
-        self.critic = self.critic.clone().try_load_record(rec(&parts[1])?).map_err(err)?;
-        let oa = AdamConfig::new().init().from_bytes(Bytes::from_bytes_vec(parts[2].clone())).map_err(err)?;
-        let oc = AdamConfig::new().init().from_bytes(Bytes::from_bytes_vec(parts[3].clone())).map_err(err)?;
-        self.opt_actor = oa;
-        self.opt_critic = oc;
+        (self.actor, self.opt_actor) = decode(&self.actor, &parts[0], &parts[2])?;
+        (self.critic, self.opt_critic) = decode(&self.critic, &parts[1], &parts[3])?;
         self.sync_inference();
         Ok(())
     }
+}
+
+fn record_err(e: burn::store::RecordError) -> NetError {
+    NetError::Record(format!("{e:?}"))
+}
+
+/// Encodes two networks and their Adam states as `[net₀, net₁, opt₀, opt₁]` (burnpack bytes).
+pub(crate) fn encode_pair(nets: [(&Mlp, &ModuleOptimizer); 2]) -> Result<[Vec<u8>; 4], NetError> {
+    let net = |m: &Mlp| m.clone().into_record().into_bytes().map(|b| b.to_vec()).map_err(record_err);
+    let opt = |o: &ModuleOptimizer| o.into_bytes().map(|b| b.to_vec()).map_err(record_err);
+    Ok([net(nets[0].0)?, net(nets[1].0)?, opt(nets[0].1)?, opt(nets[1].1)?])
+}
+
+/// Decodes a network (shaped like `like`) and its Adam state.
+pub(crate) fn decode(like: &Mlp, net: &[u8], opt: &[u8]) -> Result<(Mlp, ModuleOptimizer), NetError> {
+    let rec = ModuleRecord::from_bytes(Bytes::from_bytes_vec(net.to_vec())).map_err(record_err)?;
+    let m = like.clone().try_load_record(rec).map_err(record_err)?;
+    let o = AdamConfig::new().init().from_bytes(Bytes::from_bytes_vec(opt.to_vec())).map_err(record_err)?;
+    Ok((m, o))
 }
 
 #[cfg(test)]

@@ -13,12 +13,11 @@
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
-use burn::store::ModuleRecord;
-use burn::tensor::{Bytes, TensorData};
+use burn::tensor::TensorData;
 
 use hacesak_env::Rng;
 
-use crate::nets::{Mlp, NetError};
+use crate::nets::{Mlp, NetError, decode, encode_pair};
 use crate::replay::Batch;
 
 /// Shapes and constants of a surprise explorer.
@@ -223,22 +222,13 @@ impl Surprise {
 
     /// Encodes both networks and both optimiser states.
     pub fn to_bytes(&self) -> Result<[Vec<u8>; 4], NetError> {
-        let err = |e: burn::store::RecordError| NetError::Record(format!("{e:?}"));
-        let l = self.lewis.clone().into_record().into_bytes().map_err(err)?;
-        let c = self.clark.clone().into_record().into_bytes().map_err(err)?;
-        let ol = self.opt_lewis.into_bytes().map_err(err)?;
-        let oc = self.opt_clark.into_bytes().map_err(err)?;
-        Ok([l.to_vec(), c.to_vec(), ol.to_vec(), oc.to_vec()])
+        encode_pair([(&self.lewis, &self.opt_lewis), (&self.clark, &self.opt_clark)])
     }
 
     /// Restores what [`Surprise::to_bytes`] wrote.
     pub fn load_bytes(&mut self, parts: &[Vec<u8>; 4]) -> Result<(), NetError> {
-        let err = |e: burn::store::RecordError| NetError::Record(format!("{e:?}"));
-        let rec = |b: &Vec<u8>| ModuleRecord::from_bytes(Bytes::from_bytes_vec(b.clone())).map_err(err);
-        self.lewis = self.lewis.clone().try_load_record(rec(&parts[0])?).map_err(err)?;
-        self.clark = self.clark.clone().try_load_record(rec(&parts[1])?).map_err(err)?;
-        self.opt_lewis = AdamConfig::new().init().from_bytes(Bytes::from_bytes_vec(parts[2].clone())).map_err(err)?;
-        self.opt_clark = AdamConfig::new().init().from_bytes(Bytes::from_bytes_vec(parts[3].clone())).map_err(err)?;
+        (self.lewis, self.opt_lewis) = decode(&self.lewis, &parts[0], &parts[2])?;
+        (self.clark, self.opt_clark) = decode(&self.clark, &parts[1], &parts[3])?;
         self.lewis_infer = self.lewis.valid();
         self.clark_infer = self.clark.valid();
         Ok(())

@@ -498,21 +498,7 @@ impl Trainer {
         write_atomic(&self.dir.join("metrics.csv"), csv.as_bytes())?;
         let title = format!("{} / {} / seed {}", self.cfg.env, self.cfg.variant, self.cfg.seed);
         write_atomic(&self.dir.join("curve.svg"), crate::plot::curve_svg(&self.rows, &title).as_bytes())?;
-        let last = self.rows.last().map(|r| r.eval).unwrap_or_default();
-        let summary = Summary {
-            env: self.cfg.env.clone(),
-            variant: self.cfg.variant.clone(),
-            seed: self.cfg.seed,
-            levels: self.cfg.levels,
-            train_episodes: self.train_episodes,
-            env_steps: self.env_steps,
-            wall_s: self.wall_s,
-            final_success_hac: last.success_hac,
-            final_success_final_l2: last.success_final_l2,
-            actions_per_s: if self.wall_s > 0.0 { self.env_steps as f64 / self.wall_s } else { 0.0 },
-            finished,
-        };
-        let json = serde_json::to_string_pretty(&summary).unwrap_or_default();
+        let json = serde_json::to_string_pretty(&self.summary(finished)).unwrap_or_default();
         write_atomic(&self.dir.join("summary.json"), json.as_bytes())?;
         Ok(())
     }
@@ -638,8 +624,13 @@ impl Trainer {
         if evals {
             self.write_results(true)?;
         }
+        Ok(self.summary(self.train_episodes >= total))
+    }
+
+    /// The run's summary as it stands (the last evaluation's success).
+    pub fn summary(&self, finished: bool) -> Summary {
         let last = self.rows.last().map(|r| r.eval).unwrap_or_default();
-        Ok(Summary {
+        Summary {
             env: self.cfg.env.clone(),
             variant: self.cfg.variant.clone(),
             seed: self.cfg.seed,
@@ -649,9 +640,9 @@ impl Trainer {
             wall_s: self.wall_s,
             final_success_hac: last.success_hac,
             final_success_final_l2: last.success_final_l2,
-            actions_per_s: self.env_steps as f64 / self.wall_s.max(1e-9),
-            finished: self.train_episodes >= total,
-        })
+            actions_per_s: if self.wall_s > 0.0 { self.env_steps as f64 / self.wall_s } else { 0.0 },
+            finished,
+        }
     }
 }
 
