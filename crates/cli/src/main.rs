@@ -250,6 +250,23 @@ fn bench_cmd(c: ConfigArgs, tasks: Vec<String>, ns: Vec<usize>, json: Option<Pat
         }
         all.insert(task.clone(), serde_json::json!({ "training": rows, "policy": p, "replay": mem }));
     }
+    if tasks.iter().any(|t| t == "point-four-rooms") {
+        // The cost of each explorer: the synchronized variants on point-four-rooms, one environment.
+        println!("== explorers on point-four-rooms (synchronized variants, n = 1)");
+        println!("{:<10} {:>11} {:>16} {:>14}", "variant", "actions/s", "policy µs/step", "µs/update");
+        let mut rows = Vec::new();
+        for v in ["hac-e-snn", "hac-e-son", "hac-e-sak"] {
+            let mut o = overrides(&c)?;
+            o.flags.retain(|(k, _)| k != "env" && k != "variant" && k != "train.envs");
+            o.flags.push(("env".into(), toml::Value::String("point-four-rooms".into())));
+            o.flags.push(("variant".into(), toml::Value::String(v.into())));
+            let cfg = RunConfig::resolve(&o)?;
+            let r = bench::train_throughput(&cfg, c.episodes.unwrap_or(20))?;
+            println!("{v:<10} {:>11.0} {:>16.2} {:>14.0}", r.actions_per_s, r.us_per_step[1], r.us_per_update);
+            rows.push(r);
+        }
+        all.insert("explorers".into(), serde_json::json!(rows));
+    }
     if let Some(p) = json {
         std::fs::write(&p, serde_json::to_string_pretty(&all)?)
             .with_context(|| format!("cannot write {}", p.display()))?;

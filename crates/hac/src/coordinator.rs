@@ -88,7 +88,7 @@ pub struct EpisodeResult {
 pub struct Timing {
     /// Environment stepping and resets.
     pub env: f64,
-    /// Batched policy evaluation.
+    /// Batched policy evaluation (and Lewis's proposals, for surprise explorers).
     pub policy: f64,
     /// Everything in [`IterHac::step`] else (gathering, exploration, goal tests, hindsight, storing).
     pub total: f64,
@@ -324,7 +324,9 @@ impl IterHac {
                     self.lewis_rows.extend_from_slice(env.state(e));
                     self.lewis_rows.extend_from_slice(&self.out[row * ad..(row + 1) * ad]);
                 }
+                let t = Instant::now();
                 levels.lewis(i, &self.lewis_rows, self.idx.len(), &mut self.lewis_out);
+                self.timing.policy += t.elapsed().as_secs_f64();
                 // Rows Lewis did not fill are not perturbed by it.
                 self.lewis_out.resize(self.idx.len() * ad, 0.0);
             }

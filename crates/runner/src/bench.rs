@@ -33,6 +33,8 @@ pub struct TrainBench {
     pub bookkeeping_share_of_step: f64,
     /// Microseconds per primitive step: environment, policy, bookkeeping, updates (amortised).
     pub us_per_step: [f64; 4],
+    /// Microseconds per level update (actor-critic, plus Lewis/Clark steps for surprise explorers).
+    pub us_per_update: f64,
 }
 
 /// Trains `episodes` episodes (no evaluation, nothing written) with `cfg` and times each phase.
@@ -44,6 +46,7 @@ pub fn train_throughput(cfg: &RunConfig, episodes: usize) -> Result<TrainBench, 
     t.run(false, &mut |_| {})?;
     let total = start.elapsed().as_secs_f64().max(1e-9);
     let tm = t.coordinator().timing;
+    let updates: usize = t.agent_mut().levels.iter().map(|l| l.stats.updates).sum();
     let learn = t.learn_s;
     let book = (total - tm.env - tm.policy - learn).max(0.0);
     Ok(TrainBench {
@@ -61,6 +64,7 @@ pub fn train_throughput(cfg: &RunConfig, episodes: usize) -> Result<TrainBench, 
             let per = 1e6 / (t.env_steps().max(1) as f64);
             [tm.env * per, tm.policy * per, book * per, learn * per]
         },
+        us_per_update: 1e6 * learn / updates.max(1) as f64,
     })
 }
 
