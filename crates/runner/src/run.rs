@@ -300,7 +300,7 @@ impl Trainer {
         let coord = IterHac::new(coord_spec(&cfg.hac, task.spec(), true), &batch, cfg.seed, 0);
         Ok(Self {
             next_eval: 0,
-            next_ckpt: cfg.train.checkpoint_every.max(1),
+            next_ckpt: next_checkpoint(0, cfg.train.checkpoint_every),
             cfg,
             dir,
             task,
@@ -391,8 +391,7 @@ impl Trainer {
         self.wall_s = h.wall_s;
         self.next_eval = h.next_eval;
         self.window = h.train_window;
-        let every = self.cfg.train.checkpoint_every.max(1);
-        self.next_ckpt = (h.train_episodes / every + 1) * every;
+        self.next_ckpt = next_checkpoint(h.train_episodes, self.cfg.train.checkpoint_every);
         // Keep the metrics rows up to the checkpoint; later rows will be produced again.
         let mpath = self.dir.join("metrics.csv");
         if let Ok(text) = std::fs::read_to_string(&mpath) {
@@ -616,8 +615,7 @@ impl Trainer {
                     self.write_results(false)?;
                 }
                 self.checkpoint()?;
-                let every = self.cfg.train.checkpoint_every.max(1);
-                self.next_ckpt = (self.train_episodes / every + 1) * every;
+                self.next_ckpt = next_checkpoint(self.train_episodes, self.cfg.train.checkpoint_every);
             }
             t_mark = Instant::now();
         }
@@ -644,6 +642,11 @@ impl Trainer {
             finished,
         }
     }
+}
+
+/// The first multiple of `every` above `episodes` (`every = 0`: none; the run then checkpoints only at its end).
+fn next_checkpoint(episodes: usize, every: usize) -> usize {
+    episodes.checked_div(every).map_or(usize::MAX, |q| (q + 1) * every)
 }
 
 /// Reads the rows of a `metrics.csv` written for `k` levels (malformed lines are skipped).
@@ -690,4 +693,23 @@ pub fn eval_run(dir: &Path, episodes: usize) -> Result<(RunConfig, EvalResult), 
     let task = t.task.clone();
     let r = evaluate(&mut t.agent, &task, &cfg, episodes.max(1))?;
     Ok((cfg, r))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn checkpoint_schedule() {
+        assert_eq!(next_checkpoint(0, 25), 25);
+        assert_eq!(next_checkpoint(25, 25), 50);
+        assert_eq!(next_checkpoint(37, 25), 50);
+        assert_eq!(next_checkpoint(37, 0), usize::MAX, "0: only at the end of the run");
+    }
+
+    #[test]
+    fn utc_stamps() {
+        assert_eq!(utc_stamp(0), "19700101T000000");
+        assert_eq!(utc_stamp(1_797_170_400), "20261213T140000");
+    }
 }
