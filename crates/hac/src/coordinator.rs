@@ -452,15 +452,7 @@ impl IterHac {
                 self.lv[i].maxed_out[e] = true;
             }
             if train {
-                let l = &self.lv[i];
-                l.her[e].finalize(
-                    i,
-                    self.spec.her_goals,
-                    &spec_i.thresholds,
-                    &l.goal[e * gd..(e + 1) * gd],
-                    &mut self.rngs[e],
-                    levels,
-                );
+                self.lv[i].her[e].finalize(i, self.spec.her_goals, &spec_i.thresholds, &mut self.rngs[e], levels);
             }
         }
         // The top level's sequence ended: the episode is over.

@@ -83,15 +83,7 @@ impl HerSequence {
     }
 
     /// Stores the relabelled transitions of the sequence into `level`'s buffer.
-    pub fn finalize(
-        &self,
-        level: usize,
-        her_goals: usize,
-        thresholds: &[f32],
-        _goal: &[f32],
-        rng: &mut Rng,
-        levels: &mut dyn Levels,
-    ) {
+    pub fn finalize(&self, level: usize, her_goals: usize, thresholds: &[f32], rng: &mut Rng, levels: &mut dyn Levels) {
         let (sd, ad, gd) = (self.sd, self.ad, self.gd);
         for j in Self::pick_indices(self.len, her_goals, rng) {
             let g2 = &self.ach[j * gd..(j + 1) * gd];
@@ -147,7 +139,7 @@ mod tests {
         }
         let mut rec = Rec::default();
         let mut rng = make_rng(4, 0, 0);
-        seq.finalize(0, 3, &[0.1], &[99.0], &mut rng, &mut rec);
+        seq.finalize(0, 3, &[0.1], &mut rng, &mut rec);
         assert_eq!(rec.0.len(), 3 * 5, "G goals × all n transitions");
         for chunk in rec.0.chunks(5) {
             let g = chunk[0].2[0];
