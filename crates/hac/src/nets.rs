@@ -138,7 +138,6 @@ pub struct Ddpg {
     scale: Vec<f32>,
     offset: Vec<f32>,
     q_off: f32,
-    scratch: Vec<f32>,
 }
 
 /// The critic's output offset: `−ln(H/0.067 − 1)`, so that `Q = −H·sigmoid(q_off) = −0.067` at `z = 0`.
@@ -149,6 +148,18 @@ pub fn q_offset(h: f32) -> f32 {
 /// The critic target `y = r + γ·(1 − terminal)·Q′`, clipped to `[−H, 0]` [HAC §1.9].
 pub fn td_target(r: f32, terminal: f32, q_next: f32, gamma: f32, h: f32) -> f32 {
     (r + gamma * (1.0 - terminal) * q_next).clamp(-h, 0.0)
+}
+
+/// Concatenates, row by row, `n` rows of each `(values, width)` part.
+fn cat_rows(parts: &[(&[f32], usize)], n: usize) -> Vec<f32> {
+    let width: usize = parts.iter().map(|p| p.1).sum();
+    let mut out = Vec::with_capacity(n * width);
+    for r in 0..n {
+        for &(v, d) in parts {
+            out.extend_from_slice(&v[r * d..(r + 1) * d]);
+        }
+    }
+    out
 }
 
 fn rows(data: Vec<f32>, n: usize, d: usize, device: &Device) -> Tensor<2> {
@@ -179,7 +190,6 @@ impl Ddpg {
             offset,
             device,
             spec,
-            scratch: Vec::new(),
         }
     }
 
@@ -224,33 +234,22 @@ impl Ddpg {
         to_vec(self.critic_out(&self.critic_infer, x))
     }
 
-    fn cat_rows(&mut self, parts: &[(&[f32], usize)], n: usize) -> Vec<f32> {
-        let width: usize = parts.iter().map(|p| p.1).sum();
-        self.scratch.clear();
-        self.scratch.reserve(n * width);
-        for r in 0..n {
-            for &(v, d) in parts {
-                self.scratch.extend_from_slice(&v[r * d..(r + 1) * d]);
-            }
-        }
-        self.scratch.clone()
-    }
-
     /// One DDPG update on a minibatch; returns `(critic loss, actor loss, mean Q)`.
     pub fn update(&mut self, b: &Batch) -> Result<(f32, f32, f32), NetError> {
         let n = b.len;
-        let sp = self.spec.clone();
+        let sp = &self.spec;
         let (sd, gd, ad) = (sp.state, sp.goal, sp.action);
+        let (gamma, h, lr_c, lr_a) = (sp.gamma, sp.q_bound, sp.lr_critic, sp.lr_actor);
         // Targets from the current networks, without autodiff.
-        let s2g = self.cat_rows(&[(&b.s2, sd), (&b.g, gd)], n);
+        let s2g = cat_rows(&[(&b.s2, sd), (&b.g, gd)], n);
         let mut a2 = Vec::new();
         self.act(&s2g, n, &mut a2);
-        let s2ga2 = self.cat_rows(&[(&b.s2, sd), (&b.g, gd), (&a2, ad)], n);
+        let s2ga2 = cat_rows(&[(&b.s2, sd), (&b.g, gd), (&a2, ad)], n);
         let q2 = self.q_values(&s2ga2, n);
-        let y: Vec<f32> = (0..n).map(|r| td_target(b.r[r], b.term[r], q2[r], sp.gamma, sp.q_bound)).collect();
+        let y: Vec<f32> = (0..n).map(|r| td_target(b.r[r], b.term[r], q2[r], gamma, h)).collect();
         let dev = self.device.clone();
         // Critic step.
-        let sga = self.cat_rows(&[(&b.s, sd), (&b.g, gd), (&b.a, ad)], n);
+        let sga = cat_rows(&[(&b.s, sd), (&b.g, gd), (&b.a, ad)], n);
         let q = self.critic_out(&self.critic, rows(sga, n, sd + gd + ad, &dev));
         let mean_q = q.clone().mean().into_scalar();
         let loss_c = (q - rows(y, n, 1, &dev)).powi_scalar(2).mean();
@@ -259,9 +258,9 @@ impl Ddpg {
             return Err(NetError::NonFinite("critic"));
         }
         let grads = GradientsParams::from_grads(loss_c.backward(), &self.critic);
-        self.critic = self.opt_critic.step(sp.lr_critic, self.critic.clone(), grads);
+        self.critic = self.opt_critic.step(lr_c, self.critic.clone(), grads);
         // Actor step through the updated critic; only the actor's gradients are applied.
-        let sg = self.cat_rows(&[(&b.s, sd), (&b.g, gd)], n);
+        let sg = cat_rows(&[(&b.s, sd), (&b.g, gd)], n);
         let sg_t = rows(sg, n, sd + gd, &dev);
         let pi = self.actor_out(&self.actor, sg_t.clone(), n, &dev);
         let q_pi = self.critic_out(&self.critic, Tensor::cat(vec![sg_t, pi], 1));
@@ -272,7 +271,7 @@ impl Ddpg {
         }
         let mut grads = loss_a.backward();
         let grads = GradientsParams::from_module(&mut grads, &self.actor);
-        self.actor = self.opt_actor.step(sp.lr_actor, self.actor.clone(), grads);
+        self.actor = self.opt_actor.step(lr_a, self.actor.clone(), grads);
         self.sync_inference();
         Ok((critic_loss, actor_loss, mean_q))
     }
