@@ -4,24 +4,67 @@
 //! |---|---|---|
 //! | `pendulum` | [`pendulum`] | HAC's inverted pendulum, integrated natively |
 //! | `point-four-rooms` | [`point_four_rooms`] | a point mass in the Ant Four Rooms wall layout |
+//! | `ur5-reacher` | [`hacesak_mujoco::ur5`] | HAC's UR5 Reacher on MuJoCo 3.17 |
+//! | `ant-reacher` | [`hacesak_mujoco::ant`] | HAC's Ant Reacher on MuJoCo 3.17 |
+//! | `ant-four-rooms` | [`hacesak_mujoco::ant`] | HAC's Ant Four Rooms on MuJoCo 3.17 |
+//!
+//! The MuJoCo tasks take an optional model file ([`make_with`]); the native ones have none.
 
+use std::path::Path;
 use std::sync::Arc;
 
 use hacesak_env::{EnvError, Task};
+use hacesak_mujoco::{MjTask, Robot, ant, ur5};
 
 pub mod pendulum;
 pub mod point_four_rooms;
 
 /// Names and one-line descriptions of every registered task.
 pub fn list() -> Vec<(&'static str, &'static str)> {
-    vec![(pendulum::NAME, pendulum::DESCRIPTION), (point_four_rooms::NAME, point_four_rooms::DESCRIPTION)]
+    vec![
+        (pendulum::NAME, pendulum::DESCRIPTION),
+        (point_four_rooms::NAME, point_four_rooms::DESCRIPTION),
+        (ur5::NAME, ur5::DESCRIPTION),
+        (ant::REACHER, ant::REACHER_DESCRIPTION),
+        (ant::FOUR_ROOMS, ant::FOUR_ROOMS_DESCRIPTION),
+    ]
 }
 
-/// Makes a task by its registry name.
+/// Whether a task runs on MuJoCo (and so takes a model file).
+pub fn is_mujoco(name: &str) -> bool {
+    [ur5::NAME, ant::REACHER, ant::FOUR_ROOMS].contains(&name)
+}
+
+/// Makes a task by its registry name, on its own model.
 pub fn make(name: &str) -> Result<Arc<dyn Task>, EnvError> {
+    make_with(name, None)
+}
+
+fn mujoco<R: Robot>(robot: R, model: Option<&Path>) -> Result<Arc<dyn Task>, EnvError> {
+    let task = match model {
+        None => MjTask::new(robot),
+        Some(p) => MjTask::from_file(robot, p),
+    };
+    match task {
+        Ok(t) => Ok(Arc::new(t)),
+        Err(e) => Err(EnvError::InvalidParam { key: "env.model".into(), msg: e.to_string() }),
+    }
+}
+
+/// Makes a task by its registry name; a MuJoCo task loads `model` (an MJCF file) instead of its own.
+pub fn make_with(name: &str, model: Option<&Path>) -> Result<Arc<dyn Task>, EnvError> {
+    if model.is_some() && !is_mujoco(name) {
+        return Err(EnvError::InvalidParam {
+            key: "env.model".into(),
+            msg: format!("task `{name}` is simulated natively and takes no model file"),
+        });
+    }
     match name {
         pendulum::NAME => Ok(Arc::new(pendulum::Pendulum::new())),
         point_four_rooms::NAME => Ok(Arc::new(point_four_rooms::PointFourRooms::new())),
+        ur5::NAME => mujoco(ur5::Ur5Reacher, model),
+        ant::REACHER => mujoco(ant::Ant::reacher(), model),
+        ant::FOUR_ROOMS => mujoco(ant::Ant::four_rooms(), model),
         other => Err(EnvError::InvalidParam {
             key: "env".into(),
             msg: format!(
@@ -43,6 +86,14 @@ mod tests {
             assert_eq!(t.spec().name, name);
             t.spec().validate().unwrap();
         }
+    }
+
+    #[test]
+    fn a_model_file_is_only_for_mujoco_tasks_and_must_exist() {
+        let e = make_with("pendulum", Some(Path::new("x.xml"))).err().unwrap().to_string();
+        assert!(e.contains("env.model") && e.contains("natively"), "{e}");
+        let e = make_with("ant-four-rooms", Some(Path::new("/no/such.xml"))).err().unwrap().to_string();
+        assert!(e.contains("env.model") && e.contains("/no/such.xml") && e.contains("no such file"), "{e}");
     }
 
     #[test]

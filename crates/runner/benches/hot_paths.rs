@@ -21,7 +21,7 @@ fn cfg_variant(env: &str, variant: &str) -> RunConfig {
 
 fn benches(c: &mut Criterion) {
     let cfg = cfg("point-four-rooms");
-    let task = hacesak_envs::make(&cfg.env).expect("task");
+    let task = cfg.env.make().expect("task");
     let mut agent = Agent::new(&cfg.hac, task.spec(), 0);
 
     // Replay: push and sample a 1024 minibatch.

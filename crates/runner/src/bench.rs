@@ -50,7 +50,7 @@ pub fn train_throughput(cfg: &RunConfig, episodes: usize) -> Result<TrainBench, 
     let learn = t.learn_s;
     let book = (total - tm.env - tm.policy - learn).max(0.0);
     Ok(TrainBench {
-        env: c.env.clone(),
+        env: c.env.name.clone(),
         envs: c.train.envs,
         episodes: t.train_episodes(),
         steps: t.env_steps(),

@@ -5,8 +5,14 @@
 //! the schema (unknown keys are rejected, naming the key); every value is range-checked, naming the key. The
 //! resolved configuration is written as `config.toml` in the run folder and is enough to reproduce the run.
 
-use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::path::Path;
+use std::sync::Arc;
+
+use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use toml::{Table, Value};
+
+use hacesak_env::{EnvError, Task};
 
 use hacesak_hac::HacConfig;
 
@@ -65,12 +71,85 @@ pub struct TrainConfig {
     pub checkpoint_every: usize,
 }
 
+/// The task and, for a MuJoCo task, an optional model file in place of the shipped one.
+///
+/// Written `env = "NAME"`, or as a table `[env]` with `name = "NAME"` and `model = "PATH"`; on the command line
+/// `--env NAME --set env.model=PATH`. A model must have the task's joint and actuator names (see
+/// `hacesak_mujoco`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvSel {
+    /// Task name (`hacesak envs`).
+    pub name: String,
+    /// An MJCF file to load instead of the task's own model.
+    pub model: Option<String>,
+}
+
+impl EnvSel {
+    /// The task, by name.
+    pub fn named(name: &str) -> Self {
+        Self { name: name.into(), model: None }
+    }
+
+    /// Builds the task (loading and checking the model file, if any).
+    pub fn make(&self) -> Result<Arc<dyn Task>, EnvError> {
+        hacesak_envs::make_with(&self.name, self.model.as_deref().map(Path::new))
+    }
+}
+
+impl fmt::Display for EnvSel {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.name)
+    }
+}
+
+impl PartialEq<&str> for EnvSel {
+    fn eq(&self, other: &&str) -> bool {
+        self.name == *other
+    }
+}
+
+impl Serialize for EnvSel {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match &self.model {
+            None => s.serialize_str(&self.name),
+            Some(m) => {
+                let mut t = Table::new();
+                t.insert("name".into(), Value::String(self.name.clone()));
+                t.insert("model".into(), Value::String(m.clone()));
+                t.serialize(s)
+            }
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for EnvSel {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        match Value::deserialize(d)? {
+            Value::String(name) => Ok(Self { name, model: None }),
+            Value::Table(t) => {
+                if let Some(k) = t.keys().find(|k| *k != "name" && *k != "model") {
+                    return Err(D::Error::custom(format!("unknown config key `env.{k}`")));
+                }
+                let text = |k: &str| match t.get(k) {
+                    None => Ok(None),
+                    Some(Value::String(s)) => Ok(Some(s.clone())),
+                    Some(v) => Err(D::Error::custom(format!("`env.{k}` must be a string, got {v}"))),
+                };
+                let name = text("name")?.ok_or_else(|| D::Error::custom("`env` needs a `name`"))?;
+                Ok(Self { name, model: text("model")?.filter(|m| !m.is_empty()) })
+            }
+            v => Err(D::Error::custom(format!("`env` must be a task name or a table, got {v}"))),
+        }
+    }
+}
+
 /// The whole configuration of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunConfig {
-    /// Task name (`hacesak envs`).
-    pub env: String,
+    /// The task (`hacesak envs`), and optionally its model file.
+    pub env: EnvSel,
     /// Variant name (`hacesak variants`).
     pub variant: String,
     /// Seed of every random stream.
@@ -83,7 +162,10 @@ pub struct RunConfig {
     pub hac: HacConfig,
 }
 
-/// Per-task hyperparameters [HAC §1.11] and budgets.
+/// Per-task hyperparameters [HAC §1.11] and budgets. The MuJoCo tasks take HAC's values for their level count
+/// (UR5: the root code's; the Ants: the 2020 values of the Ant code, with its warm-up episodes), a test every
+/// 50 (UR5) or 100 (Ant) training episodes as HAC's schedule, and budgets of 600 (UR5) and 1 500 (Ant)
+/// training episodes. A level count HAC does not define (4 levels) reuses the 3-level horizon.
 pub fn preset(env: &str, levels: usize) -> (HacConfig, TrainConfig) {
     let mut h = HacConfig::default();
     let mut t = TrainConfig {
@@ -124,6 +206,38 @@ pub fn preset(env: &str, levels: usize) -> (HacConfig, TrainConfig) {
             t.episodes = 300;
             t.eval_every = 25;
             t.checkpoint_every = 25;
+        }
+        "ur5-reacher" => {
+            h.horizon = match levels {
+                1 => 600,
+                2 => 25,
+                _ => 10,
+            };
+            h.atomic_noise = 0.1;
+            h.subgoal_noise = 0.03;
+            h.random_action = 0.2;
+            h.her_goals = 3;
+            h.episodes_to_store = 500;
+            t.episodes = 600;
+        }
+        "ant-reacher" | "ant-four-rooms" => {
+            let reacher = env == "ant-reacher";
+            h.horizon = match (levels, reacher) {
+                (1, true) => 500,
+                (1, false) => 700,
+                (2, true) => 23,
+                (2, false) => 27,
+                _ => 10,
+            };
+            h.atomic_noise = 0.2;
+            h.subgoal_noise = 0.2;
+            h.random_action = 0.3;
+            h.her_goals = 2;
+            h.episodes_to_store = 500;
+            h.pretrain_episodes = if reacher { 25 } else { 30 };
+            t.episodes = 1500;
+            t.eval_every = 100;
+            t.checkpoint_every = 50;
         }
         _ => {}
     }
@@ -189,6 +303,28 @@ fn insert_path(t: &mut Table, path: &[String], v: Value) {
     }
 }
 
+/// Like [`insert_path`], but `env` may be a name or a table: a name given where a table is being filled
+/// becomes its `name`, and setting `env` to a name keeps a `model` already given.
+fn insert_setting(t: &mut Table, path: &[String], v: Value) {
+    if path[0] != "env" {
+        return insert_path(t, path, v);
+    }
+    let env = t.entry("env".to_string()).or_insert_with(|| Value::Table(Table::new()));
+    if let Value::String(name) = env {
+        let mut table = Table::new();
+        table.insert("name".into(), Value::String(name.clone()));
+        *env = Value::Table(table);
+    }
+    match (env, path.len(), v) {
+        (Value::Table(e), 1, Value::String(name)) => {
+            e.insert("name".into(), Value::String(name));
+        }
+        (env, 1, v) => *env = v,
+        (Value::Table(e), _, v) => insert_path(e, &path[1..], v),
+        (env, _, _) => *env = Value::Table(Table::new()),
+    }
+}
+
 /// What the user gave: a config file's text (if any), flag values and `--set` strings.
 #[derive(Debug, Clone, Default)]
 pub struct Overrides {
@@ -208,12 +344,17 @@ impl RunConfig {
             user =
                 text.parse::<Table>().map_err(|e| ConfigError::Parse { origin: origin.clone(), msg: e.to_string() })?;
         }
+        if let Some(Value::String(name)) = user.get("env") {
+            let mut table = Table::new();
+            table.insert("name".into(), Value::String(name.clone()));
+            user.insert("env".into(), Value::Table(table));
+        }
         for (k, v) in &o.flags {
-            insert_path(&mut user, &k.split('.').map(str::to_string).collect::<Vec<_>>(), v.clone());
+            insert_setting(&mut user, &k.split('.').map(str::to_string).collect::<Vec<_>>(), v.clone());
         }
         for s in &o.sets {
             let (path, v) = parse_set(s)?;
-            insert_path(&mut user, &path, v);
+            insert_setting(&mut user, &path, v);
         }
         let get_str = |k: &str, d: &str| -> Result<String, ConfigError> {
             match user.get(k) {
@@ -222,7 +363,15 @@ impl RunConfig {
                 Some(v) => Err(invalid(k, format!("expected a string, got {v}"))),
             }
         };
-        let env = get_str("env", "point-four-rooms")?;
+        let env = match user.get("env") {
+            None => "point-four-rooms".to_string(),
+            Some(Value::Table(t)) => match t.get("name") {
+                None => "point-four-rooms".to_string(),
+                Some(Value::String(s)) => s.clone(),
+                Some(v) => return Err(invalid("env.name", format!("expected a string, got {v}"))),
+            },
+            Some(v) => return Err(invalid("env", format!("expected a task name, got {v}"))),
+        };
         let variant_name = get_str("variant", "hac-2l")?;
         let variant: &Variant = variants::find(&variant_name).ok_or_else(|| {
             invalid("variant", format!("unknown variant `{variant_name}`; known: {}", variants::names().join(", ")))
@@ -232,15 +381,20 @@ impl RunConfig {
             Some(Value::Integer(l)) if (1..=4).contains(l) => *l as usize,
             Some(v) => return Err(invalid("levels", format!("{v} is not an integer in 1..=4"))),
         };
-        if hacesak_envs::make(&env).is_err() {
-            let names: Vec<_> = hacesak_envs::list().iter().map(|(n, _)| *n).collect();
+        let names: Vec<_> = hacesak_envs::list().iter().map(|(n, _)| *n).collect();
+        if !names.contains(&env.as_str()) {
             return Err(invalid("env", format!("unknown task `{env}`; known: {}", names.join(", "))));
         }
         let (mut hac, train) = preset(&env, levels);
         hac.sync = variant.sync;
         hac.explorer = variant.explorer;
-        let base = RunConfig { env, variant: variant_name, seed: 0, levels, train, hac };
+        let base = RunConfig { env: EnvSel::named(&env), variant: variant_name, seed: 0, levels, train, hac };
         let mut table = Table::try_from(&base).map_err(|e| invalid("", e.to_string()))?;
+        // The schema of `env` as a table; an empty model means the task's own.
+        let mut env_table = Table::new();
+        env_table.insert("name".into(), Value::String(env));
+        env_table.insert("model".into(), Value::String(String::new()));
+        table.insert("env".into(), Value::Table(env_table));
         merge(&mut table, &user, "")?;
         let text = toml::to_string(&table).map_err(|e| invalid("", e.to_string()))?;
         let mut cfg: RunConfig = toml::from_str(&text).map_err(|e| {
@@ -271,6 +425,19 @@ impl RunConfig {
             return Err(invalid("train.envs", format!("{} is more than 65536", t.envs)));
         }
         self.hac.validate("hac").map_err(|e| invalid(&e.key, e.msg))?;
+        if let Some(m) = &self.env.model {
+            if !hacesak_envs::is_mujoco(&self.env.name) {
+                return Err(invalid("env.model", format!("task `{}` takes no model file", self.env.name)));
+            }
+            // Loads and checks the model now, so a bad file is reported before a run folder exists.
+            self.env.make().map_err(|e| {
+                let msg = match e {
+                    EnvError::InvalidParam { msg, .. } => msg,
+                    e => e.to_string(),
+                };
+                invalid("env.model", format!("{m}: {msg}"))
+            })?;
+        }
         Ok(())
     }
 
@@ -317,6 +484,60 @@ mod tests {
         let c = RunConfig::resolve(&sets(&["hac.horizon=7", "train.envs=4", "hac.gamma=1", "seed=9"])).unwrap();
         assert_eq!((c.hac.horizon, c.train.envs, c.hac.gamma, c.seed), (7, 4, 1.0, 9));
         assert_eq!(RunConfig::from_toml("x", &c.to_toml()).unwrap(), c);
+    }
+
+    #[test]
+    fn mujoco_presets_follow_hac() {
+        let c = RunConfig::resolve(&sets(&["env=ur5-reacher", "levels=3"])).unwrap();
+        assert_eq!((c.hac.horizon, c.hac.subgoal_noise, c.train.episodes), (10, 0.03, 600));
+        let c = RunConfig::resolve(&sets(&["env=ant-four-rooms"])).unwrap();
+        assert_eq!((c.hac.horizon, c.hac.pretrain_episodes, c.hac.her_goals, c.train.eval_every), (27, 30, 2, 100));
+        let c = RunConfig::resolve(&sets(&["env=ant-reacher"])).unwrap();
+        assert_eq!((c.hac.horizon, c.hac.pretrain_episodes, c.hac.random_action), (23, 25, 0.3));
+    }
+
+    #[test]
+    fn a_model_file_is_given_as_env_model_and_round_trips() {
+        let dir = std::env::temp_dir().join(format!("hacesak-cfg-model-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("ant.xml");
+        std::fs::write(&path, hacesak_mujoco::Robot::model_xml(&hacesak_mujoco::ant::Ant::four_rooms())).unwrap();
+        let model = format!("env.model={}", path.display());
+        // The name may come before or after the model, as a flag or a setting.
+        let flag = Overrides {
+            flags: vec![("env".into(), Value::String("ant-four-rooms".into()))],
+            sets: vec![model.clone()],
+            ..Default::default()
+        };
+        let c = RunConfig::resolve(&flag).unwrap();
+        assert_eq!(c.env, EnvSel { name: "ant-four-rooms".into(), model: Some(path.display().to_string()) });
+        assert_eq!(c.hac.horizon, 27, "the preset of the named task applies");
+        let c2 = RunConfig::resolve(&sets(&[&model, "env=ant-four-rooms"])).unwrap();
+        assert_eq!(c2.env, c.env);
+        assert_eq!(RunConfig::from_toml("x", &c.to_toml()).unwrap(), c);
+        let file = Overrides {
+            file: Some((
+                "f.toml".into(),
+                format!("[env]\nname = \"ant-four-rooms\"\nmodel = {:?}\n", path.display().to_string()),
+            )),
+            ..Default::default()
+        };
+        assert_eq!(RunConfig::resolve(&file).unwrap().env, c.env);
+        // Without a model the config file keeps the plain form.
+        assert!(RunConfig::resolve(&sets(&["env=pendulum"])).unwrap().to_toml().contains("env = \"pendulum\""));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn bad_model_settings_name_the_key() {
+        let e = RunConfig::resolve(&sets(&["env=ant-reacher", "env.model=/no/such.xml"])).unwrap_err().to_string();
+        assert!(e.contains("`env.model`") && e.contains("no such file"), "{e}");
+        let e = RunConfig::resolve(&sets(&["env=pendulum", "env.model=/no/such.xml"])).unwrap_err().to_string();
+        assert!(e.contains("`env.model`") && e.contains("takes no model"), "{e}");
+        let e = RunConfig::resolve(&sets(&["env.bogus=1"])).unwrap_err().to_string();
+        assert!(e.contains("`env.bogus`"), "{e}");
+        let e = RunConfig::resolve(&sets(&["env.model=3"])).unwrap_err().to_string();
+        assert!(e.contains("env.model"), "{e}");
     }
 
     #[test]

@@ -294,7 +294,7 @@ fn folder_err(dir: &Path, what: &str, e: impl std::fmt::Display) -> RunError {
 impl Trainer {
     fn build(cfg: RunConfig, dir: PathBuf) -> Result<Self, RunError> {
         cfg.validate()?;
-        let task = hacesak_envs::make(&cfg.env)?;
+        let task = cfg.env.make()?;
         let agent = Agent::new(&cfg.hac, task.spec(), cfg.seed);
         let batch = BatchEnv::new(task.clone(), cfg.train.envs, cfg.seed, STREAM_ENV_TRAIN, cfg.train.threads)?;
         let coord = IterHac::new(coord_spec(&cfg.hac, task.spec(), true), &batch, cfg.seed, 0);
@@ -629,7 +629,7 @@ impl Trainer {
     pub fn summary(&self, finished: bool) -> Summary {
         let last = self.rows.last().map(|r| r.eval).unwrap_or_default();
         Summary {
-            env: self.cfg.env.clone(),
+            env: self.cfg.env.name.clone(),
             variant: self.cfg.variant.clone(),
             seed: self.cfg.seed,
             levels: self.cfg.levels,

@@ -1,0 +1,161 @@
+//! The shipped models load and behave plausibly; users' models are checked by joint and actuator names; batched
+//! stepping gives the same states for any thread count.
+
+use std::sync::Arc;
+
+use hacesak_env::{BatchEnv, Env, Task, make_rng};
+use hacesak_mujoco::{MjTask, MujocoError, Robot, ant::Ant, ur5::Ur5Reacher};
+
+fn file(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("hacesak-models-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn err_of<R: Robot>(robot: R, name: &str, text: &str) -> String {
+    match MjTask::from_file(robot, &file(name, text)) {
+        Ok(_) => panic!("{name} was accepted"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn a_users_copy_of_the_shipped_model_loads_with_the_same_layout() {
+    let ant = Ant::four_rooms();
+    let shipped = MjTask::new(ant.clone()).unwrap();
+    let user = MjTask::from_file(ant.clone(), &file("copy.xml", ant.model_xml())).unwrap();
+    assert_eq!(shipped.layout(), user.layout());
+    assert!(user.origin().ends_with("copy.xml"));
+}
+
+#[test]
+fn joints_and_actuators_are_found_by_name_whatever_their_order() {
+    // Reverse the order of the actuator lines: action j must still drive the same joint.
+    let ant = Ant::reacher();
+    let xml = ant.model_xml();
+    let start = xml.find("    <motor").unwrap();
+    let end = xml.find("  </actuator>").unwrap();
+    let mut lines: Vec<&str> = xml[start..end].lines().collect();
+    lines.reverse();
+    let swapped = format!("{}{}\n{}", &xml[..start], lines.join("\n"), &xml[end..]);
+    let a = MjTask::new(ant.clone()).unwrap();
+    let b = MjTask::from_file(ant, &file("reversed.xml", &swapped)).unwrap();
+    let n = a.layout().actuators.len();
+    assert!(a.layout().actuators.iter().zip(&b.layout().actuators).all(|(x, y)| *y == n - 1 - *x));
+    // Same states for the same actions.
+    let (mut ea, mut eb) = (a.env(), b.env());
+    let (mut sa, mut sb, mut g) = (vec![0.0; 29], vec![0.0; 29], vec![0.0; 3]);
+    ea.reset(&mut make_rng(1, 0, 0), true, &mut sa, &mut g);
+    eb.reset(&mut make_rng(1, 0, 0), true, &mut sb, &mut g);
+    for k in 0..20 {
+        let act: Vec<f32> = (0..8).map(|j| ((k * 8 + j) as f32 * 0.37).sin()).collect();
+        ea.step(&act, &mut sa);
+        eb.step(&act, &mut sb);
+    }
+    assert_eq!(sa, sb);
+}
+
+#[test]
+fn bad_models_are_clear_errors() {
+    let ant = Ant::four_rooms();
+    let xml = ant.model_xml();
+    let e = MjTask::from_file(ant.clone(), std::path::Path::new("/nonexistent/ant.xml")).err().unwrap().to_string();
+    assert!(e.contains("/nonexistent/ant.xml") && e.contains("no such file"), "{e}");
+    let e = err_of(ant.clone(), "broken.xml", &xml[..xml.len() / 2]);
+    assert!(e.starts_with("model ") && e.contains("broken.xml"), "{e}");
+    let e = err_of(
+        ant.clone(),
+        "renamed.xml",
+        &xml.replace("name=\"hip_3\"", "name=\"hip_three\"").replace("joint=\"hip_3\"", "joint=\"hip_three\""),
+    );
+    assert!(e.contains("no joint named `hip_3`") && e.contains("ant-four-rooms"), "{e}");
+    let no_motor = xml.lines().filter(|l| !l.contains("joint=\"ankle_2\"")).collect::<Vec<_>>().join("\n");
+    let e = err_of(ant.clone(), "no-motor.xml", &no_motor);
+    assert!(e.contains("7 actuators, the task needs 8"), "{e}");
+    // An extra degree of freedom: a free-floating box.
+    let extra = xml.replace(
+        "  </worldbody>",
+        "    <body name=\"crate\" pos=\"3 3 1\"><freejoint/><geom type=\"box\" size=\".2 .2 .2\"/></body>\n  </worldbody>",
+    );
+    let e = err_of(ant.clone(), "extra.xml", &extra);
+    assert!(e.contains("nq = 22") && e.contains("nq = 15"), "{e}");
+    // A hinge where a free joint belongs.
+    let e = err_of(Ur5Reacher, "ant-for-ur5.xml", xml);
+    assert!(e.contains("no joint named `shoulder_pan_joint`"), "{e}");
+    let slide = Ur5Reacher.model_xml().replace(
+        "<joint name=\"elbow_joint\" axis=\"0 1 0\"/>",
+        "<joint name=\"elbow_joint\" type=\"slide\" axis=\"0 1 0\"/>",
+    );
+    let e = err_of(Ur5Reacher, "slide.xml", &slide);
+    assert!(e.contains("joint `elbow_joint`") && e.contains("Hinge"), "{e}");
+    assert!(matches!(MjTask::from_file(Ur5Reacher, &file("s.xml", &slide)), Err(MujocoError::Mismatch { .. })));
+}
+
+#[test]
+fn the_ant_stands_still_without_control_and_walks_with_it() {
+    let task = MjTask::new(Ant::reacher()).unwrap();
+    let mut env = task.env();
+    let (mut s, mut g) = (vec![0.0; 29], vec![0.0; 3]);
+    env.reset(&mut make_rng(5, 0, 0), true, &mut s, &mut g);
+    let start = (s[0], s[1]);
+    for _ in 0..100 {
+        env.step(&[0.0; 8], &mut s);
+    }
+    assert!((0.3..0.8).contains(&s[2]), "torso height {}", s[2]);
+    assert!((s[0] - start.0).abs() < 0.1 && (s[1] - start.1).abs() < 0.1, "drifted: {s:?}");
+    // 0.3 s per action: 100 actions are 30 s of simulated time.
+    assert!((env.time() - (100.0 * 0.3 + 0.02)).abs() < 1e-9, "{}", env.time());
+    let mut far = 0.0f32;
+    for k in 0..300 {
+        let act: Vec<f32> = (0..8).map(|j| ((k as f32) * 0.9 + j as f32 * 1.7).sin()).collect();
+        env.step(&act, &mut s);
+        far = far.max(((s[0] - start.0).powi(2) + (s[1] - start.1).powi(2)).sqrt());
+    }
+    assert!(far > 0.3, "the ant did not move: {far}");
+}
+
+#[test]
+fn the_ur5_servos_follow_their_velocity_targets() {
+    let task = MjTask::new(Ur5Reacher).unwrap();
+    let mut env = task.env();
+    let (mut s, mut g) = (vec![0.0; 6], vec![0.0; 3]);
+    env.reset(&mut make_rng(2, 0, 0), true, &mut s, &mut g);
+    let (pan0, lift0) = (s[0], s[1]);
+    for _ in 0..20 {
+        env.step(&[1.0, -5.0, 0.0], &mut s);
+    }
+    // Lifting at full command raises the arm (negative lift is up) ...
+    assert!(s[1] < lift0 - 0.2, "lift {lift0} -> {}", s[1]);
+    // ... and force = 10 (ctrl − qvel) against the joint damping 10 qvel settles the pan at ctrl / 2.
+    assert!((s[3] - 0.5).abs() < 0.05, "pan velocity {}", s[3]);
+    assert!(s[0] - pan0 > 0.2, "pan did not turn: {} -> {}", pan0, s[0]);
+    // Without control the arm sags under gravity (the servo holds no position) until it rests on the floor.
+    let mut idle = task.env();
+    idle.reset(&mut make_rng(2, 0, 0), true, &mut s, &mut g);
+    for _ in 0..50 {
+        idle.step(&[0.0; 3], &mut s);
+    }
+    assert!(s[1] > lift0 + 0.05 && s[4].abs() < 0.05, "lift {lift0} -> {}, velocity {}", s[1], s[4]);
+}
+
+#[test]
+fn batched_stepping_is_identical_for_any_thread_count() {
+    let task: Arc<dyn Task> = Arc::new(MjTask::new(Ant::four_rooms()).unwrap());
+    assert!(task.parallel_step());
+    let run = |threads: usize| {
+        let mut b = BatchEnv::new(task.clone(), 4, 11, 0, threads).unwrap();
+        for i in 0..4 {
+            b.reset(i, true);
+        }
+        for k in 0..10 {
+            let acts: Vec<f32> = (0..32).map(|j| ((k * 32 + j) as f32 * 0.61).cos()).collect();
+            b.step(&acts);
+        }
+        b.states().to_vec()
+    };
+    let one = run(1);
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(4));
+}
