@@ -82,6 +82,19 @@ enum Cmd {
         #[arg(long, default_value = "explore.png")]
         out: PathBuf,
     },
+    /// Draw one greedy episode of a trained run as a PNG: a top-down view (walls, path, end goal, subgoals as
+    /// they were set) for the Ant tasks and point-four-rooms; traces of each end-goal dimension over time
+    /// (achieved, goal band, subgoals) for UR5 and the pendulum.
+    PlotEpisode {
+        /// The run folder (its latest checkpoint is used).
+        run_dir: PathBuf,
+        /// The PNG to write (default: RUN_DIR/episode.png).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Seed of the evaluation episode (default: the run's seed: its first evaluation episode).
+        #[arg(long)]
+        seed: Option<u64>,
+    },
     /// Measure training throughput and its breakdown, batched policy cost and replay memory.
     Bench {
         #[command(flatten)]
@@ -206,21 +219,47 @@ fn bench_cmd(c: ConfigArgs, tasks: Vec<String>, ns: Vec<usize>, json: Option<Pat
         let mut o = overrides(&c)?;
         o.flags.retain(|(k, _)| k != "env" && k != "train.envs");
         o.flags.push(("env".into(), toml::Value::String(task.clone())));
-        let base = RunConfig::resolve(&o)?;
+        let mut base = RunConfig::resolve(&o)?;
         let episodes = c.episodes.unwrap_or(20);
+        let mujoco = hacesak_envs::is_mujoco(task);
         println!(
             "== {task}: {} levels, H = {}, batch {}, {} updates/episode, hidden {:?}",
             base.levels, base.hac.horizon, base.hac.batch_size, base.hac.updates_per_episode, base.hac.hidden
         );
+        if mujoco {
+            // Warm-up episodes would leave a short benchmark without updates.
+            base.hac.pretrain_episodes = 0;
+            let model = base.env.model.as_deref().map(std::path::Path::new);
+            if let Some(p) = hacesak_envs::physics_bench(task, model, 2000, 3)? {
+                println!(
+                    "physics, one core: raw mj_step {:.0} actions/s, environment step {:.0} actions/s: overhead {:+.1}%",
+                    p.raw_actions_per_s,
+                    p.env_actions_per_s,
+                    100.0 * p.overhead
+                );
+                all.insert(format!("{task}/physics"), serde_json::json!(p));
+            }
+        }
         println!(
             "{:>5} {:>9} {:>11} {:>7} {:>7} {:>8} {:>7} {:>12}   µs per step: env policy other updates",
             "n", "episodes", "actions/s", "env", "policy", "updates", "other", "other/no-upd",
         );
         let mut rows = Vec::new();
+        let mut physics = Vec::new();
         for &n in &ns {
             let mut cfg = base.clone();
             cfg.train.envs = n;
             let r = bench::train_throughput(&cfg, episodes.max(n))?;
+            if mujoco {
+                let phys = bench::physics_batch(&cfg, 2000usize.div_ceil(n).max(50))?;
+                println!(
+                    "      physics only, {n} envs on {} threads: {phys:.0} actions/s; training / physics = {:.2}",
+                    cfg.train.threads,
+                    r.actions_per_s / phys
+                );
+                physics.push(serde_json::json!({ "n": n, "threads": cfg.train.threads, "physics_actions_per_s": phys,
+                    "training_over_physics": r.actions_per_s / phys }));
+            }
             let u = r.us_per_step;
             println!(
                 "{:>5} {:>9} {:>11.0} {:>6.1}% {:>6.1}% {:>7.1}% {:>6.1}% {:>11.1}%   {:>7.2} {:>6.2} {:>5.2} {:>7.1}",
@@ -248,7 +287,10 @@ fn bench_cmd(c: ConfigArgs, tasks: Vec<String>, ns: Vec<usize>, json: Option<Pat
         for (i, (cap, bytes, raw)) in mem.iter().enumerate() {
             println!("replay level {i}: capacity {cap}, {bytes} bytes/transition stored, {raw} bytes raw f32 payload");
         }
-        all.insert(task.clone(), serde_json::json!({ "training": rows, "policy": p, "replay": mem }));
+        all.insert(
+            task.clone(),
+            serde_json::json!({ "training": rows, "physics_batch": physics, "policy": p, "replay": mem }),
+        );
     }
     if tasks.iter().any(|t| t == "point-four-rooms") {
         // The cost of each explorer: the synchronized variants on point-four-rooms, one environment.
@@ -350,6 +392,30 @@ fn run() -> Result<()> {
         }
         Cmd::Bench { c, tasks, ns, json } => bench_cmd(c, tasks, ns, json),
         Cmd::Explore { c, out } => explore_cmd(c, out),
+        Cmd::PlotEpisode { run_dir, out, seed } => {
+            let trace = hacesak_runner::episode_plot::record(&run_dir, seed)?;
+            let out = out.unwrap_or_else(|| run_dir.join("episode.png"));
+            hacesak_runner::episode_plot::write_png(&trace, &out)?;
+            println!(
+                "{}: one greedy episode, {} steps, {}; subgoals set: {}; picture: {}",
+                trace.env,
+                trace.achieved.len(),
+                if trace.success { "reached the end goal" } else { "did not reach the end goal" },
+                trace
+                    .subgoals
+                    .iter()
+                    .enumerate()
+                    .map(|(l, g)| format!(
+                        "level {} {}",
+                        l + 1,
+                        1 + g.windows(2).filter(|w| w[0] != w[1]).count().min(g.len())
+                    ))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                out.display()
+            );
+            Ok(())
+        }
     }
 }
 

@@ -70,6 +70,8 @@ fn bad_input_gives_one_line_errors_and_no_run_folder() {
         (&["--set", "hac.horizon=-2"], "horizon"),
         (&["--envs", "0"], "`train.envs`"),
         (&["--set", "hac.gamma=abc"], "gamma"),
+        (&["--env", "ant-four-rooms", "--set", "env.model=/no/such.xml"], "no such file"),
+        (&["--env", "pendulum", "--set", "env.model=/no/such.xml"], "takes no model"),
     ];
     for (args, needle) in cases {
         let out = tmp("bad");
@@ -83,6 +85,45 @@ fn bad_input_gives_one_line_errors_and_no_run_folder() {
     let o = bin().arg("train").arg("--config").arg(&cfg).arg("--out").arg(&out).output().unwrap();
     assert_clean_error(&o, "`train.episodez`");
     assert!(!out.exists());
+    // Users' MuJoCo models: malformed, or with a joint renamed.
+    let shipped = include_str!("../../mujoco/models/ant-four-rooms.xml");
+    for (name, text, needle) in [
+        ("broken.xml", &shipped[..shipped.len() / 3], "broken.xml"),
+        ("renamed.xml", &shipped.replace("\"hip_2\"", "\"hip_two\""), "no joint named `hip_2`"),
+    ] {
+        let model = tmp(name);
+        std::fs::write(&model, text).unwrap();
+        let out = tmp("bad3");
+        let o = bin()
+            .args(["train", "--env", "ant-four-rooms", "--set", &format!("env.model={}", model.display()), "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert_clean_error(&o, needle);
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn plot_episode_draws_a_trained_run_on_mujoco_and_native_tasks() {
+    for (env, variant) in [("ur5-reacher", "hac-3l"), ("ant-four-rooms", "hac-2l"), ("point-four-rooms", "hac-2l")] {
+        let out = tmp(&format!("plot-{env}"));
+        let o = bin()
+            .args(["train", "--env", env, "--variant", variant, "--episodes", "2", "--set", "train.eval_every=2"])
+            .args(["--set", "train.eval_episodes=1", "--set", "hac.pretrain_episodes=0", "--set", "hac.min_buffer=32"])
+            .args(["--set", "hac.batch_size=32", "--set", "hac.updates_per_episode=2", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{env}: {}", String::from_utf8_lossy(&o.stderr));
+        let o = bin().arg("plot-episode").arg(&out).output().unwrap();
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "{env}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(text.contains("one greedy episode") && text.contains("level 1"), "{text}");
+        let png = std::fs::read(out.join("episode.png")).unwrap();
+        assert_eq!(&png[1..4], b"PNG", "{env}");
+        let _ = std::fs::remove_dir_all(&out);
+    }
 }
 
 #[test]

@@ -51,6 +51,34 @@ fn mujoco<R: Robot>(robot: R, model: Option<&Path>) -> Result<Arc<dyn Task>, Env
     }
 }
 
+/// For a MuJoCo task, [`hacesak_mujoco::physics_bench`] on its model; `None` for the native tasks.
+pub fn physics_bench(
+    name: &str,
+    model: Option<&Path>,
+    actions: usize,
+    rounds: usize,
+) -> Result<Option<hacesak_mujoco::PhysicsBench>, EnvError> {
+    fn run<R: Robot>(
+        robot: R,
+        model: Option<&Path>,
+        actions: usize,
+        rounds: usize,
+    ) -> Result<Option<hacesak_mujoco::PhysicsBench>, EnvError> {
+        let task = match model {
+            None => MjTask::new(robot),
+            Some(p) => MjTask::from_file(robot, p),
+        }
+        .map_err(|e| EnvError::InvalidParam { key: "env.model".into(), msg: e.to_string() })?;
+        Ok(Some(hacesak_mujoco::physics_bench(&task, actions, rounds)))
+    }
+    match name {
+        ur5::NAME => run(ur5::Ur5Reacher, model, actions, rounds),
+        ant::REACHER => run(ant::Ant::reacher(), model, actions, rounds),
+        ant::FOUR_ROOMS => run(ant::Ant::four_rooms(), model, actions, rounds),
+        _ => Ok(None),
+    }
+}
+
 /// Makes a task by its registry name; a MuJoCo task loads `model` (an MJCF file) instead of its own.
 pub fn make_with(name: &str, model: Option<&Path>) -> Result<Arc<dyn Task>, EnvError> {
     if model.is_some() && !is_mujoco(name) {

@@ -216,6 +216,18 @@ impl IterHac {
         }
     }
 
+    /// The goal level `level` of environment `e` pursues now: the end goal for the top level, otherwise the
+    /// subgoal the level above set (what [`IterHac::step`] left after its last step).
+    pub fn goal(&self, level: usize, e: usize) -> &[f32] {
+        let g = self.spec.levels[level].goal_dim;
+        &self.lv[level].goal[e * g..(e + 1) * g]
+    }
+
+    /// Primitive steps of environment `e`'s current episode so far.
+    pub fn episode_steps(&self, e: usize) -> usize {
+        self.steps[e]
+    }
+
     /// The number of environments.
     pub fn len(&self) -> usize {
         self.n

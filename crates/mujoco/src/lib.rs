@@ -208,7 +208,10 @@ impl<R: Robot> MjTask<R> {
         load: impl FnOnce(&str) -> Result<MjModel, mujoco_rs::error::MjModelError>,
     ) -> Result<Self, MujocoError> {
         check_version()?;
-        let model = load(&origin).map_err(|e| MujocoError::Load { origin: origin.clone(), msg: e.to_string() })?;
+        // MuJoCo's messages span lines; an error here is one line.
+        let one_line =
+            |e: mujoco_rs::error::MjModelError| e.to_string().split_whitespace().collect::<Vec<_>>().join(" ");
+        let model = load(&origin).map_err(|e| MujocoError::Load { origin: origin.clone(), msg: one_line(e) })?;
         let layout = layout(&robot, &model, &origin)?;
         Ok(Self { spec: robot.spec(), robot, model: Arc::new(model), layout: Arc::new(layout), origin })
     }
@@ -362,4 +365,63 @@ impl<R: Robot> Env for MjEnv<R> {
 /// Clips `x` into `[-b, b]`.
 pub(crate) fn clip(x: f32, b: f32) -> f32 {
     x.clamp(-b, b)
+}
+
+/// Environment actions per second on one core: raw `mj_step` loops against the environment's `step`.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct PhysicsBench {
+    /// Actions per second of `frame_skip` raw `mj_step` calls with the controls written (no state copy).
+    pub raw_actions_per_s: f64,
+    /// Actions per second of [`Env::step`] (controls mapped, physics, state copied to `f32`).
+    pub env_actions_per_s: f64,
+    /// `raw / env − 1`: what the environment adds to the physics.
+    pub overhead: f64,
+}
+
+/// Measures [`PhysicsBench`] for `task`: `rounds` alternating rounds of `actions` actions each, raw and through
+/// the environment, from the same start and with the same deterministic controls, so both see the same
+/// physics.
+pub fn physics_bench<R: Robot>(task: &MjTask<R>, actions: usize, rounds: usize) -> PhysicsBench {
+    use std::time::Instant;
+    let spec = &task.spec;
+    let controls: Vec<f32> = (0..actions * spec.action_dim)
+        .map(|k| {
+            let j = k % spec.action_dim;
+            let u = ((k as f32) * 0.618_034).fract();
+            spec.action_low[j] + u * (spec.action_high[j] - spec.action_low[j])
+        })
+        .collect();
+    let mut rng = hacesak_env::make_rng(0, 0, 0);
+    let (mut goal, mut qpos, mut qvel) =
+        (vec![0.0; spec.end_goal_dim], vec![0.0; task.layout.nq], vec![0.0; task.layout.nv]);
+    task.robot.sample(&mut rng, true, &mut goal, &mut qpos, &mut qvel);
+    let mut state = vec![0.0f32; spec.state_dim];
+    let (mut raw_s, mut env_s) = (0.0, 0.0);
+    let fs = task.robot.frame_skip();
+    for _ in 0..rounds.max(1) {
+        let mut raw = task.env();
+        raw.reset_to(&qpos, &qvel);
+        let t = Instant::now();
+        for a in controls.chunks(spec.action_dim) {
+            let ctrl = raw.data.ctrl_mut();
+            for (&x, &id) in a.iter().zip(&task.layout.actuators) {
+                ctrl[id] = f64::from(x);
+            }
+            for _ in 0..fs {
+                raw.data.step();
+            }
+        }
+        raw_s += t.elapsed().as_secs_f64();
+        let mut env = task.env();
+        env.reset_to(&qpos, &qvel);
+        let t = Instant::now();
+        for a in controls.chunks(spec.action_dim) {
+            Env::step(&mut env, a, &mut state);
+        }
+        env_s += t.elapsed().as_secs_f64();
+        std::hint::black_box(&state);
+    }
+    let n = (actions * rounds.max(1)) as f64;
+    let (raw, env) = (n / raw_s.max(1e-12), n / env_s.max(1e-12));
+    PhysicsBench { raw_actions_per_s: raw, env_actions_per_s: env, overhead: raw / env - 1.0 }
 }

@@ -8,6 +8,31 @@ use serde::Serialize;
 use crate::config::RunConfig;
 use crate::run::{RunError, Trainer};
 
+/// Primitive actions per second of `cfg.train.envs` instances of the task stepped with random actions in a
+/// [`hacesak_env::BatchEnv`] on `cfg.train.threads` threads, for `steps` batch steps: physics alone, no learning or policy.
+pub fn physics_batch(cfg: &RunConfig, steps: usize) -> Result<f64, RunError> {
+    use rand::RngExt;
+    let task = cfg.env.make()?;
+    let spec = task.spec().clone();
+    let n = cfg.train.envs;
+    let mut b = hacesak_env::BatchEnv::new(task, n, cfg.seed, 0, cfg.train.threads)?;
+    for i in 0..n {
+        b.reset(i, true);
+    }
+    let mut rng = hacesak_env::make_rng(cfg.seed, 99, 0);
+    let actions: Vec<f32> = (0..steps * n * spec.action_dim)
+        .map(|k| {
+            let j = k % spec.action_dim;
+            rng.random_range(spec.action_low[j]..=spec.action_high[j])
+        })
+        .collect();
+    let start = Instant::now();
+    for a in actions.chunks(n * spec.action_dim) {
+        b.step(a);
+    }
+    Ok((steps * n) as f64 / start.elapsed().as_secs_f64().max(1e-12))
+}
+
 /// One training measurement.
 #[derive(Debug, Clone, Serialize)]
 pub struct TrainBench {

@@ -425,7 +425,7 @@ impl RunConfig {
             return Err(invalid("train.envs", format!("{} is more than 65536", t.envs)));
         }
         self.hac.validate("hac").map_err(|e| invalid(&e.key, e.msg))?;
-        if let Some(m) = &self.env.model {
+        if self.env.model.is_some() {
             if !hacesak_envs::is_mujoco(&self.env.name) {
                 return Err(invalid("env.model", format!("task `{}` takes no model file", self.env.name)));
             }
@@ -435,7 +435,7 @@ impl RunConfig {
                     EnvError::InvalidParam { msg, .. } => msg,
                     e => e.to_string(),
                 };
-                invalid("env.model", format!("{m}: {msg}"))
+                invalid("env.model", msg)
             })?;
         }
         Ok(())

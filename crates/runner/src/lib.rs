@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod checkpoint;
 pub mod config;
+pub mod episode_plot;
 pub mod explore_map;
 pub mod plot;
 pub mod run;

@@ -405,6 +405,11 @@ impl Trainer {
         self.observer = Some(f);
     }
 
+    /// The task.
+    pub fn task(&self) -> &Arc<dyn Task> {
+        &self.task
+    }
+
     /// The configuration.
     pub fn config(&self) -> &RunConfig {
         &self.cfg

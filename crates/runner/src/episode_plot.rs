@@ -1,0 +1,256 @@
+//! `hacesak plot-episode`: one greedy episode of a trained run, drawn as a PNG.
+//!
+//! - Tasks whose end goal is a position (`ant-four-rooms`, `ant-reacher`, `point-four-rooms`): a top-down view
+//!   with the walls (dark), the path of the torso or point (blue, darker as time goes on), the end goal with
+//!   its threshold box (gold), and every subgoal as it was set, one colour per level (level 1 red, level 2
+//!   green, level 3 purple), each a dot at its `(x, y)` with a thin line to the position it was set from.
+//! - Other tasks (`ur5-reacher`, `pendulum`): one panel per end-goal dimension (rows, top to bottom), time
+//!   left to right: the achieved value (blue), the end goal and its threshold band (gold), the subgoals set
+//!   by each level in that dimension (level colours, a step line).
+//!
+//! The episode is the first greedy evaluation episode for `seed` (the run's seed by default), so it is one of
+//! the episodes the run's own evaluations score.
+
+use std::path::Path;
+
+use hacesak_env::BatchEnv;
+use hacesak_hac::coord_spec;
+use hacesak_hac::coordinator::IterHac;
+
+use crate::checkpoint::{CheckpointError, write_atomic};
+use crate::run::{RunError, STREAM_AGENT_EVAL, STREAM_ENV_EVAL, Trainer};
+
+/// What one greedy episode did, step by step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeTrace {
+    /// Task name.
+    pub env: String,
+    /// End-goal projection of the state after each primitive step (the environment resets inside the first
+    /// step, so the first row is the state after the first action).
+    pub achieved: Vec<Vec<f32>>,
+    /// The end goal.
+    pub goal: Vec<f32>,
+    /// End-goal thresholds.
+    pub thresholds: Vec<f32>,
+    /// For each level below the top, the subgoal it pursued at each step (the goal set by the level above).
+    pub subgoals: Vec<Vec<Vec<f32>>>,
+    /// Whether the episode reached its end goal.
+    pub success: bool,
+}
+
+/// Runs one greedy episode of the trained agent in `dir` and records it.
+pub fn record(dir: &Path, seed: Option<u64>) -> Result<EpisodeTrace, RunError> {
+    let mut t = Trainer::resume(dir.to_path_buf(), None)?;
+    let cfg = t.config().clone();
+    let task = t.task().clone();
+    let spec = task.spec().clone();
+    let seed = seed.unwrap_or(cfg.seed);
+    let mut batch = BatchEnv::new(task.clone(), 1, seed, STREAM_ENV_EVAL, 1)?;
+    let mut coord = IterHac::new(coord_spec(&cfg.hac, &spec, false), &batch, seed, STREAM_AGENT_EVAL);
+    let levels = cfg.levels;
+    let mut trace = EpisodeTrace {
+        env: cfg.env.name.clone(),
+        achieved: Vec::new(),
+        goal: Vec::new(),
+        thresholds: spec.end_goal_thresholds.clone(),
+        subgoals: vec![Vec::new(); levels.saturating_sub(1)],
+        success: false,
+    };
+    let mut proj = vec![0.0; spec.end_goal_dim];
+    let mut done = Vec::new();
+    while done.is_empty() {
+        coord.step(&mut batch, t.agent_mut(), &mut done);
+        if trace.achieved.is_empty() {
+            trace.goal = batch.goal(0).to_vec();
+        }
+        task.project_end(batch.state(0), &mut proj);
+        trace.achieved.push(proj.clone());
+        for (l, s) in trace.subgoals.iter_mut().enumerate() {
+            s.push(coord.goal(l, 0).to_vec());
+        }
+    }
+    trace.success = done[0].success_hac;
+    Ok(trace)
+}
+
+/// A plain RGB raster.
+struct Canvas {
+    w: usize,
+    h: usize,
+    rgb: Vec<u8>,
+}
+
+impl Canvas {
+    fn new(w: usize, h: usize) -> Self {
+        Self { w, h, rgb: vec![255; w * h * 3] }
+    }
+
+    fn put(&mut self, x: isize, y: isize, c: [u8; 3]) {
+        if x >= 0 && y >= 0 && (x as usize) < self.w && (y as usize) < self.h {
+            let o = (y as usize * self.w + x as usize) * 3;
+            self.rgb[o..o + 3].copy_from_slice(&c);
+        }
+    }
+
+    fn rect(&mut self, x0: f32, y0: f32, x1: f32, y1: f32, c: [u8; 3]) {
+        let (xa, xb) = (x0.min(x1).round() as isize, x0.max(x1).round() as isize);
+        let (ya, yb) = (y0.min(y1).round() as isize, y0.max(y1).round() as isize);
+        for y in ya..=yb {
+            for x in xa..=xb {
+                self.put(x, y, c);
+            }
+        }
+    }
+
+    fn outline(&mut self, x0: f32, y0: f32, x1: f32, y1: f32, c: [u8; 3]) {
+        self.line(x0, y0, x1, y0, c, 0);
+        self.line(x1, y0, x1, y1, c, 0);
+        self.line(x1, y1, x0, y1, c, 0);
+        self.line(x0, y1, x0, y0, c, 0);
+    }
+
+    fn disc(&mut self, x: f32, y: f32, r: f32, c: [u8; 3]) {
+        let ri = r.ceil() as isize;
+        for dy in -ri..=ri {
+            for dx in -ri..=ri {
+                if (dx * dx + dy * dy) as f32 <= r * r {
+                    self.put(x.round() as isize + dx, y.round() as isize + dy, c);
+                }
+            }
+        }
+    }
+
+    fn line(&mut self, x0: f32, y0: f32, x1: f32, y1: f32, c: [u8; 3], thick: isize) {
+        let n = ((x1 - x0).abs().max((y1 - y0).abs()).ceil() as usize).max(1);
+        for i in 0..=n {
+            let t = i as f32 / n as f32;
+            let (x, y) = ((x0 + t * (x1 - x0)).round() as isize, (y0 + t * (y1 - y0)).round() as isize);
+            for d in -thick..=thick {
+                self.put(x + d, y, c);
+                self.put(x, y + d, c);
+            }
+        }
+    }
+
+    fn png(&self, path: &Path) -> Result<(), RunError> {
+        let mut bytes = Vec::new();
+        {
+            let mut enc = png::Encoder::new(&mut bytes, self.w as u32, self.h as u32);
+            enc.set_color(png::ColorType::Rgb);
+            enc.set_depth(png::BitDepth::Eight);
+            let err = |e: png::EncodingError| RunError::Folder(format!("{}: PNG encoding: {e}", path.display()));
+            let mut writer = enc.write_header().map_err(err)?;
+            writer.write_image_data(&self.rgb).map_err(err)?;
+        }
+        write_atomic(path, &bytes).map_err(|e: CheckpointError| e.into())
+    }
+}
+
+const LEVEL_COLOURS: [[u8; 3]; 3] = [[220, 40, 40], [30, 150, 60], [140, 60, 190]];
+const GOLD: [u8; 3] = [230, 170, 0];
+const WALL: [u8; 3] = [70, 60, 55];
+
+/// Axis-aligned boxes `(x0, x1, y0, y1)`.
+type Boxes = Vec<(f32, f32, f32, f32)>;
+
+/// The arena of a top-down task: half-width of the interior and inner wall boxes.
+fn arena(env: &str) -> Option<(f32, Boxes)> {
+    use hacesak_envs::point_four_rooms::{CAGE, WALLS};
+    match env {
+        "ant-four-rooms" | "point-four-rooms" => Some((CAGE, WALLS.to_vec())),
+        "ant-reacher" => Some((11.75, Vec::new())),
+        _ => None,
+    }
+}
+
+/// Draws `trace` into a PNG at `path`.
+pub fn write_png(trace: &EpisodeTrace, path: &Path) -> Result<(), RunError> {
+    match arena(&trace.env) {
+        Some((cage, walls)) => top_down(trace, cage, &walls).png(path),
+        None => traces(trace).png(path),
+    }
+}
+
+fn top_down(trace: &EpisodeTrace, cage: f32, walls: &[(f32, f32, f32, f32)]) -> Canvas {
+    let side = 640usize;
+    let half = cage + 0.5;
+    let scale = side as f32 / (2.0 * half);
+    let px = |x: f32| (x + half) * scale;
+    let py = |y: f32| (half - y) * scale;
+    let mut c = Canvas::new(side, side);
+    // Outer walls (the 0.5 border) and inner walls.
+    c.rect(0.0, 0.0, side as f32, px(-cage), WALL);
+    c.rect(px(cage), 0.0, side as f32, side as f32, WALL);
+    c.rect(0.0, 0.0, side as f32, py(cage), WALL);
+    c.rect(0.0, py(-cage), side as f32, side as f32, WALL);
+    for &(x0, x1, y0, y1) in walls {
+        c.rect(px(x0), py(y1), px(x1), py(y0), WALL);
+    }
+    // End goal and its threshold box.
+    let (gx, gy) = (trace.goal[0], trace.goal[1]);
+    let (tx, ty) = (trace.thresholds[0], trace.thresholds[1]);
+    c.rect(px(gx - tx), py(gy + ty), px(gx + tx), py(gy - ty), [255, 236, 170]);
+    c.outline(px(gx - tx), py(gy + ty), px(gx + tx), py(gy - ty), GOLD);
+    c.disc(px(gx), py(gy), 5.0, GOLD);
+    // Path, lighter to darker blue.
+    let n = trace.achieved.len().max(2);
+    for (i, w) in trace.achieved.windows(2).enumerate() {
+        let t = i as f32 / (n - 1) as f32;
+        let col = [(120.0 * (1.0 - t)) as u8 + 20, (160.0 * (1.0 - t)) as u8 + 60, 230];
+        c.line(px(w[0][0]), py(w[0][1]), px(w[1][0]), py(w[1][1]), col, 1);
+    }
+    // Subgoals, each where it was first set, with a line from the position it was set from.
+    for (l, goals) in trace.subgoals.iter().enumerate() {
+        let col = LEVEL_COLOURS[l % LEVEL_COLOURS.len()];
+        for (i, g) in goals.iter().enumerate() {
+            if i == 0 || goals[i - 1] != *g {
+                let from = &trace.achieved[i.saturating_sub(1)];
+                c.line(px(from[0]), py(from[1]), px(g[0]), py(g[1]), [200, 200, 200], 0);
+                c.disc(px(g[0]), py(g[1]), 3.5, col);
+            }
+        }
+    }
+    if let Some(start) = trace.achieved.first() {
+        c.disc(px(start[0]), py(start[1]), 5.0, [20, 60, 230]);
+    }
+    c
+}
+
+fn traces(trace: &EpisodeTrace) -> Canvas {
+    let d = trace.goal.len();
+    let (w, ph, gap) = (900usize, 180usize, 12usize);
+    let mut c = Canvas::new(w, d * ph + (d.saturating_sub(1)) * gap);
+    let steps = trace.achieved.len().max(2);
+    let sx = |i: usize| 10.0 + (w as f32 - 20.0) * i as f32 / (steps - 1) as f32;
+    for k in 0..d {
+        let top = (k * (ph + gap)) as f32;
+        // The value range of this dimension over everything drawn.
+        let mut vals: Vec<f32> = trace.achieved.iter().map(|a| a[k]).collect();
+        vals.push(trace.goal[k] - trace.thresholds[k]);
+        vals.push(trace.goal[k] + trace.thresholds[k]);
+        for goals in &trace.subgoals {
+            vals.extend(goals.iter().filter(|g| g.len() > k).map(|g| g[k]));
+        }
+        let lo = vals.iter().copied().fold(f32::INFINITY, f32::min);
+        let hi = vals.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let span = (hi - lo).max(1e-3);
+        let sy = |v: f32| top + 8.0 + (ph as f32 - 16.0) * (1.0 - (v - lo) / span);
+        c.outline(0.0, top, w as f32 - 1.0, top + ph as f32 - 1.0, [180, 180, 180]);
+        let (g, t) = (trace.goal[k], trace.thresholds[k]);
+        c.rect(sx(0), sy(g + t), sx(steps - 1), sy(g - t), [255, 236, 170]);
+        c.line(sx(0), sy(g), sx(steps - 1), sy(g), GOLD, 0);
+        for (l, goals) in trace.subgoals.iter().enumerate() {
+            let col = LEVEL_COLOURS[l % LEVEL_COLOURS.len()];
+            for (i, w2) in goals.windows(2).enumerate() {
+                if w2[0].len() > k {
+                    c.line(sx(i), sy(w2[0][k]), sx(i + 1), sy(w2[0][k]), col, 0);
+                    c.line(sx(i + 1), sy(w2[0][k]), sx(i + 1), sy(w2[1][k]), col, 0);
+                }
+            }
+        }
+        for (i, w2) in trace.achieved.windows(2).enumerate() {
+            c.line(sx(i), sy(w2[0][k]), sx(i + 1), sy(w2[1][k]), [20, 60, 230], 1);
+        }
+    }
+    c
+}
