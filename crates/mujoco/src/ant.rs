@@ -50,6 +50,17 @@ pub const START_JOINTS: [f64; 8] = [0.0, 1.0, 0.0, -1.0, 0.0, -1.0, 0.0, 1.0];
 /// Signs of `(x, y)` in rooms 0..3.
 pub const ROOM_SIGNS: [(f64, f64); 4] = [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)];
 
+/// The inner walls of Ant Four Rooms as `(x_min, x_max, y_min, y_max)`: the central cross and the four stubs
+/// (the outer walls bound the interior ±8). `point-four-rooms` uses the same layout.
+pub const FOUR_ROOMS_WALLS: [(f32, f32, f32, f32); 6] = [
+    (-0.5, 0.5, -3.5, 3.5),
+    (-3.5, 3.5, -0.5, 0.5),
+    (6.5, 8.0, -0.5, 0.5),
+    (-8.0, -6.5, -0.5, 0.5),
+    (-0.5, 0.5, 6.5, 8.0),
+    (-0.5, 0.5, -8.0, -6.5),
+];
+
 /// Which of the two Ant tasks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Arena {

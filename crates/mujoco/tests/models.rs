@@ -159,3 +159,21 @@ fn batched_stepping_is_identical_for_any_thread_count() {
     assert_eq!(one, run(2));
     assert_eq!(one, run(4));
 }
+
+#[test]
+fn the_four_rooms_walls_in_the_model_are_the_documented_ones() {
+    use hacesak_mujoco::ant::FOUR_ROOMS_WALLS;
+    let task = MjTask::new(Ant::four_rooms()).unwrap();
+    let m = task.model();
+    let mut boxes: Vec<(f32, f32, f32, f32)> = Vec::new();
+    for name in ["center_vertical", "center_horizontal", "stub_east", "stub_west", "stub_north", "stub_south"] {
+        let id = m.name_to_id(mujoco_rs::wrappers::mj_model::MjtObjBase::mjOBJ_GEOM, name).unwrap();
+        let (p, h) = (m.geom_pos()[id], m.geom_size()[id]);
+        boxes.push(((p[0] - h[0]) as f32, (p[0] + h[0]) as f32, (p[1] - h[1]) as f32, (p[1] + h[1]) as f32));
+        assert!((p[2] - 1.0).abs() < 1e-9 && (h[2] - 1.0).abs() < 1e-9, "{name}: walls are 2 high");
+    }
+    assert_eq!(boxes, FOUR_ROOMS_WALLS.to_vec());
+    // Outer walls: the interior is ±8.
+    let id = m.name_to_id(mujoco_rs::wrappers::mj_model::MjtObjBase::mjOBJ_GEOM, "wall_east").unwrap();
+    assert!((m.geom_pos()[id][0] - m.geom_size()[id][0] - 8.0).abs() < 1e-9);
+}
