@@ -367,7 +367,19 @@ impl Trainer {
             || h.agent_rngs.len() != self.coord.len()
             || h.env_rngs.len() != self.batch.len()
         {
-            return Err(corrupt("it does not match this run's levels or environments".into()).into());
+            return Err(corrupt(format!(
+                "it does not match this run: it holds {} sections, {} level, {} agent and {} environment streams; \
+                 this run needs {} sections ({SECTIONS_PER_LEVEL} per level), {k}, {} and {} (written by another \
+                 version of hacesak, or for another configuration?)",
+                sections.len(),
+                h.level_rngs.len(),
+                h.agent_rngs.len(),
+                h.env_rngs.len(),
+                SECTIONS_PER_LEVEL * k,
+                self.coord.len(),
+                self.batch.len()
+            ))
+            .into());
         }
         for (i, level) in self.agent.levels.iter_mut().enumerate() {
             let s = &sections[SECTIONS_PER_LEVEL * i..SECTIONS_PER_LEVEL * (i + 1)];
