@@ -101,6 +101,10 @@ pub struct RingParams {
     pub frames: usize,
     /// Steps between observation frames.
     pub frame_every: usize,
+    /// The share of a commanded speed change that takes effect: `v' = v + gain (max(v + a dt, 0) − v)`. 1 is
+    /// the plain ballistic update; 200/201 reproduces SUMO's `slowDown(id, v*, 1e-3)`, through which Flow
+    /// applies accelerations (`traffic-reference.md` §4.2b).
+    pub command_gain: f64,
 }
 
 impl Default for RingParams {
@@ -127,6 +131,7 @@ impl Default for RingParams {
             headway_scale: 20.0,
             frames: 5,
             frame_every: 1,
+            command_gain: 1.0,
         }
     }
 }
@@ -171,6 +176,9 @@ impl RingParams {
                 return Err(bad(&format!("ring.{k}"), format!("{v} must be non-negative")));
             }
         }
+        if !(self.command_gain.is_finite() && self.command_gain > 0.0 && self.command_gain <= 1.0) {
+            return Err(bad("ring.command_gain", format!("{} must be in (0, 1]", self.command_gain)));
+        }
         if self.horizon == 0 || self.frames == 0 || self.frame_every == 0 {
             return Err(bad("ring.horizon", "horizon, frames and frame_every must be at least 1"));
         }
@@ -212,7 +220,15 @@ pub fn av_accel(u: f64, v: f64, max_accel: f64, dt: f64) -> f64 {
 /// The ballistic update of one vehicle: `v' = max(v + a dt, 0)`, `x' = x + dt (v + v') / 2`.
 #[inline]
 pub fn ballistic(x: f64, v: f64, a: f64, dt: f64) -> (f64, f64) {
-    let v2 = (v + a * dt).max(0.0);
+    ballistic_with_gain(x, v, a, dt, 1.0)
+}
+
+/// [`ballistic`] where only `gain` of the commanded speed change takes effect (see
+/// [`RingParams::command_gain`]).
+#[inline]
+pub fn ballistic_with_gain(x: f64, v: f64, a: f64, dt: f64, gain: f64) -> (f64, f64) {
+    let target = (v + a * dt).max(0.0);
+    let v2 = if gain == 1.0 { target } else { v + gain * (target - v) };
     (x + dt * 0.5 * (v + v2), v2)
 }
 
@@ -438,6 +454,30 @@ impl Rings {
         }
     }
 
+    /// Sets ring `r` to a given circumference, positions (increasing, within one lap) and speeds, and starts
+    /// its episode there without a warm-up (for comparisons with another simulator).
+    pub fn set_state(&mut self, r: usize, circumference: f64, x: &[f64], v: &[f64]) -> Result<(), ParamError> {
+        let n = self.n;
+        if x.len() != n || v.len() != n {
+            return Err(bad("state", format!("{} positions and {} speeds for {n} vehicles", x.len(), v.len())));
+        }
+        if !(circumference.is_finite() && circumference > n as f64 * self.p.vehicle_length) {
+            return Err(bad("state", format!("circumference {circumference} cannot hold {n} vehicles")));
+        }
+        self.length[r] = circumference;
+        self.x[r * n..(r + 1) * n].copy_from_slice(x);
+        self.v[r * n..(r + 1) * n].copy_from_slice(v);
+        if (0..n).any(|i| gap(&self.x[r * n..(r + 1) * n], i, circumference, self.p.vehicle_length) < 0.0) {
+            return Err(bad("state", "vehicles overlap"));
+        }
+        self.steps[r] = 0;
+        self.info[r] = StepInfo::default();
+        let h = self.p.avs * self.p.obs_per_av();
+        self.hist[r * h..(r + 1) * h].fill(0.0);
+        self.record_frame(r);
+        Ok(())
+    }
+
     /// The observation of ring `r`: `n_av × frames × 3` values, newest frame first.
     pub fn observation(&self, r: usize) -> &[f64] {
         let h = self.p.avs * self.p.obs_per_av();
@@ -526,7 +566,7 @@ fn ring_step(
         }
     }
     for i in 0..n {
-        (x[i], v[i]) = ballistic(x[i], v[i], a[i], p.dt);
+        (x[i], v[i]) = ballistic_with_gain(x[i], v[i], a[i], p.dt, p.command_gain);
     }
     let collision = (0..n).any(|i| gap(x, i, l, p.vehicle_length) < 0.0);
     StepInfo { reward: reward(p.reward, v) + penalty, done: collision, collision }
