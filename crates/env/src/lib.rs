@@ -144,6 +144,24 @@ pub trait Env: Send {
     fn reset(&mut self, rng: &mut Rng, train: bool, state: &mut [f32], goal: &mut [f32]);
     /// Applies one primitive action (already within bounds) and writes the next state.
     fn step(&mut self, action: &[f32], state: &mut [f32]);
+    /// Whether the episode has ended by the task's own rule (a traffic collision, say) before its budget.
+    fn terminated(&self) -> bool {
+        false
+    }
+    /// The task's own measures of the episode so far, where they differ from HAC's goal test and −1 per step
+    /// (read when an episode ends).
+    fn episode_metrics(&self) -> Option<TaskMetrics> {
+        None
+    }
+}
+
+/// A task's own measures of an episode (see [`Env::episode_metrics`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskMetrics {
+    /// The task's success definition.
+    pub success: bool,
+    /// The task's own return (its native reward, summed).
+    pub ret: f64,
 }
 
 /// `n` instances of one task, stepped together, each with its own random stream.
@@ -247,6 +265,16 @@ impl BatchEnv {
                 }
             }
         }
+    }
+
+    /// Whether instance `i`'s episode ended by the task's own rule ([`Env::terminated`]).
+    pub fn terminated(&self, i: usize) -> bool {
+        self.envs[i].terminated()
+    }
+
+    /// Instance `i`'s own episode measures ([`Env::episode_metrics`]).
+    pub fn episode_metrics(&self, i: usize) -> Option<TaskMetrics> {
+        self.envs[i].episode_metrics()
     }
 
     /// All states, `n × state_dim`.

@@ -7,6 +7,7 @@
 //! | `ur5-reacher` | [`hacesak_mujoco::ur5`] | HAC's UR5 Reacher on MuJoCo 3.17 |
 //! | `ant-reacher` | [`hacesak_mujoco::ant`] | HAC's Ant Reacher on MuJoCo 3.17 |
 //! | `ant-four-rooms` | [`hacesak_mujoco::ant`] | HAC's Ant Four Rooms on MuJoCo 3.17 |
+//! | `ring` | [`hacesak_traffic::task`] | the Ring Road, simulated natively |
 //!
 //! The MuJoCo tasks take an optional model file ([`make_with`]); the native ones have none.
 
@@ -27,6 +28,7 @@ pub fn list() -> Vec<(&'static str, &'static str)> {
         (ur5::NAME, ur5::DESCRIPTION),
         (ant::REACHER, ant::REACHER_DESCRIPTION),
         (ant::FOUR_ROOMS, ant::FOUR_ROOMS_DESCRIPTION),
+        (hacesak_traffic::task::NAME, hacesak_traffic::task::DESCRIPTION),
     ]
 }
 
@@ -93,6 +95,9 @@ pub fn make_with(name: &str, model: Option<&Path>) -> Result<Arc<dyn Task>, EnvE
         ur5::NAME => mujoco(ur5::Ur5Reacher, model),
         ant::REACHER => mujoco(ant::Ant::reacher(), model),
         ant::FOUR_ROOMS => mujoco(ant::Ant::four_rooms(), model),
+        hacesak_traffic::task::NAME => hacesak_traffic::task::RingTask::new(Default::default())
+            .map(|t| Arc::new(t) as Arc<dyn Task>)
+            .map_err(|e| EnvError::InvalidParam { key: e.key, msg: e.msg }),
         other => Err(EnvError::InvalidParam {
             key: "env".into(),
             msg: format!(

@@ -77,6 +77,10 @@ pub struct EpisodeResult {
     pub success_hac: bool,
     /// The report's success: `‖proj_end(s_T) − g‖₂ ≤ 0.5` at the final step.
     pub success_final_l2: bool,
+    /// The task's own success (HAC's where the task has no other definition).
+    pub success_task: bool,
+    /// The task's own return (the end-goal return where the task has no other).
+    pub task_return: f64,
     /// Primitive steps taken.
     pub steps: usize,
     /// Sum over primitive steps of the end-goal reward (0 when reached, else −1).
@@ -423,7 +427,7 @@ impl IterHac {
         let end_reached = self.reached[k - 1];
         self.ret[e] += if end_reached { 0.0 } else { -1.0 };
         self.success[e] |= end_reached;
-        let out_of_steps = self.steps[e] >= self.max_actions;
+        let out_of_steps = self.steps[e] >= self.max_actions || env.terminated(e);
         for i in 0..k {
             let spec_i = &self.spec.levels[i];
             let (ad, gd, h) = (spec_i.space.dim(), spec_i.goal_dim, spec_i.horizon);
@@ -471,10 +475,13 @@ impl IterHac {
         let gd = self.spec.levels[k - 1].goal_dim;
         let g = &self.lv[k - 1].goal[e * gd..(e + 1) * gd];
         let dist = g.iter().zip(&self.proj[k - 1]).map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt();
+        let own = env.episode_metrics(e);
         done.push(EpisodeResult {
             env: e,
             success_hac: self.success[e],
             success_final_l2: dist <= 0.5,
+            success_task: own.map_or(self.success[e], |m| m.success),
+            task_return: own.map_or(f64::from(self.ret[e]), |m| m.ret),
             steps: self.steps[e],
             ret: self.ret[e],
         });

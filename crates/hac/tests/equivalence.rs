@@ -439,6 +439,8 @@ impl<'a> Reference<'a> {
                 env: self.index,
                 success_hac: self.success,
                 success_final_l2: dist <= 0.5,
+                success_task: self.success,
+                task_return: f64::from(self.ret),
                 steps: self.steps,
                 ret: self.ret,
             },

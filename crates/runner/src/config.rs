@@ -239,6 +239,24 @@ pub fn preset(env: &str, levels: usize) -> (HacConfig, TrainConfig) {
             t.eval_every = 100;
             t.checkpoint_every = 50;
         }
+        "ring" => {
+            // h-baselines' 2-level default: a meta period of 10 steps (2 s).
+            h.horizon = match levels {
+                1 => 1000,
+                2 => 10,
+                _ => 5,
+            };
+            h.atomic_noise = 0.1;
+            h.subgoal_noise = 0.1;
+            h.random_action = 0.2;
+            h.her_goals = 3;
+            h.episodes_to_store = 100;
+            t.episodes = 200;
+            t.eval_every = 20;
+            t.eval_episodes = 10;
+            t.eval_envs = 10;
+            t.checkpoint_every = 10;
+        }
         _ => {}
     }
     h.levels = levels;

@@ -85,6 +85,7 @@ mod tests {
                     success_final_l2: 0.5,
                     mean_return: 0.0,
                     mean_steps: 0.0,
+                    ..Default::default()
                 },
                 train_success: 0.0,
                 levels: vec![],

@@ -64,6 +64,12 @@ pub struct EvalResult {
     pub mean_return: f64,
     /// Mean episode length.
     pub mean_steps: f64,
+    /// Share of episodes meeting the task's own success definition (HAC's test for the goal-reaching tasks,
+    /// the reward-threshold success for traffic).
+    pub success_task: f64,
+    /// Mean of the task's own return (the end-goal return for the goal-reaching tasks, the native reward
+    /// summed for traffic).
+    pub task_return: f64,
 }
 
 /// Per-level statistics in a metrics row.
@@ -121,7 +127,7 @@ impl MetricsRow {
     /// The CSV header for `k` levels.
     pub fn csv_header(k: usize) -> String {
         let mut h = String::from(
-            "train_episodes,env_steps,wall_s,success_hac,success_final_l2,mean_return,mean_steps,train_success",
+            "train_episodes,env_steps,wall_s,success_hac,success_final_l2,mean_return,mean_steps,train_success,success_task,task_return",
         );
         for i in 0..k {
             for c in LEVEL_COLUMNS {
@@ -135,7 +141,7 @@ impl MetricsRow {
     pub fn csv(&self) -> String {
         let e = &self.eval;
         let mut s = format!(
-            "{},{},{:.3},{:.4},{:.4},{:.3},{:.3},{:.4}",
+            "{},{},{:.3},{:.4},{:.4},{:.3},{:.3},{:.4},{:.4},{:.4}",
             self.train_episodes,
             self.env_steps,
             self.wall_s,
@@ -143,7 +149,9 @@ impl MetricsRow {
             e.success_final_l2,
             e.mean_return,
             e.mean_steps,
-            self.train_success
+            self.train_success,
+            e.success_task,
+            e.task_return
         );
         for l in &self.levels {
             s.push_str(&format!(",{:.6},{:.6},{:.6},{}", l.critic_loss, l.actor_loss, l.mean_q, l.buffer));
@@ -237,6 +245,8 @@ fn summarise(r: &[EpisodeResult]) -> EvalResult {
         success_final_l2: r.iter().filter(|e| e.success_final_l2).count() as f64 / n,
         mean_return: r.iter().map(|e| e.ret as f64).sum::<f64>() / n,
         mean_steps: r.iter().map(|e| e.steps as f64).sum::<f64>() / n,
+        success_task: r.iter().filter(|e| e.success_task).count() as f64 / n,
+        task_return: r.iter().map(|e| e.task_return).sum::<f64>() / n,
     }
 }
 
@@ -673,13 +683,13 @@ pub fn parse_metrics(text: &str, k: usize) -> Vec<MetricsRow> {
         .skip(1)
         .filter_map(|line| {
             let f: Vec<&str> = line.split(',').collect();
-            if f.len() != 8 + w * k {
+            if f.len() != 10 + w * k {
                 return None;
             }
             let p = |i: usize| f[i].parse::<f64>().ok();
             let levels = (0..k)
                 .map(|i| {
-                    let b = 8 + w * i;
+                    let b = 10 + w * i;
                     Some(LevelRow {
                         critic_loss: p(b)? as f32,
                         actor_loss: p(b + 1)? as f32,
@@ -695,7 +705,14 @@ pub fn parse_metrics(text: &str, k: usize) -> Vec<MetricsRow> {
                 train_episodes: f[0].parse().ok()?,
                 env_steps: f[1].parse().ok()?,
                 wall_s: p(2)?,
-                eval: EvalResult { success_hac: p(3)?, success_final_l2: p(4)?, mean_return: p(5)?, mean_steps: p(6)? },
+                eval: EvalResult {
+                    success_hac: p(3)?,
+                    success_final_l2: p(4)?,
+                    mean_return: p(5)?,
+                    mean_steps: p(6)?,
+                    success_task: p(8)?,
+                    task_return: p(9)?,
+                },
                 train_success: p(7)?,
                 levels,
             })

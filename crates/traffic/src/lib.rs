@@ -5,11 +5,13 @@
 //! - [`ring`]: the Ring Road: one lane, `N` vehicles of which some are automated (AVs), many rings advanced in
 //!   one call in structure-of-arrays layout, in parallel across cores.
 //!
-//! Work in progress (issue 5): the Highway, the goal-conditioned tasks for HAC, `hacesak simulate` and the
-//! comparison with SUMO come next.
+//! - [`task`]: the ring as a goal-conditioned task for HAC (`ring`).
+//!
+//! Work in progress (issue 5): the Highway, `hacesak simulate`, the baselines and the HAC results come next.
 
 pub mod idm;
 pub mod ring;
+pub mod task;
 
 /// A parameter outside its range.
 #[derive(Debug, thiserror::Error)]

@@ -314,6 +314,12 @@ impl Rings {
         })
     }
 
+    /// Replaces ring `r`'s random stream with a fresh one from `seed` (a task environment draws it from its
+    /// episode's stream at each reset).
+    pub fn reseed(&mut self, r: usize, seed: u64) {
+        self.rngs[r] = make_rng(seed, 0, 0);
+    }
+
     /// The parameters.
     pub fn params(&self) -> &RingParams {
         &self.p

@@ -1,4 +1,4 @@
-//! Short training runs on each MuJoCo task: the whole path (MuJoCo stepping in a batch, hindsight, updates,
+//! Short training runs on each MuJoCo task and the ring: the whole path (MuJoCo stepping in a batch, hindsight, updates,
 //! evaluation, checkpoint, resume) runs, stays finite and is deterministic. Learning itself is measured with
 //! the full budgets in docs/results.md, not here.
 
@@ -35,6 +35,7 @@ fn smoke(env: &str, variant: &str) {
     let last = rows.last().unwrap();
     assert!(last.env_steps >= 4, "{env}: {} steps", last.env_steps);
     assert!(last.eval.mean_steps >= 1.0 && last.eval.mean_return.is_finite(), "{env}: {:?}", last.eval);
+    assert!((0.0..=1.0).contains(&last.eval.success_task) && last.eval.task_return.is_finite(), "{:?}", last.eval);
     let updated = rows.iter().any(|r| r.levels.iter().all(|l| l.critic_loss > 0.0 && l.buffer > 0));
     assert!(updated, "{env}: some level was never updated: {:?}", rows.iter().map(|r| &r.levels).collect::<Vec<_>>());
     for l in &last.levels {
@@ -72,4 +73,9 @@ fn ant_reacher_trains_two_levels() {
 #[test]
 fn ant_four_rooms_trains_with_surprise() {
     smoke("ant-four-rooms", "hac-e-sak");
+}
+
+#[test]
+fn ring_trains_two_levels() {
+    smoke("ring", "hac-2l");
 }

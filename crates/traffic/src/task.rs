@@ -1,0 +1,312 @@
+//! The Ring Road as a goal-conditioned task for HAC (`traffic-reference.md` §6).
+//!
+//! - State: the AVs' observations (`n_av × frames × 3`, see [`crate::ring`]) followed by the mean and the
+//!   standard deviation of all vehicles' speeds (m/s).
+//! - Action: one value in `[−1, 1]` per AV.
+//! - End goal: `(mean speed, speed std)`, the target `(v_eq(L), 0)` for the drawn circumference `L`,
+//!   thresholds [`RingTaskParams::end_thresholds`]. Subgoal: each AV's own speed in `[0, 10]` m/s, thresholds
+//!   [`RingTaskParams::sub_threshold`].
+//! - Reaching the end goal does not end an episode: it runs the whole horizon (`terminate_on_goal = false`),
+//!   unless a collision ends it early.
+//! - The task's own success (the report's "reward threshold"): the mean speed of all vehicles over the final
+//!   [`RingTaskParams::success_window`] steps is at least [`RingTaskParams::success_fraction`] × `v_eq(L)`. Its
+//!   own return is the ring's reward of [`crate::ring`] summed over the episode (h-baselines' scale).
+
+use std::collections::VecDeque;
+
+use serde::{Deserialize, Serialize};
+
+use hacesak_env::{Env, Rng, Task, TaskMetrics, TaskSpec};
+
+use crate::ring::{RingParams, Rings};
+use crate::{ParamError, bad};
+
+/// Registry name.
+pub const NAME: &str = "ring";
+/// One-line description.
+pub const DESCRIPTION: &str =
+    "Ring Road, native: 22 vehicles, 1 AV, reach uniform flow at v_eq (state 17, action 1, goal [mean speed, std])";
+
+/// The goal-conditioning of the ring.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RingTaskParams {
+    /// The road.
+    pub ring: RingParams,
+    /// End-goal thresholds on (mean speed, speed std), m/s.
+    pub end_thresholds: [f32; 2],
+    /// Subgoal threshold on an AV's speed, m/s.
+    pub sub_threshold: f32,
+    /// Steps at the end of an episode over which success is judged.
+    pub success_window: usize,
+    /// Success: mean speed over the window at least this share of `v_eq(L)`.
+    pub success_fraction: f64,
+}
+
+impl Default for RingTaskParams {
+    fn default() -> Self {
+        Self {
+            ring: RingParams::default(),
+            end_thresholds: [0.5, 0.5],
+            sub_threshold: 0.5,
+            success_window: 100,
+            success_fraction: 0.9,
+        }
+    }
+}
+
+impl RingTaskParams {
+    /// Range checks.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        self.ring.validate()?;
+        if self.ring.avs == 0 {
+            return Err(bad("ring.avs", "the task needs at least one AV to act"));
+        }
+        if self.end_thresholds.iter().chain([&self.sub_threshold]).any(|t| !(t.is_finite() && *t > 0.0)) {
+            return Err(bad("ring.end_thresholds", "thresholds must be positive"));
+        }
+        if self.success_window == 0 || self.success_window > self.ring.horizon {
+            return Err(bad("ring.success_window", format!("must be in 1..={}", self.ring.horizon)));
+        }
+        if !(self.success_fraction.is_finite() && self.success_fraction > 0.0) {
+            return Err(bad("ring.success_fraction", "must be positive"));
+        }
+        Ok(())
+    }
+}
+
+/// The ring task.
+pub struct RingTask {
+    p: RingTaskParams,
+    spec: TaskSpec,
+}
+
+impl RingTask {
+    /// The task with `p`.
+    pub fn new(p: RingTaskParams) -> Result<Self, ParamError> {
+        p.validate()?;
+        let na = p.ring.avs;
+        let obs = na * p.ring.obs_per_av();
+        let spec = TaskSpec {
+            name: NAME.into(),
+            description: DESCRIPTION.into(),
+            state_dim: obs + 2,
+            action_dim: na,
+            action_low: vec![-1.0; na],
+            action_high: vec![1.0; na],
+            end_goal_dim: 2,
+            end_goal_thresholds: p.end_thresholds.to_vec(),
+            subgoal_dim: na,
+            subgoal_thresholds: vec![p.sub_threshold; na],
+            subgoal_low: vec![0.0; na],
+            subgoal_high: vec![10.0; na],
+            max_actions: p.ring.horizon,
+            terminate_on_goal: false,
+        };
+        Ok(Self { p, spec })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &RingTaskParams {
+        &self.p
+    }
+}
+
+impl Task for RingTask {
+    fn spec(&self) -> &TaskSpec {
+        &self.spec
+    }
+
+    fn project_end(&self, state: &[f32], out: &mut [f32]) {
+        let n = state.len();
+        out.copy_from_slice(&state[n - 2..]);
+    }
+
+    fn project_sub(&self, state: &[f32], out: &mut [f32]) {
+        let per = self.p.ring.obs_per_av();
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = state[k * per] * self.p.ring.speed_scale as f32;
+        }
+    }
+
+    fn new_env(&self) -> Box<dyn Env> {
+        Box::new(RingEnv::new(self.p.clone()))
+    }
+
+    fn parallel_step(&self) -> bool {
+        true
+    }
+}
+
+/// One ring as an environment.
+pub struct RingEnv {
+    p: RingTaskParams,
+    rings: Rings,
+    v_eq: f64,
+    window: VecDeque<f64>,
+    ret: f64,
+    actions: Vec<f64>,
+}
+
+impl RingEnv {
+    /// A ring environment (reset it before stepping).
+    pub fn new(p: RingTaskParams) -> Self {
+        // The ring's own stream is unused: reset reseeds it from the episode's stream.
+        let rings = Rings::new(p.ring.clone(), 1, 0, 0, 1).expect("validated by RingTask::new");
+        Self {
+            actions: vec![0.0; p.ring.avs],
+            window: VecDeque::with_capacity(p.success_window),
+            rings,
+            v_eq: 0.0,
+            ret: 0.0,
+            p,
+        }
+    }
+
+    /// The simulated ring.
+    pub fn rings(&self) -> &Rings {
+        &self.rings
+    }
+
+    fn write_state(&self, state: &mut [f32]) {
+        let obs = self.rings.observation(0);
+        for (s, o) in state.iter_mut().zip(obs) {
+            *s = *o as f32;
+        }
+        let (m, sd) = mean_std(self.rings.speeds(0));
+        let n = state.len();
+        state[n - 2] = m as f32;
+        state[n - 1] = sd as f32;
+    }
+}
+
+/// Mean and (population) standard deviation.
+pub fn mean_std(v: &[f64]) -> (f64, f64) {
+    let m = v.iter().sum::<f64>() / v.len() as f64;
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len() as f64;
+    (m, var.sqrt())
+}
+
+impl Env for RingEnv {
+    fn reset(&mut self, rng: &mut Rng, _train: bool, state: &mut [f32], goal: &mut [f32]) {
+        use rand::RngExt;
+        self.rings.reseed(0, rng.random());
+        self.rings.reset(0);
+        self.v_eq = self.p.ring.v_eq(self.rings.length(0));
+        goal[0] = self.v_eq as f32;
+        goal[1] = 0.0;
+        self.window.clear();
+        self.ret = 0.0;
+        self.write_state(state);
+    }
+
+    fn step(&mut self, action: &[f32], state: &mut [f32]) {
+        for (a, u) in self.actions.iter_mut().zip(action) {
+            *a = f64::from(*u);
+        }
+        self.rings.step(&self.actions);
+        let info = self.rings.info(0);
+        self.ret += info.reward;
+        if self.window.len() == self.p.success_window {
+            self.window.pop_front();
+        }
+        self.window.push_back(mean_std(self.rings.speeds(0)).0);
+        self.write_state(state);
+    }
+
+    fn terminated(&self) -> bool {
+        self.rings.info(0).collision
+    }
+
+    fn episode_metrics(&self) -> Option<TaskMetrics> {
+        let full = self.window.len() == self.p.success_window && !self.rings.info(0).collision;
+        let mean = self.window.iter().sum::<f64>() / self.window.len().max(1) as f64;
+        Some(TaskMetrics { success: full && mean >= self.p.success_fraction * self.v_eq, ret: self.ret })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hacesak_env::{BatchEnv, make_rng};
+    use std::sync::Arc;
+
+    fn short() -> RingTaskParams {
+        let mut p = RingTaskParams::default();
+        p.ring.warmup = 300;
+        p.ring.horizon = 200;
+        p
+    }
+
+    #[test]
+    fn reset_sets_the_v_eq_goal_and_the_state_holds_speed_statistics() {
+        let t = RingTask::new(short()).unwrap();
+        let mut e = t.new_env();
+        let (mut s, mut g) = (vec![0.0; t.spec().state_dim], vec![0.0; 2]);
+        e.reset(&mut make_rng(1, 0, 0), true, &mut s, &mut g);
+        assert!((3.0..=5.3).contains(&g[0]) && g[1] == 0.0, "{g:?}");
+        let mut end = [0.0; 2];
+        t.project_end(&s, &mut end);
+        assert!(end[0] > 0.0 && end[1] > 0.0, "{end:?}");
+        let mut sub = [0.0; 1];
+        t.project_sub(&s, &mut sub);
+        assert_eq!(sub[0], s[0], "the AV's speed");
+    }
+
+    #[test]
+    fn episodes_run_the_whole_horizon_and_report_their_own_success_and_return() {
+        let t: Arc<dyn Task> = Arc::new(RingTask::new(short()).unwrap());
+        assert!(!t.spec().terminate_on_goal);
+        // An AV that stops (u = −1) holds everyone up; one holding its speed (u = 0) after this short warm-up,
+        // before a wave has formed, keeps the flow near v_eq: both outcomes occur, so success is not constant.
+        for (u, want) in [(-1.0f32, false), (0.0, true)] {
+            let mut b = BatchEnv::new(t.clone(), 1, 4, 0, 1).unwrap();
+            b.reset(0, true);
+            let (mut means, mut ret) = (Vec::new(), 0.0);
+            for _ in 0..200 {
+                b.step(&[u]);
+                assert!(!b.terminated(0));
+                let n = t.spec().state_dim;
+                let m = f64::from(b.state(0)[n - 2]);
+                means.push(m);
+                ret += 0.1 * m * m;
+            }
+            let m = b.episode_metrics(0).unwrap();
+            let tail = means[100..].iter().sum::<f64>() / 100.0;
+            let v_eq = f64::from(b.goal(0)[0]);
+            // Success is the mean speed of the last 100 steps against 0.9 v_eq; the return sums the reward.
+            assert_eq!(m.success, tail >= 0.9 * v_eq, "{m:?}, tail {tail}, v_eq {v_eq}");
+            assert_eq!(m.success, want, "u = {u}: tail mean {tail} vs v_eq {v_eq}");
+            assert!((m.ret - ret).abs() < 1e-3 * ret.max(1.0), "{} vs {ret}", m.ret);
+        }
+    }
+
+    #[test]
+    fn an_av_that_follows_the_equilibrium_speed_everywhere_succeeds() {
+        // No noise and no perturbation: uniform flow from the start accelerates to v_eq; the AV keeps pace.
+        let mut p = short();
+        p.ring.noise = 0.0;
+        p.ring.init_perturbation = 0.0;
+        p.ring.warmup = 1500;
+        let t = RingTask::new(p).unwrap();
+        let mut e = t.new_env();
+        let (mut s, mut g) = (vec![0.0; t.spec().state_dim], vec![0.0; 2]);
+        e.reset(&mut make_rng(2, 0, 0), true, &mut s, &mut g);
+        for _ in 0..200 {
+            // Hold speed at v_eq: accelerate below it, brake above it.
+            let u = ((g[0] - s[0]) * 2.0).clamp(-1.0, 1.0);
+            e.step(&[u], &mut s);
+        }
+        let m = e.episode_metrics().unwrap();
+        assert!(m.success, "mean speed {} vs v_eq {}", s[s.len() - 2], g[0]);
+    }
+
+    #[test]
+    fn bad_task_parameters_are_rejected() {
+        let mut p = RingTaskParams::default();
+        p.ring.avs = 0;
+        assert!(RingTask::new(p).err().unwrap().to_string().contains("ring.avs"));
+        let p = RingTaskParams { success_window: 5000, ..Default::default() };
+        assert!(RingTask::new(p).err().unwrap().to_string().contains("success_window"));
+    }
+}
