@@ -95,6 +95,28 @@ enum Cmd {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Simulate one ring episode (after the warm-up) with a hand-designed AV controller or a trained policy;
+    /// write trajectory.csv, time-space.png and summary.json.
+    Simulate {
+        /// The road (only `ring` so far).
+        #[arg(long, default_value = "ring")]
+        env: String,
+        /// Steps to record (default: the horizon, 1000).
+        #[arg(long)]
+        steps: Option<usize>,
+        /// A trained run on the ring: its greedy policy drives the AV.
+        #[arg(long)]
+        policy: Option<PathBuf>,
+        /// `human` (all-human driving), `hold`, `follower-stopper[=U]`, or `all` (each into its own folder).
+        #[arg(long, default_value = "human")]
+        controller: String,
+        /// Seed of the episode (the first evaluation episode of a run with this seed).
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Measure training throughput and its breakdown, batched policy cost and replay memory.
     Bench {
         #[command(flatten)]
@@ -392,6 +414,50 @@ fn run() -> Result<()> {
         }
         Cmd::Bench { c, tasks, ns, json } => bench_cmd(c, tasks, ns, json),
         Cmd::Explore { c, out } => explore_cmd(c, out),
+        Cmd::Simulate { env, steps, policy, controller, seed, out } => {
+            use hacesak_runner::simulate::{Driver, simulate};
+            if env != "ring" {
+                bail!("--env: only `ring` can be simulated so far (got `{env}`)");
+            }
+            if steps == Some(0) {
+                bail!("--steps must be at least 1");
+            }
+            let mut runs: Vec<(Driver, PathBuf)> = Vec::new();
+            if let Some(p) = policy {
+                runs.push((Driver::Policy(p), out.clone()));
+            } else if controller == "all" {
+                for c in ["human", "hold", "follower-stopper"] {
+                    let d = hacesak_traffic::control::Controller::parse(c).expect("a known controller");
+                    runs.push((Driver::Controller(d), out.join(c)));
+                }
+            } else {
+                let d = hacesak_traffic::control::Controller::parse(&controller).with_context(|| {
+                    format!("--controller: unknown `{controller}` (human, hold, follower-stopper[=U], all)")
+                })?;
+                runs.push((Driver::Controller(d), out.clone()));
+            }
+            println!(
+                "{:<40} {:>7} {:>6} {:>6} {:>11} {:>9} {:>8} {:>9}",
+                "driver", "L", "v_eq", "steps", "mean speed", "last 100", "spread", "success"
+            );
+            for (d, dir) in runs {
+                let s = simulate(&d, seed, steps, &dir)?;
+                println!(
+                    "{:<40} {:>7.0} {:>6.2} {:>6} {:>11.3} {:>9.3} {:>8.3} {:>9}{}",
+                    s.driver,
+                    s.length,
+                    s.v_eq,
+                    s.steps,
+                    s.mean_speed,
+                    s.mean_speed_last_100,
+                    s.speed_spread,
+                    s.success,
+                    if s.collision { "  (collision)" } else { "" }
+                );
+                println!("{:<40} -> {}", "", dir.display());
+            }
+            Ok(())
+        }
         Cmd::PlotEpisode { run_dir, out, seed } => {
             let trace = hacesak_runner::episode_plot::record(&run_dir, seed)?;
             let out = out.unwrap_or_else(|| run_dir.join("episode.png"));

@@ -270,3 +270,24 @@ fn explore_writes_a_heat_map_and_coverage() {
     let o = bin().args(["explore", "--env", "pendulum", "--out"]).arg(tmp("p.png")).output().unwrap();
     assert_clean_error(&o, "point-four-rooms");
 }
+
+#[test]
+fn simulate_writes_a_trajectory_and_a_time_space_diagram() {
+    let out = tmp("sim");
+    let o = bin()
+        .args(["simulate", "--controller", "all", "--steps", "50", "--seed", "2", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(text.contains("Human") && text.contains("FollowerStopper"), "{text}");
+    let csv = std::fs::read_to_string(out.join("human/trajectory.csv")).unwrap();
+    assert_eq!(csv.lines().next(), Some("t,vehicle,position,speed,accel,is_av"));
+    assert_eq!(csv.lines().count(), 1 + 50 * 22, "one row per vehicle and step");
+    assert_eq!(csv.lines().filter(|l| l.ends_with(",1")).count(), 50, "one AV");
+    assert_eq!(&std::fs::read(out.join("follower-stopper/time-space.png")).unwrap()[1..4], b"PNG");
+    let o = bin().args(["simulate", "--controller", "nope", "--out"]).arg(&out).output().unwrap();
+    assert_clean_error(&o, "unknown `nope`");
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -148,6 +148,10 @@ pub trait Env: Send {
     fn terminated(&self) -> bool {
         false
     }
+    /// The concrete environment, for tools that read more than the state (a traffic trajectory, say).
+    fn as_any(&self) -> Option<&dyn std::any::Any> {
+        None
+    }
     /// The task's own measures of the episode so far, where they differ from HAC's goal test and −1 per step
     /// (read when an episode ends).
     fn episode_metrics(&self) -> Option<TaskMetrics> {
@@ -265,6 +269,11 @@ impl BatchEnv {
                 }
             }
         }
+    }
+
+    /// Instance `i`.
+    pub fn env(&self, i: usize) -> &dyn Env {
+        self.envs[i].as_ref()
     }
 
     /// Whether instance `i`'s episode ended by the task's own rule ([`Env::terminated`]).

@@ -74,25 +74,25 @@ pub fn record(dir: &Path, seed: Option<u64>) -> Result<EpisodeTrace, RunError> {
 }
 
 /// A plain RGB raster.
-struct Canvas {
+pub(crate) struct Canvas {
     w: usize,
     h: usize,
     rgb: Vec<u8>,
 }
 
 impl Canvas {
-    fn new(w: usize, h: usize) -> Self {
+    pub(crate) fn new(w: usize, h: usize) -> Self {
         Self { w, h, rgb: vec![255; w * h * 3] }
     }
 
-    fn put(&mut self, x: isize, y: isize, c: [u8; 3]) {
+    pub(crate) fn put(&mut self, x: isize, y: isize, c: [u8; 3]) {
         if x >= 0 && y >= 0 && (x as usize) < self.w && (y as usize) < self.h {
             let o = (y as usize * self.w + x as usize) * 3;
             self.rgb[o..o + 3].copy_from_slice(&c);
         }
     }
 
-    fn rect(&mut self, x0: f32, y0: f32, x1: f32, y1: f32, c: [u8; 3]) {
+    pub(crate) fn rect(&mut self, x0: f32, y0: f32, x1: f32, y1: f32, c: [u8; 3]) {
         let (xa, xb) = (x0.min(x1).round() as isize, x0.max(x1).round() as isize);
         let (ya, yb) = (y0.min(y1).round() as isize, y0.max(y1).round() as isize);
         for y in ya..=yb {
@@ -132,7 +132,7 @@ impl Canvas {
         }
     }
 
-    fn png(&self, path: &Path) -> Result<(), RunError> {
+    pub(crate) fn png(&self, path: &Path) -> Result<(), RunError> {
         let mut bytes = Vec::new();
         {
             let mut enc = png::Encoder::new(&mut bytes, self.w as u32, self.h as u32);

@@ -8,6 +8,7 @@ pub mod episode_plot;
 pub mod explore_map;
 pub mod plot;
 pub mod run;
+pub mod simulate;
 pub mod variants;
 
 pub use config::{Overrides, RunConfig};

@@ -5,10 +5,12 @@
 //! - [`ring`]: the Ring Road: one lane, `N` vehicles of which some are automated (AVs), many rings advanced in
 //!   one call in structure-of-arrays layout, in parallel across cores.
 //!
+//! - [`control`]: hand-designed AV controllers (FollowerStopper, hold, human) for comparison.
 //! - [`task`]: the ring as a goal-conditioned task for HAC (`ring`).
 //!
 //! Work in progress (issue 5): the Highway, `hacesak simulate`, the baselines and the HAC results come next.
 
+pub mod control;
 pub mod idm;
 pub mod ring;
 pub mod task;

@@ -377,8 +377,17 @@ impl Rings {
 
     /// Advances every ring whose episode is not done by one step; `actions` holds `n_av` values per ring.
     pub fn step(&mut self, actions: &[f64]) {
+        assert_eq!(actions.len(), self.len() * self.p.avs, "one action per AV per ring");
+        self.advance(Some(actions));
+    }
+
+    /// Advances every ring by one step with the AVs driving as humans (all-human driving).
+    pub fn step_as_humans(&mut self) {
+        self.advance(None);
+    }
+
+    fn advance(&mut self, actions: Option<&[f64]>) {
         let (n, na) = (self.n, self.p.avs);
-        assert_eq!(actions.len(), self.len() * na, "one action per AV per ring");
         let was_done: Vec<bool> = self.info.iter().map(|i| i.done).collect();
         let (p, av) = (&self.p, &self.av);
         let advance = |x: &mut [f64],
@@ -388,11 +397,11 @@ impl Rings {
                        info: &mut StepInfo,
                        steps: &mut usize,
                        l: f64,
-                       act: &[f64]| {
+                       act: Option<&[f64]>| {
             if info.done {
                 return;
             }
-            let mut s = ring_step(p, av, l, x, v, a, rng, Some(act));
+            let mut s = ring_step(p, av, l, x, v, a, rng, act);
             *steps += 1;
             if s.collision {
                 s.reward = 0.0;
@@ -400,7 +409,7 @@ impl Rings {
             s.done = s.collision || *steps >= p.horizon;
             *info = s;
         };
-        let acts = |r: usize| &actions[r * na..(r + 1) * na];
+        let acts = |r: usize| actions.map(|a| &a[r * na..(r + 1) * na]);
         match &self.pool {
             Some(pool) => pool.install(|| {
                 self.x

@@ -168,6 +168,26 @@ impl RingEnv {
         &self.rings
     }
 
+    /// The equilibrium speed of the current ring.
+    pub fn v_eq(&self) -> f64 {
+        self.v_eq
+    }
+
+    /// One step with AV actions `u` (`None`: the AVs drive as humans), writing the state.
+    pub fn step_with(&mut self, actions: Option<&[f64]>, state: &mut [f32]) {
+        match actions {
+            Some(a) => self.rings.step(a),
+            None => self.rings.step_as_humans(),
+        }
+        let info = self.rings.info(0);
+        self.ret += info.reward;
+        if self.window.len() == self.p.success_window {
+            self.window.pop_front();
+        }
+        self.window.push_back(mean_std(self.rings.speeds(0)).0);
+        self.write_state(state);
+    }
+
     fn write_state(&self, state: &mut [f32]) {
         let obs = self.rings.observation(0);
         for (s, o) in state.iter_mut().zip(obs) {
@@ -204,18 +224,17 @@ impl Env for RingEnv {
         for (a, u) in self.actions.iter_mut().zip(action) {
             *a = f64::from(*u);
         }
-        self.rings.step(&self.actions);
-        let info = self.rings.info(0);
-        self.ret += info.reward;
-        if self.window.len() == self.p.success_window {
-            self.window.pop_front();
-        }
-        self.window.push_back(mean_std(self.rings.speeds(0)).0);
-        self.write_state(state);
+        let actions = std::mem::take(&mut self.actions);
+        self.step_with(Some(&actions), state);
+        self.actions = actions;
     }
 
     fn terminated(&self) -> bool {
         self.rings.info(0).collision
+    }
+
+    fn as_any(&self) -> Option<&dyn std::any::Any> {
+        Some(self)
     }
 
     fn episode_metrics(&self) -> Option<TaskMetrics> {
