@@ -237,7 +237,31 @@ fn bench_cmd(c: ConfigArgs, tasks: Vec<String>, ns: Vec<usize>, json: Option<Pat
         bail!("--n: the number of environments must be at least 1");
     }
     let mut all = serde_json::Map::new();
-    for task in &tasks {
+    let threads = c.threads.unwrap_or(1).max(1);
+    if tasks.iter().any(|t| t == "ring") {
+        // The ring's simulation alone, against SUMO + TraCI where SUMO is installed.
+        let steps = 2000;
+        let one = hacesak_traffic::ring::bench_steps_per_s(1, 1, steps)?;
+        let many1 = hacesak_traffic::ring::bench_steps_per_s(1024, 1, 200)?;
+        let many = hacesak_traffic::ring::bench_steps_per_s(1024, threads, 200)?;
+        println!("== ring simulation (22 vehicles, all-human, noise on)");
+        println!("native, 1 ring, 1 core: {one:.0} ring-steps/s");
+        println!("native, 1024 rings, 1 core: {many1:.0} ring-steps/s; on {threads} threads: {many:.0}");
+        let sumo = bench::sumo_ring_steps_per_s(1000);
+        match sumo {
+            Some(s) => println!(
+                "SUMO + TraCI, 1 ring: {s:.0} ring-steps/s; native / SUMO per core = {:.0}x (1 ring), {:.0}x (1024 rings)",
+                one / s,
+                many1 / s
+            ),
+            None => println!("SUMO + TraCI: not measured (SUMO or python3 missing; scripts/setup-sumo.sh installs it)"),
+        }
+        all.insert(
+            "ring/simulation".into(),
+            serde_json::json!({ "native_1": one, "native_1024_1core": many1, "native_1024": many, "threads": threads, "sumo_traci": sumo }),
+        );
+    }
+    for task in tasks.iter().filter(|t| *t != "ring") {
         let mut o = overrides(&c)?;
         o.flags.retain(|(k, _)| k != "env" && k != "train.envs");
         o.flags.push(("env".into(), toml::Value::String(task.clone())));

@@ -145,3 +145,34 @@ pub fn replay_memory(cfg: &RunConfig) -> Result<Vec<(usize, usize, usize)>, RunE
         })
         .collect())
 }
+
+/// SUMO + TraCI ring-steps per second for the default ring (22 vehicles, each driven through `slowDown` as
+/// Flow does), by the same script the SUMO tests use; `None` when SUMO (`sumo` on the PATH) or python3 is
+/// missing. Only the stepping loop is timed (SUMO's start-up excluded).
+pub fn sumo_ring_steps_per_s(steps: usize) -> Option<f64> {
+    const SCRIPT: &str = include_str!("../../traffic/tests/sumo_ring.py");
+    let have =
+        |c: &str| std::process::Command::new(c).arg("--version").output().map(|o| o.status.success()).unwrap_or(false);
+    if !have("sumo") || !have("python3") {
+        return None;
+    }
+    let dir = std::env::temp_dir().join(format!("hacesak-bench-sumo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).ok()?;
+    let script = dir.join("sumo_ring.py");
+    std::fs::write(&script, SCRIPT).ok()?;
+    let home = std::env::var("SUMO_HOME").unwrap_or_else(|_| "/usr/share/sumo".into());
+    let out = std::process::Command::new("python3")
+        .env("SUMO_HOME", home)
+        .arg(&script)
+        .arg(&dir)
+        .args(["230", "22", "0.2", &steps.to_string(), "0.2", "0"])
+        .output()
+        .ok()?;
+    let meta = std::fs::read_to_string(dir.join("meta.txt")).ok();
+    let _ = std::fs::remove_dir_all(&dir);
+    if !out.status.success() {
+        return None;
+    }
+    let elapsed: f64 = meta?.lines().last()?.trim().parse().ok()?;
+    Some(steps as f64 / elapsed.max(1e-12))
+}

@@ -6,6 +6,8 @@ usage: sumo_ring.py OUT_DIR LENGTH VEHICLES DT STEPS NOISE SEED
   builds a ring of 4 edges of LENGTH/4 (as Flow's RingNetwork), places VEHICLES cars of 5 m at uniform spacing
   along the real circumference (SUMO adds short junction lanes), all at speed 0, and runs STEPS steps.
   NOISE > 0 adds sqrt(DT) * N(0, NOISE) to each human's acceleration (numpy's generator seeded with SEED).
+(The stepping loop's wall-clock time, TraCI calls included, is the last line of meta.txt: `hacesak bench`
+uses it.)
 writes OUT_DIR/sumo.f64: per step (the initial state first) the distance each car has driven, then its speed
   (little-endian float64, STEPS + 1 rows of 2 * VEHICLES); OUT_DIR/meta.txt: circumference, initial ring
   positions, vehicle-steps on junction lanes."""
@@ -88,6 +90,8 @@ def snapshot():
 
 rows.append(snapshot())
 on_junction = 0
+import time  # noqa: E402
+t0 = time.perf_counter()
 for _ in range(steps):
     cmds = []
     for vid in ids:
@@ -106,6 +110,7 @@ for _ in range(steps):
         traci.vehicle.slowDown(vid, target, 1e-3)
     traci.simulationStep()
     rows.append(snapshot())
+elapsed = time.perf_counter() - t0
 collisions = traci.simulation.getCollidingVehiclesNumber()
 traci.close()
 with open(f"{out}/sumo.f64", "wb") as f:
@@ -114,4 +119,4 @@ with open(f"{out}/sumo.f64", "wb") as f:
 with open(f"{out}/meta.txt", "w") as f:
     f.write(f"{circumference!r}\n")
     f.write(" ".join(repr(p) for p in ring_pos) + "\n")
-    f.write(f"{on_junction}\n{collisions}\n")
+    f.write(f"{on_junction}\n{collisions}\n{elapsed!r}\n")
