@@ -587,6 +587,21 @@ fn ring_step(
     StepInfo { reward: reward(p.reward, v) + penalty, done: collision, collision }
 }
 
+/// Ring-steps per second: `rings` default rings (all-human, noise on) advanced `steps` times on `threads`
+/// threads, after their warm-up (not timed).
+pub fn bench_steps_per_s(rings: usize, threads: usize, steps: usize) -> Result<f64, ParamError> {
+    let p = RingParams { warmup: 100, horizon: steps.max(1), ..RingParams::default() };
+    let mut r = Rings::new(p, rings, 0, 0, threads)?;
+    for i in 0..rings {
+        r.reset(i);
+    }
+    let t = std::time::Instant::now();
+    for _ in 0..steps {
+        r.step_as_humans();
+    }
+    Ok((rings * steps) as f64 / t.elapsed().as_secs_f64().max(1e-12))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -723,19 +738,4 @@ mod tests {
         r.step(&[1.0]);
         assert_eq!(r.positions(0), &before[..], "a finished episode does not move");
     }
-}
-
-/// Ring-steps per second: `rings` default rings (all-human, noise on) advanced `steps` times on `threads`
-/// threads, after their warm-up (not timed).
-pub fn bench_steps_per_s(rings: usize, threads: usize, steps: usize) -> Result<f64, ParamError> {
-    let p = RingParams { warmup: 100, horizon: steps.max(1), ..RingParams::default() };
-    let mut r = Rings::new(p, rings, 0, 0, threads)?;
-    for i in 0..rings {
-        r.reset(i);
-    }
-    let t = std::time::Instant::now();
-    for _ in 0..steps {
-        r.step_as_humans();
-    }
-    Ok((rings * steps) as f64 / t.elapsed().as_secs_f64().max(1e-12))
 }
