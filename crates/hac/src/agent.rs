@@ -181,6 +181,7 @@ impl Agent {
                         scale: l.space.noise_std.clone(),
                         hidden: sc.hidden.clone(),
                         lr: sc.lr,
+                        clark_on: sc.clark_on,
                     };
                     SurpriseLevel {
                         nets: Surprise::new(spec, &mut init),

@@ -86,11 +86,21 @@ pub struct SurpriseConfig {
     /// Every this many stored transitions, one goes to a held-out set instead of the replay buffer (Clark's
     /// held-out error is measured on it).
     pub held_out_every: usize,
+    /// `perturbed` (the specification: Clark trains on Lewis's perturbed actions) or `executed` (Clark trains
+    /// on the stored actions; a departure offered to study the joint game, see docs/results.md).
+    pub clark_on: crate::surprise::ClarkActions,
 }
 
 impl Default for SurpriseConfig {
     fn default() -> Self {
-        Self { hidden: vec![64, 64], lr: 1e-3, batch_size: 256, steps_per_update: 1, held_out_every: 20 }
+        Self {
+            hidden: vec![64, 64],
+            lr: 1e-3,
+            batch_size: 256,
+            steps_per_update: 1,
+            held_out_every: 20,
+            clark_on: crate::surprise::ClarkActions::Perturbed,
+        }
     }
 }
 

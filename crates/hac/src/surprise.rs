@@ -16,6 +16,7 @@ use burn::prelude::*;
 use burn::tensor::TensorData;
 
 use hacesak_env::Rng;
+use serde::{Deserialize, Serialize};
 
 use crate::nets::{Mlp, NetError, decode, encode_pair};
 use crate::replay::Batch;
@@ -37,6 +38,21 @@ pub struct SurpriseSpec {
     pub hidden: Vec<usize>,
     /// Adam learning rate.
     pub lr: f64,
+    /// Which actions Clark is trained on.
+    pub clark_on: ClarkActions,
+}
+
+/// The actions Clark's training step pairs with each state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ClarkActions {
+    /// Lewis's perturbed actions `A_e`, against the next state the stored action produced, as
+    /// `docs/hac-e-sak.md` §4 specifies (the default). Clark then learns to undo Lewis.
+    #[default]
+    Perturbed,
+    /// The stored (executed) actions: Clark is a plain forward model and Lewis seeks the perturbations that
+    /// model is most wrong about. A departure from the specification, offered to study the joint game.
+    Executed,
 }
 
 /// Means of the surprise explorer's training statistics since they were last taken.
@@ -165,8 +181,11 @@ impl Surprise {
         let (sd, ad, n) = (self.spec.state, self.spec.action, b.len);
         let dev = self.device.clone();
         let target = self.target(b, &dev);
-        // A_e held fixed (computed without gradients).
-        let a_e = self.perturbed(b);
+        // A_e held fixed (computed without gradients), or the executed actions.
+        let a_e = match self.spec.clark_on {
+            ClarkActions::Perturbed => self.perturbed(b),
+            ClarkActions::Executed => b.a.clone(),
+        };
         let x = rows(state_action(b, sd, ad, &a_e), n, sd + ad, &dev);
         let loss_c = (self.clark.forward(x) - target.clone()).powi_scalar(2).mean();
         let clark_loss: f32 = loss_c.clone().into_scalar();
@@ -264,6 +283,10 @@ mod tests {
     }
 
     fn explorer() -> Surprise {
+        explorer_with(ClarkActions::Perturbed)
+    }
+
+    fn explorer_with(clark_on: ClarkActions) -> Surprise {
         let spec = SurpriseSpec {
             state: 2,
             action: 2,
@@ -272,6 +295,7 @@ mod tests {
             scale: vec![0.3; 2],
             hidden: vec![64, 64],
             lr: 1e-3,
+            clark_on,
         };
         Surprise::new(spec, &mut make_rng(0, 0, 0))
     }
@@ -323,6 +347,29 @@ mod tests {
         x.propose(&state_action(&held, 2, 2, &held.a), held.len, &mut delta);
         let saturated = delta.iter().filter(|d| d.abs() > 0.99).count() as f32 / delta.len() as f32;
         eprintln!("joint game: share of Lewis's outputs saturated at ±1: {saturated:.3}");
+    }
+
+    /// The departure `clark_on = executed`: Clark learns the real dynamics from the executed actions, so it
+    /// cannot adapt to Lewis, and after the same joint training Lewis's perturbations raise Clark's held-out
+    /// error above random ones of the same norm.
+    #[test]
+    fn with_clark_on_executed_actions_lewis_stays_more_surprising_than_random() {
+        let train = dataset(4096, 1);
+        let held = dataset(2048, 2);
+        let mut x = explorer_with(ClarkActions::Executed);
+        let mut rng = make_rng(5, 0, 0);
+        for _ in 0..1500 {
+            let m = minibatch(&train, &mut rng, 256);
+            x.train_step(&m).unwrap();
+        }
+        let (e_lewis, e_rand) = surprise_vs_random(&x, &held, &mut rng);
+        let mut delta = Vec::new();
+        x.propose(&state_action(&held, 2, 2, &held.a), held.len, &mut delta);
+        let saturated = delta.iter().filter(|d| d.abs() > 0.99).count() as f32 / delta.len() as f32;
+        eprintln!(
+            "clark_on = executed: held-out error under Lewis {e_lewis:.5}, under random {e_rand:.5}; saturated {saturated:.3}"
+        );
+        assert!(e_lewis > e_rand, "Lewis {e_lewis} vs random {e_rand}");
     }
 
     /// Against a fixed, trained Clark, Lewis's gradient (through Clark) finds perturbations that raise Clark's

@@ -505,6 +505,19 @@ mod tests {
     }
 
     #[test]
+    fn clark_on_is_a_named_choice() {
+        use hacesak_hac::surprise::ClarkActions;
+        let c = RunConfig::resolve(&sets(&["variant=hac-e-sak", "hac.surprise.clark_on=executed"])).unwrap();
+        assert_eq!(c.hac.surprise.clark_on, ClarkActions::Executed);
+        assert_eq!(
+            RunConfig::resolve(&sets(&["variant=hac-e-sak"])).unwrap().hac.surprise.clark_on,
+            ClarkActions::Perturbed
+        );
+        let e = RunConfig::resolve(&sets(&["hac.surprise.clark_on=sideways"])).unwrap_err().to_string();
+        assert!(e.contains("sideways") || e.contains("clark_on"), "{e}");
+    }
+
+    #[test]
     fn mujoco_presets_follow_hac() {
         let c = RunConfig::resolve(&sets(&["env=ur5-reacher", "levels=3"])).unwrap();
         assert_eq!((c.hac.horizon, c.hac.subgoal_noise, c.train.episodes), (10, 0.03, 600));
