@@ -105,7 +105,15 @@ pub struct RingParams {
     /// the plain ballistic update; 200/201 reproduces SUMO's `slowDown(id, v*, 1e-3)`, through which Flow
     /// applies accelerations (`traffic-reference.md` §4.2b).
     pub command_gain: f64,
+    /// SUMO's safe-speed cap of speed mode 25, which Flow's ring sets for every vehicle: the new speed is at
+    /// most `max(0, v + dt · a_SUMO)`, with SUMO's own IDM ([`SUMO_IDM`]) on the same gap. It never binds in
+    /// all-human driving (`traffic-reference.md` §4.2b) but stops an AV from driving into its leader, as in
+    /// Flow; without it (false) nothing prevents collisions on the ring.
+    pub safe_speed_cap: bool,
 }
+
+/// The IDM SUMO applies in its safe-speed check: accel 2.6, decel 4.5, v0 30, T 1, s0 = minGap 0.5, δ 4.
+pub const SUMO_IDM: Idm = Idm { accel: 2.6, decel: 4.5, v0: 30.0, headway: 1.0, s0: 0.5, delta: 4.0 };
 
 impl Default for RingParams {
     /// The canonical ring of `traffic-reference.md` §6: a862042 with the report's warm-up and horizon.
@@ -132,6 +140,7 @@ impl Default for RingParams {
             frames: 5,
             frame_every: 1,
             command_gain: 1.0,
+            safe_speed_cap: true,
         }
     }
 }
@@ -265,6 +274,7 @@ pub struct Rings {
     n: usize,
     x: Vec<f64>,
     v: Vec<f64>,
+    /// Per ring: the accelerations of the last step (`N`), then scratch (`N`).
     a: Vec<f64>,
     length: Vec<f64>,
     steps: Vec<usize>,
@@ -301,7 +311,7 @@ impl Rings {
             n,
             x: vec![0.0; rings * n],
             v: vec![0.0; rings * n],
-            a: vec![0.0; rings * n],
+            a: vec![0.0; rings * 2 * n],
             length: vec![0.0; rings],
             steps: vec![0; rings],
             collisions: vec![0; rings],
@@ -363,7 +373,7 @@ impl Rings {
                 l,
                 &mut self.x[r * n..(r + 1) * n],
                 &mut self.v[r * n..(r + 1) * n],
-                &mut self.a[r * n..(r + 1) * n],
+                &mut self.a[r * 2 * n..(r + 1) * 2 * n],
                 &mut self.rngs[r],
                 None,
             );
@@ -415,7 +425,7 @@ impl Rings {
                 self.x
                     .par_chunks_mut(n)
                     .zip(self.v.par_chunks_mut(n))
-                    .zip(self.a.par_chunks_mut(n))
+                    .zip(self.a.par_chunks_mut(2 * n))
                     .zip(self.rngs.par_iter_mut())
                     .zip(self.info.par_iter_mut())
                     .zip(self.steps.par_iter_mut())
@@ -430,7 +440,7 @@ impl Rings {
                     advance(
                         &mut self.x[sl.clone()],
                         &mut self.v[sl.clone()],
-                        &mut self.a[sl],
+                        &mut self.a[2 * r * n..2 * (r + 1) * n],
                         &mut self.rngs[r],
                         &mut self.info[r],
                         &mut self.steps[r],
@@ -511,7 +521,7 @@ impl Rings {
 
     /// Accelerations (m/s²) applied in ring `r`'s last step.
     pub fn accels(&self, r: usize) -> &[f64] {
-        &self.a[r * self.n..(r + 1) * self.n]
+        &self.a[2 * r * self.n..(2 * r + 1) * self.n]
     }
 
     /// The circumference of ring `r`.
@@ -555,6 +565,8 @@ fn ring_step(
     actions: Option<&[f64]>,
 ) -> StepInfo {
     let n = x.len();
+    // `a` holds this step's accelerations, then scratch for the new speeds.
+    let (a, vnew) = a.split_at_mut(n);
     let sd = match p.noise_scaling {
         NoiseScaling::SqrtDt => p.noise * p.dt.sqrt(),
         NoiseScaling::PerStep => p.noise,
@@ -580,8 +592,21 @@ fn ring_step(
             a[i] = p.idm.accel(v[i], v[lead], gap(x, i, l, p.vehicle_length)) + noise;
         }
     }
+    // New speeds from the old state of every vehicle, then positions (ballistic).
     for i in 0..n {
-        (x[i], v[i]) = ballistic_with_gain(x[i], v[i], a[i], p.dt, p.command_gain);
+        let target = (v[i] + a[i] * p.dt).max(0.0);
+        let mut v2 = if p.command_gain == 1.0 { target } else { v[i] + p.command_gain * (target - v[i]) };
+        if p.safe_speed_cap {
+            let lead = (i + 1) % n;
+            let safe = v[i] + p.dt * SUMO_IDM.accel(v[i], v[lead], gap(x, i, l, p.vehicle_length));
+            v2 = v2.min(safe.max(0.0));
+        }
+        vnew[i] = v2;
+    }
+    for i in 0..n {
+        x[i] += p.dt * 0.5 * (v[i] + vnew[i]);
+        a[i] = (vnew[i] - v[i]) / p.dt;
+        v[i] = vnew[i];
     }
     let collision = (0..n).any(|i| gap(x, i, l, p.vehicle_length) < 0.0);
     StepInfo { reward: reward(p.reward, v) + penalty, done: collision, collision }
@@ -712,8 +737,8 @@ mod tests {
     }
 
     #[test]
-    fn an_av_driving_into_its_leader_is_a_counted_collision_and_ends_the_episode() {
-        // Two vehicles, the AV (index 1) pushed full throttle towards vehicle 0 with a huge max_accel.
+    fn the_safe_speed_cap_stops_an_av_driving_into_its_leader_and_without_it_the_crash_is_counted() {
+        // Two vehicles, the AV (index 1) at full throttle towards vehicle 0 with a huge max_accel.
         let p = RingParams {
             length_min: 40,
             length_max: 40,
@@ -725,7 +750,14 @@ mod tests {
             max_accel: 50.0,
             ..Default::default()
         };
-        let mut r = Rings::new(p, 1, 0, 0, 1).unwrap();
+        let mut safe = Rings::new(p.clone(), 1, 0, 0, 1).unwrap();
+        safe.reset(0);
+        for _ in 0..100 {
+            safe.step(&[1.0]);
+        }
+        assert!(!safe.info(0).collision && safe.collisions(0) == 0, "{:?}", safe.info(0));
+        assert!(gap(safe.positions(0), 1, 40.0, 5.0) > 0.0);
+        let mut r = Rings::new(RingParams { safe_speed_cap: false, ..p }, 1, 0, 0, 1).unwrap();
         r.reset(0);
         let mut steps = 0;
         while !r.info(0).done && steps < 100 {
