@@ -240,11 +240,12 @@ pub fn preset(env: &str, levels: usize) -> (HacConfig, TrainConfig) {
             t.checkpoint_every = 50;
         }
         "ring" => {
-            // h-baselines' 2-level default: a meta period of 10 steps (2 s).
+            // HAC's top level also has a horizon, so H^levels must cover the 1 000 steps (h-baselines' manager,
+            // with a meta period of 10, has none): 32 for 2 levels (6.4 s subgoals), 10 for 3.
             h.horizon = match levels {
                 1 => 1000,
-                2 => 10,
-                _ => 5,
+                2 => 32,
+                _ => 10,
             };
             h.atomic_noise = 0.1;
             h.subgoal_noise = 0.1;
