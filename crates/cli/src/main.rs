@@ -113,6 +113,10 @@ enum Cmd {
         /// Seed of the episode (the first evaluation episode of a run with this seed).
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// A ring parameter for the controllers, e.g. `--set env.ring.noise=0.3` (repeatable; a policy drives
+        /// on its own run's ring).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
@@ -438,7 +442,7 @@ fn run() -> Result<()> {
         }
         Cmd::Bench { c, tasks, ns, json } => bench_cmd(c, tasks, ns, json),
         Cmd::Explore { c, out } => explore_cmd(c, out),
-        Cmd::Simulate { env, steps, policy, controller, seed, out } => {
+        Cmd::Simulate { env, steps, policy, controller, seed, sets, out } => {
             use hacesak_runner::simulate::{Driver, simulate};
             if env != "ring" {
                 bail!("--env: only `ring` can be simulated so far (got `{env}`)");
@@ -446,6 +450,15 @@ fn run() -> Result<()> {
             if steps == Some(0) {
                 bail!("--steps must be at least 1");
             }
+            if let Some(bad) = sets.iter().find(|s| !s.starts_with("env.ring.")) {
+                bail!("--set {bad}: simulate takes only ring parameters (env.ring.KEY=VALUE)");
+            }
+            let o = Overrides {
+                flags: vec![("env".into(), toml::Value::String("ring".into()))],
+                sets: sets.clone(),
+                ..Default::default()
+            };
+            let ring = RunConfig::resolve(&o)?.env.ring.unwrap_or_default();
             let mut runs: Vec<(Driver, PathBuf)> = Vec::new();
             if let Some(p) = policy {
                 runs.push((Driver::Policy(p), out.clone()));
@@ -465,7 +478,7 @@ fn run() -> Result<()> {
                 "driver", "L", "v_eq", "steps", "mean speed", "last 100", "spread", "success"
             );
             for (d, dir) in runs {
-                let s = simulate(&d, seed, steps, &dir)?;
+                let s = simulate(&d, &ring, seed, steps, &dir)?;
                 println!(
                     "{:<40} {:>7.0} {:>6.2} {:>6} {:>11.3} {:>9.3} {:>8.3} {:>9}{}",
                     s.driver,

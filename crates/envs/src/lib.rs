@@ -39,7 +39,7 @@ pub fn is_mujoco(name: &str) -> bool {
 
 /// Makes a task by its registry name, on its own model.
 pub fn make(name: &str) -> Result<Arc<dyn Task>, EnvError> {
-    make_with(name, None)
+    make_with(name, None, None)
 }
 
 fn mujoco<R: Robot>(robot: R, model: Option<&Path>) -> Result<Arc<dyn Task>, EnvError> {
@@ -81,8 +81,19 @@ pub fn physics_bench(
     }
 }
 
-/// Makes a task by its registry name; a MuJoCo task loads `model` (an MJCF file) instead of its own.
-pub fn make_with(name: &str, model: Option<&Path>) -> Result<Arc<dyn Task>, EnvError> {
+/// Makes a task by its registry name; a MuJoCo task loads `model` (an MJCF file) instead of its own; the ring
+/// takes its parameters from `ring` (defaults otherwise).
+pub fn make_with(
+    name: &str,
+    model: Option<&Path>,
+    ring: Option<&hacesak_traffic::task::RingTaskParams>,
+) -> Result<Arc<dyn Task>, EnvError> {
+    if ring.is_some() && name != hacesak_traffic::task::NAME {
+        return Err(EnvError::InvalidParam {
+            key: "env.ring".into(),
+            msg: format!("ring parameters given for task `{name}`"),
+        });
+    }
     if model.is_some() && !is_mujoco(name) {
         return Err(EnvError::InvalidParam {
             key: "env.model".into(),
@@ -95,9 +106,9 @@ pub fn make_with(name: &str, model: Option<&Path>) -> Result<Arc<dyn Task>, EnvE
         ur5::NAME => mujoco(ur5::Ur5Reacher, model),
         ant::REACHER => mujoco(ant::Ant::reacher(), model),
         ant::FOUR_ROOMS => mujoco(ant::Ant::four_rooms(), model),
-        hacesak_traffic::task::NAME => hacesak_traffic::task::RingTask::new(Default::default())
+        hacesak_traffic::task::NAME => hacesak_traffic::task::RingTask::new(ring.cloned().unwrap_or_default())
             .map(|t| Arc::new(t) as Arc<dyn Task>)
-            .map_err(|e| EnvError::InvalidParam { key: e.key, msg: e.msg }),
+            .map_err(|e| EnvError::InvalidParam { key: format!("env.{}", e.key), msg: e.msg }),
         other => Err(EnvError::InvalidParam {
             key: "env".into(),
             msg: format!(
@@ -123,9 +134,9 @@ mod tests {
 
     #[test]
     fn a_model_file_is_only_for_mujoco_tasks_and_must_exist() {
-        let e = make_with("pendulum", Some(Path::new("x.xml"))).err().unwrap().to_string();
+        let e = make_with("pendulum", Some(Path::new("x.xml")), None).err().unwrap().to_string();
         assert!(e.contains("env.model") && e.contains("natively"), "{e}");
-        let e = make_with("ant-four-rooms", Some(Path::new("/no/such.xml"))).err().unwrap().to_string();
+        let e = make_with("ant-four-rooms", Some(Path::new("/no/such.xml")), None).err().unwrap().to_string();
         assert!(e.contains("env.model") && e.contains("/no/such.xml") && e.contains("no such file"), "{e}");
     }
 

@@ -13,6 +13,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use toml::{Table, Value};
 
 use hacesak_env::{EnvError, Task};
+use hacesak_traffic::task::RingTaskParams;
 
 use hacesak_hac::HacConfig;
 
@@ -82,17 +83,19 @@ pub struct EnvSel {
     pub name: String,
     /// An MJCF file to load instead of the task's own model.
     pub model: Option<String>,
+    /// The ring's parameters (`env.ring.*`; only for `ring`).
+    pub ring: Option<RingTaskParams>,
 }
 
 impl EnvSel {
     /// The task, by name.
     pub fn named(name: &str) -> Self {
-        Self { name: name.into(), model: None }
+        Self { name: name.into(), model: None, ring: None }
     }
 
     /// Builds the task (loading and checking the model file, if any).
     pub fn make(&self) -> Result<Arc<dyn Task>, EnvError> {
-        hacesak_envs::make_with(&self.name, self.model.as_deref().map(Path::new))
+        hacesak_envs::make_with(&self.name, self.model.as_deref().map(Path::new), self.ring.as_ref())
     }
 }
 
@@ -110,15 +113,19 @@ impl PartialEq<&str> for EnvSel {
 
 impl Serialize for EnvSel {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        match &self.model {
-            None => s.serialize_str(&self.name),
-            Some(m) => {
-                let mut t = Table::new();
-                t.insert("name".into(), Value::String(self.name.clone()));
-                t.insert("model".into(), Value::String(m.clone()));
-                t.serialize(s)
-            }
+        if self.model.is_none() && self.ring.is_none() {
+            return s.serialize_str(&self.name);
         }
+        let mut t = Table::new();
+        t.insert("name".into(), Value::String(self.name.clone()));
+        if let Some(m) = &self.model {
+            t.insert("model".into(), Value::String(m.clone()));
+        }
+        if let Some(r) = &self.ring {
+            let v = Value::try_from(r).map_err(serde::ser::Error::custom)?;
+            t.insert("ring".into(), v);
+        }
+        t.serialize(s)
     }
 }
 
@@ -126,9 +133,9 @@ impl<'de> Deserialize<'de> for EnvSel {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         use serde::de::Error;
         match Value::deserialize(d)? {
-            Value::String(name) => Ok(Self { name, model: None }),
+            Value::String(name) => Ok(Self { name, model: None, ring: None }),
             Value::Table(t) => {
-                if let Some(k) = t.keys().find(|k| *k != "name" && *k != "model") {
+                if let Some(k) = t.keys().find(|k| !["name", "model", "ring"].contains(&k.as_str())) {
                     return Err(D::Error::custom(format!("unknown config key `env.{k}`")));
                 }
                 let text = |k: &str| match t.get(k) {
@@ -137,7 +144,15 @@ impl<'de> Deserialize<'de> for EnvSel {
                     Some(v) => Err(D::Error::custom(format!("`env.{k}` must be a string, got {v}"))),
                 };
                 let name = text("name")?.ok_or_else(|| D::Error::custom("`env` needs a `name`"))?;
-                Ok(Self { name, model: text("model")?.filter(|m| !m.is_empty()) })
+                let ring = match t.get("ring") {
+                    None => None,
+                    Some(v) => Some(
+                        v.clone()
+                            .try_into::<RingTaskParams>()
+                            .map_err(|e| D::Error::custom(format!("`env.ring`: {}", e.message())))?,
+                    ),
+                };
+                Ok(Self { name, model: text("model")?.filter(|m| !m.is_empty()), ring })
             }
             v => Err(D::Error::custom(format!("`env` must be a task name or a table, got {v}"))),
         }
@@ -411,8 +426,13 @@ impl RunConfig {
         let mut table = Table::try_from(&base).map_err(|e| invalid("", e.to_string()))?;
         // The schema of `env` as a table; an empty model means the task's own.
         let mut env_table = Table::new();
+        let is_ring = env == hacesak_traffic::task::NAME;
         env_table.insert("name".into(), Value::String(env));
         env_table.insert("model".into(), Value::String(String::new()));
+        if is_ring {
+            let ring = Value::try_from(RingTaskParams::default()).map_err(|e| invalid("env.ring", e.to_string()))?;
+            env_table.insert("ring".into(), ring);
+        }
         table.insert("env".into(), Value::Table(env_table));
         merge(&mut table, &user, "")?;
         let text = toml::to_string(&table).map_err(|e| invalid("", e.to_string()))?;
@@ -444,6 +464,12 @@ impl RunConfig {
             return Err(invalid("train.envs", format!("{} is more than 65536", t.envs)));
         }
         self.hac.validate("hac").map_err(|e| invalid(&e.key, e.msg))?;
+        if self.env.ring.is_some() || self.env.name == hacesak_traffic::task::NAME {
+            self.env.make().map_err(|e| match e {
+                EnvError::InvalidParam { key, msg } => invalid(&key, msg),
+                e => invalid("env.ring", e.to_string()),
+            })?;
+        }
         if self.env.model.is_some() {
             if !hacesak_envs::is_mujoco(&self.env.name) {
                 return Err(invalid("env.model", format!("task `{}` takes no model file", self.env.name)));
@@ -506,6 +532,24 @@ mod tests {
     }
 
     #[test]
+    fn ring_parameters_are_settings_under_env_ring() {
+        let c =
+            RunConfig::resolve(&sets(&["env=ring", "env.ring.noise=0.3", "env.ring.noise_scaling=per-step"])).unwrap();
+        let r = c.env.ring.clone().unwrap();
+        assert_eq!((r.ring.noise, r.ring.noise_scaling), (0.3, hacesak_traffic::ring::NoiseScaling::PerStep));
+        assert_eq!(RunConfig::from_toml("x", &c.to_toml()).unwrap(), c);
+        assert_eq!(c.env.make().unwrap().spec().max_actions, 1000);
+        let e = RunConfig::resolve(&sets(&["env=ring", "env.ring.nois=1"])).unwrap_err().to_string();
+        assert!(e.contains("`env.ring.nois`"), "{e}");
+        let e = RunConfig::resolve(&sets(&["env=ring", "env.ring.length_min=-4"])).unwrap_err().to_string();
+        assert!(e.contains("env.ring.length_min"), "{e}");
+        let e = RunConfig::resolve(&sets(&["env=ring", "env.ring.avs=30"])).unwrap_err().to_string();
+        assert!(e.contains("`env.ring.avs`"), "{e}");
+        let e = RunConfig::resolve(&sets(&["env=pendulum", "env.ring.noise=1"])).unwrap_err().to_string();
+        assert!(e.contains("env.ring"), "{e}");
+    }
+
+    #[test]
     fn clark_on_is_a_named_choice() {
         use hacesak_hac::surprise::ClarkActions;
         let c = RunConfig::resolve(&sets(&["variant=hac-e-sak", "hac.surprise.clark_on=executed"])).unwrap();
@@ -542,7 +586,10 @@ mod tests {
             ..Default::default()
         };
         let c = RunConfig::resolve(&flag).unwrap();
-        assert_eq!(c.env, EnvSel { name: "ant-four-rooms".into(), model: Some(path.display().to_string()) });
+        assert_eq!(
+            c.env,
+            EnvSel { name: "ant-four-rooms".into(), model: Some(path.display().to_string()), ring: None }
+        );
         assert_eq!(c.hac.horizon, 27, "the preset of the named task applies");
         let c2 = RunConfig::resolve(&sets(&[&model, "env=ant-four-rooms"])).unwrap();
         assert_eq!(c2.env, c.env);

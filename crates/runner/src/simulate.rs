@@ -160,9 +160,24 @@ fn with_policy(dir: &Path, seed: u64, steps: usize, rec: &mut Recorder, av: &[bo
     Ok(outcome(ring_of(&batch)?))
 }
 
-/// Runs one episode and writes `trajectory.csv`, `time-space.png` and `summary.json` into `out`.
-pub fn simulate(driver: &Driver, seed: u64, steps: Option<usize>, out: &Path) -> Result<SimSummary, RunError> {
-    let params = RingTaskParams::default();
+/// Runs one episode and writes `trajectory.csv`, `time-space.png` and `summary.json` into `out`. A controller
+/// drives on `params`; a policy on the ring of its own run.
+pub fn simulate(
+    driver: &Driver,
+    params: &RingTaskParams,
+    seed: u64,
+    steps: Option<usize>,
+    out: &Path,
+) -> Result<SimSummary, RunError> {
+    let params = match driver {
+        Driver::Controller(_) => params.clone(),
+        Driver::Policy(dir) => {
+            let text = std::fs::read_to_string(dir.join("config.toml"))
+                .map_err(|e| RunError::Folder(format!("{}: cannot read config.toml: {e}", dir.display())))?;
+            let cfg = crate::config::RunConfig::from_toml(&dir.display().to_string(), &text)?;
+            cfg.env.ring.unwrap_or_default()
+        }
+    };
     let task = RingTask::new(params.clone()).map_err(|e| RunError::Folder(e.to_string()))?;
     let av: Vec<bool> = (0..params.ring.vehicles).map(|i| params.ring.is_av(i)).collect();
     let steps = steps.unwrap_or(params.ring.horizon).min(params.ring.horizon).max(1);

@@ -57,9 +57,10 @@ pub enum RewardKind {
     TargetVelocity,
 }
 
-/// Parameters of a ring.
+/// Parameters of a ring. (Unknown keys are rejected by the run configuration, which checks every key against
+/// these defaults; the struct itself accepts extra keys so that [`crate::task::RingTaskParams`] can flatten it.)
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default)]
 pub struct RingParams {
     /// Smallest circumference (m), inclusive.
     pub length_min: u32,

@@ -27,11 +27,13 @@ pub const NAME: &str = "ring";
 pub const DESCRIPTION: &str =
     "Ring Road, native: 22 vehicles, 1 AV, reach uniform flow at v_eq (state 17, action 1, goal [mean speed, std])";
 
-/// The goal-conditioning of the ring.
+/// The ring and its goal-conditioning. In a run's configuration these are the keys under `env.ring` (the road's
+/// parameters and these task parameters side by side, e.g. `--set env.ring.noise=0.3`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(default)]
 pub struct RingTaskParams {
     /// The road.
+    #[serde(flatten)]
     pub ring: RingParams,
     /// End-goal thresholds on (mean speed, speed std), m/s.
     pub end_thresholds: [f32; 2],
