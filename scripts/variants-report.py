@@ -130,9 +130,12 @@ for env in sorted(runs):
 
 cov = {}
 if os.path.exists("runs/coverage.tsv"):
+    seen = {}
     for line in open("runs/coverage.tsv"):
         v, seed, c = line.split()
-        cov.setdefault(v, []).append(float(c))
+        seen[(v, seed)] = float(c)  # a repeated (variant, seed) is the same deterministic run
+    for (v, _), c in sorted(seen.items()):
+        cov.setdefault(v, []).append(c)
 if cov:
     print("\n### point-four-rooms: coverage of the first 50 training episodes (mean ± std over seeds)\n")
     print("| variant | seeds | coverage |")
