@@ -38,7 +38,15 @@ impl Idm {
         let h = gap.max(1e-3);
         let s_star =
             self.s0 + (v * self.headway + v * (v - v_lead) / (2.0 * (self.accel * self.decel).sqrt())).max(0.0);
-        self.accel * (1.0 - (v / self.v0).powf(self.delta) - (s_star / h).powi(2))
+        let r = v / self.v0;
+        // δ = 4 (every preset) as two multiplications: 10× cheaper than powf, equal to within rounding.
+        let rd = if self.delta == 4.0 {
+            let r2 = r * r;
+            r2 * r2
+        } else {
+            r.powf(self.delta)
+        };
+        self.accel * (1.0 - rd - (s_star / h).powi(2))
     }
 
     /// The equilibrium speed at which every gap equals `gap`: solves `gap = (s0 + v T) / √(1 − (v/v0)^δ)`.
