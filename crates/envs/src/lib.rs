@@ -141,11 +141,6 @@ mod tests {
     }
 
     #[test]
-    fn point_four_rooms_has_the_walls_of_ant_four_rooms() {
-        assert_eq!(point_four_rooms::WALLS, ant::FOUR_ROOMS_WALLS);
-    }
-
-    #[test]
     fn unknown_task_is_a_clear_error() {
         let e = make("nope").err().unwrap().to_string();
         assert!(e.contains("unknown task `nope`") && e.contains("pendulum"), "{e}");

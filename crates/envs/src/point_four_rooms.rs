@@ -34,15 +34,8 @@ pub const RADIUS: f32 = 0.2;
 pub const SPEED: f32 = 0.8;
 const SUBSTEPS: usize = 4;
 
-/// The inner wall boxes as `(x_min, x_max, y_min, y_max)`.
-pub const WALLS: [(f32, f32, f32, f32); 6] = [
-    (-0.5, 0.5, -3.5, 3.5),
-    (-3.5, 3.5, -0.5, 0.5),
-    (6.5, 8.0, -0.5, 0.5),
-    (-8.0, -6.5, -0.5, 0.5),
-    (-0.5, 0.5, 6.5, 8.0),
-    (-0.5, 0.5, -8.0, -6.5),
-];
+/// The inner wall boxes as `(x_min, x_max, y_min, y_max)`: those of Ant Four Rooms.
+pub const WALLS: [(f32, f32, f32, f32); 6] = hacesak_mujoco::ant::FOUR_ROOMS_WALLS;
 
 /// Whether a disc of radius [`RADIUS`] at `(x, y)` overlaps a wall or leaves the interior.
 pub fn blocked(x: f32, y: f32) -> bool {

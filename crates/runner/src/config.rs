@@ -337,6 +337,15 @@ fn insert_path(t: &mut Table, path: &[String], v: Value) {
     }
 }
 
+/// `env = "NAME"` in its table form, `{ name = "NAME" }` (other values are left for validation).
+fn name_to_table(env: &mut Value) {
+    if let Value::String(name) = env {
+        let mut table = Table::new();
+        table.insert("name".into(), Value::String(std::mem::take(name)));
+        *env = Value::Table(table);
+    }
+}
+
 /// Like [`insert_path`], but `env` may be a name or a table: a name given where a table is being filled
 /// becomes its `name`, and setting `env` to a name keeps a `model` already given.
 fn insert_setting(t: &mut Table, path: &[String], v: Value) {
@@ -344,11 +353,7 @@ fn insert_setting(t: &mut Table, path: &[String], v: Value) {
         return insert_path(t, path, v);
     }
     let env = t.entry("env".to_string()).or_insert_with(|| Value::Table(Table::new()));
-    if let Value::String(name) = env {
-        let mut table = Table::new();
-        table.insert("name".into(), Value::String(name.clone()));
-        *env = Value::Table(table);
-    }
+    name_to_table(env);
     match (env, path.len(), v) {
         (Value::Table(e), 1, Value::String(name)) => {
             e.insert("name".into(), Value::String(name));
@@ -378,10 +383,8 @@ impl RunConfig {
             user =
                 text.parse::<Table>().map_err(|e| ConfigError::Parse { origin: origin.clone(), msg: e.to_string() })?;
         }
-        if let Some(Value::String(name)) = user.get("env") {
-            let mut table = Table::new();
-            table.insert("name".into(), Value::String(name.clone()));
-            user.insert("env".into(), Value::Table(table));
+        if let Some(env) = user.get_mut("env") {
+            name_to_table(env);
         }
         for (k, v) in &o.flags {
             insert_setting(&mut user, &k.split('.').map(str::to_string).collect::<Vec<_>>(), v.clone());

@@ -285,6 +285,10 @@ pub struct Rings {
     hist: Vec<f64>,
     info: Vec<StepInfo>,
     av: Vec<bool>,
+    /// The AVs' indices ([`RingParams::av_indices`]), kept for the per-step observation.
+    av_idx: Vec<usize>,
+    /// Scratch: which rings had finished before a step.
+    was_done: Vec<bool>,
     pool: Option<rayon::ThreadPool>,
 }
 
@@ -320,6 +324,8 @@ impl Rings {
             hist: vec![0.0; rings * p.avs * p.obs_per_av()],
             info: vec![StepInfo::default(); rings],
             av,
+            av_idx: p.av_indices(),
+            was_done: vec![false; rings],
             pool,
             p,
         })
@@ -399,7 +405,9 @@ impl Rings {
 
     fn advance(&mut self, actions: Option<&[f64]>) {
         let (n, na) = (self.n, self.p.avs);
-        let was_done: Vec<bool> = self.info.iter().map(|i| i.done).collect();
+        for (w, i) in self.was_done.iter_mut().zip(&self.info) {
+            *w = i.done;
+        }
         let (p, av) = (&self.p, &self.av);
         let advance = |x: &mut [f64],
                        v: &mut [f64],
@@ -451,8 +459,8 @@ impl Rings {
                 }
             }
         }
-        for (r, was) in was_done.into_iter().enumerate() {
-            if was {
+        for r in 0..self.length.len() {
+            if self.was_done[r] {
                 continue;
             }
             if self.info[r].collision {
@@ -469,7 +477,7 @@ impl Rings {
         let per = p.obs_per_av();
         let h = &mut self.hist[r * p.avs * per..(r + 1) * p.avs * per];
         let (x, v, l) = (&self.x[r * n..(r + 1) * n], &self.v[r * n..(r + 1) * n], self.length[r]);
-        for (k, i) in p.av_indices().into_iter().enumerate() {
+        for (k, &i) in self.av_idx.iter().enumerate() {
             let f = &mut h[k * per..(k + 1) * per];
             f.copy_within(0..per - 3, 3);
             let lead = (i + 1) % n;
