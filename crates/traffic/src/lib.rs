@@ -11,6 +11,7 @@
 //! Work in progress (issue 5): the Highway, `hacesak simulate`, the baselines and the HAC results come next.
 
 pub mod control;
+pub mod highway;
 pub mod idm;
 pub mod ring;
 pub mod task;

@@ -128,3 +128,81 @@ fn noisy_ring_statistics_match_sumo() {
     assert!((mn - ms).abs() <= 0.1 * ms, "mean speed {mn} vs SUMO {ms}");
     assert!((sn - ss).abs() <= 0.1 * ss, "speed spread {sn} vs SUMO {ss}");
 }
+
+/// Per step of a highway run: (mean speed, speed std) in the control range.
+fn sumo_highway(noise: f64, seed: u64, steps: usize) -> Vec<(f64, f64)> {
+    let ok = Command::new("bash").arg(root().join("scripts/setup-sumo.sh")).status().map(|s| s.success());
+    assert!(ok.unwrap_or(false), "scripts/setup-sumo.sh failed: the SUMO comparison needs Debian's sumo package");
+    let dir = std::env::temp_dir().join(format!("hacesak-sumo-hw-{}-{noise}-{seed}", std::process::id()));
+    let out = Command::new("python3")
+        .env("SUMO_HOME", "/usr/share/sumo")
+        .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/sumo_highway.py"))
+        .arg(&dir)
+        .args(["2215".into(), "6".into(), steps.to_string(), noise.to_string(), seed.to_string()])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "SUMO reference failed: {}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(dir.join("stats.csv")).unwrap();
+    let collisions: u64 = std::fs::read_to_string(dir.join("meta.txt")).unwrap().trim().parse().unwrap();
+    assert_eq!(collisions, 0, "collisions in SUMO");
+    let _ = std::fs::remove_dir_all(&dir);
+    text.lines()
+        .map(|l| {
+            let mut f = l.split(',').map(|x| x.parse::<f64>().unwrap());
+            (f.next().unwrap(), f.next().unwrap())
+        })
+        .collect()
+}
+
+fn native_highway(noise: f64, seed: u64, steps: usize) -> Vec<(f64, f64)> {
+    use hacesak_traffic::highway::{HighwayParams, Highways};
+    // Every step recorded from the empty road (no warm-up), AVs driving as humans, as the SUMO script does.
+    let p = HighwayParams { noise, warmup: 0, horizon: steps, command_gain: 200.0 / 201.0, ..Default::default() };
+    let mut h = Highways::new(p, 1, seed, 0, 1).unwrap();
+    h.reset(0);
+    (0..steps)
+        .map(|_| {
+            h.step_as_humans();
+            let (m, sd, _) = h.control_stats(0);
+            (m, sd)
+        })
+        .collect()
+}
+
+/// Mean speed and spread in the control range averaged over the second half of the run (steps 1 000–2 000:
+/// the report's episode after its warm-up of 1 000, when the queue from the ghost edge fills the range).
+fn highway_stats(rows: &[(f64, f64)]) -> (f64, f64) {
+    let tail = &rows[rows.len() / 2..];
+    let n = tail.len() as f64;
+    (tail.iter().map(|r| r.0).sum::<f64>() / n, tail.iter().map(|r| r.1).sum::<f64>() / n)
+}
+
+#[test]
+fn highway_statistics_match_sumo() {
+    // Without noise: one run each.
+    let (ms, ss) = highway_stats(&sumo_highway(0.0, 0, 2000));
+    let (mn, sn) = highway_stats(&native_highway(0.0, 0, 2000));
+    eprintln!(
+        "highway, no noise, steps 1000-2000: SUMO mean {ms:.3} spread {ss:.3}; native mean {mn:.3} spread {sn:.3}"
+    );
+    assert!(ms > 3.0 && ss > 1.0, "SUMO shows no congestion: mean {ms}, spread {ss}");
+    assert!((mn - ms).abs() <= 0.1 * ms, "mean speed {mn} vs SUMO {ms}");
+    assert!((sn - ss).abs() <= 0.1 * ss, "speed spread {sn} vs SUMO {ss}");
+    // With noise 0.3 (different random streams): averaged over 2 SUMO runs and 8 native runs.
+    let (mut ms, mut ss) = (0.0, 0.0);
+    for seed in 0..2 {
+        let (m, s) = highway_stats(&sumo_highway(0.3, seed, 2000));
+        eprintln!("SUMO seed {seed}: mean {m:.3} spread {s:.3}");
+        (ms, ss) = (ms + m / 2.0, ss + s / 2.0);
+    }
+    let (mut mn, mut sn) = (0.0, 0.0);
+    for seed in 0..8 {
+        let (m, s) = highway_stats(&native_highway(0.3, seed, 2000));
+        (mn, sn) = (mn + m / 8.0, sn + s / 8.0);
+    }
+    eprintln!(
+        "highway, noise 0.3, steps 1000-2000: SUMO mean {ms:.3} spread {ss:.3}; native mean {mn:.3} spread {sn:.3}"
+    );
+    assert!((mn - ms).abs() <= 0.1 * ms, "mean speed {mn} vs SUMO {ms}");
+    assert!((sn - ss).abs() <= 0.1 * ss, "speed spread {sn} vs SUMO {ss}");
+}
