@@ -8,8 +8,10 @@
 //! | `ant-reacher` | [`hacesak_mujoco::ant`] | HAC's Ant Reacher on MuJoCo 3.17 |
 //! | `ant-four-rooms` | [`hacesak_mujoco::ant`] | HAC's Ant Four Rooms on MuJoCo 3.17 |
 //! | `ring` | [`hacesak_traffic::task`] | the Ring Road, simulated natively |
+//! | `highway` | [`hacesak_traffic::highway_task`] | the Highway, simulated natively |
 //!
-//! The MuJoCo tasks take an optional model file ([`make_with`]); the native ones have none.
+//! The MuJoCo tasks take an optional model file ([`make_with`]); the native ones have none. The traffic tasks
+//! take their parameters ([`Traffic`]).
 
 use std::path::Path;
 use std::sync::Arc;
@@ -29,6 +31,7 @@ pub fn list() -> Vec<(&'static str, &'static str)> {
         (ant::REACHER, ant::REACHER_DESCRIPTION),
         (ant::FOUR_ROOMS, ant::FOUR_ROOMS_DESCRIPTION),
         (hacesak_traffic::task::NAME, hacesak_traffic::task::DESCRIPTION),
+        (hacesak_traffic::highway_task::NAME, hacesak_traffic::highway_task::DESCRIPTION),
     ]
 }
 
@@ -39,7 +42,16 @@ pub fn is_mujoco(name: &str) -> bool {
 
 /// Makes a task by its registry name, on its own model.
 pub fn make(name: &str) -> Result<Arc<dyn Task>, EnvError> {
-    make_with(name, None, None)
+    make_with(name, None, Traffic::default())
+}
+
+/// Parameters of the traffic tasks (each `None`: its defaults); giving one for another task is an error.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Traffic<'a> {
+    /// The ring's (`env.ring.*`).
+    pub ring: Option<&'a hacesak_traffic::task::RingTaskParams>,
+    /// The highway's (`env.highway.*`).
+    pub highway: Option<&'a hacesak_traffic::highway_task::HighwayTaskParams>,
 }
 
 fn mujoco<R: Robot>(robot: R, model: Option<&Path>) -> Result<Arc<dyn Task>, EnvError> {
@@ -81,19 +93,22 @@ pub fn physics_bench(
     }
 }
 
-/// Makes a task by its registry name; a MuJoCo task loads `model` (an MJCF file) instead of its own; the ring
-/// takes its parameters from `ring` (defaults otherwise).
-pub fn make_with(
-    name: &str,
-    model: Option<&Path>,
-    ring: Option<&hacesak_traffic::task::RingTaskParams>,
-) -> Result<Arc<dyn Task>, EnvError> {
-    if ring.is_some() && name != hacesak_traffic::task::NAME {
-        return Err(EnvError::InvalidParam {
-            key: "env.ring".into(),
-            msg: format!("ring parameters given for task `{name}`"),
-        });
+/// Makes a task by its registry name; a MuJoCo task loads `model` (an MJCF file) instead of its own; the
+/// traffic tasks take their parameters from `traffic` (defaults otherwise).
+pub fn make_with(name: &str, model: Option<&Path>, traffic: Traffic<'_>) -> Result<Arc<dyn Task>, EnvError> {
+    use hacesak_traffic::{highway_task, task as ring};
+    for (given, key, owner) in
+        [(traffic.ring.is_some(), "ring", ring::NAME), (traffic.highway.is_some(), "highway", highway_task::NAME)]
+    {
+        if given && name != owner {
+            return Err(EnvError::InvalidParam {
+                key: format!("env.{key}"),
+                msg: format!("{key} parameters given for task `{name}`"),
+            });
+        }
     }
+    let param_error =
+        |e: hacesak_traffic::ParamError| EnvError::InvalidParam { key: format!("env.{}", e.key), msg: e.msg };
     if model.is_some() && !is_mujoco(name) {
         return Err(EnvError::InvalidParam {
             key: "env.model".into(),
@@ -106,9 +121,12 @@ pub fn make_with(
         ur5::NAME => mujoco(ur5::Ur5Reacher, model),
         ant::REACHER => mujoco(ant::Ant::reacher(), model),
         ant::FOUR_ROOMS => mujoco(ant::Ant::four_rooms(), model),
-        hacesak_traffic::task::NAME => hacesak_traffic::task::RingTask::new(ring.cloned().unwrap_or_default())
+        ring::NAME => ring::RingTask::new(traffic.ring.cloned().unwrap_or_default())
             .map(|t| Arc::new(t) as Arc<dyn Task>)
-            .map_err(|e| EnvError::InvalidParam { key: format!("env.{}", e.key), msg: e.msg }),
+            .map_err(param_error),
+        highway_task::NAME => highway_task::HighwayTask::new(traffic.highway.cloned().unwrap_or_default())
+            .map(|t| Arc::new(t) as Arc<dyn Task>)
+            .map_err(param_error),
         other => Err(EnvError::InvalidParam {
             key: "env".into(),
             msg: format!(
@@ -134,9 +152,10 @@ mod tests {
 
     #[test]
     fn a_model_file_is_only_for_mujoco_tasks_and_must_exist() {
-        let e = make_with("pendulum", Some(Path::new("x.xml")), None).err().unwrap().to_string();
+        let e = make_with("pendulum", Some(Path::new("x.xml")), Traffic::default()).err().unwrap().to_string();
         assert!(e.contains("env.model") && e.contains("natively"), "{e}");
-        let e = make_with("ant-four-rooms", Some(Path::new("/no/such.xml")), None).err().unwrap().to_string();
+        let e =
+            make_with("ant-four-rooms", Some(Path::new("/no/such.xml")), Traffic::default()).err().unwrap().to_string();
         assert!(e.contains("env.model") && e.contains("/no/such.xml") && e.contains("no such file"), "{e}");
     }
 

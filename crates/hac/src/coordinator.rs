@@ -15,6 +15,11 @@
 //!    sequence ends (its goal or a higher one reached, `H` attempts used, or the step budget used), its
 //!    hindsight-goal transitions ([`crate::hindsight`]).
 //!
+//! An episode ends when the top level's sequence ends, except on a task that runs its whole horizon
+//! (`terminate_on_goal = false`, the traffic tasks): there only the step budget or the environment ends it, and
+//! in training a top-level sequence that used its `H` attempts is followed by a new one (in evaluation the top
+//! level keeps proposing subgoals until the budget on every task).
+//!
 //! The rules are those of the recursive `train_level` of [HAC §1.3]; `tests/equivalence.rs` checks that with
 //! `n = 1` the same transitions come out in the same order as a recursive reference, and that `n` environments
 //! give the transitions of `n` separate runs.
@@ -469,6 +474,13 @@ impl IterHac {
             }
             if train {
                 self.lv[i].her[e].finalize(i, self.spec.her_goals, &spec_i.thresholds, &mut self.rngs[e], levels);
+            }
+            if train && i == k - 1 && !self.terminate_on_goal && !out_of_steps {
+                // A task that runs its whole horizon (traffic): the top level's used-up sequence of H attempts
+                // is followed by a new one from the current state; only the budget ends the episode.
+                self.open_sequence(i, e, Mode::Free);
+                self.need_from[e] = i;
+                return;
             }
         }
         // The top level's sequence ended: the episode is over.

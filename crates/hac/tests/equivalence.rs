@@ -556,7 +556,14 @@ impl<'a> Reference<'a> {
                     self.finalize_her(i, &her);
                     her.clear();
                 }
-                let keep_going = !train && i == k - 1 && !higher && !budget;
+                // The top level goes on until the budget: always in evaluation, and in training on a task that
+                // runs its whole horizon (`terminate_on_goal = false`), where a used-up sequence of H attempts
+                // is followed by a new one from the current state.
+                let keep_going = i == k - 1 && !higher && !budget && (!train || !self.task.spec.terminate_on_goal);
+                if keep_going && train {
+                    attempts = 0;
+                    self.maxed_out[i] = false;
+                }
                 if !keep_going {
                     if budget {
                         self.cov.budget_ends += (i == k - 1) as usize;
@@ -845,6 +852,8 @@ struct RuleCounts {
     child_maxed_out: usize,
     penalties: usize,
     her: usize,
+    /// Top-level sequences followed by a new one within an episode (`terminate_on_goal = false`).
+    top_restarts: usize,
 }
 
 fn same(a: &[f32], b: &[f32]) -> bool {
@@ -875,6 +884,7 @@ fn check_rules(task: &Toy, spec: &CoordSpec, c: &Cfg, rec: &Rec) -> RuleCounts {
     let mut from = k - 1;
     let mut new_episode = true;
     let mut ep_steps = 0;
+    let mut restarted = false;
     for (t, st) in steps.iter().enumerate() {
         let what = format!("{c:?}, step {t}");
         if new_episode {
@@ -886,7 +896,7 @@ fn check_rules(task: &Toy, spec: &CoordSpec, c: &Cfg, rec: &Rec) -> RuleCounts {
         let s_before = st.acts[0].1.clone();
         for (l, s, g) in &st.acts {
             assert!(same(s, &s_before), "{what}: all levels see the current state");
-            let opens = *l < from || new_episode;
+            let opens = *l < from || new_episode || restarted;
             if opens {
                 // A new goal (from the parent, or the episode's end goal): a new attempt sequence.
                 assert!(seq[*l].is_empty(), "{what}: level {l}'s previous sequence was not finalized");
@@ -898,6 +908,7 @@ fn check_rules(task: &Toy, spec: &CoordSpec, c: &Cfg, rec: &Rec) -> RuleCounts {
             }
             start[*l] = s.clone();
         }
+        restarted = false;
         ep_steps += 1;
         let s_after = st.stores[0][0].s2.clone();
         let reached: Vec<bool> = (0..k).map(|i| goal_reached(&goal[i], &proj(task, k, i, &s_after), thr(i))).collect();
@@ -990,6 +1001,16 @@ fn check_rules(task: &Toy, spec: &CoordSpec, c: &Cfg, rec: &Rec) -> RuleCounts {
                 from = j;
                 new_episode = false;
             }
+            None if !c.terminate_on_goal && !budget => {
+                // A task that runs its whole horizon: the top level's used-up sequence is followed by a new one
+                // (with the same end goal) and the episode goes on.
+                assert!(!st.end, "{what}: the episode ended before its budget");
+                assert!(!reached[k - 1] || seq[k - 1].is_empty());
+                from = k - 1;
+                new_episode = false;
+                restarted = true;
+                counts.top_restarts += 1;
+            }
             None => {
                 assert!(st.end, "{what}: every sequence ended but the episode did not");
                 new_episode = true;
@@ -1037,6 +1058,11 @@ fn stored_counts_per_sequence_follow_the_rules() {
             seqs += r.sequences;
             pens += r.penalties;
             assert!(r.her > 0);
+            if c.terminate_on_goal {
+                assert_eq!(r.top_restarts, 0, "{c:?}: the top level's sequence ends the episode");
+            } else if c.k > 1 && c.h.pow(c.k as u32) < c.max_actions {
+                assert!(r.top_restarts > 0, "{c:?}: H^k < budget, yet no top-level sequence was followed by another");
+            }
         }
     }
     assert!(seqs > 1000 && pens > 0, "{seqs} sequences, {pens} penalties");

@@ -13,6 +13,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use toml::{Table, Value};
 
 use hacesak_env::{EnvError, Task};
+use hacesak_traffic::highway_task::HighwayTaskParams;
 use hacesak_traffic::task::RingTaskParams;
 
 use hacesak_hac::HacConfig;
@@ -85,17 +86,20 @@ pub struct EnvSel {
     pub model: Option<String>,
     /// The ring's parameters (`env.ring.*`; only for `ring`).
     pub ring: Option<RingTaskParams>,
+    /// The highway's parameters (`env.highway.*`; only for `highway`).
+    pub highway: Option<HighwayTaskParams>,
 }
 
 impl EnvSel {
     /// The task, by name.
     pub fn named(name: &str) -> Self {
-        Self { name: name.into(), model: None, ring: None }
+        Self { name: name.into(), model: None, ring: None, highway: None }
     }
 
     /// Builds the task (loading and checking the model file, if any).
     pub fn make(&self) -> Result<Arc<dyn Task>, EnvError> {
-        hacesak_envs::make_with(&self.name, self.model.as_deref().map(Path::new), self.ring.as_ref())
+        let traffic = hacesak_envs::Traffic { ring: self.ring.as_ref(), highway: self.highway.as_ref() };
+        hacesak_envs::make_with(&self.name, self.model.as_deref().map(Path::new), traffic)
     }
 }
 
@@ -113,7 +117,7 @@ impl PartialEq<&str> for EnvSel {
 
 impl Serialize for EnvSel {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        if self.model.is_none() && self.ring.is_none() {
+        if self.model.is_none() && self.ring.is_none() && self.highway.is_none() {
             return s.serialize_str(&self.name);
         }
         let mut t = Table::new();
@@ -125,6 +129,10 @@ impl Serialize for EnvSel {
             let v = Value::try_from(r).map_err(serde::ser::Error::custom)?;
             t.insert("ring".into(), v);
         }
+        if let Some(h) = &self.highway {
+            let v = Value::try_from(h).map_err(serde::ser::Error::custom)?;
+            t.insert("highway".into(), v);
+        }
         t.serialize(s)
     }
 }
@@ -133,9 +141,9 @@ impl<'de> Deserialize<'de> for EnvSel {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         use serde::de::Error;
         match Value::deserialize(d)? {
-            Value::String(name) => Ok(Self { name, model: None, ring: None }),
+            Value::String(name) => Ok(Self::named(&name)),
             Value::Table(t) => {
-                if let Some(k) = t.keys().find(|k| !["name", "model", "ring"].contains(&k.as_str())) {
+                if let Some(k) = t.keys().find(|k| !["name", "model", "ring", "highway"].contains(&k.as_str())) {
                     return Err(D::Error::custom(format!("unknown config key `env.{k}`")));
                 }
                 let text = |k: &str| match t.get(k) {
@@ -152,7 +160,15 @@ impl<'de> Deserialize<'de> for EnvSel {
                             .map_err(|e| D::Error::custom(format!("`env.ring`: {}", e.message())))?,
                     ),
                 };
-                Ok(Self { name, model: text("model")?.filter(|m| !m.is_empty()), ring })
+                let highway = match t.get("highway") {
+                    None => None,
+                    Some(v) => Some(
+                        v.clone()
+                            .try_into::<HighwayTaskParams>()
+                            .map_err(|e| D::Error::custom(format!("`env.highway`: {}", e.message())))?,
+                    ),
+                };
+                Ok(Self { name, model: text("model")?.filter(|m| !m.is_empty()), ring, highway })
             }
             v => Err(D::Error::custom(format!("`env` must be a task name or a table, got {v}"))),
         }
@@ -254,7 +270,7 @@ pub fn preset(env: &str, levels: usize) -> (HacConfig, TrainConfig) {
             t.eval_every = 100;
             t.checkpoint_every = 50;
         }
-        "ring" => {
+        "ring" | "highway" => {
             // HAC's top level also has a horizon, so H^levels must cover the 1 000 steps (h-baselines' manager,
             // with a meta period of 10, has none): 32 for 2 levels (6.4 s subgoals), 10 for 3.
             h.horizon = match levels {
@@ -430,11 +446,16 @@ impl RunConfig {
         // The schema of `env` as a table; an empty model means the task's own.
         let mut env_table = Table::new();
         let is_ring = env == hacesak_traffic::task::NAME;
+        let is_highway = env == hacesak_traffic::highway_task::NAME;
         env_table.insert("name".into(), Value::String(env));
         env_table.insert("model".into(), Value::String(String::new()));
         if is_ring {
             let ring = Value::try_from(RingTaskParams::default()).map_err(|e| invalid("env.ring", e.to_string()))?;
             env_table.insert("ring".into(), ring);
+        }
+        if is_highway {
+            let h = Value::try_from(HighwayTaskParams::default()).map_err(|e| invalid("env.highway", e.to_string()))?;
+            env_table.insert("highway".into(), h);
         }
         table.insert("env".into(), Value::Table(env_table));
         merge(&mut table, &user, "")?;
@@ -467,10 +488,11 @@ impl RunConfig {
             return Err(invalid("train.envs", format!("{} is more than 65536", t.envs)));
         }
         self.hac.validate("hac").map_err(|e| invalid(&e.key, e.msg))?;
-        if self.env.ring.is_some() || self.env.name == hacesak_traffic::task::NAME {
+        let traffic = [hacesak_traffic::task::NAME, hacesak_traffic::highway_task::NAME];
+        if self.env.ring.is_some() || self.env.highway.is_some() || traffic.contains(&self.env.name.as_str()) {
             self.env.make().map_err(|e| match e {
                 EnvError::InvalidParam { key, msg } => invalid(&key, msg),
-                e => invalid("env.ring", e.to_string()),
+                e => invalid("env", e.to_string()),
             })?;
         }
         if self.env.model.is_some() {
@@ -535,6 +557,28 @@ mod tests {
     }
 
     #[test]
+    fn highway_parameters_are_settings_under_env_highway() {
+        let c = RunConfig::resolve(&sets(&["env=highway", "env.highway.end_speed=7", "env.highway.num_rl=3"])).unwrap();
+        let h = c.env.highway.clone().unwrap();
+        assert_eq!((h.highway.end_speed, h.highway.num_rl), (7.0, 3));
+        assert_eq!(RunConfig::from_toml("x", &c.to_toml()).unwrap(), c);
+        let spec = c.env.make().unwrap().spec().clone();
+        assert_eq!((spec.action_dim, spec.state_dim, spec.max_actions), (3, 3 * 15 + 2, 1000));
+        assert_eq!(c.hac.horizon, 32, "2 levels of 32 cover the 1 000 steps");
+        for (set, key) in [
+            ("env.highway.end_sped=1", "`env.highway.end_sped`"),
+            ("env.highway.length=-1", "env.highway.length"),
+            ("env.highway.av_share=2", "env.highway.av_share"),
+            ("env.highway.control_max=9000", "env.highway.control_min"),
+        ] {
+            let e = RunConfig::resolve(&sets(&["env=highway", set])).unwrap_err().to_string();
+            assert!(e.contains(key), "{set}: {e}");
+        }
+        let e = RunConfig::resolve(&sets(&["env=ring", "env.highway.noise=1"])).unwrap_err().to_string();
+        assert!(e.contains("env.highway"), "{e}");
+    }
+
+    #[test]
     fn ring_parameters_are_settings_under_env_ring() {
         let c =
             RunConfig::resolve(&sets(&["env=ring", "env.ring.noise=0.3", "env.ring.noise_scaling=per-step"])).unwrap();
@@ -589,10 +633,7 @@ mod tests {
             ..Default::default()
         };
         let c = RunConfig::resolve(&flag).unwrap();
-        assert_eq!(
-            c.env,
-            EnvSel { name: "ant-four-rooms".into(), model: Some(path.display().to_string()), ring: None }
-        );
+        assert_eq!(c.env, EnvSel { model: Some(path.display().to_string()), ..EnvSel::named("ant-four-rooms") });
         assert_eq!(c.hac.horizon, 27, "the preset of the named task applies");
         let c2 = RunConfig::resolve(&sets(&[&model, "env=ant-four-rooms"])).unwrap();
         assert_eq!(c2.env, c.env);

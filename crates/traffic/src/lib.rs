@@ -5,13 +5,15 @@
 //! - [`ring`]: the Ring Road: one lane, `N` vehicles of which some are automated (AVs), many rings advanced in
 //!   one call in structure-of-arrays layout, in parallel across cores.
 //!
+//! - [`highway`]: the Highway: one lane with an inflow and a downstream bottleneck (the ghost edge), AVs
+//!   controlled in a control range, many roads advanced in one call, in parallel across cores.
 //! - [`control`]: hand-designed AV controllers (FollowerStopper, hold, human) for comparison.
 //! - [`task`]: the ring as a goal-conditioned task for HAC (`ring`).
-//!
-//! Work in progress (issue 5): the Highway, `hacesak simulate`, the baselines and the HAC results come next.
+//! - [`highway_task`]: the highway as a goal-conditioned task for HAC (`highway`).
 
 pub mod control;
 pub mod highway;
+pub mod highway_task;
 pub mod idm;
 pub mod ring;
 pub mod task;

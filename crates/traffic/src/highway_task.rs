@@ -1,0 +1,341 @@
+//! The Highway as a goal-conditioned task for HAC (`traffic-reference.md` §6).
+//!
+//! - State: the control slots' observations (`num_rl × frames × 3`, see [`crate::highway`]) followed by the
+//!   mean and the standard deviation of the speeds in the control range (m/s).
+//! - Action: one value in `[−1, 1]` per slot (ignored for an empty slot).
+//! - End goal: `(mean speed, speed std)` in the control range; the target is `(target_speed, 0)` with
+//!   thresholds [`HighwayTaskParams::end_thresholds`], so with the defaults it is reached when the mean speed is
+//!   within 7–9 m/s and the spread at most 2.5 m/s. Subgoal: each slot's AV speed in `[0, 20]` m/s (0 for an
+//!   empty slot), threshold [`HighwayTaskParams::sub_threshold`].
+//! - Reaching the end goal does not end an episode (`terminate_on_goal = false`); a collision does.
+//! - The task's own success (the report's "reward threshold"): over the final `success_window` steps the mean
+//!   speed in the control range is at least `success_min_speed` and its standard deviation, averaged over those
+//!   steps, at most `success_max_std`. Both defaults come from the all-human baseline, measured on 20 seeds
+//!   with the default road (`docs/results.md`, command there): mean speed 6.85 m/s (6.18–7.67 across seeds)
+//!   and spread 4.65 m/s (4.00–5.79). The thresholds (7.0 and 2.5 m/s) ask for a faster mean than the humans'
+//!   average and a spread well below the smallest the humans reached, so all-human driving fails on each of
+//!   those seeds, while FollowerStopper AVs at 8 m/s meet both (mean 7.90, spread 0.44). Its own return is
+//!   the road's reward of [`crate::highway`] summed over the episode (h-baselines' scale).
+
+use std::collections::VecDeque;
+
+use serde::{Deserialize, Serialize};
+
+use hacesak_env::{Env, Rng, Task, TaskMetrics, TaskSpec};
+
+use crate::highway::{HighwayParams, Highways};
+use crate::{ParamError, bad};
+
+/// Registry name.
+pub const NAME: &str = "highway";
+/// One-line description.
+pub const DESCRIPTION: &str = "Highway, native: inflow 2215 veh/h, 6 m/s bottleneck, 5 AV slots in [500, 2300] m, \
+     smooth the waves (state 77, action 5, goal [mean speed, std])";
+
+/// The highway and its goal-conditioning: the keys under `env.highway` in a run's configuration (the road's
+/// parameters and these side by side, e.g. `--set env.highway.end_speed=7`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct HighwayTaskParams {
+    /// The road.
+    #[serde(flatten)]
+    pub highway: HighwayParams,
+    /// The end goal's mean speed (m/s); its speed std is 0.
+    pub target_speed: f32,
+    /// End-goal thresholds on (mean speed, speed std), m/s.
+    pub end_thresholds: [f32; 2],
+    /// Subgoal threshold on a slot's speed, m/s.
+    pub sub_threshold: f32,
+    /// Steps at the end of an episode over which success is judged.
+    pub success_window: usize,
+    /// Success: mean speed over the window at least this (m/s).
+    pub success_min_speed: f64,
+    /// Success: speed std averaged over the window at most this (m/s).
+    pub success_max_std: f64,
+}
+
+impl Default for HighwayTaskParams {
+    fn default() -> Self {
+        Self {
+            highway: HighwayParams::default(),
+            target_speed: 8.0,
+            end_thresholds: [1.0, 2.5],
+            sub_threshold: 1.0,
+            success_window: 100,
+            success_min_speed: 7.0,
+            success_max_std: 2.5,
+        }
+    }
+}
+
+impl HighwayTaskParams {
+    /// Range checks.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        self.highway.validate()?;
+        if self.highway.num_rl == 0 {
+            return Err(bad("highway.num_rl", "the task needs at least one control slot"));
+        }
+        if !(self.target_speed.is_finite() && self.target_speed >= 0.0) {
+            return Err(bad("highway.target_speed", "must be non-negative"));
+        }
+        if self.end_thresholds.iter().chain([&self.sub_threshold]).any(|t| !(t.is_finite() && *t > 0.0)) {
+            return Err(bad("highway.end_thresholds", "thresholds must be positive"));
+        }
+        if self.success_window == 0 || self.success_window > self.highway.horizon {
+            return Err(bad("highway.success_window", format!("must be in 1..={}", self.highway.horizon)));
+        }
+        for (k, v) in [("success_min_speed", self.success_min_speed), ("success_max_std", self.success_max_std)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(bad(&format!("highway.{k}"), "must be non-negative"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The highway task.
+pub struct HighwayTask {
+    p: HighwayTaskParams,
+    spec: TaskSpec,
+}
+
+impl HighwayTask {
+    /// The task with `p`.
+    pub fn new(p: HighwayTaskParams) -> Result<Self, ParamError> {
+        p.validate()?;
+        let k = p.highway.num_rl;
+        let spec = TaskSpec {
+            name: NAME.into(),
+            description: DESCRIPTION.into(),
+            state_dim: k * p.highway.obs_per_slot() + 2,
+            action_dim: k,
+            action_low: vec![-1.0; k],
+            action_high: vec![1.0; k],
+            end_goal_dim: 2,
+            end_goal_thresholds: p.end_thresholds.to_vec(),
+            subgoal_dim: k,
+            subgoal_thresholds: vec![p.sub_threshold; k],
+            subgoal_low: vec![0.0; k],
+            subgoal_high: vec![20.0; k],
+            max_actions: p.highway.horizon,
+            terminate_on_goal: false,
+        };
+        Ok(Self { p, spec })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &HighwayTaskParams {
+        &self.p
+    }
+}
+
+impl Task for HighwayTask {
+    fn spec(&self) -> &TaskSpec {
+        &self.spec
+    }
+
+    fn project_end(&self, state: &[f32], out: &mut [f32]) {
+        let n = state.len();
+        out.copy_from_slice(&state[n - 2..]);
+    }
+
+    fn project_sub(&self, state: &[f32], out: &mut [f32]) {
+        let per = self.p.highway.obs_per_slot();
+        for (k, o) in out.iter_mut().enumerate() {
+            *o = state[k * per] * self.p.highway.speed_scale as f32;
+        }
+    }
+
+    fn new_env(&self) -> Box<dyn Env> {
+        Box::new(HighwayEnv::new(self.p.clone()))
+    }
+
+    fn parallel_step(&self) -> bool {
+        true
+    }
+}
+
+/// One highway as an environment.
+pub struct HighwayEnv {
+    p: HighwayTaskParams,
+    roads: Highways,
+    /// (mean speed, std) in the control range over the last `success_window` steps.
+    window: VecDeque<(f64, f64)>,
+    ret: f64,
+    actions: Vec<f64>,
+}
+
+impl HighwayEnv {
+    /// A highway environment (reset it before stepping).
+    pub fn new(p: HighwayTaskParams) -> Self {
+        // The road's own stream is unused: reset reseeds it from the episode's stream.
+        let roads = Highways::new(p.highway.clone(), 1, 0, 0, 1).expect("validated by HighwayTask::new");
+        Self {
+            actions: vec![0.0; p.highway.num_rl],
+            window: VecDeque::with_capacity(p.success_window),
+            roads,
+            ret: 0.0,
+            p,
+        }
+    }
+
+    /// The simulated road.
+    pub fn roads(&self) -> &Highways {
+        &self.roads
+    }
+
+    /// The task's parameters.
+    pub fn params(&self) -> &HighwayTaskParams {
+        &self.p
+    }
+
+    /// One step with slot actions `u` (`None`: every AV drives as a human), writing the state.
+    pub fn step_with(&mut self, actions: Option<&[f64]>, state: &mut [f32]) {
+        match actions {
+            Some(a) => self.roads.step(a),
+            None => self.roads.step_as_humans(),
+        }
+        self.ret += self.roads.info(0).reward;
+        if self.window.len() == self.p.success_window {
+            self.window.pop_front();
+        }
+        let (m, sd, _) = self.roads.control_stats(0);
+        self.window.push_back((m, sd));
+        self.write_state(state);
+    }
+
+    fn write_state(&self, state: &mut [f32]) {
+        for (s, o) in state.iter_mut().zip(self.roads.observation(0)) {
+            *s = *o as f32;
+        }
+        let (m, sd, _) = self.roads.control_stats(0);
+        let n = state.len();
+        state[n - 2] = m as f32;
+        state[n - 1] = sd as f32;
+    }
+}
+
+impl Env for HighwayEnv {
+    fn reset(&mut self, rng: &mut Rng, _train: bool, state: &mut [f32], goal: &mut [f32]) {
+        use rand::RngExt;
+        self.roads.reseed(0, rng.random());
+        self.roads.reset(0);
+        goal[0] = self.p.target_speed;
+        goal[1] = 0.0;
+        self.window.clear();
+        self.ret = 0.0;
+        self.write_state(state);
+    }
+
+    fn step(&mut self, action: &[f32], state: &mut [f32]) {
+        for (a, u) in self.actions.iter_mut().zip(action) {
+            *a = f64::from(*u);
+        }
+        let actions = std::mem::take(&mut self.actions);
+        self.step_with(Some(&actions), state);
+        self.actions = actions;
+    }
+
+    fn terminated(&self) -> bool {
+        self.roads.info(0).collision
+    }
+
+    fn as_any(&self) -> Option<&dyn std::any::Any> {
+        Some(self)
+    }
+
+    fn episode_metrics(&self) -> Option<TaskMetrics> {
+        let full = self.window.len() == self.p.success_window && !self.roads.info(0).collision;
+        let n = self.window.len().max(1) as f64;
+        let mean = self.window.iter().map(|w| w.0).sum::<f64>() / n;
+        let sd = self.window.iter().map(|w| w.1).sum::<f64>() / n;
+        Some(TaskMetrics {
+            success: full && mean >= self.p.success_min_speed && sd <= self.p.success_max_std,
+            ret: self.ret,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::follower_stopper;
+    use hacesak_env::make_rng;
+
+    fn short() -> HighwayTaskParams {
+        let mut p = HighwayTaskParams::default();
+        p.highway.warmup = 1000;
+        p.highway.horizon = 300;
+        p
+    }
+
+    /// FollowerStopper at `u` m/s on every slot AV, with actuation ±3 m/s².
+    fn follower_stopper_actions(h: &Highways, u: f64) -> Vec<f64> {
+        let (ids, x, v) = (h.ids(0), h.positions(0), h.speeds(0));
+        (0..h.params().num_rl)
+            .map(|k| match h.controlled(0).get(k).and_then(|id| ids.binary_search(id).ok()) {
+                Some(i) if i > 0 => {
+                    let cmd = follower_stopper(u, v[i], v[i - 1], x[i - 1] - x[i] - h.params().vehicle_length);
+                    ((cmd - v[i]) / (h.params().dt * h.params().max_accel)).clamp(-1.0, 1.0)
+                }
+                _ => 0.0,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_state_ends_with_the_control_range_statistics_and_subgoals_are_slot_speeds() {
+        let t = HighwayTask::new(short()).unwrap();
+        assert_eq!(t.spec().state_dim, 77);
+        let mut e = t.new_env();
+        let (mut s, mut g) = (vec![0.0; 77], vec![0.0; 2]);
+        e.reset(&mut make_rng(1, 0, 0), true, &mut s, &mut g);
+        assert_eq!(g, vec![8.0, 0.0]);
+        e.step(&[0.0; 5], &mut s);
+        let env = e.as_any().unwrap().downcast_ref::<HighwayEnv>().unwrap();
+        let (m, sd, _) = env.roads().control_stats(0);
+        let mut end = [0.0; 2];
+        t.project_end(&s, &mut end);
+        assert_eq!(end, [m as f32, sd as f32]);
+        let mut sub = [0.0; 5];
+        t.project_sub(&s, &mut sub);
+        let r = env.roads();
+        for (k, id) in r.controlled(0).iter().enumerate() {
+            assert_eq!(sub[k], r.speeds(0)[r.ids(0).binary_search(id).unwrap()] as f32);
+        }
+    }
+
+    #[test]
+    fn smoothing_avs_succeed_where_humans_fail() {
+        // The same road and noise: all-human driving keeps the waves; FollowerStopper AVs at 8 m/s (actuation
+        // ±3 m/s²) smooth the control range.
+        let outcome = |smooth: bool| {
+            let mut p = short();
+            if smooth {
+                p.highway.max_accel = 3.0;
+            }
+            let mut e = HighwayEnv::new(p);
+            let (mut s, mut g) = (vec![0.0; 77], vec![0.0; 2]);
+            e.reset(&mut make_rng(4, 0, 0), true, &mut s, &mut g);
+            for _ in 0..300 {
+                let a = smooth.then(|| follower_stopper_actions(e.roads(), 8.0));
+                e.step_with(a.as_deref(), &mut s);
+            }
+            e.episode_metrics().unwrap()
+        };
+        let (human, smooth) = (outcome(false), outcome(true));
+        assert!(!human.success && smooth.success, "human {human:?}, smoothing {smooth:?}");
+        assert!(human.ret > 0.0 && smooth.ret > 0.0);
+    }
+
+    #[test]
+    fn bad_task_parameters_are_rejected() {
+        let mut p = HighwayTaskParams::default();
+        p.highway.num_rl = 0;
+        assert!(HighwayTask::new(p).err().unwrap().to_string().contains("highway.num_rl"));
+        let p = HighwayTaskParams { success_window: 5000, ..Default::default() };
+        assert!(HighwayTask::new(p).err().unwrap().to_string().contains("success_window"));
+        let p = HighwayTaskParams { end_thresholds: [0.0, 1.0], ..Default::default() };
+        assert!(HighwayTask::new(p).err().unwrap().to_string().contains("end_thresholds"));
+    }
+}
