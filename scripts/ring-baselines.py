@@ -23,5 +23,5 @@ print(f"| AV driver | episodes | mean speed (m/s) | final 100 steps (m/s) | fina
 print("|---|---:|---:|---:|---:|---:|---:|---:|")
 for c, rs in rows.items():
     print(f"| {c} | {len(rs)} | {ms([r['mean_speed'] for r in rs])} | {ms([r['mean_speed_last_100'] for r in rs])} | "
-          f"{ms([r['mean_speed_last_100'] / r['v_eq'] for r in rs])} | {ms([r['speed_spread'] for r in rs])} | "
+          f"{ms([r['mean_speed_last_100'] / r['goal_speed'] for r in rs])} | {ms([r['speed_spread'] for r in rs])} | "
           f"{sum(r['success'] for r in rs)}/{len(rs)} | {sum(r['collision'] for r in rs)}/{len(rs)} |")

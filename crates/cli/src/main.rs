@@ -98,13 +98,13 @@ enum Cmd {
     /// Simulate one ring episode (after the warm-up) with a hand-designed AV controller or a trained policy;
     /// write trajectory.csv, time-space.png and summary.json.
     Simulate {
-        /// The road (only `ring` so far).
+        /// The road: `ring` or `highway`.
         #[arg(long, default_value = "ring")]
         env: String,
         /// Steps to record (default: the horizon, 1000).
         #[arg(long)]
         steps: Option<usize>,
-        /// A trained run on the ring: its greedy policy drives the AV.
+        /// A trained run on the ring or the highway: its greedy policy drives the AVs.
         #[arg(long)]
         policy: Option<PathBuf>,
         /// `human` (all-human driving), `hold`, `follower-stopper[=U]`, or `all` (each into its own folder).
@@ -113,8 +113,8 @@ enum Cmd {
         /// Seed of the episode (the first evaluation episode of a run with this seed).
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// A ring parameter for the controllers, e.g. `--set env.ring.noise=0.3` (repeatable; a policy drives
-        /// on its own run's ring).
+        /// A road parameter for the controllers, e.g. `--set env.ring.noise=0.3` or
+        /// `--set env.highway.end_speed=7` (repeatable; a policy drives on its own run's road).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
         /// Output folder.
@@ -443,22 +443,28 @@ fn run() -> Result<()> {
         Cmd::Bench { c, tasks, ns, json } => bench_cmd(c, tasks, ns, json),
         Cmd::Explore { c, out } => explore_cmd(c, out),
         Cmd::Simulate { env, steps, policy, controller, seed, sets, out } => {
-            use hacesak_runner::simulate::{Driver, simulate};
-            if env != "ring" {
-                bail!("--env: only `ring` can be simulated so far (got `{env}`)");
+            use hacesak_runner::simulate::{Driver, Road, simulate};
+            if env != "ring" && env != "highway" {
+                bail!("--env: `ring` or `highway` (got `{env}`)");
             }
             if steps == Some(0) {
                 bail!("--steps must be at least 1");
             }
-            if let Some(bad) = sets.iter().find(|s| !s.starts_with("env.ring.")) {
-                bail!("--set {bad}: simulate takes only ring parameters (env.ring.KEY=VALUE)");
+            let prefix = format!("env.{env}.");
+            if let Some(bad) = sets.iter().find(|s| !s.starts_with(&prefix)) {
+                bail!("--set {bad}: simulate takes only {env} parameters ({prefix}KEY=VALUE)");
             }
             let o = Overrides {
-                flags: vec![("env".into(), toml::Value::String("ring".into()))],
+                flags: vec![("env".into(), toml::Value::String(env.clone()))],
                 sets: sets.clone(),
                 ..Default::default()
             };
-            let ring = RunConfig::resolve(&o)?.env.ring.unwrap_or_default();
+            let sel = RunConfig::resolve(&o)?.env;
+            let road = if env == "ring" {
+                Road::Ring(sel.ring.unwrap_or_default())
+            } else {
+                Road::Highway(sel.highway.unwrap_or_default())
+            };
             let mut runs: Vec<(Driver, PathBuf)> = Vec::new();
             if let Some(p) = policy {
                 runs.push((Driver::Policy(p), out.clone()));
@@ -475,15 +481,15 @@ fn run() -> Result<()> {
             }
             println!(
                 "{:<40} {:>7} {:>6} {:>6} {:>11} {:>9} {:>8} {:>9}",
-                "driver", "L", "v_eq", "steps", "mean speed", "last 100", "spread", "success"
+                "driver", "length", "goal v", "steps", "mean speed", "last 100", "spread", "success"
             );
             for (d, dir) in runs {
-                let s = simulate(&d, &ring, seed, steps, &dir)?;
+                let s = simulate(&d, &road, seed, steps, &dir)?;
                 println!(
                     "{:<40} {:>7.0} {:>6.2} {:>6} {:>11.3} {:>9.3} {:>8.3} {:>9}{}",
                     s.driver,
                     s.length,
-                    s.v_eq,
+                    s.goal_speed,
                     s.steps,
                     s.mean_speed,
                     s.mean_speed_last_100,

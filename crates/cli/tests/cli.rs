@@ -291,3 +291,30 @@ fn simulate_writes_a_trajectory_and_a_time_space_diagram() {
     assert_clean_error(&o, "unknown `nope`");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn simulate_runs_the_highway_and_checks_its_settings() {
+    let out = tmp("sim-hw");
+    let o = bin()
+        .args(["simulate", "--env", "highway", "--controller", "follower-stopper", "--steps", "40"])
+        .args(["--set", "env.highway.warmup=300", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert!(rows.len() > 40 * 20, "{} rows", rows.len());
+    assert!(rows.iter().any(|r| r[5] == "1") && rows.iter().any(|r| r[5] == "0"), "AVs and humans");
+    let steps: std::collections::BTreeSet<&str> = rows.iter().map(|r| r[0]).collect();
+    assert_eq!(steps.len(), 40);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["length"], 2800.0);
+    assert_eq!(&std::fs::read(out.join("time-space.png")).unwrap()[1..4], b"PNG");
+    let o = bin().args(["simulate", "--env", "highway", "--set", "env.ring.noise=1", "--out"]).arg(&out).output();
+    assert_clean_error(&o.unwrap(), "only highway parameters");
+    let o = bin().args(["simulate", "--env", "highway", "--set", "env.highway.inflow=-3", "--out"]).arg(&out).output();
+    assert_clean_error(&o.unwrap(), "env.highway.inflow");
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -1,13 +1,16 @@
-//! `hacesak simulate`: one ring episode driven by a hand-designed AV controller or by a trained policy, written
-//! as a trajectory CSV and a time-space diagram.
+//! `hacesak simulate`: one ring or highway episode driven by a hand-designed AV controller or by a trained
+//! policy, written as a trajectory CSV and a time-space diagram.
 //!
-//! The episode is the one the first greedy evaluation of a run with the same seed sees (same circumference,
-//! start and noise): the warm-up runs first and is not recorded; then `steps` steps (the task's horizon by
-//! default). `trajectory.csv` has one row per vehicle and step: `t` (s since the end of the warm-up),
-//! `vehicle`, `position` (m along the ring, in `[0, L)`), `speed` (m/s), `accel` (m/s², applied in that step),
-//! `is_av`. `time-space.png`: time left to right, position bottom to top, each vehicle a dot coloured by speed
-//! (red stopped, yellow about half the top speed drawn, green fast); the AV in black. Stop-and-go waves are
-//! the red bands running backwards (down and to the right).
+//! The episode is the one the first greedy evaluation of a run with the same seed sees (same road, start and
+//! noise): the warm-up runs first and is not recorded; then `steps` steps (the task's horizon by default).
+//! `trajectory.csv` has one row per vehicle and step: `t` (s since the end of the warm-up), `vehicle` (its
+//! index on the ring; on the highway its number in order of entry), `position` (m along the ring, in `[0, L)`;
+//! on the highway from its start, the ghost edge beyond `length`), `speed` (m/s), `accel` (m/s², applied in
+//! that step), `is_av`. `time-space.png`: time left to right, position bottom to top, each vehicle a dot
+//! coloured by speed (red stopped, yellow about half the top speed drawn, green fast); AVs in black.
+//! Stop-and-go waves are the red bands running backwards (down and to the right).
+//!
+//! The summary's speeds are those the task judges: all vehicles on the ring, the control range on the highway.
 
 use std::path::{Path, PathBuf};
 
@@ -17,6 +20,7 @@ use hacesak_env::{BatchEnv, Env, make_rng};
 use hacesak_hac::coord_spec;
 use hacesak_hac::coordinator::IterHac;
 use hacesak_traffic::control::Controller;
+use hacesak_traffic::highway_task::{HighwayEnv, HighwayTask, HighwayTaskParams};
 use hacesak_traffic::ring::gap;
 use hacesak_traffic::task::{RingEnv, RingTask, RingTaskParams, mean_std};
 
@@ -38,83 +42,109 @@ pub enum Driver {
 pub struct SimSummary {
     /// Who drove the AV.
     pub driver: String,
-    /// The ring's circumference (m).
+    /// The ring's circumference, or the highway's length with its ghost edge (m).
     pub length: f64,
-    /// Its equilibrium speed (m/s).
-    pub v_eq: f64,
+    /// The end goal's mean speed (m/s): the ring's equilibrium speed `v_eq(L)`, the highway's target speed.
+    pub goal_speed: f64,
     /// Steps recorded.
     pub steps: usize,
-    /// Mean speed of all vehicles over the episode (m/s).
+    /// Mean speed over the episode (m/s): all vehicles on the ring, the control range on the highway.
     pub mean_speed: f64,
     /// Mean speed over the final 100 steps (m/s).
     pub mean_speed_last_100: f64,
     /// Mean over steps of the standard deviation of the speeds (m/s).
     pub speed_spread: f64,
-    /// The task's success (mean speed of the final 100 steps ≥ 0.9 v_eq).
+    /// The task's own success (ring: mean speed of the final 100 steps ≥ 0.9 v_eq; highway: see
+    /// [`hacesak_traffic::highway_task`]).
     pub success: bool,
-    /// The ring's reward summed (h-baselines' scale).
+    /// The road's reward summed (h-baselines' scale).
     pub task_return: f64,
     /// Whether a collision ended the episode.
     pub collision: bool,
 }
 
+/// One recorded step: each vehicle's position along the road, its speed and whether it is an AV.
+struct Frame {
+    x: Vec<f64>,
+    v: Vec<f64>,
+    av: Vec<bool>,
+}
+
 struct Recorder {
     rows: String,
-    frames: Vec<(Vec<f64>, Vec<f64>)>,
+    frames: Vec<Frame>,
     means: Vec<f64>,
     spreads: Vec<f64>,
 }
 
 impl Recorder {
-    fn push(&mut self, env: &RingEnv, av: &[bool]) {
-        let r = env.rings();
-        let (l, k) = (r.length(0), self.frames.len());
-        let t = (k + 1) as f64 * r.params().dt;
-        let pos: Vec<f64> = r.positions(0).iter().map(|x| x.rem_euclid(l)).collect();
-        for (i, ((x, v), a)) in pos.iter().zip(r.speeds(0)).zip(r.accels(0)).enumerate() {
-            self.rows.push_str(&format!("{t:.1},{i},{x:.3},{v:.4},{a:.4},{}\n", u8::from(av[i])));
+    fn new() -> Self {
+        Self {
+            rows: String::from("t,vehicle,position,speed,accel,is_av\n"),
+            frames: vec![],
+            means: vec![],
+            spreads: vec![],
         }
-        let (m, sd) = mean_std(r.speeds(0));
-        self.means.push(m);
-        self.spreads.push(sd);
-        self.frames.push((pos, r.speeds(0).to_vec()));
+    }
+
+    /// Records one step of `dt`: vehicles `ids` at `x` (already on the drawn road), speeds `v`, accelerations
+    /// `a`, AV flags `av`, and the (mean, std) of the speeds the task judges.
+    #[allow(clippy::too_many_arguments)]
+    fn push(&mut self, dt: f64, ids: &[u64], x: Vec<f64>, v: &[f64], a: &[f64], av: &[bool], stats: (f64, f64)) {
+        let t = (self.frames.len() + 1) as f64 * dt;
+        for ((((id, x), v), a), av) in ids.iter().zip(&x).zip(v).zip(a).zip(av) {
+            self.rows.push_str(&format!("{t:.1},{id},{x:.3},{v:.4},{a:.4},{}\n", u8::from(*av)));
+        }
+        self.means.push(stats.0);
+        self.spreads.push(stats.1);
+        self.frames.push(Frame { x, v: v.to_vec(), av: av.to_vec() });
+    }
+
+    fn push_ring(&mut self, env: &RingEnv) {
+        let r = env.rings();
+        let l = r.length(0);
+        let n = r.speeds(0).len();
+        let ids: Vec<u64> = (0..n as u64).collect();
+        let av: Vec<bool> = (0..n).map(|i| r.params().is_av(i)).collect();
+        let pos = r.positions(0).iter().map(|x| x.rem_euclid(l)).collect();
+        self.push(r.params().dt, &ids, pos, r.speeds(0), r.accels(0), &av, mean_std(r.speeds(0)));
+    }
+
+    fn push_highway(&mut self, env: &HighwayEnv) {
+        let h = env.roads();
+        let (m, sd, _) = h.control_stats(0);
+        let x = h.positions(0).to_vec();
+        self.push(h.params().dt, h.ids(0), x, h.speeds(0), h.accels(0), h.is_av(0), (m, sd));
     }
 }
 
 struct Outcome {
     length: f64,
-    v_eq: f64,
+    goal_speed: f64,
     success: bool,
     task_return: f64,
     collision: bool,
 }
 
-fn outcome(env: &RingEnv) -> Outcome {
+fn outcome(env: &dyn Env, length: f64, goal_speed: f64) -> Outcome {
     let m = env.episode_metrics().unwrap_or(hacesak_env::TaskMetrics { success: false, ret: 0.0 });
-    Outcome {
-        length: env.rings().length(0),
-        v_eq: env.v_eq(),
-        success: m.success,
-        task_return: m.ret,
-        collision: env.terminated(),
-    }
+    Outcome { length, goal_speed, success: m.success, task_return: m.ret, collision: env.terminated() }
 }
 
-fn with_controller(
+fn ring_with_controller(
     c: Controller,
     params: &RingTaskParams,
-    task: &RingTask,
     seed: u64,
     steps: usize,
     rec: &mut Recorder,
-    av: &[bool],
 ) -> Result<Outcome, RunError> {
     let mut params = params.clone();
     if let Some(m) = c.max_accel() {
         params.ring.max_accel = m;
     }
+    let task = RingTask::new(params.clone()).map_err(|e| RunError::Folder(e.to_string()))?;
     let mut env = RingEnv::new(params.clone());
-    let sd = hacesak_env::Task::spec(task).state_dim;
+    let sd = hacesak_env::Task::spec(&task).state_dim;
     let (mut state, mut goal) = (vec![0.0; sd], vec![0.0; 2]);
     env.reset(&mut make_rng(seed, STREAM_ENV_EVAL, 0), false, &mut state, &mut goal);
     let p = &params.ring;
@@ -124,80 +154,142 @@ fn with_controller(
         let (x, v, l) = (r.positions(0), r.speeds(0), r.length(0));
         let acts: Option<Vec<f64>> = idx
             .iter()
-            .map(|&i| c.action(p, v[i], v[(i + 1) % v.len()], gap(x, i, l, p.vehicle_length), env.v_eq()))
+            .map(|&i| {
+                let gap = gap(x, i, l, p.vehicle_length);
+                c.action(p.dt, p.max_accel, v[i], v[(i + 1) % v.len()], gap, env.v_eq())
+            })
             .collect();
         env.step_with(acts.as_deref(), &mut state);
-        rec.push(&env, av);
+        rec.push_ring(&env);
         if env.terminated() {
             break;
         }
     }
-    Ok(outcome(&env))
+    Ok(outcome(&env, env.rings().length(0), env.v_eq()))
 }
 
-fn ring_of(batch: &BatchEnv) -> Result<&RingEnv, RunError> {
-    batch
-        .env(0)
-        .as_any()
-        .and_then(|a| a.downcast_ref::<RingEnv>())
-        .ok_or_else(|| RunError::Folder("internal: not a ring environment".into()))
+fn highway_with_controller(
+    c: Controller,
+    params: &HighwayTaskParams,
+    seed: u64,
+    steps: usize,
+    rec: &mut Recorder,
+) -> Result<Outcome, RunError> {
+    let mut params = params.clone();
+    if let Some(m) = c.max_accel() {
+        params.highway.max_accel = m;
+    }
+    let task = HighwayTask::new(params.clone()).map_err(|e| RunError::Folder(e.to_string()))?;
+    let mut env = HighwayEnv::new(params.clone());
+    let sd = hacesak_env::Task::spec(&task).state_dim;
+    let (mut state, mut goal) = (vec![0.0; sd], vec![0.0; 2]);
+    env.reset(&mut make_rng(seed, STREAM_ENV_EVAL, 0), false, &mut state, &mut goal);
+    let p = &params.highway;
+    for _ in 0..steps {
+        let h = env.roads();
+        let (ids, x, v) = (h.ids(0), h.positions(0), h.speeds(0));
+        let acts: Option<Vec<f64>> = (0..p.num_rl)
+            .map(|k| match h.controlled(0).get(k).and_then(|id| ids.binary_search(id).ok()) {
+                // A free road ahead: as if the leader were far away at the same speed.
+                Some(i) => {
+                    let (vl, g) = if i == 0 { (v[i], 1e9) } else { (v[i - 1], x[i - 1] - x[i] - p.vehicle_length) };
+                    c.action(p.dt, p.max_accel, v[i], vl, g, f64::from(params.target_speed))
+                }
+                None => c.action(p.dt, p.max_accel, 0.0, 0.0, 1e9, 0.0).map(|_| 0.0),
+            })
+            .collect();
+        env.step_with(acts.as_deref(), &mut state);
+        rec.push_highway(&env);
+        if env.terminated() {
+            break;
+        }
+    }
+    Ok(outcome(&env, p.end(), f64::from(params.target_speed)))
 }
 
-fn with_policy(dir: &Path, seed: u64, steps: usize, rec: &mut Recorder, av: &[bool]) -> Result<Outcome, RunError> {
+fn with_policy(dir: &Path, seed: u64, steps: usize, rec: &mut Recorder) -> Result<Outcome, RunError> {
     let mut t = Trainer::resume(dir.to_path_buf(), None)?;
     let cfg = t.config().clone();
-    if cfg.env.name != hacesak_traffic::task::NAME {
-        return Err(RunError::Folder(format!("{}: a run on `{}`, not on the ring", dir.display(), cfg.env.name)));
+    let name = cfg.env.name.as_str();
+    if name != hacesak_traffic::task::NAME && name != hacesak_traffic::highway_task::NAME {
+        return Err(RunError::Folder(format!("{}: a run on `{name}`, not on a traffic task", dir.display())));
     }
     let task = t.task().clone();
     let mut batch = BatchEnv::new(task.clone(), 1, seed, STREAM_ENV_EVAL, 1)?;
     let mut coord = IterHac::new(coord_spec(&cfg.hac, task.spec(), false), &batch, seed, STREAM_AGENT_EVAL);
     let mut done = Vec::new();
+    let internal = || RunError::Folder("internal: not a traffic environment".into());
     while done.is_empty() && rec.frames.len() < steps {
         coord.step(&mut batch, t.agent_mut(), &mut done);
-        rec.push(ring_of(&batch)?, av);
+        let any = batch.env(0).as_any().ok_or_else(internal)?;
+        if let Some(r) = any.downcast_ref::<RingEnv>() {
+            rec.push_ring(r);
+        } else if let Some(h) = any.downcast_ref::<HighwayEnv>() {
+            rec.push_highway(h);
+        } else {
+            return Err(internal());
+        }
     }
-    Ok(outcome(ring_of(&batch)?))
+    let any = batch.env(0).as_any().ok_or_else(internal)?;
+    if let Some(r) = any.downcast_ref::<RingEnv>() {
+        Ok(outcome(r, r.rings().length(0), r.v_eq()))
+    } else if let Some(h) = any.downcast_ref::<HighwayEnv>() {
+        Ok(outcome(h, h.params().highway.end(), f64::from(h.params().target_speed)))
+    } else {
+        Err(internal())
+    }
 }
 
-/// Runs one episode and writes `trajectory.csv`, `time-space.png` and `summary.json` into `out`. A controller
-/// drives on `params`; a policy on the ring of its own run.
+/// The road to simulate, with its parameters (used by the controllers; a policy drives on its own run's road).
+#[derive(Debug, Clone)]
+pub enum Road {
+    /// The ring.
+    Ring(RingTaskParams),
+    /// The highway.
+    Highway(HighwayTaskParams),
+}
+
+/// Runs one episode and writes `trajectory.csv`, `time-space.png` and `summary.json` into `out`.
 pub fn simulate(
     driver: &Driver,
-    params: &RingTaskParams,
+    road: &Road,
     seed: u64,
     steps: Option<usize>,
     out: &Path,
 ) -> Result<SimSummary, RunError> {
-    let params = match driver {
-        Driver::Controller(_) => params.clone(),
+    let horizon = match driver {
+        Driver::Controller(_) => match road {
+            Road::Ring(p) => p.ring.horizon,
+            Road::Highway(p) => p.highway.horizon,
+        },
         Driver::Policy(dir) => {
             let text = std::fs::read_to_string(dir.join("config.toml"))
                 .map_err(|e| RunError::Folder(format!("{}: cannot read config.toml: {e}", dir.display())))?;
             let cfg = crate::config::RunConfig::from_toml(&dir.display().to_string(), &text)?;
-            cfg.env.ring.unwrap_or_default()
+            match cfg.env.name.as_str() {
+                hacesak_traffic::highway_task::NAME => cfg.env.highway.unwrap_or_default().highway.horizon,
+                _ => cfg.env.ring.unwrap_or_default().ring.horizon,
+            }
         }
     };
-    let task = RingTask::new(params.clone()).map_err(|e| RunError::Folder(e.to_string()))?;
-    let av: Vec<bool> = (0..params.ring.vehicles).map(|i| params.ring.is_av(i)).collect();
-    let steps = steps.unwrap_or(params.ring.horizon).min(params.ring.horizon).max(1);
-    let mut rec = Recorder {
-        rows: String::from("t,vehicle,position,speed,accel,is_av\n"),
-        frames: vec![],
-        means: vec![],
-        spreads: vec![],
+    let steps = steps.unwrap_or(horizon).min(horizon).max(1);
+    let mut rec = Recorder::new();
+    let (label, o) = match (driver, road) {
+        (Driver::Controller(c), Road::Ring(p)) => {
+            (format!("{c:?}"), ring_with_controller(*c, p, seed, steps, &mut rec)?)
+        }
+        (Driver::Controller(c), Road::Highway(p)) => {
+            (format!("{c:?}"), highway_with_controller(*c, p, seed, steps, &mut rec)?)
+        }
+        (Driver::Policy(dir), _) => (format!("policy {}", dir.display()), with_policy(dir, seed, steps, &mut rec)?),
     };
-    let (label, o) = match driver {
-        Driver::Controller(c) => (format!("{c:?}"), with_controller(*c, &params, &task, seed, steps, &mut rec, &av)?),
-        Driver::Policy(dir) => (format!("policy {}", dir.display()), with_policy(dir, seed, steps, &mut rec, &av)?),
-    };
-    let Outcome { length, v_eq, success, task_return, collision } = o;
+    let Outcome { length, goal_speed, success, task_return, collision } = o;
     let n = rec.means.len().max(1) as f64;
     let tail = &rec.means[rec.means.len().saturating_sub(100)..];
     let summary = SimSummary {
         driver: label,
         length,
-        v_eq,
+        goal_speed,
         steps: rec.frames.len(),
         mean_speed: rec.means.iter().sum::<f64>() / n,
         mean_speed_last_100: tail.iter().sum::<f64>() / tail.len().max(1) as f64,
@@ -211,7 +303,7 @@ pub fn simulate(
         |name: &str, bytes: &[u8]| write_atomic(&out.join(name), bytes).map_err(|e: CheckpointError| RunError::from(e));
     w("trajectory.csv", rec.rows.as_bytes())?;
     w("summary.json", serde_json::to_string_pretty(&summary).unwrap_or_default().as_bytes())?;
-    time_space(&rec.frames, length, &av).png(&out.join("time-space.png"))?;
+    time_space(&rec.frames, length).png(&out.join("time-space.png"))?;
     Ok(summary)
 }
 
@@ -221,15 +313,15 @@ fn speed_colour(v: f64, top: f64) -> [u8; 3] {
     if t < 0.5 { [220, (440.0 * t) as u8, 40] } else { [(220.0 * (2.0 - 2.0 * t)) as u8, 220, 40] }
 }
 
-fn time_space(frames: &[(Vec<f64>, Vec<f64>)], length: f64, av: &[bool]) -> Canvas {
+fn time_space(frames: &[Frame], length: f64) -> Canvas {
     let (w, h) = (frames.len().clamp(200, 1500), 400usize);
     let mut c = Canvas::new(w, h);
-    let top = frames.iter().flat_map(|f| f.1.iter().copied()).fold(1.0f64, f64::max);
-    for (k, (pos, speeds)) in frames.iter().enumerate() {
+    let top = frames.iter().flat_map(|f| f.v.iter().copied()).fold(1.0f64, f64::max);
+    for (k, f) in frames.iter().enumerate() {
         let x = (k * w / frames.len().max(1)) as isize;
-        for (i, (p, v)) in pos.iter().zip(speeds).enumerate() {
+        for ((p, v), av) in f.x.iter().zip(&f.v).zip(&f.av) {
             let y = (h as f64 - 1.0 - p / length * (h as f64 - 1.0)) as isize;
-            let col = if av[i] { [0, 0, 0] } else { speed_colour(*v, top) };
+            let col = if *av { [0, 0, 0] } else { speed_colour(*v, top) };
             for d in 0..2 {
                 c.put(x, y + d, col);
             }

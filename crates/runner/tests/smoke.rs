@@ -1,4 +1,4 @@
-//! Short training runs on each MuJoCo task and the ring: the whole path (MuJoCo stepping in a batch, hindsight, updates,
+//! Short training runs on each MuJoCo task and the two traffic tasks: the whole path (stepping in a batch, hindsight, updates,
 //! evaluation, checkpoint, resume) runs, stays finite and is deterministic. Learning itself is measured with
 //! the full budgets in docs/results.md, not here.
 
@@ -78,4 +78,9 @@ fn ant_four_rooms_trains_with_surprise() {
 #[test]
 fn ring_trains_two_levels() {
     smoke("ring", "hac-2l");
+}
+
+#[test]
+fn highway_trains_with_surprise() {
+    smoke("highway", "hac-e-sak");
 }

@@ -13,8 +13,6 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::ring::RingParams;
-
 /// The acceleration bound (m/s², both ways) the FollowerStopper baseline runs with.
 pub const FOLLOWER_STOPPER_MAX_ACCEL: f64 = 3.0;
 
@@ -51,15 +49,17 @@ impl Controller {
         }
     }
 
-    /// The action for an AV at speed `v`, behind a leader at `v_lead`, `gap` metres ahead, on a ring whose
-    /// equilibrium speed is `v_eq`. `None` for [`Controller::Human`] (the simulator drives it as a human).
-    pub fn action(&self, p: &RingParams, v: f64, v_lead: f64, gap: f64, v_eq: f64) -> Option<f64> {
+    /// The action for an AV at speed `v`, behind a leader at `v_lead`, `gap` metres ahead, on a road whose
+    /// steps last `dt` and whose AVs accelerate `max_accel` per unit action; FollowerStopper's desired speed
+    /// defaults to `u_default` (the ring's `v_eq(L)`, the highway's target speed). `None` for
+    /// [`Controller::Human`] (the simulator drives it as a human).
+    pub fn action(&self, dt: f64, max_accel: f64, v: f64, v_lead: f64, gap: f64, u_default: f64) -> Option<f64> {
         match *self {
             Controller::Human => None,
             Controller::Hold => Some(0.0),
             Controller::FollowerStopper(u) => {
-                let cmd = follower_stopper(u.unwrap_or(v_eq), v, v_lead, gap);
-                Some(((cmd - v) / (p.dt * p.max_accel.max(1e-9))).clamp(-1.0, 1.0))
+                let cmd = follower_stopper(u.unwrap_or(u_default), v, v_lead, gap);
+                Some(((cmd - v) / (dt * max_accel.max(1e-9))).clamp(-1.0, 1.0))
             }
         }
     }

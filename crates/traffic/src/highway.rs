@@ -19,10 +19,11 @@
 //! 2. Flow's failsafes on every vehicle, in this order: `obey_speed_limit` (`a ≤ (limit − v)/dt`, the limit of
 //!    the edge the front is on), `safe_velocity` (`v + a dt ≤ 2 h/dt + v_lead − v`), `feasible_accel`
 //!    (`a ∈ [−max_decel, max_accel_feasible]`), each a switch;
-//! 3. the ballistic update `v' = v + gain (max(v + a dt, 0) − v)`, `x' = x + dt (v + v')/2` for every vehicle;
-//! 4. vehicles past the end leave; a collision (some gap < 0) ends the episode and is counted. The failsafes
-//!    do not rule collisions out: `feasible_accel` bounds the braking after `safe_velocity` asked for more
-//!    (Flow's order), so an AV closing fast on a queue can still hit it, as in Flow;
+//! 3. the ballistic update `v' = v + gain (max(v + a dt, 0) − v)`, `x' = x + dt (v + v')/2` for every vehicle,
+//!    a controlled AV's `v'` first capped by SUMO's safe speed ([`HighwayParams::av_safe_speed_cap`]);
+//! 4. vehicles past the end leave; a collision (some gap < 0) ends the episode and is counted. Flow's failsafes
+//!    alone do not rule collisions out: `feasible_accel` bounds the braking after `safe_velocity` asked for
+//!    more, so without the safe-speed cap an AV closing on a queue can still hit it;
 //! 5. waiting vehicles are inserted while it is safe.
 //!
 //! Control range `[control_min, control_max]`: AVs join a queue when their front passes `control_min` and are
@@ -50,7 +51,7 @@ use serde::{Deserialize, Serialize};
 use hacesak_env::{Rng, make_rng};
 
 use crate::idm::Idm;
-use crate::ring::{NoiseScaling, StepInfo, av_accel};
+use crate::ring::{NoiseScaling, SUMO_IDM, StepInfo, av_accel};
 use crate::{ParamError, bad};
 
 /// Parameters of a highway. (The struct accepts unknown keys so that [`crate::highway_task::HighwayTaskParams`]
@@ -113,6 +114,12 @@ pub struct HighwayParams {
     /// The share of a commanded speed change that takes effect (200/201 reproduces SUMO's `slowDown`, see
     /// [`crate::ring::RingParams::command_gain`]).
     pub command_gain: f64,
+    /// SUMO's safe-speed cap (speed mode 25, Flow's default; see [`crate::ring::RingParams::safe_speed_cap`])
+    /// on the controlled AVs: their new speed is at most `max(0, v + dt · a_SUMO)` with SUMO's IDM
+    /// ([`crate::ring::SUMO_IDM`]) on the same gap. The humans run speed mode 12 (no cap) as h-baselines sets
+    /// them; the reference names no speed mode for the AVs, so this is a choice: without the cap (false) Flow's
+    /// failsafes alone let an AV on random actions collide within about 60 steps.
+    pub av_safe_speed_cap: bool,
     /// −5 per controlled AV at speed ≤ 1 m/s.
     pub stop_penalty: bool,
     /// −Σ a² over controlled AVs.
@@ -159,6 +166,7 @@ impl Default for HighwayParams {
             max_decel: 4.5,
             max_accel_feasible: 2.6,
             command_gain: 1.0,
+            av_safe_speed_cap: true,
             stop_penalty: false,
             accel_penalty: false,
             speed_scale: 1.0,
@@ -415,7 +423,11 @@ impl Road {
                 penalty -= a * a;
             }
             let target = (v + a * p.dt).max(0.0);
-            self.vnew[i] = if p.command_gain == 1.0 { target } else { v + p.command_gain * (target - v) };
+            let mut v2 = if p.command_gain == 1.0 { target } else { v + p.command_gain * (target - v) };
+            if slot.is_some() && p.av_safe_speed_cap {
+                v2 = v2.min((v + p.dt * SUMO_IDM.accel(v, v_lead, h.min(1e9))).max(0.0));
+            }
+            self.vnew[i] = v2;
         }
         for i in 0..n {
             let v2 = self.vnew[i];
@@ -874,10 +886,17 @@ mod tests {
         let (hold, _) = speeds_after(0.0, &base);
         assert!(slow < hold, "u = −1 gives {slow} m/s, u = 0 {hold}");
         assert!(slow < hold - 2.0, "20 steps at −0.5 m/s² take 4 m/s off: {slow} vs {hold}");
-        // Without the safe-velocity failsafe an AV accelerating into the queue collides; the episode ends
-        // with reward 0 and the collision is counted.
+        // With SUMO's safe-speed cap on the AVs (the default), pressing on (u = 1) for a whole episode is safe.
+        let mut h = Highways::new(base.clone(), 1, 0, 0, 1).unwrap();
+        h.reset(0);
+        for _ in 0..1000 {
+            h.step(&[1.0; 5]);
+        }
+        assert!(h.collisions(0) == 0 && h.steps(0) == 1000 && !h.info(0).collision);
+        // Without the cap, Flow's failsafes do not stop an AV accelerating into the queue: it collides, the
+        // episode ends with reward 0 and the collision is counted.
         let mut reckless = base.clone();
-        reckless.safe_velocity = false;
+        reckless.av_safe_speed_cap = false;
         let mut h = Highways::new(reckless, 1, 0, 0, 1).unwrap();
         h.reset(0);
         let mut ended = false;
