@@ -166,6 +166,8 @@ pub struct TaskMetrics {
     pub success: bool,
     /// The task's own return (its native reward, summed).
     pub ret: f64,
+    /// The task's own headline measure (traffic: the mean speed, m/s, over the steps its success judges).
+    pub measure: f64,
 }
 
 /// `n` instances of one task, stepped together, each with its own random stream.

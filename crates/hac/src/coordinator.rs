@@ -86,6 +86,8 @@ pub struct EpisodeResult {
     pub success_task: bool,
     /// The task's own return (the end-goal return where the task has no other).
     pub task_return: f64,
+    /// The task's own headline measure ([`hacesak_env::TaskMetrics::measure`]), where it has one.
+    pub task_measure: Option<f64>,
     /// Primitive steps taken.
     pub steps: usize,
     /// Sum over primitive steps of the end-goal reward (0 when reached, else −1).
@@ -494,6 +496,7 @@ impl IterHac {
             success_final_l2: dist <= 0.5,
             success_task: own.map_or(self.success[e], |m| m.success),
             task_return: own.map_or(f64::from(self.ret[e]), |m| m.ret),
+            task_measure: own.map(|m| m.measure),
             steps: self.steps[e],
             ret: self.ret[e],
         });

@@ -441,6 +441,7 @@ impl<'a> Reference<'a> {
                 success_final_l2: dist <= 0.5,
                 success_task: self.success,
                 task_return: f64::from(self.ret),
+                task_measure: None,
                 steps: self.steps,
                 ret: self.ret,
             },

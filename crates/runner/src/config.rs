@@ -283,8 +283,8 @@ pub fn preset(env: &str, levels: usize) -> (HacConfig, TrainConfig) {
             h.random_action = 0.2;
             h.her_goals = 3;
             h.episodes_to_store = 100;
-            t.episodes = 200;
-            t.eval_every = 20;
+            t.episodes = 500;
+            t.eval_every = 25;
             t.eval_episodes = 10;
             t.eval_envs = 10;
             t.checkpoint_every = 10;

@@ -70,6 +70,9 @@ pub struct EvalResult {
     /// Mean of the task's own return (the end-goal return for the goal-reaching tasks, the native reward
     /// summed for traffic).
     pub task_return: f64,
+    /// Mean of the task's own headline measure (traffic: the mean speed over the steps its success judges,
+    /// m/s); NaN for tasks without one.
+    pub task_measure: f64,
 }
 
 /// Per-level statistics in a metrics row.
@@ -127,7 +130,7 @@ impl MetricsRow {
     /// The CSV header for `k` levels.
     pub fn csv_header(k: usize) -> String {
         let mut h = String::from(
-            "train_episodes,env_steps,wall_s,success_hac,success_final_l2,mean_return,mean_steps,train_success,success_task,task_return",
+            "train_episodes,env_steps,wall_s,success_hac,success_final_l2,mean_return,mean_steps,train_success,success_task,task_return,task_measure",
         );
         for i in 0..k {
             for c in LEVEL_COLUMNS {
@@ -141,7 +144,7 @@ impl MetricsRow {
     pub fn csv(&self) -> String {
         let e = &self.eval;
         let mut s = format!(
-            "{},{},{:.3},{:.4},{:.4},{:.3},{:.3},{:.4},{:.4},{:.4}",
+            "{},{},{:.3},{:.4},{:.4},{:.3},{:.3},{:.4},{:.4},{:.4},{:.4}",
             self.train_episodes,
             self.env_steps,
             self.wall_s,
@@ -151,7 +154,8 @@ impl MetricsRow {
             e.mean_steps,
             self.train_success,
             e.success_task,
-            e.task_return
+            e.task_return,
+            e.task_measure
         );
         for l in &self.levels {
             s.push_str(&format!(",{:.6},{:.6},{:.6},{}", l.critic_loss, l.actor_loss, l.mean_q, l.buffer));
@@ -247,6 +251,10 @@ fn summarise(r: &[EpisodeResult]) -> EvalResult {
         mean_steps: r.iter().map(|e| e.steps as f64).sum::<f64>() / n,
         success_task: r.iter().filter(|e| e.success_task).count() as f64 / n,
         task_return: r.iter().map(|e| e.task_return).sum::<f64>() / n,
+        task_measure: {
+            let m: Vec<f64> = r.iter().filter_map(|e| e.task_measure).collect();
+            if m.is_empty() { f64::NAN } else { m.iter().sum::<f64>() / m.len() as f64 }
+        },
     }
 }
 
@@ -676,20 +684,22 @@ fn next_checkpoint(episodes: usize, every: usize) -> usize {
     episodes.checked_div(every).map_or(usize::MAX, |q| (q + 1) * every)
 }
 
-/// Reads the rows of a `metrics.csv` written for `k` levels (malformed lines are skipped).
+/// Reads the rows of a `metrics.csv` written for `k` levels (malformed lines are skipped). Files written
+/// before the `task_measure` column existed are read too (their measure is NaN).
 pub fn parse_metrics(text: &str, k: usize) -> Vec<MetricsRow> {
     let w = LEVEL_COLUMNS.len();
+    let fixed = if text.lines().next().is_some_and(|h| h.contains(",task_measure")) { 11 } else { 10 };
     text.lines()
         .skip(1)
         .filter_map(|line| {
             let f: Vec<&str> = line.split(',').collect();
-            if f.len() != 10 + w * k {
+            if f.len() != fixed + w * k {
                 return None;
             }
             let p = |i: usize| f[i].parse::<f64>().ok();
             let levels = (0..k)
                 .map(|i| {
-                    let b = 10 + w * i;
+                    let b = fixed + w * i;
                     Some(LevelRow {
                         critic_loss: p(b)? as f32,
                         actor_loss: p(b + 1)? as f32,
@@ -712,6 +722,7 @@ pub fn parse_metrics(text: &str, k: usize) -> Vec<MetricsRow> {
                     mean_steps: p(6)?,
                     success_task: p(8)?,
                     task_return: p(9)?,
+                    task_measure: if fixed == 11 { p(10)? } else { f64::NAN },
                 },
                 train_success: p(7)?,
                 levels,
@@ -739,6 +750,31 @@ mod tests {
         assert_eq!(next_checkpoint(25, 25), 50);
         assert_eq!(next_checkpoint(37, 25), 50);
         assert_eq!(next_checkpoint(37, 0), usize::MAX, "0: only at the end of the run");
+    }
+
+    #[test]
+    fn metrics_rows_round_trip_and_older_files_without_task_measure_are_read() {
+        let level = LevelRow { critic_loss: 0.5, buffer: 7, mode_shares: [0.25, 0.5, 0.25], ..Default::default() };
+        let eval = EvalResult { success_hac: 0.5, task_return: 12.5, task_measure: 3.25, ..Default::default() };
+        let row = MetricsRow {
+            train_episodes: 20,
+            env_steps: 400,
+            wall_s: 1.5,
+            eval,
+            train_success: 0.1,
+            levels: vec![level; 2],
+        };
+        let text = format!("{}\n{}\n", MetricsRow::csv_header(2), row.csv());
+        let back = parse_metrics(&text, 2);
+        assert_eq!(back.len(), 1);
+        assert_eq!((back[0].eval.task_measure, back[0].levels[1].buffer), (3.25, 7));
+        // The same row as written before the column existed.
+        let old = text.replace(",task_measure", "").replace(",3.2500", "");
+        let back = parse_metrics(&old, 2);
+        assert_eq!(back.len(), 1, "{old}");
+        assert!(
+            back[0].eval.task_measure.is_nan() && back[0].eval.task_return == 12.5 && back[0].levels[1].buffer == 7
+        );
     }
 
     #[test]

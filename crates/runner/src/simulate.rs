@@ -127,7 +127,7 @@ struct Outcome {
 }
 
 fn outcome(env: &dyn Env, length: f64, goal_speed: f64) -> Outcome {
-    let m = env.episode_metrics().unwrap_or(hacesak_env::TaskMetrics { success: false, ret: 0.0 });
+    let m = env.episode_metrics().unwrap_or(hacesak_env::TaskMetrics { success: false, ret: 0.0, measure: f64::NAN });
     Outcome { length, goal_speed, success: m.success, task_return: m.ret, collision: env.terminated() }
 }
 

@@ -36,6 +36,8 @@ fn smoke(env: &str, variant: &str) {
     assert!(last.env_steps >= 4, "{env}: {} steps", last.env_steps);
     assert!(last.eval.mean_steps >= 1.0 && last.eval.mean_return.is_finite(), "{env}: {:?}", last.eval);
     assert!((0.0..=1.0).contains(&last.eval.success_task) && last.eval.task_return.is_finite(), "{:?}", last.eval);
+    let traffic = env == "ring" || env == "highway";
+    assert_eq!(last.eval.task_measure.is_finite(), traffic, "{env}: the task's measure {}", last.eval.task_measure);
     let updated = rows.iter().any(|r| r.levels.iter().all(|l| l.critic_loss > 0.0 && l.buffer > 0));
     assert!(updated, "{env}: some level was never updated: {:?}", rows.iter().map(|r| &r.levels).collect::<Vec<_>>());
     for l in &last.levels {

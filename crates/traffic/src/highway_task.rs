@@ -252,6 +252,7 @@ impl Env for HighwayEnv {
         Some(TaskMetrics {
             success: full && mean >= self.p.success_min_speed && sd <= self.p.success_max_std,
             ret: self.ret,
+            measure: mean,
         })
     }
 }

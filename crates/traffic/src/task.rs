@@ -242,7 +242,7 @@ impl Env for RingEnv {
     fn episode_metrics(&self) -> Option<TaskMetrics> {
         let full = self.window.len() == self.p.success_window && !self.rings.info(0).collision;
         let mean = self.window.iter().sum::<f64>() / self.window.len().max(1) as f64;
-        Some(TaskMetrics { success: full && mean >= self.p.success_fraction * self.v_eq, ret: self.ret })
+        Some(TaskMetrics { success: full && mean >= self.p.success_fraction * self.v_eq, ret: self.ret, measure: mean })
     }
 }
 
