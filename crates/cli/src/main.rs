@@ -265,7 +265,20 @@ fn bench_cmd(c: ConfigArgs, tasks: Vec<String>, ns: Vec<usize>, json: Option<Pat
             serde_json::json!({ "native_1": one, "native_1024_1core": many1, "native_1024": many, "threads": threads, "sumo_traci": sumo }),
         );
     }
-    for task in tasks.iter().filter(|t| *t != "ring") {
+    if tasks.iter().any(|t| t == "highway") {
+        // The highway's simulation alone (about 130-190 vehicles once the warm-up has filled the road).
+        let (one, n1) = hacesak_traffic::highway::bench_steps_per_s(1, 1, 2000)?;
+        let (many1, _) = hacesak_traffic::highway::bench_steps_per_s(64, 1, 200)?;
+        let (many, _) = hacesak_traffic::highway::bench_steps_per_s(64, threads, 200)?;
+        println!("== highway simulation (all-human, noise on, {n1:.0} vehicles on the road)");
+        println!("native, 1 road, 1 core: {one:.0} highway-steps/s ({:.1} M vehicle-steps/s)", one * n1 / 1e6);
+        println!("native, 64 roads, 1 core: {many1:.0} highway-steps/s; on {threads} threads: {many:.0}");
+        all.insert(
+            "highway/simulation".into(),
+            serde_json::json!({ "native_1": one, "vehicles": n1, "native_64_1core": many1, "native_64": many, "threads": threads }),
+        );
+    }
+    for task in tasks.iter().filter(|t| *t != "ring" && *t != "highway") {
         let mut o = overrides(&c)?;
         o.flags.retain(|(k, _)| k != "env" && k != "train.envs");
         o.flags.push(("env".into(), toml::Value::String(task.clone())));
