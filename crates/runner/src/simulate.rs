@@ -54,6 +54,8 @@ pub struct SimSummary {
     pub mean_speed_last_100: f64,
     /// Mean over steps of the standard deviation of the speeds (m/s).
     pub speed_spread: f64,
+    /// The same over the final 100 steps (m/s).
+    pub speed_spread_last_100: f64,
     /// The task's own success (ring: mean speed of the final 100 steps ≥ 0.9 v_eq; highway: see
     /// [`hacesak_traffic::highway_task`]).
     pub success: bool,
@@ -294,6 +296,10 @@ pub fn simulate(
         mean_speed: rec.means.iter().sum::<f64>() / n,
         mean_speed_last_100: tail.iter().sum::<f64>() / tail.len().max(1) as f64,
         speed_spread: rec.spreads.iter().sum::<f64>() / n,
+        speed_spread_last_100: {
+            let tail = &rec.spreads[rec.spreads.len().saturating_sub(100)..];
+            tail.iter().sum::<f64>() / tail.len().max(1) as f64
+        },
         success,
         task_return,
         collision,
