@@ -532,6 +532,11 @@ impl Trainer {
         write_atomic(&self.dir.join("metrics.csv"), csv.as_bytes())?;
         let title = format!("{} / {} / seed {}", self.cfg.env, self.cfg.variant, self.cfg.seed);
         write_atomic(&self.dir.join("curve.svg"), crate::plot::curve_svg(&self.rows, &title).as_bytes())?;
+        let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64());
+        let tb = self.dir.join("tb");
+        std::fs::create_dir_all(&tb).map_err(|e| RunError::Folder(format!("{}: cannot create: {e}", tb.display())))?;
+        let events = crate::tensorboard::event_file(&self.rows, now - self.wall_s);
+        write_atomic(&tb.join(crate::tensorboard::FILE_NAME), &events)?;
         let json = serde_json::to_string_pretty(&self.summary(finished)).unwrap_or_default();
         write_atomic(&self.dir.join("summary.json"), json.as_bytes())?;
         Ok(())
