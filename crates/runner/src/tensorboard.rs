@@ -203,9 +203,9 @@ mod tests {
 
     #[test]
     fn crc32c_masking_matches_tensorflow() {
-        // TensorFlow's masked CRC-32C of the 8 length bytes of an empty record.
         assert_eq!(crc32c::crc32c(b"123456789"), 0xe306_9283, "CRC-32C check value");
-        let c: u32 = 0xe306_9283;
-        assert_eq!(masked_crc(b"123456789"), ((c >> 15) | (c << 17)).wrapping_add(0xa282_ead8));
+        // TensorFlow's mask: rotate right by 15, add 0xa282ead8.
+        assert_eq!(masked_crc(b""), 0xa282_ead8);
+        assert_eq!(masked_crc(b"123456789"), 0xc78a_b0e5);
     }
 }
