@@ -121,6 +121,20 @@ enum Cmd {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Run an experiment: tasks × variants × seeds, several runs at once, resumable (see experiments/).
+    Sweep {
+        /// The experiment file (TOML).
+        experiment: PathBuf,
+        /// Runs at once (default: one per core).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Output folder (default: runs/NAME).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// List the runs and their state without running anything.
+        #[arg(long)]
+        dry_run: bool,
+    },
     /// Measure training throughput and its breakdown, batched policy cost and replay memory.
     Bench {
         #[command(flatten)]
@@ -178,8 +192,18 @@ fn progress_printer(total: usize) -> impl FnMut(Event<'_>) {
         b
     });
     let mut success = f64::NAN;
+    // Under a sweep, one `@episodes N` line per change on stdout feeds the sweep's progress bar.
+    let sweep = std::env::var_os(hacesak_runner::sweep::PROGRESS_ENV).is_some();
+    let mut last = usize::MAX;
     move |ev| match ev {
         Event::Episodes { done, actions_per_s, .. } => {
+            if sweep && done != last {
+                use std::io::Write;
+                last = done;
+                let mut out = std::io::stdout().lock();
+                let _ = writeln!(out, "@episodes {done}");
+                let _ = out.flush();
+            }
             if let Some(b) = &bar {
                 b.set_position(done as u64);
                 b.set_message(format!("success {success:.2}  {actions_per_s:.0} actions/s"));
@@ -232,6 +256,95 @@ fn train(c: ConfigArgs, out: Option<PathBuf>, resume: Option<PathBuf>) -> Result
     );
     println!("curve:   {} (data: {})", t.dir().join("curve.svg").display(), t.dir().join("metrics.csv").display());
     println!("summary: {}", t.dir().join("summary.json").display());
+    Ok(())
+}
+
+fn sweep_cmd(path: &std::path::Path, jobs: Option<usize>, out: Option<PathBuf>, dry_run: bool) -> Result<()> {
+    use hacesak_runner::sweep::{Experiment, RunState, SweepEvent, run, state};
+    if jobs == Some(0) {
+        bail!("--jobs must be at least 1");
+    }
+    let exp = Experiment::load(path, out.as_deref())?;
+    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let states = exp.runs.iter().map(state).collect::<Result<Vec<_>, _>>()?;
+    let count = |s: RunState| states.iter().filter(|x| **x == s).count();
+    println!(
+        "sweep {}: {} runs in {} ({} finished, {} to resume, {} to start), {jobs} at once{}",
+        exp.name,
+        exp.runs.len(),
+        exp.out_dir().display(),
+        count(RunState::Finished),
+        count(RunState::Resumable),
+        count(RunState::Fresh),
+        exp.cpu_hours.map_or(String::new(), |h| format!("; estimated {h} CPU hours in all"))
+    );
+    if dry_run {
+        for (r, s) in exp.runs.iter().zip(&states) {
+            println!("{:<40} {:<10} {} episodes", r.name, format!("{s:?}"), r.cfg.train.episodes);
+        }
+        return Ok(());
+    }
+    let exe = std::env::current_exe().context("cannot find the hacesak binary to start runs with")?;
+    let total: u64 = exp.runs.iter().map(|r| r.cfg.train.episodes as u64).sum();
+    let bar = ProgressBar::new(total);
+    if std::io::stderr().is_terminal() {
+        bar.set_style(
+            ProgressStyle::with_template("{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise} < {eta_precise}]")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+    } else {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let mut done = vec![0u64; exp.runs.len()];
+    let (mut finished, n) = (count(RunState::Finished), exp.runs.len());
+    let index: std::collections::HashMap<&str, usize> =
+        exp.runs.iter().enumerate().map(|(i, r)| (r.name.as_str(), i)).collect();
+    let result = run(&exp, &exe, jobs, &mut |ev| match ev {
+        SweepEvent::Progress { index, episodes } => {
+            done[index] = episodes as u64;
+            bar.set_position(done.iter().sum());
+        }
+        SweepEvent::Started { run, resumed } => {
+            bar.set_message(format!("{finished}/{n} runs done; started {}", run.name));
+            if resumed {
+                bar.println(format!("resuming {}", run.name));
+            }
+        }
+        SweepEvent::Finished { run, ok, success_hac, wall_s } => {
+            finished += usize::from(ok);
+            if let Some(&i) = index.get(run.name.as_str())
+                && ok
+            {
+                done[i] = run.cfg.train.episodes as u64;
+                bar.set_position(done.iter().sum());
+            }
+            let line = match success_hac {
+                Some(s) => format!("done   {:<40} success_hac {s:.2}  {wall_s:.0} s", run.name),
+                None => format!("FAILED {:<40} (log: logs/{}.log)", run.name, run.name),
+            };
+            bar.println(&line);
+            if bar.is_hidden() {
+                println!("{line}");
+            }
+            bar.set_message(format!("{finished}/{n} runs done"));
+        }
+    });
+    bar.finish_and_clear();
+    let s = result?;
+    if s.ran == 0 {
+        println!("sweep {}: all {n} runs were already finished; nothing to do", exp.name);
+        return Ok(());
+    }
+    println!(
+        "sweep {}: {} runs run, {} skipped as already finished; {:.1} s wall; the runs used {:.1} CPU s, the sweep itself {:.3} CPU s ({:.3} %)",
+        exp.name,
+        s.ran,
+        s.skipped,
+        s.wall_s,
+        s.children_cpu_s,
+        s.self_cpu_s,
+        100.0 * s.self_cpu_s / s.children_cpu_s.max(1e-9)
+    );
     Ok(())
 }
 
@@ -454,6 +567,7 @@ fn run() -> Result<()> {
             Ok(())
         }
         Cmd::Bench { c, tasks, ns, json } => bench_cmd(c, tasks, ns, json),
+        Cmd::Sweep { experiment, jobs, out, dry_run } => sweep_cmd(&experiment, jobs, out, dry_run),
         Cmd::Explore { c, out } => explore_cmd(c, out),
         Cmd::Simulate { env, steps, policy, controller, seed, sets, out } => {
             use hacesak_runner::simulate::{Driver, Road, simulate};

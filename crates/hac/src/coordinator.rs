@@ -106,7 +106,7 @@ pub struct Timing {
 }
 
 /// Exploration counters of one level since they were last taken.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ExploreStats {
     /// Decisions taken in `Test`, `Explore` and `Free` mode.
     pub decisions: [u64; 3],
@@ -278,6 +278,18 @@ impl IterHac {
     pub fn set_rngs(&mut self, rngs: Vec<Rng>) {
         assert_eq!(rngs.len(), self.n);
         self.rngs = rngs;
+    }
+
+    /// The exploration counters of every level (bottom first) since they were last taken (for checkpoints).
+    pub fn explore_stats(&self) -> &[ExploreStats] {
+        &self.stats
+    }
+
+    /// Restores counters saved with [`Self::explore_stats`].
+    pub fn set_explore_stats(&mut self, s: &[ExploreStats]) {
+        if s.len() == self.stats.len() {
+            self.stats.copy_from_slice(s);
+        }
     }
 
     /// Takes the exploration counters of every level (bottom first) and resets them.

@@ -102,7 +102,7 @@ pub struct NetSpec {
 }
 
 /// Statistics of one update round.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct UpdateStats {
     /// Mean critic loss.
     pub critic_loss: f32,

@@ -56,7 +56,7 @@ pub enum ClarkActions {
 }
 
 /// Means of the surprise explorer's training statistics since they were last taken.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SurpriseStats {
     /// Clark's loss on its training minibatches (with Lewis's perturbed actions).
     pub clark_loss: f64,
@@ -222,6 +222,16 @@ impl Surprise {
         self.lewis = self.opt_lewis.step(self.spec.lr, self.lewis.clone(), grads);
         self.lewis_infer = self.lewis.valid();
         Ok(objective)
+    }
+
+    /// The sums accumulated since [`Self::take_stats`] was last called (for checkpoints).
+    pub fn raw_stats(&self) -> SurpriseStats {
+        self.stats
+    }
+
+    /// Restores sums saved with [`Self::raw_stats`].
+    pub fn set_raw_stats(&mut self, s: SurpriseStats) {
+        self.stats = s;
     }
 
     /// Mean statistics since the last call (then reset).

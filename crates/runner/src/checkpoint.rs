@@ -57,8 +57,33 @@ pub struct Header {
     /// Per level, transitions stored so far by a surprise explorer (decides which go to the held-out set).
     #[serde(default)]
     pub surprise_stored: Vec<u64>,
+    /// The statistics accumulated since the last metrics row, so that the first row after a resume covers
+    /// the same episodes as it would have without the interruption (absent in older files, or when some value
+    /// was not finite: that row then covers the episodes since the checkpoint only).
+    #[serde(default)]
+    pub pending: Option<PendingStats>,
     /// Section lengths in bytes, in order.
     pub sections: Vec<u64>,
+}
+
+/// Per level (bottom first): the sums behind a metrics row's columns, since the previous row.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PendingStats {
+    /// Update statistics (sums and count).
+    pub updates: Vec<hacesak_hac::nets::UpdateStats>,
+    /// Surprise explorers' statistics (sums and count; zero for other explorers).
+    pub surprise: Vec<hacesak_hac::surprise::SurpriseStats>,
+    /// Exploration counters.
+    pub explore: Vec<hacesak_hac::coordinator::ExploreStats>,
+}
+
+impl PendingStats {
+    /// Whether every value can be written to the JSON header exactly (JSON has no NaN).
+    pub fn is_finite(&self) -> bool {
+        self.updates.iter().all(|u| u.critic_loss.is_finite() && u.actor_loss.is_finite() && u.mean_q.is_finite())
+            && self.surprise.iter().all(|s| s.clark_loss.is_finite() && s.lewis_objective.is_finite())
+            && self.explore.iter().all(|x| x.perturbation_norm.is_finite())
+    }
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed and synced, then renamed.
@@ -146,6 +171,19 @@ mod tests {
             env_rngs: vec![make_rng(4, 5, 6)],
             level_rngs: vec![],
             surprise_stored: vec![],
+            pending: Some(PendingStats {
+                updates: vec![hacesak_hac::nets::UpdateStats {
+                    critic_loss: 0.1 + 0.2,
+                    updates: 3,
+                    ..Default::default()
+                }],
+                surprise: vec![Default::default()],
+                explore: vec![hacesak_hac::coordinator::ExploreStats {
+                    decisions: [1, 2, 3],
+                    perturbed: 2,
+                    perturbation_norm: 1.0 / 3.0,
+                }],
+            }),
             sections: vec![],
         }
     }

@@ -9,6 +9,7 @@ pub mod explore_map;
 pub mod plot;
 pub mod run;
 pub mod simulate;
+pub mod sweep;
 pub mod tensorboard;
 pub mod variants;
 

@@ -421,6 +421,15 @@ impl Trainer {
         self.wall_s = h.wall_s;
         self.next_eval = h.next_eval;
         self.window = h.train_window;
+        if let Some(p) = h.pending.as_ref() {
+            for (l, (u, s)) in self.agent.levels.iter_mut().zip(p.updates.iter().zip(&p.surprise)) {
+                l.stats = *u;
+                if let Some(sp) = l.surprise.as_mut() {
+                    sp.nets.set_raw_stats(*s);
+                }
+            }
+            self.coord.set_explore_stats(&p.explore);
+        }
         self.next_ckpt = next_checkpoint(h.train_episodes, self.cfg.train.checkpoint_every);
         // Keep the metrics rows up to the checkpoint; later rows will be produced again.
         let mpath = self.dir.join("metrics.csv");
@@ -574,6 +583,17 @@ impl Trainer {
             env_rngs: self.batch.rngs().to_vec(),
             level_rngs: self.agent.levels.iter().map(|l| l.rng.clone()).collect(),
             surprise_stored: self.agent.levels.iter().map(|l| l.surprise.as_ref().map_or(0, |s| s.stored)).collect(),
+            pending: Some(checkpoint::PendingStats {
+                updates: self.agent.levels.iter().map(|l| l.stats).collect(),
+                surprise: self
+                    .agent
+                    .levels
+                    .iter()
+                    .map(|l| l.surprise.as_ref().map(|s| s.nets.raw_stats()).unwrap_or_default())
+                    .collect(),
+                explore: self.coord.explore_stats().to_vec(),
+            })
+            .filter(checkpoint::PendingStats::is_finite),
             sections: Vec::new(),
         };
         write_atomic(&self.dir.join("checkpoint.bin"), &checkpoint::encode(header, &sections))?;

@@ -1,0 +1,173 @@
+//! `hacesak sweep` end to end: a sweep killed with SIGKILL part-way resumes to exactly the results of an
+//! uninterrupted one; finished runs are skipped; a changed experiment is refused; bad experiments fail before
+//! anything is written; `hacesak report` aggregates the runs.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hacesak"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hacesak-sweep-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// 2 variants × 2 seeds of a short-horizon pendulum: about a second per run, a checkpoint every 4 episodes
+/// and an evaluation every 10 (so the first row after a resume spans the checkpoint).
+const EXPERIMENT: &str = r#"
+name = "kill-test"
+variants = ["hac-2l", "hac-e-sak"]
+seeds = 2
+set = ["hac.horizon=6", "train.eval_every=10", "train.eval_episodes=4", "train.eval_envs=4",
+       "train.checkpoint_every=4", "hac.pretrain_episodes=0", "hac.updates_per_episode=10"]
+[[task]]
+env = "pendulum"
+episodes = 30
+"#;
+
+fn write_experiment(dir: &Path, text: &str) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let p = dir.join("exp.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn sweep(exp: &Path, out: &Path) -> Output {
+    bin().arg("sweep").arg(exp).args(["--jobs", "2", "--out"]).arg(out).output().unwrap()
+}
+
+/// Every run's metrics without the wall-clock column, keyed by run folder.
+fn results(out: &Path) -> Vec<(String, Vec<String>)> {
+    let mut v: Vec<(String, Vec<String>)> = std::fs::read_dir(out)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().join("config.toml").exists())
+        .map(|e| {
+            let text = std::fs::read_to_string(e.path().join("metrics.csv")).unwrap();
+            let rows = text
+                .lines()
+                .map(|l| {
+                    let mut f: Vec<&str> = l.split(',').collect();
+                    f.remove(2);
+                    f.join(",")
+                })
+                .collect();
+            (e.file_name().to_string_lossy().into_owned(), rows)
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn a_killed_sweep_resumes_to_the_results_of_an_uninterrupted_one() {
+    let base = tmp("kill");
+    let exp = write_experiment(&base, EXPERIMENT);
+    // The reference: one uninterrupted sweep.
+    let reference = base.join("reference");
+    let o = sweep(&exp, &reference);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let want = results(&reference);
+    assert_eq!(want.len(), 4);
+    assert!(want.iter().all(|(_, rows)| rows.len() == 1 + 4), "4 evaluations per run: {want:?}");
+
+    // Kill a second sweep with SIGKILL once some run has checkpointed and before all have finished.
+    let out = base.join("killed");
+    let mut child = bin()
+        .arg("sweep")
+        .arg(&exp)
+        .args(["--jobs", "2", "--out"])
+        .arg(&out)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    let ckpt = |name: &str| out.join(name).join("checkpoint.bin").exists();
+    while !ckpt("pendulum__hac-2l__0") && !ckpt("pendulum__hac-2l__1") {
+        assert!(t0.elapsed() < Duration::from_secs(60), "no checkpoint appeared");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(150));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    // Its children die with it: nothing changes in the folder after a moment.
+    std::thread::sleep(Duration::from_millis(300));
+    let snapshot = |out: &Path| {
+        let mut v: Vec<(String, u64)> = walk(out).into_iter().map(|p| (p.display().to_string(), len(&p))).collect();
+        v.sort();
+        v
+    };
+    let before = snapshot(&out);
+    std::thread::sleep(Duration::from_millis(500));
+    assert_eq!(before, snapshot(&out), "a run kept writing after the sweep was killed");
+    let unfinished = (0..2).any(|s| !out.join(format!("pendulum__hac-e-sak__{s}/summary.json")).exists())
+        || (0..2).any(|s| {
+            let t =
+                std::fs::read_to_string(out.join(format!("pendulum__hac-2l__{s}/summary.json"))).unwrap_or_default();
+            !t.contains("\"finished\": true")
+        });
+    assert!(unfinished, "the sweep finished before it was killed; the test did not interrupt anything");
+
+    // Run it again: it resumes or restarts what was cut off and ends with the same results.
+    let o = sweep(&exp, &out);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{text}\n{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(results(&out), want, "a resumed sweep differs from an uninterrupted one");
+
+    // Once more: everything is skipped.
+    let o = sweep(&exp, &out);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && text.contains("already finished"), "{text}");
+
+    // A changed budget does not mix with the old results.
+    let changed = write_experiment(&base.join("changed"), &EXPERIMENT.replace("episodes = 30", "episodes = 40"));
+    let o = sweep(&changed, &out);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("different configuration"), "{err}");
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+fn walk(dir: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                out.extend(walk(&p));
+            } else {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
+
+fn len(p: &Path) -> u64 {
+    std::fs::metadata(p).map(|m| m.len()).unwrap_or(0)
+}
+
+#[test]
+fn bad_experiments_fail_before_anything_is_written() {
+    let base = tmp("bad");
+    for (text, want) in [
+        (EXPERIMENT.replace("seeds = 2", "seeds = 2\ncolour = 1"), "unknown field `colour`"),
+        (EXPERIMENT.replace("hac.horizon=6", "hac.horizon=-6"), "hac.horizon"),
+        (EXPERIMENT.replace("\"hac-2l\"", "\"hac-9l\""), "unknown variant"),
+        ("name = 3".to_string(), "invalid type"),
+    ] {
+        let exp = write_experiment(&base, &text);
+        let out = base.join("out");
+        let o = sweep(&exp, &out);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(want), "want {want:?}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(!out.exists(), "{text}: the sweep wrote something");
+    }
+    let o = bin().args(["sweep", "/no/such/experiment.toml"]).output().unwrap();
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("cannot read"));
+    let _ = std::fs::remove_dir_all(&base);
+}

@@ -1,0 +1,544 @@
+//! Sweeps: a grid of tasks × variants × seeds run as separate `hacesak train` processes, several at once,
+//! resumable.
+//!
+//! An experiment file (TOML; unknown keys are errors):
+//!
+//! ```toml
+//! name = "smoke"                      # the default output folder is runs/NAME
+//! description = "what it is for"      # optional
+//! variants = ["hac-2l", "hac-e-sak"]  # `hacesak variants`
+//! seeds = 3                           # seeds 0, 1, 2; or a list: seeds = [0, 5, 9]
+//! set = ["train.eval_episodes=20"]    # optional: settings for every run
+//! cpu_hours = 0.01                    # optional: the estimated cost, printed before starting
+//!
+//! [[task]]
+//! env = "pendulum"
+//! episodes = 40                       # the budget for this task
+//! set = ["train.eval_every=10"]       # optional: settings for this task's runs (after the common ones)
+//! variants = ["hac-2l"]               # optional: only these variants on this task
+//! ```
+//!
+//! Each run is `OUT/ENV__VARIANT__SEED`, configured as `hacesak train --env ENV --variant VARIANT --seed SEED
+//! --episodes N --threads 1 --set …` would (one thread per run unless a `set` says otherwise; the child's
+//! library threads are limited to one too). Every run's configuration is resolved and checked before anything
+//! starts. Running the same command again skips finished runs, resumes interrupted ones from their last
+//! checkpoint (`hacesak train --resume`), starts a run afresh when it was interrupted before its first
+//! checkpoint, and refuses a run folder whose `config.toml` differs from the experiment's (so a changed
+//! experiment never mixes with old results). Children die with the sweep (`PR_SET_PDEATHSIG`), and every file
+//! a run writes is written atomically, so a SIGKILL of the sweep at any moment loses at most one checkpoint
+//! interval of each running run. Each child's output goes to `OUT/logs/ENV__VARIANT__SEED.log`.
+
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc;
+
+use serde::Deserialize;
+
+use crate::config::{ConfigError, Overrides, RunConfig};
+
+/// The environment variable that makes `hacesak train` print `@episodes N` lines for a sweep's progress bar.
+pub const PROGRESS_ENV: &str = "HACESAK_SWEEP_PROGRESS";
+
+/// What can go wrong with a sweep.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// The experiment file.
+    #[error("{path}: {msg}")]
+    Experiment {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        msg: String,
+    },
+    /// One run's configuration.
+    #[error("run {run}: {source}")]
+    Config {
+        /// `ENV__VARIANT__SEED`.
+        run: String,
+        /// The configuration error.
+        source: ConfigError,
+    },
+    /// A run folder that belongs to another configuration.
+    #[error(
+        "{dir}: this run folder was made with a different configuration than the experiment now gives ({what}); \
+         move it away or write the experiment to another folder (--out)"
+    )]
+    Conflict {
+        /// The folder.
+        dir: String,
+        /// The first difference found.
+        what: String,
+    },
+    /// Files and processes.
+    #[error("{0}")]
+    Io(String),
+    /// Runs that failed.
+    #[error("{failed} of {total} runs failed: {names} (see their logs in {logs})")]
+    Failed {
+        /// How many failed.
+        failed: usize,
+        /// Runs in the sweep.
+        total: usize,
+        /// Their names.
+        names: String,
+        /// The log folder.
+        logs: String,
+    },
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum Seeds {
+    Count(u64),
+    List(Vec<u64>),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TaskEntry {
+    env: String,
+    episodes: usize,
+    #[serde(default)]
+    set: Vec<String>,
+    #[serde(default)]
+    variants: Option<Vec<String>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ExperimentFile {
+    name: String,
+    #[serde(default)]
+    description: String,
+    variants: Vec<String>,
+    seeds: Seeds,
+    #[serde(default)]
+    set: Vec<String>,
+    #[serde(default)]
+    cpu_hours: Option<f64>,
+    task: Vec<TaskEntry>,
+}
+
+/// One run of a sweep.
+#[derive(Debug, Clone)]
+pub struct PlannedRun {
+    /// `ENV__VARIANT__SEED`.
+    pub name: String,
+    /// Its folder.
+    pub dir: PathBuf,
+    /// Its resolved configuration.
+    pub cfg: RunConfig,
+    /// The `hacesak train` arguments that start it.
+    pub args: Vec<String>,
+}
+
+/// A parsed experiment and its runs.
+#[derive(Debug, Clone)]
+pub struct Experiment {
+    /// Its name.
+    pub name: String,
+    /// Its description.
+    pub description: String,
+    /// The estimated CPU hours given in the file.
+    pub cpu_hours: Option<f64>,
+    /// Every run, tasks in file order, then variants, then seeds.
+    pub runs: Vec<PlannedRun>,
+}
+
+impl Experiment {
+    /// Reads an experiment file and resolves every run's configuration (nothing is written). `out` replaces
+    /// the default folder `runs/NAME`.
+    pub fn load(path: &Path, out: Option<&Path>) -> Result<Self, SweepError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SweepError::Experiment {
+            path: path.display().to_string(),
+            msg: format!("cannot read: {e}"),
+        })?;
+        Self::parse(&path.display().to_string(), &text, out)
+    }
+
+    /// [`Experiment::load`] from text.
+    pub fn parse(origin: &str, text: &str, out: Option<&Path>) -> Result<Self, SweepError> {
+        let bad = |msg: String| SweepError::Experiment { path: origin.into(), msg };
+        let f: ExperimentFile = toml::from_str(text).map_err(|e| bad(e.message().to_string()))?;
+        if f.name.is_empty() || f.name.contains(['/', '\\']) {
+            return Err(bad(format!("`name` must be a plain folder name, got {:?}", f.name)));
+        }
+        let seeds: Vec<u64> = match f.seeds {
+            Seeds::Count(n) => (0..n).collect(),
+            Seeds::List(v) => v,
+        };
+        if seeds.is_empty() || f.variants.is_empty() || f.task.is_empty() {
+            return Err(bad("an experiment needs at least one seed, one variant and one [[task]]".into()));
+        }
+        let mut unique = seeds.clone();
+        unique.sort_unstable();
+        unique.dedup();
+        if unique.len() != seeds.len() {
+            return Err(bad(format!("`seeds` repeats a seed: {seeds:?}")));
+        }
+        let out = out.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("runs").join(&f.name));
+        let mut runs = Vec::new();
+        let mut names = HashMap::new();
+        for t in &f.task {
+            if t.episodes == 0 {
+                return Err(bad(format!("task `{}`: `episodes` must be at least 1", t.env)));
+            }
+            for v in t.variants.as_ref().unwrap_or(&f.variants) {
+                for &seed in &seeds {
+                    let name = format!("{}__{v}__{seed}", t.env);
+                    if names.insert(name.clone(), ()).is_some() {
+                        return Err(bad(format!("run {name} appears twice (a task listed twice?)")));
+                    }
+                    let mut args = vec![
+                        "train".to_string(),
+                        "--env".into(),
+                        t.env.clone(),
+                        "--variant".into(),
+                        v.clone(),
+                        "--seed".into(),
+                        seed.to_string(),
+                        "--episodes".into(),
+                        t.episodes.to_string(),
+                        "--threads".into(),
+                        "1".into(),
+                    ];
+                    let sets: Vec<String> = f.set.iter().chain(&t.set).cloned().collect();
+                    for s in &sets {
+                        args.push("--set".into());
+                        args.push(s.clone());
+                    }
+                    let flags = vec![
+                        ("env".to_string(), toml::Value::String(t.env.clone())),
+                        ("variant".into(), toml::Value::String(v.clone())),
+                        ("seed".into(), toml::Value::Integer(seed as i64)),
+                        ("train.episodes".into(), toml::Value::Integer(t.episodes as i64)),
+                        ("train.threads".into(), toml::Value::Integer(1)),
+                    ];
+                    let cfg = RunConfig::resolve(&Overrides { file: None, flags, sets })
+                        .map_err(|source| SweepError::Config { run: name.clone(), source })?;
+                    let dir = out.join(&name);
+                    args.push("--out".into());
+                    args.push(dir.display().to_string());
+                    runs.push(PlannedRun { name, dir, cfg, args });
+                }
+            }
+        }
+        Ok(Self { name: f.name, description: f.description, cpu_hours: f.cpu_hours, runs })
+    }
+
+    /// The folder holding the runs.
+    pub fn out_dir(&self) -> PathBuf {
+        self.runs[0].dir.parent().map(Path::to_path_buf).unwrap_or_default()
+    }
+}
+
+/// Where a run stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunState {
+    /// Not started, or interrupted before its first checkpoint (its folder is cleared before it starts).
+    Fresh,
+    /// Interrupted after a checkpoint: it resumes from there.
+    Resumable,
+    /// Done.
+    Finished,
+}
+
+/// Where `run` stands, checking that an existing folder holds this run's configuration.
+pub fn state(run: &PlannedRun) -> Result<RunState, SweepError> {
+    let cfg_path = run.dir.join("config.toml");
+    let Ok(text) = std::fs::read_to_string(&cfg_path) else {
+        return Ok(RunState::Fresh);
+    };
+    let dir = run.dir.display().to_string();
+    let theirs = RunConfig::from_toml(&cfg_path.display().to_string(), &text)
+        .map_err(|e| SweepError::Conflict { dir: dir.clone(), what: format!("its config.toml does not load: {e}") })?;
+    if theirs != run.cfg {
+        let (a, b) = (theirs.to_toml(), run.cfg.to_toml());
+        let what =
+            a.lines().zip(b.lines()).find(|(x, y)| x != y).map_or("the settings differ".to_string(), |(x, y)| {
+                format!("folder has `{x}`, experiment gives `{y}`")
+            });
+        return Err(SweepError::Conflict { dir, what });
+    }
+    let finished = std::fs::read_to_string(run.dir.join("summary.json"))
+        .ok()
+        .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+        .and_then(|v| v.get("finished").and_then(serde_json::Value::as_bool))
+        .unwrap_or(false);
+    if finished {
+        Ok(RunState::Finished)
+    } else if run.dir.join("checkpoint.bin").exists() {
+        Ok(RunState::Resumable)
+    } else {
+        Ok(RunState::Fresh)
+    }
+}
+
+/// What the sweep reports while it runs.
+#[derive(Debug, Clone)]
+pub enum SweepEvent<'a> {
+    /// A run started (`resumed`: from its checkpoint).
+    Started {
+        /// The run.
+        run: &'a PlannedRun,
+        /// Whether it resumed.
+        resumed: bool,
+    },
+    /// A run reports its training episodes so far.
+    Progress {
+        /// Index of the run in the experiment.
+        index: usize,
+        /// Episodes done.
+        episodes: usize,
+    },
+    /// A run ended.
+    Finished {
+        /// The run.
+        run: &'a PlannedRun,
+        /// Whether it succeeded (its summary says finished).
+        ok: bool,
+        /// Its final greedy success (HAC's), if it finished.
+        success_hac: Option<f64>,
+        /// Its own training clock (s).
+        wall_s: f64,
+    },
+}
+
+/// What a finished sweep measured.
+#[derive(Debug, Clone, Copy)]
+pub struct SweepStats {
+    /// Runs already finished before this invocation.
+    pub skipped: usize,
+    /// Runs run (started or resumed) by this invocation.
+    pub ran: usize,
+    /// Wall-clock seconds of this invocation.
+    pub wall_s: f64,
+    /// CPU seconds of the sweep process itself.
+    pub self_cpu_s: f64,
+    /// CPU seconds of its children (the runs).
+    pub children_cpu_s: f64,
+}
+
+fn cpu_seconds(who: libc::c_int) -> f64 {
+    // SAFETY: getrusage writes into the struct we pass and reads nothing else.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(who, &mut u) } != 0 {
+        return f64::NAN;
+    }
+    let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
+    t(u.ru_utime) + t(u.ru_stime)
+}
+
+fn spawn(exe: &Path, run: &PlannedRun, resume: bool, log: &Path) -> Result<Child, SweepError> {
+    use std::os::unix::process::CommandExt;
+    let io = |e: std::io::Error| SweepError::Io(format!("{}: {e}", log.display()));
+    let mut cmd = Command::new(exe);
+    if resume {
+        cmd.args(["train", "--resume"]).arg(&run.dir);
+    } else {
+        cmd.args(&run.args);
+    }
+    let err = std::fs::OpenOptions::new().create(true).append(true).open(log).map_err(io)?;
+    cmd.env(PROGRESS_ENV, "1").env("RAYON_NUM_THREADS", "1").stdout(Stdio::piped()).stderr(err);
+    // SAFETY: prctl is async-signal-safe; it only asks the kernel to kill the child when this process dies.
+    unsafe {
+        cmd.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    cmd.spawn().map_err(|e| SweepError::Io(format!("cannot start {}: {e}", exe.display())))
+}
+
+/// Runs every unfinished run of `exp` with at most `jobs` at once, `exe` being the `hacesak` binary.
+pub fn run(
+    exp: &Experiment,
+    exe: &Path,
+    jobs: usize,
+    on: &mut dyn FnMut(SweepEvent<'_>),
+) -> Result<SweepStats, SweepError> {
+    let t0 = std::time::Instant::now();
+    let (cpu0, child0) = (cpu_seconds(libc::RUSAGE_SELF), cpu_seconds(libc::RUSAGE_CHILDREN));
+    let states = exp.runs.iter().map(state).collect::<Result<Vec<_>, _>>()?;
+    let logs = exp.out_dir().join("logs");
+    std::fs::create_dir_all(&logs).map_err(|e| SweepError::Io(format!("{}: cannot create: {e}", logs.display())))?;
+    let mut queue: Vec<usize> = (0..exp.runs.len()).filter(|&i| states[i] != RunState::Finished).collect();
+    queue.reverse();
+    let skipped = exp.runs.len() - queue.len();
+    for (i, s) in states.iter().enumerate() {
+        if *s == RunState::Finished {
+            on(SweepEvent::Progress { index: i, episodes: exp.runs[i].cfg.train.episodes });
+        }
+    }
+    let (tx, rx) = mpsc::channel::<(usize, Option<usize>)>();
+    let mut running: HashMap<usize, Child> = HashMap::new();
+    let mut failed = Vec::new();
+    let ran = queue.len();
+    loop {
+        while running.len() < jobs.max(1)
+            && let Some(i) = queue.pop()
+        {
+            let r = &exp.runs[i];
+            let resume = states[i] == RunState::Resumable;
+            if !resume && r.dir.exists() {
+                // Interrupted before its first checkpoint: nothing to keep.
+                std::fs::remove_dir_all(&r.dir)
+                    .map_err(|e| SweepError::Io(format!("{}: cannot clear: {e}", r.dir.display())))?;
+            }
+            let log = logs.join(format!("{}.log", r.name));
+            let mut child = spawn(exe, r, resume, &log)?;
+            let stdout = child.stdout.take().ok_or_else(|| SweepError::Io("no stdout from a run".into()))?;
+            let tx = tx.clone();
+            let log_file = std::fs::OpenOptions::new().create(true).append(true).open(&log);
+            std::thread::spawn(move || {
+                let mut log_file = log_file.ok();
+                for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+                    if let Some(n) = line.strip_prefix("@episodes ").and_then(|n| n.trim().parse().ok()) {
+                        let _ = tx.send((i, Some(n)));
+                    } else if let Some(f) = log_file.as_mut() {
+                        let _ = writeln!(f, "{line}");
+                    }
+                }
+                let _ = tx.send((i, None));
+            });
+            on(SweepEvent::Started { run: r, resumed: resume });
+            running.insert(i, child);
+        }
+        if running.is_empty() {
+            break;
+        }
+        let Ok((i, msg)) = rx.recv() else { break };
+        match msg {
+            Some(n) => on(SweepEvent::Progress { index: i, episodes: n }),
+            None => {
+                // The run's output closed: it is ending.
+                let Some(mut child) = running.remove(&i) else { continue };
+                let status = child.wait().map_err(|e| SweepError::Io(format!("waiting for a run: {e}")))?;
+                let r = &exp.runs[i];
+                let summary = std::fs::read_to_string(r.dir.join("summary.json"))
+                    .ok()
+                    .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
+                let get = |k: &str| summary.as_ref().and_then(|v| v.get(k)).cloned();
+                let finished = get("finished").and_then(|v| v.as_bool()).unwrap_or(false);
+                let ok = status.success() && finished;
+                if !ok {
+                    failed.push(r.name.clone());
+                }
+                on(SweepEvent::Finished {
+                    run: r,
+                    ok,
+                    success_hac: get("final_success_hac").and_then(|v| v.as_f64()).filter(|_| ok),
+                    wall_s: get("wall_s").and_then(|v| v.as_f64()).unwrap_or(f64::NAN),
+                });
+            }
+        }
+    }
+    let stats = SweepStats {
+        skipped,
+        ran,
+        wall_s: t0.elapsed().as_secs_f64(),
+        self_cpu_s: cpu_seconds(libc::RUSAGE_SELF) - cpu0,
+        children_cpu_s: cpu_seconds(libc::RUSAGE_CHILDREN) - child0,
+    };
+    if failed.is_empty() {
+        Ok(stats)
+    } else {
+        Err(SweepError::Failed {
+            failed: failed.len(),
+            total: exp.runs.len(),
+            names: failed.join(", "),
+            logs: logs.display().to_string(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SMALL: &str = r#"
+name = "t"
+variants = ["hac-2l", "hac-e-sak"]
+seeds = 2
+set = ["train.eval_episodes=3"]
+[[task]]
+env = "pendulum"
+episodes = 4
+[[task]]
+env = "point-four-rooms"
+episodes = 6
+variants = ["hac-3l"]
+set = ["train.eval_every=3"]
+"#;
+
+    #[test]
+    fn the_grid_and_its_configurations() {
+        let e = Experiment::parse("x", SMALL, Some(Path::new("/tmp/out"))).unwrap();
+        let names: Vec<&str> = e.runs.iter().map(|r| r.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "pendulum__hac-2l__0",
+                "pendulum__hac-2l__1",
+                "pendulum__hac-e-sak__0",
+                "pendulum__hac-e-sak__1",
+                "point-four-rooms__hac-3l__0",
+                "point-four-rooms__hac-3l__1"
+            ]
+        );
+        let r = &e.runs[5];
+        assert_eq!((r.cfg.seed, r.cfg.levels, r.cfg.train.episodes, r.cfg.train.threads), (1, 3, 6, 1));
+        assert_eq!((r.cfg.train.eval_every, r.cfg.train.eval_episodes), (3, 3));
+        assert_eq!(r.dir, Path::new("/tmp/out/point-four-rooms__hac-3l__1"));
+        assert_eq!(e.out_dir(), Path::new("/tmp/out"));
+        // The arguments give the same configuration.
+        let sets: Vec<String> = r.args.windows(2).filter(|w| w[0] == "--set").map(|w| w[1].clone()).collect();
+        assert_eq!(sets, ["train.eval_episodes=3", "train.eval_every=3"]);
+        let d = Experiment::parse("x", &SMALL.replace("name = \"t\"", "name = \"u\""), None).unwrap();
+        assert_eq!(d.out_dir(), Path::new("runs/u"));
+    }
+
+    #[test]
+    fn bad_experiments_are_refused_with_the_reason() {
+        let cases = [
+            (SMALL.replace("seeds = 2", "seeds = 2\nseed = 3"), "unknown field `seed`"),
+            (SMALL.replace("\"hac-e-sak\"", "\"hac-e-nope\""), "unknown variant `hac-e-nope`"),
+            (SMALL.replace("env = \"pendulum\"", "env = \"pendul\""), "unknown task `pendul`"),
+            (SMALL.replace("train.eval_episodes=3", "train.eval_episodes=0"), "train.eval_episodes"),
+            (SMALL.replace("train.eval_episodes=3", "hac.nope=1"), "hac.nope"),
+            (SMALL.replace("episodes = 4", "episodes = 0"), "at least 1"),
+            (SMALL.replace("seeds = 2", "seeds = [1, 1]"), "repeats a seed"),
+            (SMALL.replace("name = \"t\"", "name = \"a/b\""), "plain folder name"),
+        ];
+        for (text, want) in cases {
+            let e = Experiment::parse("x.toml", &text, None).unwrap_err().to_string();
+            assert!(e.contains(want), "want {want:?} in: {e}");
+        }
+    }
+
+    #[test]
+    fn a_folder_with_another_configuration_is_a_conflict() {
+        let dir = std::env::temp_dir().join(format!("hacesak-sweep-conflict-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let e = Experiment::parse("x", SMALL, Some(&dir)).unwrap();
+        let r = &e.runs[0];
+        assert_eq!(state(r).unwrap(), RunState::Fresh);
+        std::fs::create_dir_all(&r.dir).unwrap();
+        std::fs::write(r.dir.join("config.toml"), r.cfg.to_toml()).unwrap();
+        assert_eq!(state(r).unwrap(), RunState::Fresh, "no checkpoint yet");
+        std::fs::write(r.dir.join("checkpoint.bin"), b"x").unwrap();
+        assert_eq!(state(r).unwrap(), RunState::Resumable);
+        std::fs::write(r.dir.join("summary.json"), br#"{"finished": true}"#).unwrap();
+        assert_eq!(state(r).unwrap(), RunState::Finished);
+        let mut other = r.cfg.clone();
+        other.train.episodes = 99;
+        std::fs::write(r.dir.join("config.toml"), other.to_toml()).unwrap();
+        let err = state(r).unwrap_err().to_string();
+        assert!(err.contains("different configuration") && err.contains("episodes"), "{err}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
