@@ -135,6 +135,15 @@ enum Cmd {
         #[arg(long)]
         dry_run: bool,
     },
+    /// Aggregate the runs under a folder: Figure-3 plots (SVG and PNG), final-success tables with IQM, bootstrap
+    /// intervals and the probability that HAC-E-SAK beats each variant, and one CSV of every evaluation.
+    Report {
+        /// A sweep's folder, or any folder holding run folders.
+        runs_dir: PathBuf,
+        /// Output folder (default: RUNS_DIR/report).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Measure training throughput and its breakdown, batched policy cost and replay memory.
     Bench {
         #[command(flatten)]
@@ -568,6 +577,19 @@ fn run() -> Result<()> {
         }
         Cmd::Bench { c, tasks, ns, json } => bench_cmd(c, tasks, ns, json),
         Cmd::Sweep { experiment, jobs, out, dry_run } => sweep_cmd(&experiment, jobs, out, dry_run),
+        Cmd::Report { runs_dir, out } => {
+            let r = hacesak_runner::report::report(&runs_dir, out.as_deref())?;
+            println!("report: {} runs, tasks {}; {} files:", r.runs, r.tasks.join(", "), r.files.len());
+            for f in &r.files {
+                println!("  {}", f.display());
+            }
+            if r.png_skipped {
+                println!(
+                    "(PNG plots skipped: no DejaVu or Liberation Sans font found; `apt-get install fonts-dejavu-core`)"
+                );
+            }
+            Ok(())
+        }
         Cmd::Explore { c, out } => explore_cmd(c, out),
         Cmd::Simulate { env, steps, policy, controller, seed, sets, out } => {
             use hacesak_runner::simulate::{Driver, Road, simulate};

@@ -7,6 +7,7 @@ pub mod config;
 pub mod episode_plot;
 pub mod explore_map;
 pub mod plot;
+pub mod report;
 pub mod run;
 pub mod simulate;
 pub mod sweep;

@@ -709,47 +709,73 @@ fn next_checkpoint(episodes: usize, every: usize) -> usize {
     episodes.checked_div(every).map_or(usize::MAX, |q| (q + 1) * every)
 }
 
-/// Reads the rows of a `metrics.csv` written for `k` levels (malformed lines are skipped). Files written
-/// before the `task_measure` column existed are read too (their measure is NaN).
+/// Reads the rows of a `metrics.csv` written for `k` levels, by its header's column names (malformed lines are
+/// skipped). Files from before a column existed are read too: `success_task` and `task_return` then repeat
+/// `success_hac` and `mean_return`, `task_measure` is NaN, and a level's missing exploration columns are 0.
 pub fn parse_metrics(text: &str, k: usize) -> Vec<MetricsRow> {
-    let w = LEVEL_COLUMNS.len();
-    let fixed = if text.lines().next().is_some_and(|h| h.contains(",task_measure")) { 11 } else { 10 };
-    text.lines()
-        .skip(1)
+    let mut lines = text.lines();
+    let Some(header) = lines.next() else { return Vec::new() };
+    let names: Vec<&str> = header.split(',').collect();
+    let col = |name: &str| names.iter().position(|n| *n == name);
+    let fixed: Option<Vec<usize>> = [
+        "train_episodes",
+        "env_steps",
+        "wall_s",
+        "success_hac",
+        "success_final_l2",
+        "mean_return",
+        "mean_steps",
+        "train_success",
+    ]
+    .iter()
+    .map(|n| col(n))
+    .collect();
+    let Some(fixed) = fixed else { return Vec::new() };
+    let (task_s, task_r, task_m) = (col("success_task"), col("task_return"), col("task_measure"));
+    let level_cols: Vec<Vec<Option<usize>>> =
+        (0..k).map(|i| LEVEL_COLUMNS.iter().map(|c| col(&format!("{c}_{i}"))).collect()).collect();
+    if level_cols.iter().any(|l| l[..4].iter().any(Option::is_none)) {
+        return Vec::new();
+    }
+    lines
         .filter_map(|line| {
             let f: Vec<&str> = line.split(',').collect();
-            if f.len() != fixed + w * k {
+            if f.len() != names.len() {
                 return None;
             }
             let p = |i: usize| f[i].parse::<f64>().ok();
-            let levels = (0..k)
-                .map(|i| {
-                    let b = fixed + w * i;
+            let opt = |c: Option<usize>, default: f64| c.map_or(Some(default), p);
+            let levels = level_cols
+                .iter()
+                .map(|c| {
+                    let q = |j: usize| opt(c[j], 0.0);
                     Some(LevelRow {
-                        critic_loss: p(b)? as f32,
-                        actor_loss: p(b + 1)? as f32,
-                        mean_q: p(b + 2)? as f32,
-                        buffer: f[b + 3].parse().ok()?,
-                        mode_shares: [p(b + 4)?, p(b + 5)?, p(b + 6)?],
-                        perturbation: p(b + 7)?,
-                        surprise: [p(b + 8)?, p(b + 9)?, p(b + 10)?],
+                        critic_loss: q(0)? as f32,
+                        actor_loss: q(1)? as f32,
+                        mean_q: q(2)? as f32,
+                        buffer: f[c[3]?].parse().ok()?,
+                        mode_shares: [q(4)?, q(5)?, q(6)?],
+                        perturbation: q(7)?,
+                        surprise: [q(8)?, q(9)?, q(10)?],
                     })
                 })
                 .collect::<Option<Vec<_>>>()?;
+            let success_hac = p(fixed[3])?;
+            let mean_return = p(fixed[5])?;
             Some(MetricsRow {
-                train_episodes: f[0].parse().ok()?,
-                env_steps: f[1].parse().ok()?,
-                wall_s: p(2)?,
+                train_episodes: f[fixed[0]].parse().ok()?,
+                env_steps: f[fixed[1]].parse().ok()?,
+                wall_s: p(fixed[2])?,
                 eval: EvalResult {
-                    success_hac: p(3)?,
-                    success_final_l2: p(4)?,
-                    mean_return: p(5)?,
-                    mean_steps: p(6)?,
-                    success_task: p(8)?,
-                    task_return: p(9)?,
-                    task_measure: if fixed == 11 { p(10)? } else { f64::NAN },
+                    success_hac,
+                    success_final_l2: p(fixed[4])?,
+                    mean_return,
+                    mean_steps: p(fixed[6])?,
+                    success_task: opt(task_s, success_hac)?,
+                    task_return: opt(task_r, mean_return)?,
+                    task_measure: opt(task_m, f64::NAN)?,
                 },
-                train_success: p(7)?,
+                train_success: p(fixed[7])?,
                 levels,
             })
         })

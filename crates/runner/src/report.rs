@@ -1,0 +1,544 @@
+//! `hacesak report RUNS_DIR`: the runs of a sweep (or any run folders under one folder) aggregated into the
+//! report's Figure 3 and tables with statistics to trust.
+//!
+//! Writes into the output folder:
+//! - `evaluations.csv`: every evaluation row of every run (`env, variant, seed, finished`, then the fixed
+//!   columns of `metrics.csv`);
+//! - per task, `TASK-success_hac-episodes`, `TASK-success_hac-steps`, `TASK-success_final_l2-episodes` and
+//!   `TASK-success_final_l2-steps`, each as `.svg` and `.png`: greedy success against training episodes and
+//!   against training environment steps, mean ± 1 std band over seeds with each seed as a thin line. Against
+//!   steps a run's value at `S` steps is that of its last evaluation at or before `S`, and a variant's band
+//!   covers the steps all its runs reached;
+//! - `report.md`: per task and over all tasks, each variant's final greedy success (the last evaluation of each
+//!   run): mean ± std, the interquartile mean (IQM: the mean of the middle half of the runs, `scipy`'s
+//!   `trim_mean(x, 0.25)`) with a 95 % stratified bootstrap interval (runs resampled with replacement within
+//!   each task, 2 000 resamples, percentile interval), and the probability that HAC-E-SAK beats the variant
+//!   (`P(X > Y) + ½ P(X = Y)` over pairs of runs of the same task, averaged over tasks; Agarwal et al. 2021),
+//!   with its stratified bootstrap interval.
+//!
+//! Unfinished runs are included in the curves up to where they got, and left out of the final-success tables
+//! (the table says how many runs each cell has). The bootstrap draws from a fixed seed: the same runs give the
+//! same report.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use rand::RngExt;
+
+use crate::checkpoint::write_atomic;
+use crate::config::RunConfig;
+use crate::run::{MetricsRow, parse_metrics};
+
+/// The variant the report compares every other with.
+pub const REFERENCE: &str = "hac-e-sak";
+/// Bootstrap resamples.
+pub const RESAMPLES: usize = 2000;
+
+/// What can go wrong making a report.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// Nothing to report.
+    #[error("{0}: no run folders (with config.toml and metrics.csv) found")]
+    Empty(String),
+    /// Files.
+    #[error("{0}")]
+    Io(String),
+}
+
+/// One run's evaluations.
+#[derive(Debug, Clone)]
+pub struct RunData {
+    /// Its folder.
+    pub dir: PathBuf,
+    /// Task.
+    pub env: String,
+    /// Variant.
+    pub variant: String,
+    /// Seed.
+    pub seed: u64,
+    /// Whether it reached its budget.
+    pub finished: bool,
+    /// Its metrics rows.
+    pub rows: Vec<MetricsRow>,
+}
+
+/// Finds every run folder under `root` (the folder itself, its children and grandchildren).
+pub fn collect(root: &Path) -> Result<Vec<RunData>, ReportError> {
+    let mut dirs = Vec::new();
+    let mut stack = vec![(root.to_path_buf(), 0)];
+    while let Some((d, depth)) = stack.pop() {
+        if d.join("config.toml").is_file() && d.join("metrics.csv").is_file() {
+            dirs.push(d);
+            continue;
+        }
+        if depth < 2
+            && let Ok(rd) = std::fs::read_dir(&d)
+        {
+            for e in rd.flatten() {
+                if e.path().is_dir() {
+                    stack.push((e.path(), depth + 1));
+                }
+            }
+        }
+    }
+    dirs.sort();
+    let mut runs = Vec::new();
+    for dir in dirs {
+        let text = std::fs::read_to_string(dir.join("config.toml"))
+            .map_err(|e| ReportError::Io(format!("{}: {e}", dir.display())))?;
+        let Ok(cfg) = RunConfig::from_toml(&dir.display().to_string(), &text) else {
+            // A folder whose configuration no longer loads is reported, not fatal.
+            eprintln!("report: skipping {}: its config.toml does not load", dir.display());
+            continue;
+        };
+        let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap_or_default();
+        let rows = parse_metrics(&metrics, cfg.levels);
+        let finished = std::fs::read_to_string(dir.join("summary.json"))
+            .ok()
+            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+            .and_then(|v| v.get("finished").and_then(serde_json::Value::as_bool))
+            .unwrap_or(false);
+        runs.push(RunData {
+            dir,
+            env: cfg.env.name.clone(),
+            variant: cfg.variant.clone(),
+            seed: cfg.seed,
+            finished,
+            rows,
+        });
+    }
+    if runs.is_empty() {
+        return Err(ReportError::Empty(root.display().to_string()));
+    }
+    Ok(runs)
+}
+
+/// `scipy.stats.trim_mean(x, 0.25)`: the mean after cutting `⌊n/4⌋` values from each end.
+pub fn iqm(x: &[f64]) -> f64 {
+    if x.is_empty() {
+        return f64::NAN;
+    }
+    let mut v = x.to_vec();
+    v.sort_by(f64::total_cmp);
+    let cut = v.len() / 4;
+    let mid = &v[cut..v.len() - cut];
+    mid.iter().sum::<f64>() / mid.len() as f64
+}
+
+/// `P(X > Y) + ½ P(X = Y)` for one draw from `x` against one from `y`.
+pub fn prob_improvement(x: &[f64], y: &[f64]) -> f64 {
+    if x.is_empty() || y.is_empty() {
+        return f64::NAN;
+    }
+    let mut s = 0.0;
+    for a in x {
+        for b in y {
+            s += if a > b {
+                1.0
+            } else if a == b {
+                0.5
+            } else {
+                0.0
+            };
+        }
+    }
+    s / (x.len() * y.len()) as f64
+}
+
+fn resample(x: &[f64], rng: &mut hacesak_env::Rng) -> Vec<f64> {
+    (0..x.len()).map(|_| x[rng.random_range(0..x.len())]).collect()
+}
+
+fn percentile(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let pos = q * (v.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    v[lo] + (v[hi] - v[lo]) * (pos - lo as f64)
+}
+
+/// The IQM over all runs of all tasks (`per_task[t]`: the final scores of task `t`'s runs) and its 95 %
+/// stratified bootstrap interval.
+pub fn iqm_ci(per_task: &[Vec<f64>], seed: u64) -> (f64, f64, f64) {
+    let all: Vec<f64> = per_task.iter().flatten().copied().collect();
+    let mut rng = hacesak_env::make_rng(seed, 77, 0);
+    let mut boot: Vec<f64> =
+        (0..RESAMPLES).map(|_| iqm(&per_task.iter().flat_map(|t| resample(t, &mut rng)).collect::<Vec<_>>())).collect();
+    (iqm(&all), percentile(&mut boot, 0.025), percentile(&mut boot, 0.975))
+}
+
+/// The probability of improvement of `x` over `y` averaged over tasks (`x[t]`, `y[t]`: the runs of task `t`;
+/// tasks where either has no run are left out) and its 95 % stratified bootstrap interval.
+pub fn prob_improvement_ci(x: &[Vec<f64>], y: &[Vec<f64>], seed: u64) -> (f64, f64, f64) {
+    let pairs: Vec<(&Vec<f64>, &Vec<f64>)> = x.iter().zip(y).filter(|(a, b)| !a.is_empty() && !b.is_empty()).collect();
+    if pairs.is_empty() {
+        return (f64::NAN, f64::NAN, f64::NAN);
+    }
+    let mean = |f: &mut dyn FnMut(&Vec<f64>, &Vec<f64>) -> f64| {
+        pairs.iter().map(|(a, b)| f(a, b)).sum::<f64>() / pairs.len() as f64
+    };
+    let point = mean(&mut |a, b| prob_improvement(a, b));
+    let mut rng = hacesak_env::make_rng(seed, 78, 0);
+    let mut boot: Vec<f64> = (0..RESAMPLES)
+        .map(|_| mean(&mut |a, b| prob_improvement(&resample(a, &mut rng), &resample(b, &mut rng))))
+        .collect();
+    (point, percentile(&mut boot, 0.025), percentile(&mut boot, 0.975))
+}
+
+fn mean_std(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let m = x.iter().sum::<f64>() / n;
+    let var = if x.len() > 1 { x.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (n - 1.0) } else { 0.0 };
+    (m, var.sqrt())
+}
+
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(23, 190, 207),
+    RGBColor(44, 160, 44),
+    RGBColor(188, 189, 34),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(127, 127, 127),
+];
+
+fn colour(variant: &str) -> RGBColor {
+    let known = ["hac-2l", "hac-3l", "hac-e-snn", "hac-e-son", "hac-e-sak", "hac-e-on", "hac-e-ak"];
+    PALETTE[known.iter().position(|v| *v == variant).unwrap_or(7)]
+}
+
+/// One variant's curve: per-seed points and the mean ± std on a grid.
+struct Curve {
+    variant: String,
+    seeds: Vec<Vec<(f64, f64)>>,
+    band: Vec<(f64, f64, f64)>,
+}
+
+/// Curves of `metric` against episodes (`steps = false`) or environment steps.
+fn curves(runs: &[&RunData], metric: fn(&MetricsRow) -> f64, steps: bool) -> Vec<Curve> {
+    let mut by_variant: BTreeMap<&str, Vec<&RunData>> = BTreeMap::new();
+    for r in runs {
+        by_variant.entry(r.variant.as_str()).or_default().push(r);
+    }
+    let x_of = |row: &MetricsRow| if steps { row.env_steps as f64 } else { row.train_episodes as f64 };
+    by_variant
+        .into_iter()
+        .map(|(variant, rs)| {
+            let seeds: Vec<Vec<(f64, f64)>> =
+                rs.iter().map(|r| r.rows.iter().map(|row| (x_of(row), metric(row))).collect()).collect();
+            // The grid: the union of evaluation points, up to where every run got.
+            let reach = seeds.iter().map(|s| s.last().map_or(0.0, |p| p.0)).fold(f64::INFINITY, f64::min);
+            let mut grid: Vec<f64> = seeds.iter().flatten().map(|p| p.0).filter(|x| *x <= reach).collect();
+            grid.sort_by(f64::total_cmp);
+            grid.dedup();
+            let band = grid
+                .iter()
+                .map(|&x| {
+                    let vals: Vec<f64> = seeds
+                        .iter()
+                        .filter_map(|s| s.iter().rev().find(|p| p.0 <= x).map(|p| p.1))
+                        .filter(|v| v.is_finite())
+                        .collect();
+                    let (m, sd) = if vals.is_empty() { (f64::NAN, 0.0) } else { mean_std(&vals) };
+                    (x, m, sd)
+                })
+                .filter(|p| p.1.is_finite())
+                .collect();
+            Curve { variant: variant.to_string(), seeds, band }
+        })
+        .collect()
+}
+
+fn draw<DB: DrawingBackend>(
+    area: DrawingArea<DB, Shift>,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    curves: &[Curve],
+) -> Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    area.fill(&WHITE).map_err(err)?;
+    let xmax = curves.iter().flat_map(|c| c.seeds.iter().flatten()).map(|p| p.0).fold(1.0f64, f64::max);
+    let mut chart = ChartBuilder::on(&area)
+        .caption(title, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(0.0..xmax, 0.0..1.0)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc(xlabel)
+        .y_desc(ylabel)
+        .x_labels(6)
+        .y_labels(6)
+        .x_label_formatter(&|x| if xmax >= 1e5 { format!("{:.1}M", x / 1e6) } else { format!("{x:.0}") })
+        .draw()
+        .map_err(err)?;
+    for c in curves {
+        let col = colour(&c.variant);
+        for s in &c.seeds {
+            chart.draw_series(LineSeries::new(s.iter().copied(), col.mix(0.35).stroke_width(1))).map_err(err)?;
+        }
+        if c.band.len() > 1 {
+            let mut poly: Vec<(f64, f64)> = c.band.iter().map(|p| (p.0, (p.1 + p.2).min(1.0))).collect();
+            poly.extend(c.band.iter().rev().map(|p| (p.0, (p.1 - p.2).max(0.0))));
+            chart.draw_series(std::iter::once(Polygon::new(poly, col.mix(0.18)))).map_err(err)?;
+        }
+        chart
+            .draw_series(LineSeries::new(c.band.iter().map(|p| (p.0, p.1)), col.stroke_width(2)))
+            .map_err(err)?
+            .label(format!("{} ({} seeds)", c.variant, c.seeds.len()))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .position(SeriesLabelPosition::UpperLeft)
+        .draw()
+        .map_err(err)?;
+    area.present().map_err(err)
+}
+
+/// Registers a system sans-serif font for the PNG plots (DejaVu Sans or Liberation Sans, as Debian installs
+/// them); false when none is found (the PNGs are then skipped; the SVGs name the font and need none).
+fn font_ready() -> bool {
+    static READY: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *READY.get_or_init(|| {
+        let candidates = [
+            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/TTF/DejaVuSans.ttf",
+            "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+        ];
+        for c in candidates {
+            if let Ok(bytes) = std::fs::read(c) {
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return true;
+                }
+            }
+        }
+        false
+    })
+}
+
+/// What a report wrote.
+#[derive(Debug, Clone)]
+pub struct ReportSummary {
+    /// Runs found.
+    pub runs: usize,
+    /// Tasks.
+    pub tasks: Vec<String>,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+    /// Whether PNGs were skipped for want of a font.
+    pub png_skipped: bool,
+}
+
+fn fmt_ci(v: (f64, f64, f64)) -> String {
+    if v.0.is_nan() { "–".into() } else { format!("{:.2} [{:.2}, {:.2}]", v.0, v.1, v.2) }
+}
+
+/// Aggregates the runs under `root` into `out` (default `root/report`).
+pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportError> {
+    let runs = collect(root)?;
+    let out = out.map(Path::to_path_buf).unwrap_or_else(|| root.join("report"));
+    std::fs::create_dir_all(&out).map_err(|e| ReportError::Io(format!("{}: cannot create: {e}", out.display())))?;
+    let io = |e: crate::checkpoint::CheckpointError| ReportError::Io(e.to_string());
+    let mut files = Vec::new();
+
+    // Every evaluation row.
+    let mut csv = String::from(
+        "env,variant,seed,finished,train_episodes,env_steps,wall_s,success_hac,success_final_l2,mean_return,mean_steps,train_success,success_task,task_return,task_measure\n",
+    );
+    for r in &runs {
+        for row in &r.rows {
+            let e = &row.eval;
+            let _ = writeln!(
+                csv,
+                "{},{},{},{},{},{},{:.3},{:.4},{:.4},{:.3},{:.3},{:.4},{:.4},{:.4},{:.4}",
+                r.env,
+                r.variant,
+                r.seed,
+                r.finished,
+                row.train_episodes,
+                row.env_steps,
+                row.wall_s,
+                e.success_hac,
+                e.success_final_l2,
+                e.mean_return,
+                e.mean_steps,
+                row.train_success,
+                e.success_task,
+                e.task_return,
+                e.task_measure
+            );
+        }
+    }
+    let p = out.join("evaluations.csv");
+    write_atomic(&p, csv.as_bytes()).map_err(io)?;
+    files.push(p);
+
+    let tasks: Vec<String> = {
+        let mut t: Vec<String> = runs.iter().map(|r| r.env.clone()).collect();
+        t.sort();
+        t.dedup();
+        t
+    };
+    let png = font_ready();
+    let metrics: [(&str, &str, fn(&MetricsRow) -> f64); 2] = [
+        ("success_hac", "success (HAC: end goal reached)", |r| r.eval.success_hac),
+        ("success_final_l2", "success (final L2 ≤ 0.5)", |r| r.eval.success_final_l2),
+    ];
+    for task in &tasks {
+        let task_runs: Vec<&RunData> = runs.iter().filter(|r| &r.env == task).collect();
+        for (name, label, metric) in metrics {
+            for steps in [false, true] {
+                let c = curves(&task_runs, metric, steps);
+                let axis = if steps { "steps" } else { "episodes" };
+                let xlabel = if steps { "training environment steps" } else { "training episodes" };
+                let title = format!("{task}: greedy {name}, mean ± 1 std over seeds");
+                let stem = out.join(format!("{task}-{name}-{axis}"));
+                let svg_path = stem.with_extension("svg");
+                {
+                    let area = SVGBackend::new(&svg_path, (760, 460)).into_drawing_area();
+                    draw(area, &title, xlabel, label, &c).map_err(ReportError::Io)?;
+                }
+                files.push(svg_path);
+                if png {
+                    let png_path = stem.with_extension("png");
+                    {
+                        let area = BitMapBackend::new(&png_path, (760, 460)).into_drawing_area();
+                        draw(area, &title, xlabel, label, &c).map_err(ReportError::Io)?;
+                    }
+                    files.push(png_path);
+                }
+            }
+        }
+    }
+
+    // Final success of finished runs, per task and variant.
+    let variants: Vec<String> = {
+        let mut v: Vec<String> = runs.iter().map(|r| r.variant.clone()).collect();
+        v.sort();
+        v.dedup();
+        v
+    };
+    let finals = |task: &str, variant: &str, metric: fn(&MetricsRow) -> f64| -> Vec<f64> {
+        runs.iter()
+            .filter(|r| r.env == task && r.variant == variant && r.finished)
+            .filter_map(|r| r.rows.last().map(metric))
+            .collect()
+    };
+    let mut md = String::new();
+    let _ = writeln!(md, "# Report: {}\n", root.display());
+    let unfinished = runs.iter().filter(|r| !r.finished).count();
+    let _ = writeln!(
+        md,
+        "{} runs ({} unfinished: in the curves, not in the tables), {} tasks, {} variants. Final success is the last \
+         greedy evaluation of each finished run. IQM: interquartile mean over runs, with a 95 % stratified \
+         bootstrap interval ({RESAMPLES} resamples); P(sak > X): probability that a HAC-E-SAK run beats a run of \
+         X on the same task (ties count ½), with its bootstrap interval.\n",
+        runs.len(),
+        unfinished,
+        tasks.len(),
+        variants.len()
+    );
+    let has_ref = variants.iter().any(|v| v == REFERENCE);
+    for (name, _, metric) in metrics {
+        let _ = writeln!(md, "## Final {name}\n");
+        let mut header = String::from("| task | variant | runs | mean ± std | IQM [95 % CI] |");
+        let mut rule = String::from("|---|---|---:|---:|---:|");
+        if has_ref {
+            header.push_str(" P(sak > X) [95 % CI] |");
+            rule.push_str("---:|");
+        }
+        let _ = writeln!(md, "{header}\n{rule}");
+        let mut rows_for = |label: &str, task_list: &[String]| {
+            for v in &variants {
+                let per_task: Vec<Vec<f64>> = task_list.iter().map(|t| finals(t, v, metric)).collect();
+                let n: usize = per_task.iter().map(Vec::len).sum();
+                if n == 0 {
+                    continue;
+                }
+                let all: Vec<f64> = per_task.iter().flatten().copied().collect();
+                let (m, sd) = mean_std(&all);
+                let mut line = format!("| {label} | {v} | {n} | {m:.2} ± {sd:.2} | {} |", fmt_ci(iqm_ci(&per_task, 0)));
+                if has_ref {
+                    let sak: Vec<Vec<f64>> = task_list.iter().map(|t| finals(t, REFERENCE, metric)).collect();
+                    let cell = if v == REFERENCE {
+                        "–".to_string()
+                    } else {
+                        fmt_ci(prob_improvement_ci(&sak, &per_task, 0))
+                    };
+                    let _ = write!(line, " {cell} |");
+                }
+                let _ = writeln!(md, "{line}");
+            }
+        };
+        for t in &tasks {
+            rows_for(t, std::slice::from_ref(t));
+        }
+        // Aggregates only over the tasks every variant has finished runs on, so that each row averages the same
+        // tasks.
+        let common: Vec<String> =
+            tasks.iter().filter(|t| variants.iter().all(|v| !finals(t, v, metric).is_empty())).cloned().collect();
+        if common.len() > 1 {
+            rows_for(&format!("all of {}", common.join(", ")), &common);
+        }
+        let _ = writeln!(md);
+    }
+    let _ = writeln!(md, "## Plots\n");
+    for t in &tasks {
+        for (name, _, _) in metrics {
+            let _ = writeln!(md, "![]({t}-{name}-episodes.svg) ![]({t}-{name}-steps.svg)\n");
+        }
+    }
+    let p = out.join("report.md");
+    write_atomic(&p, md.as_bytes()).map_err(io)?;
+    files.push(p);
+    Ok(ReportSummary { runs: runs.len(), tasks, files, png_skipped: !png })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn iqm_is_scipys_trimmed_mean() {
+        assert_eq!(iqm(&[1.0, 2.0, 3.0]), 2.0, "n < 4: the plain mean");
+        assert_eq!(iqm(&[0.0, 10.0, 1.0, 2.0]), 1.5, "one cut from each end");
+        assert_eq!(iqm(&[100.0, 1.0, 2.0, 3.0, -50.0]), 2.0);
+        let x: Vec<f64> = (0..8).map(f64::from).collect();
+        assert_eq!(iqm(&x), (2.0 + 3.0 + 4.0 + 5.0) / 4.0);
+    }
+
+    #[test]
+    fn probability_of_improvement_counts_pairs_and_ties() {
+        assert_eq!(prob_improvement(&[1.0, 1.0], &[0.0, 0.0]), 1.0);
+        assert_eq!(prob_improvement(&[0.0], &[1.0]), 0.0);
+        assert_eq!(prob_improvement(&[0.5, 0.5], &[0.5]), 0.5, "ties count half");
+        assert_eq!(prob_improvement(&[1.0, 0.0], &[0.5]), 0.5);
+    }
+
+    #[test]
+    fn bootstrap_intervals_contain_the_estimate_and_shrink_with_agreement() {
+        let spread = vec![vec![0.0, 0.2, 0.5, 0.9, 1.0], vec![0.1, 0.3, 0.4, 0.8, 0.95]];
+        let (m, lo, hi) = iqm_ci(&spread, 0);
+        assert!(lo <= m && m <= hi && hi - lo > 0.1, "{lo} {m} {hi}");
+        let same = vec![vec![0.75; 5], vec![0.75; 5]];
+        assert_eq!(iqm_ci(&same, 0), (0.75, 0.75, 0.75), "no spread, no interval");
+        assert_eq!(iqm_ci(&spread, 3), iqm_ci(&spread, 3), "deterministic");
+        let x = vec![vec![0.9, 1.0, 0.95], vec![0.8, 0.9, 1.0]];
+        let y = vec![vec![0.1, 0.2, 0.0], vec![0.3, 0.2, 0.1]];
+        assert_eq!(prob_improvement_ci(&x, &y, 0), (1.0, 1.0, 1.0));
+        let (p, lo, hi) = prob_improvement_ci(&spread, &y, 0);
+        assert!(lo <= p && p <= hi && p > 0.5, "{lo} {p} {hi}");
+        assert!(prob_improvement_ci(&[vec![]], &[vec![1.0]], 0).0.is_nan());
+    }
+}
