@@ -210,6 +210,9 @@ fn colour(variant: &str) -> RGBColor {
     PALETTE[known.iter().position(|v| *v == variant).unwrap_or(7)]
 }
 
+/// A column of a metrics row.
+type Metric = fn(&MetricsRow) -> f64;
+
 /// One variant's curve: per-seed points and the mean ± std on a grid.
 struct Curve {
     variant: String,
@@ -218,7 +221,7 @@ struct Curve {
 }
 
 /// Curves of `metric` against episodes (`steps = false`) or environment steps.
-fn curves(runs: &[&RunData], metric: fn(&MetricsRow) -> f64, steps: bool) -> Vec<Curve> {
+fn curves(runs: &[&RunData], metric: Metric, steps: bool) -> Vec<Curve> {
     let mut by_variant: BTreeMap<&str, Vec<&RunData>> = BTreeMap::new();
     for r in runs {
         by_variant.entry(r.variant.as_str()).or_default().push(r);
@@ -391,7 +394,7 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
         t
     };
     let png = font_ready();
-    let metrics: [(&str, &str, fn(&MetricsRow) -> f64); 2] = [
+    let metrics: [(&str, &str, Metric); 2] = [
         ("success_hac", "success (HAC: end goal reached)", |r| r.eval.success_hac),
         ("success_final_l2", "success (final L2 ≤ 0.5)", |r| r.eval.success_final_l2),
     ];
@@ -429,7 +432,7 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
         v.dedup();
         v
     };
-    let finals = |task: &str, variant: &str, metric: fn(&MetricsRow) -> f64| -> Vec<f64> {
+    let finals = |task: &str, variant: &str, metric: Metric| -> Vec<f64> {
         runs.iter()
             .filter(|r| r.env == task && r.variant == variant && r.finished)
             .filter_map(|r| r.rows.last().map(metric))
