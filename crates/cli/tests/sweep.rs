@@ -123,6 +123,16 @@ fn a_killed_sweep_resumes_to_the_results_of_an_uninterrupted_one() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success() && text.contains("already finished"), "{text}");
 
+    // The report aggregates the sweep.
+    let o = bin().arg("report").arg(&out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("report/report.md")).unwrap();
+    assert!(md.contains("| pendulum | hac-2l | 2 |") && md.contains("| pendulum | hac-e-sak | 2 |"), "{md}");
+    let csv = std::fs::read_to_string(out.join("report/evaluations.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 4 * 4, "every evaluation of every run");
+    assert!(out.join("report/pendulum-success_hac-steps.svg").exists());
+    let _ = std::fs::remove_dir_all(out.join("report"));
+
     // A changed budget does not mix with the old results.
     let changed = write_experiment(&base.join("changed"), &EXPERIMENT.replace("episodes = 30", "episodes = 40"));
     let o = sweep(&changed, &out);
@@ -170,4 +180,24 @@ fn bad_experiments_fail_before_anything_is_written() {
     let o = bin().args(["sweep", "/no/such/experiment.toml"]).output().unwrap();
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("cannot read"));
     let _ = std::fs::remove_dir_all(&base);
+}
+
+#[test]
+fn the_shipped_experiments_resolve() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../experiments");
+    let out = tmp("dry");
+    for (name, runs) in [("smoke", 8), ("figure3", 7 * 5 * 10), ("ablation-sync", 3 * 6 * 10)] {
+        let o = bin()
+            .arg("sweep")
+            .arg(dir.join(format!("{name}.toml")))
+            .arg("--dry-run")
+            .arg("--out")
+            .arg(out.join(name))
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(text.contains(&format!("{runs} runs")), "{name}: {text}");
+        assert!(!out.join(name).exists(), "a dry run writes nothing");
+    }
 }
