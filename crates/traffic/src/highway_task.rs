@@ -103,23 +103,14 @@ impl HighwayTask {
     /// The task with `p`.
     pub fn new(p: HighwayTaskParams) -> Result<Self, ParamError> {
         p.validate()?;
-        let k = p.highway.num_rl;
-        let spec = TaskSpec {
-            name: NAME.into(),
-            description: DESCRIPTION.into(),
-            state_dim: k * p.highway.obs_per_slot() + 2,
-            action_dim: k,
-            action_low: vec![-1.0; k],
-            action_high: vec![1.0; k],
-            end_goal_dim: 2,
-            end_goal_thresholds: p.end_thresholds.to_vec(),
-            subgoal_dim: k,
-            subgoal_thresholds: vec![p.sub_threshold; k],
-            subgoal_low: vec![0.0; k],
-            subgoal_high: vec![20.0; k],
-            max_actions: p.highway.horizon,
-            terminate_on_goal: false,
-        };
+        let spec = crate::task::traffic_spec(
+            NAME,
+            DESCRIPTION,
+            p.highway.num_rl,
+            p.highway.obs_per_slot(),
+            (p.end_thresholds, p.sub_threshold, 20.0),
+            p.highway.horizon,
+        );
         Ok(Self { p, spec })
     }
 
@@ -135,15 +126,11 @@ impl Task for HighwayTask {
     }
 
     fn project_end(&self, state: &[f32], out: &mut [f32]) {
-        let n = state.len();
-        out.copy_from_slice(&state[n - 2..]);
+        crate::task::project_speed_stats(state, out);
     }
 
     fn project_sub(&self, state: &[f32], out: &mut [f32]) {
-        let per = self.p.highway.obs_per_slot();
-        for (k, o) in out.iter_mut().enumerate() {
-            *o = state[k * per] * self.p.highway.speed_scale as f32;
-        }
+        crate::task::project_av_speeds(state, self.p.highway.obs_per_slot(), self.p.highway.speed_scale, out);
     }
 
     fn new_env(&self) -> Box<dyn Env> {

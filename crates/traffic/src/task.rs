@@ -87,24 +87,14 @@ impl RingTask {
     /// The task with `p`.
     pub fn new(p: RingTaskParams) -> Result<Self, ParamError> {
         p.validate()?;
-        let na = p.ring.avs;
-        let obs = na * p.ring.obs_per_av();
-        let spec = TaskSpec {
-            name: NAME.into(),
-            description: DESCRIPTION.into(),
-            state_dim: obs + 2,
-            action_dim: na,
-            action_low: vec![-1.0; na],
-            action_high: vec![1.0; na],
-            end_goal_dim: 2,
-            end_goal_thresholds: p.end_thresholds.to_vec(),
-            subgoal_dim: na,
-            subgoal_thresholds: vec![p.sub_threshold; na],
-            subgoal_low: vec![0.0; na],
-            subgoal_high: vec![10.0; na],
-            max_actions: p.ring.horizon,
-            terminate_on_goal: false,
-        };
+        let spec = traffic_spec(
+            NAME,
+            DESCRIPTION,
+            p.ring.avs,
+            p.ring.obs_per_av(),
+            (p.end_thresholds, p.sub_threshold, 10.0),
+            p.ring.horizon,
+        );
         Ok(Self { p, spec })
     }
 
@@ -120,15 +110,11 @@ impl Task for RingTask {
     }
 
     fn project_end(&self, state: &[f32], out: &mut [f32]) {
-        let n = state.len();
-        out.copy_from_slice(&state[n - 2..]);
+        project_speed_stats(state, out);
     }
 
     fn project_sub(&self, state: &[f32], out: &mut [f32]) {
-        let per = self.p.ring.obs_per_av();
-        for (k, o) in out.iter_mut().enumerate() {
-            *o = state[k * per] * self.p.ring.speed_scale as f32;
-        }
+        project_av_speeds(state, self.p.ring.obs_per_av(), self.p.ring.speed_scale, out);
     }
 
     fn new_env(&self) -> Box<dyn Env> {
@@ -199,6 +185,49 @@ impl RingEnv {
         let n = state.len();
         state[n - 2] = m as f32;
         state[n - 1] = sd as f32;
+    }
+}
+
+/// The spec both traffic tasks share: `avs` actions in `[−1, 1]`; the state is `avs × obs_per_av` observation
+/// values then (mean speed, speed std); the end goal is that pair with `thresholds.0`; the subgoal is each AV's
+/// speed in `[0, thresholds.2]` with threshold `thresholds.1`; the episode runs `horizon` steps whatever the
+/// goal.
+pub(crate) fn traffic_spec(
+    name: &str,
+    description: &str,
+    avs: usize,
+    obs_per_av: usize,
+    thresholds: ([f32; 2], f32, f32),
+    horizon: usize,
+) -> TaskSpec {
+    let (end, sub, sub_high) = thresholds;
+    TaskSpec {
+        name: name.into(),
+        description: description.into(),
+        state_dim: avs * obs_per_av + 2,
+        action_dim: avs,
+        action_low: vec![-1.0; avs],
+        action_high: vec![1.0; avs],
+        end_goal_dim: 2,
+        end_goal_thresholds: end.to_vec(),
+        subgoal_dim: avs,
+        subgoal_thresholds: vec![sub; avs],
+        subgoal_low: vec![0.0; avs],
+        subgoal_high: vec![sub_high; avs],
+        max_actions: horizon,
+        terminate_on_goal: false,
+    }
+}
+
+/// The end-goal projection of a traffic state: its last two values (mean speed, speed std).
+pub(crate) fn project_speed_stats(state: &[f32], out: &mut [f32]) {
+    out.copy_from_slice(&state[state.len() - 2..]);
+}
+
+/// The subgoal projection of a traffic state: each AV's own speed (the first value of its observation block).
+pub(crate) fn project_av_speeds(state: &[f32], per: usize, speed_scale: f64, out: &mut [f32]) {
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = state[k * per] * speed_scale as f32;
     }
 }
 

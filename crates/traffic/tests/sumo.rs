@@ -24,6 +24,12 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
+/// Installs SUMO if it is missing (`scripts/setup-sumo.sh`); the comparisons cannot run without it.
+fn ensure_sumo() {
+    let ok = Command::new("bash").arg(root().join("scripts/setup-sumo.sh")).status().map(|s| s.success());
+    assert!(ok.unwrap_or(false), "scripts/setup-sumo.sh failed: the SUMO comparison needs Debian's sumo package");
+}
+
 struct Sumo {
     circumference: f64,
     start: Vec<f64>,
@@ -32,8 +38,7 @@ struct Sumo {
 }
 
 fn sumo(length: f64, noise: f64, seed: u64, steps: usize) -> Sumo {
-    let ok = Command::new("bash").arg(root().join("scripts/setup-sumo.sh")).status().map(|s| s.success());
-    assert!(ok.unwrap_or(false), "scripts/setup-sumo.sh failed: the SUMO comparison needs Debian's sumo package");
+    ensure_sumo();
     let dir = std::env::temp_dir().join(format!("hacesak-sumo-{}-{length}-{noise}-{seed}", std::process::id()));
     let out = Command::new("python3")
         .env("SUMO_HOME", "/usr/share/sumo")
@@ -131,8 +136,7 @@ fn noisy_ring_statistics_match_sumo() {
 
 /// Per step of a highway run: (mean speed, speed std) in the control range.
 fn sumo_highway(noise: f64, seed: u64, steps: usize) -> Vec<(f64, f64)> {
-    let ok = Command::new("bash").arg(root().join("scripts/setup-sumo.sh")).status().map(|s| s.success());
-    assert!(ok.unwrap_or(false), "scripts/setup-sumo.sh failed: the SUMO comparison needs Debian's sumo package");
+    ensure_sumo();
     let dir = std::env::temp_dir().join(format!("hacesak-sumo-hw-{}-{noise}-{seed}", std::process::id()));
     let out = Command::new("python3")
         .env("SUMO_HOME", "/usr/share/sumo")
