@@ -5,7 +5,8 @@
 //! - `evaluations.csv`: every evaluation row of every run (`env, variant, seed, finished`, then the fixed
 //!   columns of `metrics.csv`);
 //! - per task, `TASK-success_hac-episodes`, `TASK-success_hac-steps`, `TASK-success_final_l2-episodes` and
-//!   `TASK-success_final_l2-steps`, each as `.svg` and `.png`: greedy success against training episodes and
+//!   `TASK-success_final_l2-steps` (and for the traffic tasks, which have their own success, the same for
+//!   `success_task`), each as `.svg` and `.png`: greedy success against training episodes and
 //!   against training environment steps, mean ± 1 std band over seeds with each seed as a thin line. Against
 //!   steps a run's value at `S` steps is that of its last evaluation at or before `S`, and a variant's band
 //!   covers the steps all its runs reached;
@@ -394,13 +395,24 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
         t
     };
     let png = font_ready();
-    let metrics: [(&str, &str, Metric); 2] = [
+    let metrics: [(&str, &str, Metric); 3] = [
         ("success_hac", "success (HAC: end goal reached)", |r| r.eval.success_hac),
         ("success_final_l2", "success (final L2 ≤ 0.5)", |r| r.eval.success_final_l2),
+        ("success_task", "success (the task's own: reward threshold)", |r| r.eval.success_task),
     ];
+    // The task's own success is shown only for tasks that have one (the traffic tasks, whose runs report a
+    // finite task measure); elsewhere it repeats success_hac.
+    let own: Vec<&String> = tasks
+        .iter()
+        .filter(|t| runs.iter().any(|r| &r.env == *t && r.rows.iter().any(|row| row.eval.task_measure.is_finite())))
+        .collect();
+    let applies = |name: &str, task: &String| name != "success_task" || own.contains(&task);
     for task in &tasks {
         let task_runs: Vec<&RunData> = runs.iter().filter(|r| &r.env == task).collect();
         for (name, label, metric) in metrics {
+            if !applies(name, task) {
+                continue;
+            }
             for steps in [false, true] {
                 let c = curves(&task_runs, metric, steps);
                 let axis = if steps { "steps" } else { "episodes" };
@@ -452,8 +464,22 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
         tasks.len(),
         variants.len()
     );
+    // Several folders for one (task, variant, seed) are all counted; say so, since it is rarely meant.
+    let mut seen: BTreeMap<(&str, &str, u64), Vec<String>> = BTreeMap::new();
+    for r in &runs {
+        seen.entry((r.env.as_str(), r.variant.as_str(), r.seed)).or_default().push(r.dir.display().to_string());
+    }
+    for ((t, v, sd), dirs) in seen.iter().filter(|(_, d)| d.len() > 1) {
+        let line = format!("{t} / {v} / seed {sd} has {} run folders, all counted: {}", dirs.len(), dirs.join(", "));
+        eprintln!("report: {line}");
+        let _ = writeln!(md, "Note: {line}.\n");
+    }
     let has_ref = variants.iter().any(|v| v == REFERENCE);
     for (name, _, metric) in metrics {
+        let tasks: Vec<String> = tasks.iter().filter(|t| applies(name, t)).cloned().collect();
+        if tasks.is_empty() {
+            continue;
+        }
         let _ = writeln!(md, "## Final {name}\n");
         let mut header = String::from("| task | variant | runs | mean ± std | IQM [95 % CI] |");
         let mut rule = String::from("|---|---|---:|---:|---:|");
@@ -498,7 +524,7 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
     }
     let _ = writeln!(md, "## Plots\n");
     for t in &tasks {
-        for (name, _, _) in metrics {
+        for (name, _, _) in metrics.iter().filter(|m| applies(m.0, t)) {
             let _ = writeln!(md, "![]({t}-{name}-episodes.svg) ![]({t}-{name}-steps.svg)\n");
         }
     }
