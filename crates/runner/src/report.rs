@@ -455,7 +455,7 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
     let unfinished = runs.iter().filter(|r| !r.finished).count();
     let _ = writeln!(
         md,
-        "{} runs ({} unfinished: in the curves, not in the tables), {} tasks, {} variants. Final success is the last \
+        "Runs: {} ({} unfinished: in the curves, not in the tables); tasks: {}; variants: {}. Final success is the last \
          greedy evaluation of each finished run. IQM: interquartile mean over runs, with a 95 % stratified \
          bootstrap interval ({RESAMPLES} resamples); P(sak > X): probability that a HAC-E-SAK run beats a run of \
          X on the same task (ties count ½), with its bootstrap interval.\n",
