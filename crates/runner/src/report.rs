@@ -17,7 +17,7 @@
 //!   (`P(X > Y) + ½ P(X = Y)` over pairs of runs of the same task, averaged over tasks; Agarwal et al. 2021),
 //!   with its stratified bootstrap interval.
 //!
-//! Unfinished runs are included in the curves up to where they got, and left out of the final-success tables
+//! It also states the training time spent, per task and in all. Unfinished runs are included in the curves up to where they got, and left out of the final-success tables
 //! (the table says how many runs each cell has). The bootstrap draws from a fixed seed: the same runs give the
 //! same report.
 
@@ -463,6 +463,22 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
         unfinished,
         tasks.len(),
         variants.len()
+    );
+    // The compute spent: each run's training clock at its last evaluation (evaluations excluded).
+    let hours = |t: Option<&String>| {
+        runs.iter()
+            .filter(|r| t.is_none_or(|t| &r.env == t))
+            .filter_map(|r| r.rows.last())
+            .map(|x| x.wall_s)
+            .sum::<f64>()
+            / 3600.0
+    };
+    let per_task: Vec<String> = tasks.iter().map(|t| format!("{t} {:.2} h", hours(Some(t)))).collect();
+    let _ = writeln!(
+        md,
+        "Training time spent (each run's training clock at its last evaluation; evaluations not counted): {:.2} h ({}).\n",
+        hours(None),
+        per_task.join(", ")
     );
     // Several folders for one (task, variant, seed) are all counted; say so, since it is rarely meant.
     let mut seen: BTreeMap<(&str, &str, u64), Vec<String>> = BTreeMap::new();
