@@ -249,6 +249,14 @@ pub enum RunState {
 pub fn state(run: &PlannedRun) -> Result<RunState, SweepError> {
     let cfg_path = run.dir.join("config.toml");
     let Ok(text) = std::fs::read_to_string(&cfg_path) else {
+        // Nothing of ours there; a folder with other contents is never cleared.
+        let empty = std::fs::read_dir(&run.dir).map_or(true, |mut d| d.next().is_none());
+        if !empty {
+            return Err(SweepError::Conflict {
+                dir: run.dir.display().to_string(),
+                what: "it is not a run folder (no config.toml) and is not empty".into(),
+            });
+        }
         return Ok(RunState::Fresh);
     };
     let dir = run.dir.display().to_string();
@@ -534,6 +542,11 @@ set = ["train.eval_every=3"]
         assert_eq!(state(r).unwrap(), RunState::Resumable);
         std::fs::write(r.dir.join("summary.json"), br#"{"finished": true}"#).unwrap();
         assert_eq!(state(r).unwrap(), RunState::Finished);
+        let stray = e.runs[1].dir.clone();
+        std::fs::create_dir_all(&stray).unwrap();
+        std::fs::write(stray.join("notes.txt"), b"mine").unwrap();
+        let err = state(&e.runs[1]).unwrap_err().to_string();
+        assert!(err.contains("not a run folder"), "{err}");
         let mut other = r.cfg.clone();
         other.train.episodes = 99;
         std::fs::write(r.dir.join("config.toml"), other.to_toml()).unwrap();
