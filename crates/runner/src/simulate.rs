@@ -189,15 +189,11 @@ fn highway_with_controller(
     let p = &params.highway;
     for _ in 0..steps {
         let h = env.roads();
-        let (ids, x, v) = (h.ids(0), h.positions(0), h.speeds(0));
         let acts: Option<Vec<f64>> = (0..p.num_rl)
-            .map(|k| match h.controlled(0).get(k).and_then(|id| ids.binary_search(id).ok()) {
-                // A free road ahead: as if the leader were far away at the same speed.
-                Some(i) => {
-                    let (vl, g) = if i == 0 { (v[i], 1e9) } else { (v[i - 1], x[i - 1] - x[i] - p.vehicle_length) };
-                    c.action(p.dt, p.max_accel, v[i], vl, g, f64::from(params.target_speed))
-                }
-                None => c.action(p.dt, p.max_accel, 0.0, 0.0, 1e9, 0.0).map(|_| 0.0),
+            .map(|k| match h.slot(0, k) {
+                Some(s) => c.action(p.dt, p.max_accel, s.v, s.v_lead, s.gap, f64::from(params.target_speed)),
+                // An empty slot's action is ignored; `None` only says the controller drives as a human.
+                None => c.action(p.dt, p.max_accel, 0.0, 0.0, f64::INFINITY, 0.0).map(|_| 0.0),
             })
             .collect();
         env.step_with(acts.as_deref(), &mut state);

@@ -306,6 +306,8 @@ struct Road {
     /// `num_rl × frames × 3`, newest frame first.
     hist: Vec<f64>,
     info: StepInfo,
+    /// (mean speed, speed std, vehicles) in the control range, as of the last change of the road.
+    stats: (f64, f64, usize),
     collisions: u64,
     exited: u64,
     rng: Rng,
@@ -332,6 +334,7 @@ impl Road {
             queue: VecDeque::new(),
             hist: vec![0.0; p.num_rl * p.obs_per_slot()],
             info: StepInfo::default(),
+            stats: (0.0, 0.0, 0),
             collisions: 0,
             exited: 0,
             rng,
@@ -359,6 +362,7 @@ impl Road {
         self.info = StepInfo::default();
         // Vehicles due at t = 0 are inserted at once.
         self.insert(p);
+        self.stats = self.control_stats(p);
     }
 
     fn index_of(&self, id: u64) -> Option<usize> {
@@ -457,7 +461,8 @@ impl Road {
         }
         self.insert(p);
         self.control_bookkeeping(p);
-        let reward = if collision { 0.0 } else { self.reward(p) + penalty };
+        self.stats = self.control_stats(p);
+        let reward = if collision { 0.0 } else { 0.1 * self.stats.0 * self.stats.0 + penalty };
         StepInfo { reward, done: collision, collision }
     }
 
@@ -482,11 +487,6 @@ impl Road {
         }
         let m = s / n as f64;
         (m, (s2 / n as f64 - m * m).max(0.0).sqrt(), n)
-    }
-
-    fn reward(&self, p: &HighwayParams) -> f64 {
-        let (m, _, _) = self.control_stats(p);
-        0.1 * m * m
     }
 
     fn insert(&mut self, p: &HighwayParams) {
@@ -556,24 +556,42 @@ impl Road {
         }
     }
 
+    /// What slot `k`'s AV sees: its speed, its leader's speed and the gap (`None` for an empty slot). With a
+    /// free road ahead the leader is taken to drive at the AV's own speed, infinitely far away.
+    fn slot_view(&self, k: usize, p: &HighwayParams) -> Option<SlotView> {
+        let i = self.slots.get(k).and_then(|&id| self.index_of(id))?;
+        let v = self.v[i];
+        let (v_lead, gap) = if i == 0 { (v, f64::INFINITY) } else { (self.v[i - 1], self.gap(i, p)) };
+        Some(SlotView { v, v_lead, gap })
+    }
+
     fn record_frame(&mut self, p: &HighwayParams) {
         let per = p.obs_per_slot();
         for k in 0..p.num_rl {
-            let i = self.slots.get(k).and_then(|&id| self.index_of(id));
-            let lead = i.map(|i| if i == 0 { (self.v[i], f64::INFINITY) } else { (self.v[i - 1], self.gap(i, p)) });
+            let view = self.slot_view(k, p);
             let f = &mut self.hist[k * per..(k + 1) * per];
             f.copy_within(0..per - 3, 3);
-            match (i, lead) {
-                (Some(i), Some((v_lead, gap))) => {
-                    let v = self.v[i];
-                    f[0] = v / p.speed_scale;
-                    f[1] = v_lead / p.speed_scale;
-                    f[2] = (gap / p.headway_scale).min(5.0);
+            match view {
+                Some(s) => {
+                    f[0] = s.v / p.speed_scale;
+                    f[1] = s.v_lead / p.speed_scale;
+                    f[2] = (s.gap / p.headway_scale).min(5.0);
                 }
-                _ => f[..3].fill(0.0),
+                None => f[..3].fill(0.0),
             }
         }
     }
+}
+
+/// What the AV in a control slot sees ([`Highways::slot`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SlotView {
+    /// Its speed (m/s).
+    pub v: f64,
+    /// Its leader's speed (m/s); its own with a free road ahead.
+    pub v_lead: f64,
+    /// The bumper-to-bumper gap to its leader (m); infinite with a free road ahead.
+    pub gap: f64,
 }
 
 /// The largest speed from which a follower with reaction time `tau`, braking at `b`, stops behind a leader at
@@ -715,7 +733,12 @@ impl Highways {
 
     /// Mean and standard deviation of the speeds in road `r`'s control range, and the number of vehicles there.
     pub fn control_stats(&self, r: usize) -> (f64, f64, usize) {
-        self.roads[r].control_stats(&self.p)
+        self.roads[r].stats
+    }
+
+    /// What the AV in road `r`'s control slot `k` sees (`None` for an empty slot).
+    pub fn slot(&self, r: usize, k: usize) -> Option<SlotView> {
+        self.roads[r].slot_view(k, &self.p)
     }
 
     /// Vehicles whose departure time has come but that wait to enter road `r`.

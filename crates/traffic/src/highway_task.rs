@@ -259,14 +259,14 @@ mod tests {
 
     /// FollowerStopper at `u` m/s on every slot AV, with actuation ±3 m/s².
     fn follower_stopper_actions(h: &Highways, u: f64) -> Vec<f64> {
-        let (ids, x, v) = (h.ids(0), h.positions(0), h.speeds(0));
-        (0..h.params().num_rl)
-            .map(|k| match h.controlled(0).get(k).and_then(|id| ids.binary_search(id).ok()) {
-                Some(i) if i > 0 => {
-                    let cmd = follower_stopper(u, v[i], v[i - 1], x[i - 1] - x[i] - h.params().vehicle_length);
-                    ((cmd - v[i]) / (h.params().dt * h.params().max_accel)).clamp(-1.0, 1.0)
+        let p = h.params();
+        (0..p.num_rl)
+            .map(|k| match h.slot(0, k) {
+                Some(s) => {
+                    let cmd = follower_stopper(u, s.v, s.v_lead, s.gap);
+                    ((cmd - s.v) / (p.dt * p.max_accel)).clamp(-1.0, 1.0)
                 }
-                _ => 0.0,
+                None => 0.0,
             })
             .collect()
     }

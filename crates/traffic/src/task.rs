@@ -172,16 +172,17 @@ impl RingEnv {
         if self.window.len() == self.p.success_window {
             self.window.pop_front();
         }
-        self.window.push_back(mean_std(self.rings.speeds(0)).0);
-        self.write_state(state);
+        let stats = mean_std(self.rings.speeds(0));
+        self.window.push_back(stats.0);
+        self.write_state(state, stats);
     }
 
-    fn write_state(&self, state: &mut [f32]) {
+    /// The AVs' observations, then `(mean, sd)` of all speeds.
+    fn write_state(&self, state: &mut [f32], (m, sd): (f64, f64)) {
         let obs = self.rings.observation(0);
         for (s, o) in state.iter_mut().zip(obs) {
             *s = *o as f32;
         }
-        let (m, sd) = mean_std(self.rings.speeds(0));
         let n = state.len();
         state[n - 2] = m as f32;
         state[n - 1] = sd as f32;
@@ -248,7 +249,7 @@ impl Env for RingEnv {
         goal[1] = 0.0;
         self.window.clear();
         self.ret = 0.0;
-        self.write_state(state);
+        self.write_state(state, mean_std(self.rings.speeds(0)));
     }
 
     fn step(&mut self, action: &[f32], state: &mut [f32]) {
