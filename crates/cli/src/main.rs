@@ -95,6 +95,17 @@ enum Cmd {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Check the health of a run's levels from its last checkpoint (nothing is written): per level, the share
+    /// of reached-goal (reward 0) and penalty transitions in its buffer, and on stored states and goals the
+    /// share of saturated actor outputs, how much the action depends on the goal, and the mean Q. Flags dead
+    /// actors (saturated and blind to the goal).
+    Inspect {
+        /// The run folder.
+        run_dir: PathBuf,
+        /// Print JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
     /// Simulate one ring episode (after the warm-up) with a hand-designed AV controller or a trained policy;
     /// write trajectory.csv, time-space.png and summary.json.
     Simulate {
@@ -647,6 +658,33 @@ fn run() -> Result<()> {
                     if s.collision { "  (collision)" } else { "" }
                 );
                 println!("{:<40} -> {}", "", dir.display());
+            }
+            Ok(())
+        }
+        Cmd::Inspect { run_dir, json } => {
+            let (episodes, health) = hacesak_runner::inspect::inspect(&run_dir)?;
+            if json {
+                let v = serde_json::json!({ "train_episodes": episodes, "levels": health });
+                println!("{}", serde_json::to_string_pretty(&v)?);
+                return Ok(());
+            }
+            println!("{}: checkpoint at {episodes} training episodes", run_dir.display());
+            println!(
+                "{:>5} {:>9} {:>8} {:>8} {:>9} {:>16} {:>8}",
+                "level", "buffer", "reward0", "penalty", "saturated", "goal_sensitivity", "mean_q"
+            );
+            for h in &health {
+                println!(
+                    "{:>5} {:>9} {:>8.3} {:>8.3} {:>9.3} {:>16.4} {:>8.2}{}",
+                    h.level,
+                    h.buffer,
+                    h.reward0,
+                    h.penalty,
+                    h.saturated,
+                    h.goal_sensitivity,
+                    h.mean_q,
+                    if h.dead_actor() { "  dead actor: saturated and blind to its goal" } else { "" }
+                );
             }
             Ok(())
         }

@@ -122,6 +122,29 @@ fn plot_episode_draws_a_trained_run_on_mujoco_and_native_tasks() {
         assert!(text.contains("one greedy episode") && text.contains("level 1"), "{text}");
         let png = std::fs::read(out.join("episode.png")).unwrap();
         assert_eq!(&png[1..4], b"PNG", "{env}");
+
+        // `inspect` reads the same run and writes nothing.
+        let before = std::fs::read(out.join("checkpoint.bin")).unwrap();
+        let o = bin().arg("inspect").arg(&out).arg("--json").output().unwrap();
+        assert!(o.status.success(), "{env}: {}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(v["train_episodes"], 2, "{env}");
+        let levels = v["levels"].as_array().unwrap();
+        assert_eq!(levels.len(), if variant == "hac-3l" { 3 } else { 2 }, "{env}");
+        for (i, l) in levels.iter().enumerate() {
+            assert_eq!(l["level"], i);
+            assert!(l["buffer"].as_u64().unwrap() > 0, "{env}: {l}");
+            for k in ["reward0", "penalty", "saturated"] {
+                let x = l[k].as_f64().unwrap();
+                assert!((0.0..=1.0).contains(&x), "{env} {k}: {l}");
+            }
+            assert!(l["goal_sensitivity"].as_f64().unwrap() >= 0.0, "{env}: {l}");
+            assert!(l["mean_q"].as_f64().unwrap() <= 0.0, "{env}: {l}");
+        }
+        let o = bin().arg("inspect").arg(&out).output().unwrap();
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success() && text.contains("goal_sensitivity") && text.contains("checkpoint at 2"), "{text}");
+        assert_eq!(std::fs::read(out.join("checkpoint.bin")).unwrap(), before, "{env}: inspect changed the checkpoint");
         let _ = std::fs::remove_dir_all(&out);
     }
 }
@@ -131,6 +154,8 @@ fn missing_or_corrupt_checkpoints_are_clear_errors() {
     let o = bin().args(["train", "--resume", "/nonexistent/run"]).output().unwrap();
     assert_clean_error(&o, "/nonexistent/run");
     let o = bin().args(["eval", "/nonexistent/run"]).output().unwrap();
+    assert_clean_error(&o, "/nonexistent/run");
+    let o = bin().args(["inspect", "/nonexistent/run"]).output().unwrap();
     assert_clean_error(&o, "/nonexistent/run");
 
     let dir = tmp("corrupt");
@@ -146,6 +171,8 @@ fn missing_or_corrupt_checkpoints_are_clear_errors() {
     assert_clean_error(&o, "corrupt checkpoint");
     std::fs::write(&ckpt, &good[..good.len() / 3]).unwrap();
     let o = bin().arg("eval").arg(&dir).output().unwrap();
+    assert_clean_error(&o, "corrupt checkpoint");
+    let o = bin().arg("inspect").arg(&dir).output().unwrap();
     assert_clean_error(&o, "corrupt checkpoint");
     std::fs::remove_file(&ckpt).unwrap();
     let o = bin().arg("train").arg("--resume").arg(&dir).output().unwrap();
