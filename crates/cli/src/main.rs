@@ -145,6 +145,15 @@ enum Cmd {
         /// List the runs and their state without running anything.
         #[arg(long)]
         dry_run: bool,
+        /// Run only this task (repeat for several; default: all).
+        #[arg(long = "task", value_name = "ENV")]
+        tasks: Vec<String>,
+        /// Run only this variant (repeat for several; default: all).
+        #[arg(long = "variant", value_name = "VARIANT")]
+        variants: Vec<String>,
+        /// Run only these seeds: `3`, `0-4` or `1,5,7` (repeat for several; default: all).
+        #[arg(long = "seed", value_name = "SEEDS")]
+        seeds: Vec<String>,
     },
     /// Aggregate the runs under a folder: Figure-3 plots (SVG and PNG), final-success tables with IQM, bootstrap
     /// intervals and the probability that HAC-E-SAK beats each variant, and one CSV of every evaluation.
@@ -279,12 +288,41 @@ fn train(c: ConfigArgs, out: Option<PathBuf>, resume: Option<PathBuf>) -> Result
     Ok(())
 }
 
-fn sweep_cmd(path: &std::path::Path, jobs: Option<usize>, out: Option<PathBuf>, dry_run: bool) -> Result<()> {
+/// Seeds given as `3`, `0-4` (inclusive) or `1,5,7`.
+fn parse_seeds(text: &str) -> Result<Vec<u64>> {
+    let mut out = Vec::new();
+    for part in text.split(',').map(str::trim) {
+        let num = |t: &str| t.trim().parse::<u64>().with_context(|| format!("--seed {text}: `{t}` is not a seed"));
+        match part.split_once('-') {
+            Some((a, b)) => {
+                let (a, b) = (num(a)?, num(b)?);
+                if a > b {
+                    bail!("--seed {text}: the range {a}-{b} is empty");
+                }
+                out.extend(a..=b);
+            }
+            None => out.push(num(part)?),
+        }
+    }
+    Ok(out)
+}
+
+/// Which runs of an experiment to keep: tasks, variants, seeds (empty: all).
+type Subset<'a> = (&'a [String], &'a [String], &'a [u64]);
+
+fn sweep_cmd(
+    path: &std::path::Path,
+    jobs: Option<usize>,
+    out: Option<PathBuf>,
+    dry_run: bool,
+    subset: Subset<'_>,
+) -> Result<()> {
     use hacesak_runner::sweep::{Experiment, RunState, SweepEvent, run, state};
     if jobs == Some(0) {
         bail!("--jobs must be at least 1");
     }
-    let exp = Experiment::load(path, out.as_deref())?;
+    let mut exp = Experiment::load(path, out.as_deref())?;
+    exp.retain(subset.0, subset.1, subset.2)?;
     let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let states = exp.runs.iter().map(state).collect::<Result<Vec<_>, _>>()?;
     let count = |s: RunState| states.iter().filter(|x| **x == s).count();
@@ -587,7 +625,10 @@ fn run() -> Result<()> {
             Ok(())
         }
         Cmd::Bench { c, tasks, ns, json } => bench_cmd(c, tasks, ns, json),
-        Cmd::Sweep { experiment, jobs, out, dry_run } => sweep_cmd(&experiment, jobs, out, dry_run),
+        Cmd::Sweep { experiment, jobs, out, dry_run, tasks, variants, seeds } => {
+            let seeds = seeds.iter().map(|s| parse_seeds(s)).collect::<Result<Vec<_>>>()?.concat();
+            sweep_cmd(&experiment, jobs, out, dry_run, (&tasks, &variants, &seeds))
+        }
         Cmd::Report { runs_dir, out } => {
             let r = hacesak_runner::report::report(&runs_dir, out.as_deref())?;
             println!("report: {} runs, tasks {}; {} files:", r.runs, r.tasks.join(", "), r.files.len());

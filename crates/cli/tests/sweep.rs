@@ -200,4 +200,29 @@ fn the_shipped_experiments_resolve() {
         assert!(text.contains(&format!("{runs} runs")), "{name}: {text}");
         assert!(!out.join(name).exists(), "a dry run writes nothing");
     }
+    // A part of figure3: one task, two variants, seeds 3-5 and 8.
+    let o = bin()
+        .arg("sweep")
+        .arg(dir.join("figure3.toml"))
+        .args(["--dry-run", "--task", "ur5-reacher", "--variant", "hac-2l", "--variant", "hac-e-sak"])
+        .args(["--seed", "3-5", "--seed", "8", "--out"])
+        .arg(out.join("part"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && text.contains("8 runs"), "{text}{}", String::from_utf8_lossy(&o.stderr));
+    for run in ["ur5-reacher__hac-2l__3", "ur5-reacher__hac-2l__8", "ur5-reacher__hac-e-sak__5"] {
+        assert!(text.contains(run), "{run}: {text}");
+    }
+    assert!(!text.contains("__6 ") && !text.contains("__7 ") && !text.contains("hac-3l"), "{text}");
+    for (args, want) in [
+        (vec!["--seed", "5-3"], "range 5-3 is empty"),
+        (vec!["--seed", "x"], "`x` is not a seed"),
+        (vec!["--seed", "12"], "--seed 12: the experiment has no such seed"),
+        (vec!["--task", "cartpole"], "--task cartpole: the experiment has no such task"),
+    ] {
+        let o = bin().arg("sweep").arg(dir.join("figure3.toml")).arg("--dry-run").args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success() && err.contains(want), "{args:?}: {err}");
+    }
 }

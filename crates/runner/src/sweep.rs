@@ -228,6 +228,33 @@ impl Experiment {
         Ok(Self { name: f.name, description: f.description, cpu_hours: f.cpu_hours, runs })
     }
 
+    /// Keeps only the runs of the given tasks, variants and seeds (an empty list keeps all), so that one
+    /// experiment can be split across machines or run a part first. A task, variant or seed that the
+    /// experiment does not have is refused, naming it.
+    pub fn retain(&mut self, tasks: &[String], variants: &[String], seeds: &[u64]) -> Result<(), SweepError> {
+        let bad = |msg: String| SweepError::Experiment { path: self.name.clone(), msg };
+        let has = |f: &dyn Fn(&PlannedRun) -> bool| self.runs.iter().any(f);
+        if let Some(t) = tasks.iter().find(|t| !has(&|r| r.cfg.env.name == **t)) {
+            return Err(bad(format!("--task {t}: the experiment has no such task")));
+        }
+        if let Some(v) = variants.iter().find(|v| !has(&|r| r.cfg.variant == **v)) {
+            return Err(bad(format!("--variant {v}: the experiment has no such variant")));
+        }
+        if let Some(s) = seeds.iter().find(|s| !has(&|r| r.cfg.seed == **s)) {
+            return Err(bad(format!("--seed {s}: the experiment has no such seed")));
+        }
+        let keep = |r: &PlannedRun| {
+            (tasks.is_empty() || tasks.contains(&r.cfg.env.name))
+                && (variants.is_empty() || variants.contains(&r.cfg.variant))
+                && (seeds.is_empty() || seeds.contains(&r.cfg.seed))
+        };
+        self.runs.retain(keep);
+        if self.runs.is_empty() {
+            return Err(bad("no run of the experiment matches all of --task, --variant and --seed".into()));
+        }
+        Ok(())
+    }
+
     /// The folder holding the runs.
     pub fn out_dir(&self) -> PathBuf {
         self.runs[0].dir.parent().map(Path::to_path_buf).unwrap_or_default()
@@ -508,6 +535,38 @@ set = ["train.eval_every=3"]
         assert_eq!(sets, ["train.eval_episodes=3", "train.eval_every=3"]);
         let d = Experiment::parse("x", &SMALL.replace("name = \"t\"", "name = \"u\""), None).unwrap();
         assert_eq!(d.out_dir(), Path::new("runs/u"));
+    }
+
+    #[test]
+    fn a_subset_keeps_the_matching_runs_and_refuses_unknown_names() {
+        let names = |e: &Experiment| e.runs.iter().map(|r| r.name.clone()).collect::<Vec<_>>();
+        let all = Experiment::parse("x", SMALL, Some(Path::new("/tmp/out"))).unwrap();
+        let mut e = all.clone();
+        e.retain(&[], &[], &[]).unwrap();
+        assert_eq!(names(&e), names(&all));
+        e.retain(&["pendulum".into()], &[], &[1]).unwrap();
+        assert_eq!(names(&e), ["pendulum__hac-2l__1", "pendulum__hac-e-sak__1"]);
+        let mut e = all.clone();
+        e.retain(&[], &["hac-3l".into(), "hac-e-sak".into()], &[]).unwrap();
+        assert_eq!(
+            names(&e),
+            [
+                "pendulum__hac-e-sak__0",
+                "pendulum__hac-e-sak__1",
+                "point-four-rooms__hac-3l__0",
+                "point-four-rooms__hac-3l__1"
+            ]
+        );
+        for (t, v, s, msg) in [
+            (vec!["ring".to_string()], vec![], vec![], "--task ring"),
+            (vec![], vec!["hac-e-son".to_string()], vec![], "--variant hac-e-son"),
+            (vec![], vec![], vec![7], "--seed 7"),
+            (vec!["pendulum".to_string()], vec!["hac-3l".to_string()], vec![], "no run"),
+        ] {
+            let mut e = all.clone();
+            let err = e.retain(&t, &v, &s).unwrap_err().to_string();
+            assert!(err.contains(msg), "{err}");
+        }
     }
 
     #[test]
