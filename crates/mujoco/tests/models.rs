@@ -116,6 +116,45 @@ fn the_ant_stands_still_without_control_and_walks_with_it() {
     assert!(far > 0.3, "the ant did not move: {far}");
 }
 
+/// Mean torso speed and mean torso height of an ant driven by random commands (a new uniform command every 5
+/// actions), over `episodes` episodes of `actions` actions from the task's own start states.
+fn random_walk(robot: Ant, episodes: usize, actions: usize) -> (f64, f64) {
+    use rand::RngExt;
+    let task = MjTask::new(robot).unwrap();
+    let mut env = task.env();
+    let (mut s, mut g) = (vec![0.0; 29], vec![0.0; 3]);
+    let (mut rng, mut cmd) = (make_rng(1, 2, 3), [0.0f32; 8]);
+    let (mut speed, mut z) = (0.0f64, 0.0f64);
+    for e in 0..episodes {
+        env.reset(&mut make_rng(3, 5, e as u64), true, &mut s, &mut g);
+        for k in 0..actions {
+            if k % 5 == 0 {
+                cmd.iter_mut().for_each(|c| *c = rng.random_range(-1.0..1.0));
+            }
+            env.step(&cmd, &mut s);
+            speed += f64::from(s[15].hypot(s[16]));
+            z += f64::from(s[2]);
+        }
+    }
+    let n = (episodes * actions) as f64;
+    (speed / n, z / n)
+}
+
+#[test]
+fn random_commands_move_the_ant_alike_in_both_arenas() {
+    // The two models differ only in the walls and the gear (16 against 15): far from the walls, the same random
+    // commands should move the ant about as fast and hold it about as high. A broken four-room model (a stuck
+    // contact, a wrong joint) would show here. Measured: 0.227 and 0.222 m/s.
+    let (v_reacher, z_reacher) = random_walk(Ant::reacher(), 6, 150);
+    let (v_rooms, z_rooms) = random_walk(Ant::four_rooms(), 6, 150);
+    eprintln!(
+        "random commands: reacher {v_reacher:.3} m/s at z {z_reacher:.3}, four rooms {v_rooms:.3} m/s at z {z_rooms:.3}"
+    );
+    assert!(v_reacher > 0.1, "the ant hardly moves: {v_reacher}");
+    assert!((v_rooms / v_reacher - 1.0).abs() < 0.2, "speeds {v_reacher} vs {v_rooms}");
+    assert!((z_rooms - z_reacher).abs() < 0.05, "heights {z_reacher} vs {z_rooms}");
+}
+
 #[test]
 fn the_ur5_servos_follow_their_velocity_targets() {
     let task = MjTask::new(Ur5Reacher).unwrap();
