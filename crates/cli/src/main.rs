@@ -724,7 +724,14 @@ fn run() -> Result<()> {
                     h.saturated,
                     h.goal_sensitivity,
                     h.mean_q,
-                    if h.dead_actor() { "  dead actor: saturated and blind to its goal" } else { "" }
+                    if h.dead_actor() {
+                        format!(
+                            "  dead actor: saturated and blind to its goal, always about {:?}",
+                            h.mean_action.iter().map(|a| (a * 100.0).round() / 100.0).collect::<Vec<_>>()
+                        )
+                    } else {
+                        String::new()
+                    }
                 );
             }
             Ok(())

@@ -10,7 +10,7 @@
 //!   [`SAMPLE_STATES`] stored states, each paired with [`SAMPLE_GOALS`] stored goals.
 //! - `goal_sensitivity`: how much the greedy action changes with the goal, for a fixed state: the standard
 //!   deviation over the goals, as a fraction of the half-range, averaged over components and states.
-//! - `mean_q`: the critic's mean `Q(s, g, π(s, g))` on those pairs.
+//! - `mean_q`: the critic's mean `Q(s, g, π(s, g))` on those pairs; `mean_action`: the mean greedy action.
 //!
 //! A level whose actor is saturated and barely depends on its goal (`saturated > 0.95`, `goal_sensitivity <
 //! 0.01`) has a *dead actor*: its tanh outputs sit at the bounds, where the gradient of the tanh is almost zero,
@@ -49,6 +49,8 @@ pub struct LevelHealth {
     pub goal_sensitivity: f64,
     /// Mean critic value of the greedy action.
     pub mean_q: f64,
+    /// Mean greedy action over the sample, per component (a dead actor's one command).
+    pub mean_action: Vec<f32>,
 }
 
 impl LevelHealth {
@@ -103,6 +105,7 @@ pub fn level_health(index: usize, level: &Level, horizon: usize, seed: u64) -> L
     let share = |c: usize| if n == 0 { 0.0 } else { c as f64 / n as f64 };
     let spec = level.nets.spec();
     let (mut saturated, mut goal_sensitivity, mut mean_q) = (0.0, 0.0, 0.0);
+    let mut mean_action = vec![0.0f32; spec.action];
     if n > 0 {
         let mut rng = make_rng(seed, 0x1A5_EC7, index as u64);
         let (sd, gd, ad) = (spec.state, spec.goal, spec.action);
@@ -124,6 +127,11 @@ pub fn level_health(index: usize, level: &Level, horizon: usize, seed: u64) -> L
             qin.extend_from_slice(x);
             qin.extend_from_slice(a);
         }
+        for a in actions.chunks(ad) {
+            for (m, v) in mean_action.iter_mut().zip(a) {
+                *m += v / rows as f32;
+            }
+        }
         let q = level.nets.q_values(&qin, rows);
         mean_q = q.iter().map(|&v| f64::from(v)).sum::<f64>() / rows as f64;
     }
@@ -135,6 +143,7 @@ pub fn level_health(index: usize, level: &Level, horizon: usize, seed: u64) -> L
         saturated,
         goal_sensitivity,
         mean_q,
+        mean_action,
     }
 }
 
@@ -195,6 +204,7 @@ mod tests {
             saturated: 0.99,
             goal_sensitivity: 0.001,
             mean_q: -20.0,
+            mean_action: vec![1.0],
         };
         assert!(h.dead_actor());
         h.goal_sensitivity = 0.2;
