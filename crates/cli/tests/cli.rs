@@ -234,6 +234,60 @@ fn resumed_run_equals_uninterrupted_run() {
 }
 
 #[test]
+fn overlapped_updates_are_deterministic_resume_exactly_and_only_lag_the_policy() {
+    const OVERLAP: [&str; 2] = ["--set", "train.overlap_updates=true"];
+    for variant in ["hac-2l", "hac-e-sak"] {
+        let run = |name: &str, episodes: usize, extra: &[&str]| {
+            let d = tmp(&format!("ovl-{name}-{variant}"));
+            let mut args = vec!["--variant", variant, "--envs", "2", "--threads", "2"];
+            args.extend_from_slice(extra);
+            let o = train(&d, episodes, &args);
+            assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+            d
+        };
+        // Deterministic, and resumable to exactly the same results (the checkpoint at the end of the first
+        // budget holds the round that was due and had not started).
+        let a = run("a", 12, &OVERLAP);
+        let a2 = run("a2", 12, &OVERLAP);
+        assert_eq!(metrics_without_wall(&a), metrics_without_wall(&a2), "{variant}: determinism");
+        // (8: with 2 environments, episodes end in pairs, and 8 keeps the evaluations at 4, 8 and 12.)
+        let b = run("b", 8, &OVERLAP);
+        let o = bin().arg("train").arg("--resume").arg(&b).args(["--episodes", "12"]).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(metrics_without_wall(&a), metrics_without_wall(&b), "{variant}: resume");
+        // The policy lags one round, so the results differ from HAC's order ...
+        let serial = run("serial", 12, &[]);
+        assert_ne!(metrics_without_wall(&a), metrics_without_wall(&serial), "{variant}: the option does something");
+        // ... and with learning rates too small to move a weight, the policy never changes, so what the
+        // environments and the buffers see may not differ at all: the same episodes, evaluations, transitions and
+        // exploration. (Only the update statistics move: a row closes before the round of its last episode
+        // starts, so it covers the rounds one episode earlier.)
+        let frozen = ["--set", "hac.lr_actor=1e-30", "--set", "hac.lr_critic=1e-30", "--set", "hac.surprise.lr=1e-30"];
+        let f_serial = run("f-serial", 12, &frozen);
+        let f_overlap = run("f-overlap", 12, &[&frozen[..], &OVERLAP[..]].concat());
+        let update_stats = ["critic_loss", "actor_loss", "mean_q", "clark_loss", "clark_held_out", "lewis_objective"];
+        let env_side = |d: &Path| {
+            let text = std::fs::read_to_string(d.join("metrics.csv")).unwrap();
+            let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+            let keep: Vec<usize> = (0..header.len())
+                .filter(|&i| header[i] != "wall_s" && !update_stats.iter().any(|u| header[i].starts_with(u)))
+                .collect();
+            assert!(keep.iter().any(|&i| header[i] == "buffer_0") && keep.len() >= 15, "{header:?}");
+            text.lines()
+                .map(|l| {
+                    let v: Vec<&str> = l.split(',').collect();
+                    keep.iter().map(|&i| v[i]).collect::<Vec<_>>().join(",")
+                })
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(env_side(&f_serial), env_side(&f_overlap), "{variant}: frozen");
+        for d in [a, a2, b, serial, f_serial, f_overlap] {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+}
+
+#[test]
 fn sigkill_loses_at_most_one_checkpoint_interval() {
     let dir = tmp("kill");
     let mut child = bin()

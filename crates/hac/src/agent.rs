@@ -6,9 +6,9 @@ use hacesak_env::{Rng, TaskSpec, make_rng};
 use crate::config::HacConfig;
 use crate::coordinator::{CoordSpec, LevelSpec, Levels, Transition};
 use crate::explore::{ActionSpace, ExploreParams, ExplorerKind};
-use crate::nets::{Ddpg, NetError, NetSpec, UpdateStats};
+use crate::nets::{ActorCopy, Ddpg, NetError, NetSpec, UpdateStats};
 use crate::replay::{Batch, Dims, ReplayBuffer, hac_capacity};
-use crate::surprise::{Surprise, SurpriseSpec};
+use crate::surprise::{LewisCopy, Surprise, SurpriseSpec};
 
 /// Random stream of network initialisation.
 pub const STREAM_INIT: u64 = 21;
@@ -142,7 +142,7 @@ pub struct Agent {
     /// Levels, bottom first.
     pub levels: Vec<Level>,
     cfg: HacConfig,
-    pools: Vec<rayon::ThreadPool>,
+    pools: std::sync::Arc<Vec<rayon::ThreadPool>>,
 }
 
 impl Agent {
@@ -207,7 +207,7 @@ impl Agent {
         // levels can update in parallel.
         let pools =
             (0..k).map(|_| rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a 1-thread pool")).collect();
-        Self { levels, cfg: cfg.clone(), pools }
+        Self { levels, cfg: cfg.clone(), pools: std::sync::Arc::new(pools) }
     }
 
     /// The configuration it was built with.
@@ -218,23 +218,128 @@ impl Agent {
     /// Runs `n` updates on every level, the levels in parallel when `parallel` (results are identical either
     /// way: each level has its own sampling stream).
     pub fn learn(&mut self, n: usize, parallel: bool) -> Result<(), NetError> {
-        let (bs, mb) = (self.cfg.batch_size, self.cfg.min_buffer);
-        if parallel && self.levels.len() > 1 {
-            let results: Vec<Result<(), NetError>> = std::thread::scope(|scope| {
-                let handles: Vec<_> = self
-                    .levels
-                    .iter_mut()
-                    .zip(&self.pools)
-                    .map(|(l, p)| scope.spawn(move || p.install(|| l.learn(n, bs, mb))))
-                    .collect();
-                handles.into_iter().map(|h| h.join().unwrap_or(Err(NetError::NonFinite("panicked")))).collect()
-            });
-            results.into_iter().collect()
-        } else {
-            for (l, p) in self.levels.iter_mut().zip(&self.pools) {
-                p.install(|| l.learn(n, bs, mb))?;
+        learn_levels(&mut self.levels, &self.pools, n, (self.cfg.batch_size, self.cfg.min_buffer), parallel)
+    }
+
+    /// Starts [`Agent::learn`] on a background thread and returns at once. The levels go with it: until
+    /// [`Agent::finish_learning`] this agent has none, so act meanwhile with a [`LaggedActor`] taken *before*
+    /// this call. The updates are the same as `learn`'s, bit for bit.
+    pub fn start_learning(&mut self, n: usize, parallel: bool) -> LearnJob {
+        let mut levels = std::mem::take(&mut self.levels);
+        let pools = self.pools.clone();
+        let sizes = (self.cfg.batch_size, self.cfg.min_buffer);
+        LearnJob(std::thread::spawn(move || {
+            let r = learn_levels(&mut levels, &pools, n, sizes, parallel);
+            (levels, r)
+        }))
+    }
+
+    /// Waits for a job of [`Agent::start_learning`] and takes its levels back.
+    pub fn finish_learning(&mut self, job: LearnJob) -> Result<(), NetError> {
+        let (levels, r) = job.0.join().map_err(|_| NetError::NonFinite("a learning thread panicked"))?;
+        self.levels = levels;
+        r
+    }
+
+    /// Frozen copies of every level's actor (and Lewis), to act with while the levels learn.
+    pub fn lagged(&self) -> LaggedActor {
+        LaggedActor {
+            actors: self.levels.iter().map(|l| l.nets.actor_copy()).collect(),
+            lewis: self.levels.iter().map(|l| l.surprise.as_ref().map(|sp| sp.nets.lewis_copy())).collect(),
+            action_dims: self.levels.iter().map(|l| l.nets.spec().action).collect(),
+            staged: Vec::new(),
+        }
+    }
+}
+
+fn learn_levels(
+    levels: &mut [Level],
+    pools: &[rayon::ThreadPool],
+    n: usize,
+    (bs, mb): (usize, usize),
+    parallel: bool,
+) -> Result<(), NetError> {
+    if parallel && levels.len() > 1 {
+        let results: Vec<Result<(), NetError>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = levels
+                .iter_mut()
+                .zip(pools)
+                .map(|(l, p)| scope.spawn(move || p.install(|| l.learn(n, bs, mb))))
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap_or(Err(NetError::NonFinite("panicked")))).collect()
+        });
+        results.into_iter().collect()
+    } else {
+        for (l, p) in levels.iter_mut().zip(pools) {
+            p.install(|| l.learn(n, bs, mb))?;
+        }
+        Ok(())
+    }
+}
+
+/// Levels learning on a background thread (see [`Agent::start_learning`]).
+pub struct LearnJob(std::thread::JoinHandle<(Vec<Level>, Result<(), NetError>)>);
+
+/// An owned transition, held back until the levels are home again.
+#[derive(Debug, Clone)]
+struct Staged {
+    level: usize,
+    s: Vec<f32>,
+    a: Vec<f32>,
+    r: f32,
+    s2: Vec<f32>,
+    g: Vec<f32>,
+    terminal: bool,
+}
+
+/// What the coordinator acts with while the levels learn: frozen copies of the actors (and Lewis) from before
+/// the learning started, and a queue of the transitions to store afterwards ([`LaggedActor::flush_into`]), in
+/// the order they came.
+pub struct LaggedActor {
+    actors: Vec<ActorCopy>,
+    lewis: Vec<Option<LewisCopy>>,
+    action_dims: Vec<usize>,
+    staged: Vec<Staged>,
+}
+
+impl LaggedActor {
+    /// Transitions waiting to be stored.
+    pub fn staged(&self) -> usize {
+        self.staged.len()
+    }
+
+    /// Stores the queued transitions into `agent`, in order (its levels must be home).
+    pub fn flush_into(&mut self, agent: &mut Agent) {
+        for t in self.staged.drain(..) {
+            agent.store(t.level, Transition { s: &t.s, a: &t.a, r: t.r, s2: &t.s2, g: &t.g, terminal: t.terminal });
+        }
+    }
+}
+
+impl Levels for LaggedActor {
+    fn act(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
+        self.actors[level].act(inputs, n, out);
+    }
+
+    fn store(&mut self, level: usize, t: Transition<'_>) {
+        self.staged.push(Staged {
+            level,
+            s: t.s.to_vec(),
+            a: t.a.to_vec(),
+            r: t.r,
+            s2: t.s2.to_vec(),
+            g: t.g.to_vec(),
+            terminal: t.terminal,
+        });
+    }
+
+    fn lewis(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
+        match &self.lewis[level] {
+            Some(l) => l.propose(inputs, n, out),
+            None => {
+                out.clear();
+                out.resize(n * self.action_dims[level], 0.0);
             }
-            Ok(())
         }
     }
 }
@@ -270,6 +375,108 @@ impl Levels for Agent {
                 out.clear();
                 out.resize(n * self.levels[level].nets.spec().action, 0.0);
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn task() -> TaskSpec {
+        TaskSpec {
+            name: "t".into(),
+            description: String::new(),
+            state_dim: 3,
+            action_dim: 2,
+            action_low: vec![-1.0; 2],
+            action_high: vec![1.0; 2],
+            end_goal_dim: 2,
+            end_goal_thresholds: vec![0.1; 2],
+            subgoal_dim: 3,
+            subgoal_thresholds: vec![0.1; 3],
+            subgoal_low: vec![-2.0; 3],
+            subgoal_high: vec![2.0; 3],
+            max_actions: 20,
+            terminate_on_goal: true,
+        }
+    }
+
+    fn agent(explorer: ExplorerKind) -> Agent {
+        let cfg = HacConfig { levels: 2, horizon: 5, batch_size: 16, min_buffer: 8, explorer, ..HacConfig::default() };
+        Agent::new(&cfg, &task(), 3)
+    }
+
+    /// A deterministic transition `j` for `level` (state 3; level 0: action 2, goal 3; level 1: action 3,
+    /// goal 2).
+    fn fill(levels: &mut dyn Levels, j: usize) {
+        for level in 0..2 {
+            let f = |k: usize| ((j * 7 + k * 3 + level) as f32 * 0.37).sin();
+            let (ad, gd) = if level == 0 { (2, 3) } else { (3, 2) };
+            let s: Vec<f32> = (0..3).map(f).collect();
+            let a: Vec<f32> = (3..3 + ad).map(f).collect();
+            let s2: Vec<f32> = (10..13).map(f).collect();
+            let g: Vec<f32> = (20..20 + gd).map(f).collect();
+            let r = if j % 4 == 0 { 0.0 } else { -1.0 };
+            levels.store(level, Transition { s: &s, a: &a, r, s2: &s2, g: &g, terminal: r == 0.0 });
+        }
+    }
+
+    fn params(a: &Agent) -> Vec<f32> {
+        a.levels
+            .iter()
+            .flat_map(|l| {
+                let mut v = l.nets.weights();
+                if let Some(sp) = &l.surprise {
+                    v.extend(sp.nets.lewis_weights());
+                }
+                v
+            })
+            .collect()
+    }
+
+    #[test]
+    fn background_learning_equals_learning_in_place_and_the_lagged_actor_acts_as_before() {
+        for explorer in [ExplorerKind::Gaussian, ExplorerKind::Surprise] {
+            let (mut a, mut b) = (agent(explorer), agent(explorer));
+            for j in 0..40 {
+                fill(&mut a, j);
+                fill(&mut b, j);
+            }
+            let x: Vec<f32> = (0..6 * 4).map(|k| (k as f32 * 0.3).cos()).collect();
+            let (mut before, mut lagged_out, mut after) = (Vec::new(), Vec::new(), Vec::new());
+            b.act(0, &x, 4, &mut before);
+            let mut lagged = b.lagged();
+            a.learn(5, false).unwrap();
+            let job = b.start_learning(5, true);
+            assert!(b.levels.is_empty(), "the levels went with the job");
+            // Meanwhile: act with the copy, and queue transitions.
+            lagged.act(0, &x, 4, &mut lagged_out);
+            assert_eq!(lagged_out, before, "{explorer:?}: the copy acts as the actor did");
+            for j in 40..50 {
+                fill(&mut lagged, j);
+                fill(&mut a, j);
+            }
+            assert_eq!(lagged.staged(), 20);
+            b.finish_learning(job).unwrap();
+            lagged.flush_into(&mut b);
+            assert_eq!(lagged.staged(), 0);
+            let (pa, pb) = (params(&a), params(&b));
+            assert!(
+                pa == pb,
+                "{explorer:?}: the same updates ({} of {} weights differ)",
+                pa.iter().zip(&pb).filter(|(x, y)| x != y).count(),
+                pa.len()
+            );
+            for (la, lb) in a.levels.iter().zip(&b.levels) {
+                assert_eq!(la.buffer.len(), lb.buffer.len());
+                for k in 0..la.buffer.len() {
+                    assert_eq!(la.buffer.get(k), lb.buffer.get(k), "{explorer:?}: transition {k}");
+                }
+                assert_eq!(la.surprise.as_ref().map(|s| s.stored), lb.surprise.as_ref().map(|s| s.stored));
+            }
+            b.act(0, &x, 4, &mut after);
+            assert_ne!(after, before, "{explorer:?}: learning changed the actor");
         }
     }
 }

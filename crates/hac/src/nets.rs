@@ -125,6 +125,36 @@ pub enum NetError {
     NonFinite(&'static str),
 }
 
+/// `tanh(net(x))·scale + offset` for `n` rows of `input` values: the tanh on the tensor, scale and offset on the
+/// host (cheaper than two more tensors per call).
+fn act_with(net: &Mlp, input: usize, scale: &[f32], offset: &[f32], inputs: &[f32], n: usize, out: &mut Vec<f32>) {
+    let dev = Device::flex();
+    let x = rows(inputs.to_vec(), n, input, &dev);
+    *out = to_vec(net.forward(x).tanh());
+    for row in out.chunks_mut(scale.len()) {
+        for ((v, b), o) in row.iter_mut().zip(scale).zip(offset) {
+            *v = *v * b + o;
+        }
+    }
+}
+
+/// A frozen copy of a level's greedy actor (see [`Ddpg::actor_copy`]): it acts exactly as the actor did when
+/// it was taken.
+#[derive(Debug, Clone)]
+pub struct ActorCopy {
+    net: Mlp,
+    input: usize,
+    scale: Vec<f32>,
+    offset: Vec<f32>,
+}
+
+impl ActorCopy {
+    /// Greedy actions for `n` rows of `[s, g]`, as [`Ddpg::act`].
+    pub fn act(&self, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
+        act_with(&self.net, self.input, &self.scale, &self.offset, inputs, n, out);
+    }
+}
+
 /// The actor-critic pair of one level with its optimisers and an inference copy of the actor.
 pub struct Ddpg {
     spec: NetSpec,
@@ -215,15 +245,16 @@ impl Ddpg {
 
     /// Greedy actions for `n` rows of `[s, g]` (`inputs.len() == n·(state+goal)`), written to `out`.
     pub fn act(&self, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
-        let dev = Device::flex();
-        let x = rows(inputs.to_vec(), n, self.spec.state + self.spec.goal, &dev);
-        // tanh on the tensor; scale and offset on the host (cheaper than two more tensors per call).
-        *out = to_vec(self.actor_infer.forward(x).tanh());
-        let ad = self.spec.action;
-        for row in out.chunks_mut(ad) {
-            for ((v, b), o) in row.iter_mut().zip(&self.scale).zip(&self.offset) {
-                *v = *v * b + o;
-            }
+        act_with(&self.actor_infer, self.spec.state + self.spec.goal, &self.scale, &self.offset, inputs, n, out);
+    }
+
+    /// A frozen copy of the greedy actor as it is now, to act with while this level learns.
+    pub fn actor_copy(&self) -> ActorCopy {
+        ActorCopy {
+            net: self.actor_infer.clone(),
+            input: self.spec.state + self.spec.goal,
+            scale: self.scale.clone(),
+            offset: self.offset.clone(),
         }
     }
 
@@ -274,6 +305,13 @@ impl Ddpg {
         self.actor = self.opt_actor.step(lr_a, self.actor.clone(), grads);
         self.sync_inference();
         Ok((critic_loss, actor_loss, mean_q))
+    }
+
+    /// All actor and critic parameters, flattened (for tests and diagnostics).
+    pub fn weights(&self) -> Vec<f32> {
+        let mut v = self.actor.parameters();
+        v.extend(self.critic.parameters());
+        v
     }
 
     /// Refreshes the inference copies after the training networks changed.

@@ -79,6 +79,22 @@ pub struct Surprise {
     stats: SurpriseStats,
 }
 
+/// A frozen copy of Lewis (see [`Surprise::lewis_copy`]).
+#[derive(Debug, Clone)]
+pub struct LewisCopy {
+    net: Mlp,
+    input: usize,
+}
+
+impl LewisCopy {
+    /// Proposals `δ ∈ [−1, 1]^d` for `n` rows of `[s, a]`, as [`Surprise::propose`].
+    pub fn propose(&self, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
+        let dev = Device::flex();
+        let x = rows(inputs.to_vec(), n, self.input, &dev);
+        *out = to_vec(self.net.forward(x).tanh());
+    }
+}
+
 fn rows(data: Vec<f32>, n: usize, d: usize, device: &Device) -> Tensor<2> {
     Tensor::from_data(TensorData::new(data, [n, d]), device)
 }
@@ -124,9 +140,12 @@ impl Surprise {
 
     /// Lewis's proposals `δ ∈ [−1, 1]^d` for `n` rows of `[s, a]`.
     pub fn propose(&self, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
-        let dev = Device::flex();
-        let x = rows(inputs.to_vec(), n, self.spec.state + self.spec.action, &dev);
-        *out = to_vec(self.lewis_infer.forward(x).tanh());
+        self.lewis_copy().propose(inputs, n, out);
+    }
+
+    /// A frozen copy of Lewis as it is now, to propose with while this level learns.
+    pub fn lewis_copy(&self) -> LewisCopy {
+        LewisCopy { net: self.lewis_infer.clone(), input: self.spec.state + self.spec.action }
     }
 
     /// `clip(a + σ b ⊙ δ)` for rows of actions and proposals.

@@ -62,6 +62,10 @@ pub struct Header {
     /// was not finite: that row then covers the episodes since the checkpoint only).
     #[serde(default)]
     pub pending: Option<PendingStats>,
+    /// Updates per level due but not yet run (`train.overlap_updates`: the round that starts right after the
+    /// checkpoint); a resume runs them first.
+    #[serde(default)]
+    pub pending_updates: usize,
     /// Section lengths in bytes, in order.
     pub sections: Vec<u64>,
 }
@@ -184,6 +188,7 @@ mod tests {
                     perturbation_norm: 1.0 / 3.0,
                 }],
             }),
+            pending_updates: 80,
             sections: vec![],
         }
     }

@@ -63,6 +63,11 @@ pub struct TrainConfig {
     pub threads: usize,
     /// Update the levels in parallel (one thread each; results do not change).
     pub parallel_levels: bool,
+    /// Run each round of updates on a background thread while the environments go on stepping, acting with the
+    /// policy from before the round; the transitions of those steps are stored when the round ends, at the next
+    /// episode end. The policy lags one update round behind HAC's (deterministic; off by default).
+    #[serde(default)]
+    pub overlap_updates: bool,
     /// Evaluate every this many training episodes.
     pub eval_every: usize,
     /// Greedy episodes per evaluation.
@@ -204,6 +209,7 @@ pub fn preset(env: &str, levels: usize) -> (HacConfig, TrainConfig) {
         envs: 1,
         threads: 1,
         parallel_levels: false,
+        overlap_updates: false,
         eval_every: 50,
         eval_episodes: 100,
         eval_envs: 100,

@@ -14,6 +14,8 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use hacesak_env::{BatchEnv, EnvError, Task};
+use hacesak_hac::agent::{LaggedActor, LearnJob};
+use hacesak_hac::coordinator::Levels;
 use hacesak_hac::nets::NetError;
 use hacesak_hac::{Agent, EpisodeResult, IterHac, coord_spec};
 
@@ -297,9 +299,13 @@ pub struct Trainer {
     next_eval: usize,
     next_ckpt: usize,
     window: (usize, usize),
-    /// Seconds spent in level updates (for `bench`).
+    /// Seconds spent in level updates, or waiting for them with `train.overlap_updates` (for `bench`).
     pub learn_s: f64,
     observer: Option<StateObserver>,
+    /// With `train.overlap_updates`: the round of updates running in the background, and what acts meanwhile.
+    job: Option<(LearnJob, LaggedActor)>,
+    /// Updates per level due but not started (at the end of a budget with `train.overlap_updates`).
+    pending_updates: usize,
 }
 
 /// Called after every training step with the state of each active environment.
@@ -333,6 +339,8 @@ impl Trainer {
             window: (0, 0),
             learn_s: 0.0,
             observer: None,
+            job: None,
+            pending_updates: 0,
         })
     }
 
@@ -421,6 +429,7 @@ impl Trainer {
         self.wall_s = h.wall_s;
         self.next_eval = h.next_eval;
         self.window = h.train_window;
+        self.pending_updates = h.pending_updates;
         if let Some(p) = h.pending.as_ref() {
             for (l, (u, s)) in self.agent.levels.iter_mut().zip(p.updates.iter().zip(&p.surprise)) {
                 l.stats = *u;
@@ -594,6 +603,7 @@ impl Trainer {
                 explore: self.coord.explore_stats().to_vec(),
             })
             .filter(checkpoint::PendingStats::is_finite),
+            pending_updates: self.pending_updates,
             sections: Vec::new(),
         };
         write_atomic(&self.dir.join("checkpoint.bin"), &checkpoint::encode(header, &sections))?;
@@ -607,6 +617,7 @@ impl Trainer {
         let n = self.coord.len();
         let upd = self.cfg.hac.updates_per_episode;
         let parallel = self.cfg.train.parallel_levels;
+        let overlap = self.cfg.train.overlap_updates;
         let mut done = Vec::new();
         let mut t_mark = Instant::now();
         let mut last_report = Instant::now();
@@ -618,6 +629,15 @@ impl Trainer {
                 on_event(Event::Eval(r));
             }
             t_mark = Instant::now();
+        }
+        // Updates a checkpoint left due (overlap mode: the round that was to start right after it).
+        if self.pending_updates > 0 && self.train_episodes < total {
+            let n = std::mem::take(&mut self.pending_updates);
+            if overlap {
+                self.start_learning(n, parallel);
+            } else {
+                self.agent.learn(n, parallel)?;
+            }
         }
         while self.train_episodes < total {
             for e in 0..n {
@@ -631,7 +651,11 @@ impl Trainer {
             }
             let active = (0..n).filter(|&e| self.coord.is_active(e)).count() as u64;
             done.clear();
-            self.coord.step(&mut self.batch, &mut self.agent, &mut done);
+            let levels: &mut dyn Levels = match &mut self.job {
+                Some((_, lagged)) => lagged,
+                None => &mut self.agent,
+            };
+            self.coord.step(&mut self.batch, levels, &mut done);
             self.env_steps += active;
             if let Some(f) = &mut self.observer {
                 for e in (0..n).filter(|&e| self.coord.is_active(e)) {
@@ -646,11 +670,17 @@ impl Trainer {
                 self.window.0 += r.success_hac as usize;
                 self.window.1 += 1;
             }
-            if self.train_episodes > self.cfg.hac.pretrain_episodes {
-                let t = Instant::now();
-                self.agent.learn(upd * done.len(), parallel)?;
-                self.learn_s += t.elapsed().as_secs_f64();
+            let updates = if self.train_episodes > self.cfg.hac.pretrain_episodes { upd * done.len() } else { 0 };
+            let t = Instant::now();
+            if overlap {
+                // The previous round ends here (its levels come home and store what was queued meanwhile); this
+                // episode's round starts after the evaluation and the checkpoint below, so both see the levels.
+                self.finish_learning()?;
+                self.pending_updates = updates;
+            } else if updates > 0 {
+                self.agent.learn(updates, parallel)?;
             }
+            self.learn_s += t.elapsed().as_secs_f64();
             self.wall_s += t_mark.elapsed().as_secs_f64();
             if last_report.elapsed().as_secs_f64() > 0.2 || self.train_episodes == total {
                 on_event(Event::Episodes {
@@ -677,12 +707,32 @@ impl Trainer {
                 self.checkpoint()?;
                 self.next_ckpt = next_checkpoint(self.train_episodes, self.cfg.train.checkpoint_every);
             }
+            if self.pending_updates > 0 && self.train_episodes < total {
+                let n = std::mem::take(&mut self.pending_updates);
+                self.start_learning(n, parallel);
+            }
             t_mark = Instant::now();
         }
         if evals {
             self.write_results(true)?;
         }
         Ok(self.summary(self.train_episodes >= total))
+    }
+
+    /// Starts `n` updates per level in the background; the coordinator acts with the policy as it is now.
+    fn start_learning(&mut self, n: usize, parallel: bool) {
+        let lagged = self.agent.lagged();
+        let job = self.agent.start_learning(n, parallel);
+        self.job = Some((job, lagged));
+    }
+
+    /// Waits for the background updates, if any, and stores the transitions queued meanwhile.
+    fn finish_learning(&mut self) -> Result<(), RunError> {
+        if let Some((job, mut lagged)) = self.job.take() {
+            self.agent.finish_learning(job)?;
+            lagged.flush_into(&mut self.agent);
+        }
+        Ok(())
     }
 
     /// The run's summary as it stands (the last evaluation's success).
