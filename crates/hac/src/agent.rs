@@ -236,7 +236,7 @@ impl Agent {
 
     /// Waits for a job of [`Agent::start_learning`] and takes its levels back.
     pub fn finish_learning(&mut self, job: LearnJob) -> Result<(), NetError> {
-        let (levels, r) = job.0.join().map_err(|_| NetError::NonFinite("a learning thread panicked"))?;
+        let (levels, r) = job.0.join().map_err(|_| NetError::Panicked)?;
         self.levels = levels;
         r
     }
@@ -266,7 +266,7 @@ fn learn_levels(
                 .zip(pools)
                 .map(|(l, p)| scope.spawn(move || p.install(|| l.learn(n, bs, mb))))
                 .collect();
-            handles.into_iter().map(|h| h.join().unwrap_or(Err(NetError::NonFinite("panicked")))).collect()
+            handles.into_iter().map(|h| h.join().unwrap_or(Err(NetError::Panicked))).collect()
         });
         results.into_iter().collect()
     } else {

@@ -123,6 +123,9 @@ pub enum NetError {
     /// A loss became NaN or infinite.
     #[error("non-finite {0} loss in training (learning diverged)")]
     NonFinite(&'static str),
+    /// A thread running a level's updates panicked (a bug: please report it).
+    #[error("a thread updating the levels panicked")]
+    Panicked,
 }
 
 /// `tanh(net(x))·scale + offset` for `n` rows of `input` values: the tanh on the tensor, scale and offset on the
