@@ -417,7 +417,7 @@ mod tests {
             let a: Vec<f32> = (3..3 + ad).map(f).collect();
             let s2: Vec<f32> = (10..13).map(f).collect();
             let g: Vec<f32> = (20..20 + gd).map(f).collect();
-            let r = if j % 4 == 0 { 0.0 } else { -1.0 };
+            let r = if j.is_multiple_of(4) { 0.0 } else { -1.0 };
             levels.store(level, Transition { s: &s, a: &a, r, s2: &s2, g: &g, terminal: r == 0.0 });
         }
     }
