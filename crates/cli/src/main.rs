@@ -299,6 +299,9 @@ fn parse_seeds(text: &str) -> Result<Vec<u64>> {
                 if a > b {
                     bail!("--seed {text}: the range {a}-{b} is empty");
                 }
+                if b - a >= 100_000 {
+                    bail!("--seed {text}: the range {a}-{b} is too long (an experiment lists its seeds)");
+                }
                 out.extend(a..=b);
             }
             None => out.push(num(part)?),

@@ -218,6 +218,7 @@ fn the_shipped_experiments_resolve() {
     for (args, want) in [
         (vec!["--seed", "5-3"], "range 5-3 is empty"),
         (vec!["--seed", "x"], "`x` is not a seed"),
+        (vec!["--seed", "0-99999999999"], "is too long"),
         (vec!["--seed", "12"], "--seed 12: the experiment has no such seed"),
         (vec!["--task", "cartpole"], "--task cartpole: the experiment has no such task"),
     ] {
