@@ -143,6 +143,9 @@ pub struct Agent {
     pub levels: Vec<Level>,
     cfg: HacConfig,
     pools: std::sync::Arc<Vec<rayon::ThreadPool>>,
+    /// One-thread pools for a [`LaggedActor`]'s large batches, made on first use (the learning pools are busy
+    /// while it acts).
+    acting_pools: std::sync::OnceLock<std::sync::Arc<Vec<rayon::ThreadPool>>>,
 }
 
 impl Agent {
@@ -205,9 +208,8 @@ impl Agent {
             .collect();
         // One single-threaded pool per level: each network's math stays on one thread (see docs/stack.md), and
         // levels can update in parallel.
-        let pools =
-            (0..k).map(|_| rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a 1-thread pool")).collect();
-        Self { levels, cfg: cfg.clone(), pools: std::sync::Arc::new(pools) }
+        let pools = one_thread_pools(k);
+        Self { levels, cfg: cfg.clone(), pools: std::sync::Arc::new(pools), acting_pools: std::sync::OnceLock::new() }
     }
 
     /// The configuration it was built with.
@@ -243,13 +245,25 @@ impl Agent {
 
     /// Frozen copies of every level's actor (and Lewis), to act with while the levels learn.
     pub fn lagged(&self) -> LaggedActor {
+        let pools = self.acting_pools.get_or_init(|| std::sync::Arc::new(one_thread_pools(self.levels.len()))).clone();
         LaggedActor {
+            pools,
             actors: self.levels.iter().map(|l| l.nets.actor_copy()).collect(),
             lewis: self.levels.iter().map(|l| l.surprise.as_ref().map(|sp| sp.nets.lewis_copy())).collect(),
             action_dims: self.levels.iter().map(|l| l.nets.spec().action).collect(),
             staged: Vec::new(),
         }
     }
+}
+
+fn one_thread_pools(k: usize) -> Vec<rayon::ThreadPool> {
+    (0..k).map(|_| rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a 1-thread pool")).collect()
+}
+
+/// Runs a network call of `n` rows on this thread, or on `pool` (one thread) when it is large enough for
+/// burn-flex to split it across threads: below 1 024 rows no kernel splits, so small calls skip the hand-off.
+fn on_one_thread(pool: &rayon::ThreadPool, n: usize, f: impl FnOnce() + Send) {
+    if n <= 1024 { f() } else { pool.install(f) }
 }
 
 fn learn_levels(
@@ -296,6 +310,7 @@ struct Staged {
 /// the learning started, and a queue of the transitions to store afterwards ([`LaggedActor::flush_into`]), in
 /// the order they came.
 pub struct LaggedActor {
+    pools: std::sync::Arc<Vec<rayon::ThreadPool>>,
     actors: Vec<ActorCopy>,
     lewis: Vec<Option<LewisCopy>>,
     action_dims: Vec<usize>,
@@ -318,7 +333,8 @@ impl LaggedActor {
 
 impl Levels for LaggedActor {
     fn act(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
-        self.actors[level].act(inputs, n, out);
+        let a = &self.actors[level];
+        on_one_thread(&self.pools[level], n, || a.act(inputs, n, out));
     }
 
     fn store(&mut self, level: usize, t: Transition<'_>) {
@@ -347,13 +363,7 @@ impl Levels for LaggedActor {
 impl Levels for Agent {
     fn act(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
         let l = &self.levels[level];
-        // Below this many rows no burn-flex kernel splits across threads, so the call stays on this thread
-        // without a hand-off to the level's one-thread pool.
-        if n <= 1024 {
-            l.nets.act(inputs, n, out);
-        } else {
-            self.pools[level].install(|| l.nets.act(inputs, n, out));
-        }
+        on_one_thread(&self.pools[level], n, || l.nets.act(inputs, n, out));
     }
 
     fn store(&mut self, level: usize, t: Transition<'_>) {
