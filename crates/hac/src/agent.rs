@@ -142,10 +142,9 @@ pub struct Agent {
     /// Levels, bottom first.
     pub levels: Vec<Level>,
     cfg: HacConfig,
+    /// One-thread pools the levels learn on (burn, under the surprise networks, would otherwise split large
+    /// calls across the global pool).
     pools: std::sync::Arc<Vec<rayon::ThreadPool>>,
-    /// One-thread pools for a [`LaggedActor`]'s large batches, made on first use (the learning pools are busy
-    /// while it acts).
-    acting_pools: std::sync::OnceLock<std::sync::Arc<Vec<rayon::ThreadPool>>>,
 }
 
 impl Agent {
@@ -209,7 +208,7 @@ impl Agent {
         // One single-threaded pool per level: each network's math stays on one thread (see docs/stack.md), and
         // levels can update in parallel.
         let pools = one_thread_pools(k);
-        Self { levels, cfg: cfg.clone(), pools: std::sync::Arc::new(pools), acting_pools: std::sync::OnceLock::new() }
+        Self { levels, cfg: cfg.clone(), pools: std::sync::Arc::new(pools) }
     }
 
     /// The configuration it was built with.
@@ -245,9 +244,7 @@ impl Agent {
 
     /// Frozen copies of every level's actor (and Lewis), to act with while the levels learn.
     pub fn lagged(&self) -> LaggedActor {
-        let pools = self.acting_pools.get_or_init(|| std::sync::Arc::new(one_thread_pools(self.levels.len()))).clone();
         LaggedActor {
-            pools,
             actors: self.levels.iter().map(|l| l.nets.actor_copy()).collect(),
             lewis: self.levels.iter().map(|l| l.surprise.as_ref().map(|sp| sp.nets.lewis_copy())).collect(),
             action_dims: self.levels.iter().map(|l| l.nets.spec().action).collect(),
@@ -258,12 +255,6 @@ impl Agent {
 
 fn one_thread_pools(k: usize) -> Vec<rayon::ThreadPool> {
     (0..k).map(|_| rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a 1-thread pool")).collect()
-}
-
-/// Runs a network call of `n` rows on this thread, or on `pool` (one thread) when it is large enough for
-/// burn-flex to split it across threads: below 1 024 rows no kernel splits, so small calls skip the hand-off.
-fn on_one_thread(pool: &rayon::ThreadPool, n: usize, f: impl FnOnce() + Send) {
-    if n <= 1024 { f() } else { pool.install(f) }
 }
 
 fn learn_levels(
@@ -310,7 +301,6 @@ struct Staged {
 /// the learning started, and a queue of the transitions to store afterwards ([`LaggedActor::flush_into`]), in
 /// the order they came.
 pub struct LaggedActor {
-    pools: std::sync::Arc<Vec<rayon::ThreadPool>>,
     actors: Vec<ActorCopy>,
     lewis: Vec<Option<LewisCopy>>,
     action_dims: Vec<usize>,
@@ -333,8 +323,7 @@ impl LaggedActor {
 
 impl Levels for LaggedActor {
     fn act(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
-        let a = &self.actors[level];
-        on_one_thread(&self.pools[level], n, || a.act(inputs, n, out));
+        self.actors[level].act(inputs, n, out);
     }
 
     fn store(&mut self, level: usize, t: Transition<'_>) {
@@ -362,8 +351,7 @@ impl Levels for LaggedActor {
 
 impl Levels for Agent {
     fn act(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
-        let l = &self.levels[level];
-        on_one_thread(&self.pools[level], n, || l.nets.act(inputs, n, out));
+        self.levels[level].nets.act(inputs, n, out);
     }
 
     fn store(&mut self, level: usize, t: Transition<'_>) {

@@ -5,13 +5,15 @@
 //! - [`surprise`]: the Lewis/Clark adversarial-surprise networks of a level;
 //! - [`hindsight`]: hindsight-goal relabelling;
 //! - [`replay`]: per-level preallocated replay buffers;
-//! - [`nets`]: per-level DDPG actor and critic on burn;
+//! - [`nets`]: per-level DDPG actor and critic, on [`dense`]'s hand-written networks;
+//! - [`dense`]: small ReLU networks with their backward pass, and Adam;
 //! - [`agent`]: levels = networks + buffers, and the glue from config to coordinator;
 //! - [`config`]: the typed hyperparameters.
 
 pub mod agent;
 pub mod config;
 pub mod coordinator;
+pub mod dense;
 pub mod explore;
 pub mod hindsight;
 pub mod nets;

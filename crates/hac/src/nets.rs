@@ -1,4 +1,5 @@
-//! One level's DDPG actor and critic [HAC §1.8–1.9] on burn's `flex` CPU backend.
+//! One level's DDPG actor and critic [HAC §1.8–1.9], on the hand-written networks of [`crate::dense`]; and the
+//! burn [`Mlp`] that the surprise networks ([`crate::surprise`]) are built from.
 //!
 //! - Actor: `[s, g] → hidden ReLU layers → linear → tanh(z)·b + o` (b, o: half-range and offset of the level's
 //!   action space).
@@ -8,19 +9,22 @@
 //!   level's own seeded stream (so runs are reproducible).
 //! - Update: target `y = r + γ·(1 − terminal)·Q(s′, g, π(s′, g))` from the current networks (no target networks),
 //!   clipped to `[−H, 0]`; critic step on `mean (y − Q)²`; actor step maximising mean `Q(s, g, π(s, g))` through the
-//!   just-updated critic, applying the actor's gradients only. Adam for both.
+//!   just-updated critic, applying the actor's gradients only. Adam (TensorFlow's defaults) for both.
+//! - Up to commit 302c573 these networks ran on burn's autodiff with burn's Adam (ε = 10⁻⁵, placed differently);
+//!   a test keeps that implementation and checks the native one against it.
 
 use burn::module::{Module, Param};
 use burn::nn::{Linear, LinearConfig};
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{AdamConfig, ModuleOptimizer};
 use burn::prelude::*;
 use burn::store::ModuleRecord;
-use burn::tensor::activation::{relu, sigmoid};
+use burn::tensor::activation::relu;
 use burn::tensor::{Bytes, TensorData};
 use rand::RngExt;
 
 use hacesak_env::Rng;
 
+use crate::dense::{Adam, DenseNet, Tape};
 use crate::replay::Batch;
 
 /// A multilayer perceptron with ReLU hidden layers and a linear output.
@@ -128,15 +132,12 @@ pub enum NetError {
     Panicked,
 }
 
-/// `tanh(net(x))·scale + offset` for `n` rows of `input` values: the tanh on the tensor, scale and offset on the
-/// host (cheaper than two more tensors per call).
-fn act_with(net: &Mlp, input: usize, scale: &[f32], offset: &[f32], inputs: &[f32], n: usize, out: &mut Vec<f32>) {
-    let dev = Device::flex();
-    let x = rows(inputs.to_vec(), n, input, &dev);
-    *out = to_vec(net.forward(x).tanh());
+/// `tanh(net(x))·scale + offset` for `n` rows of the net's input; scale and offset per action dimension.
+fn act_with(net: &DenseNet, scale: &[f32], offset: &[f32], inputs: &[f32], n: usize, out: &mut Vec<f32>) {
+    *out = net.forward(inputs, n);
     for row in out.chunks_mut(scale.len()) {
         for ((v, b), o) in row.iter_mut().zip(scale).zip(offset) {
-            *v = *v * b + o;
+            *v = v.tanh() * b + o;
         }
     }
 }
@@ -145,8 +146,7 @@ fn act_with(net: &Mlp, input: usize, scale: &[f32], offset: &[f32], inputs: &[f3
 /// it was taken.
 #[derive(Debug, Clone)]
 pub struct ActorCopy {
-    net: Mlp,
-    input: usize,
+    net: DenseNet,
     scale: Vec<f32>,
     offset: Vec<f32>,
 }
@@ -154,23 +154,32 @@ pub struct ActorCopy {
 impl ActorCopy {
     /// Greedy actions for `n` rows of `[s, g]`, as [`Ddpg::act`].
     pub fn act(&self, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
-        act_with(&self.net, self.input, &self.scale, &self.offset, inputs, n, out);
+        act_with(&self.net, &self.scale, &self.offset, inputs, n, out);
     }
 }
 
-/// The actor-critic pair of one level with its optimisers and an inference copy of the actor.
+/// Buffers reused by every update.
+#[derive(Debug, Clone, Default)]
+struct Work {
+    actor: Tape,
+    critic: Tape,
+    grads: Vec<f32>,
+    d_out: Vec<f32>,
+    d_in: Vec<f32>,
+}
+
+/// The actor-critic pair of one level with its Adam states.
+#[derive(Debug, Clone)]
 pub struct Ddpg {
     spec: NetSpec,
-    device: Device,
-    actor: Mlp,
-    critic: Mlp,
-    actor_infer: Mlp,
-    critic_infer: Mlp,
-    opt_actor: ModuleOptimizer,
-    opt_critic: ModuleOptimizer,
+    actor: DenseNet,
+    critic: DenseNet,
+    opt_actor: Adam,
+    opt_critic: Adam,
     scale: Vec<f32>,
     offset: Vec<f32>,
     q_off: f32,
+    work: Work,
 }
 
 /// The critic's output offset: `−ln(H/0.067 − 1)`, so that `Q = −H·sigmoid(q_off) = −0.067` at `z = 0`.
@@ -185,8 +194,7 @@ pub fn td_target(r: f32, terminal: f32, q_next: f32, gamma: f32, h: f32) -> f32 
 
 /// Concatenates, row by row, `n` rows of each `(values, width)` part.
 fn cat_rows(parts: &[(&[f32], usize)], n: usize) -> Vec<f32> {
-    let width: usize = parts.iter().map(|p| p.1).sum();
-    let mut out = Vec::with_capacity(n * width);
+    let mut out = Vec::with_capacity(n * parts.iter().map(|p| p.1).sum::<usize>());
     for r in 0..n {
         for &(v, d) in parts {
             out.extend_from_slice(&v[r * d..(r + 1) * d]);
@@ -195,34 +203,27 @@ fn cat_rows(parts: &[(&[f32], usize)], n: usize) -> Vec<f32> {
     out
 }
 
-fn rows(data: Vec<f32>, n: usize, d: usize, device: &Device) -> Tensor<2> {
-    Tensor::from_data(TensorData::new(data, [n, d]), device)
-}
-
-fn to_vec(t: Tensor<2>) -> Vec<f32> {
-    t.into_data().try_into_vec::<f32>().unwrap_or_default()
+fn sigmoid1(x: f32) -> f32 {
+    1.0 / (1.0 + (-x).exp())
 }
 
 impl Ddpg {
-    /// Builds the networks, initialised from `rng`.
+    /// Builds the networks, initialised from `rng` (actor first, then critic).
     pub fn new(spec: NetSpec, rng: &mut Rng) -> Self {
-        let device = Device::flex().autodiff();
-        let actor = Mlp::new(spec.state + spec.goal, &spec.hidden, spec.action, rng, &device);
-        let critic = Mlp::new(spec.state + spec.goal + spec.action, &spec.hidden, 1, rng, &device);
+        let actor = DenseNet::new(spec.state + spec.goal, &spec.hidden, spec.action, rng);
+        let critic = DenseNet::new(spec.state + spec.goal + spec.action, &spec.hidden, 1, rng);
         let scale = spec.action_low.iter().zip(&spec.action_high).map(|(l, h)| (h - l) / 2.0).collect::<Vec<_>>();
         let offset = spec.action_high.iter().zip(&scale).map(|(h, b)| h - b).collect();
         Self {
             q_off: q_offset(spec.q_bound),
-            actor_infer: actor.valid(),
-            critic_infer: critic.valid(),
+            opt_actor: Adam::new(actor.params().len()),
+            opt_critic: Adam::new(critic.params().len()),
             actor,
             critic,
-            opt_actor: AdamConfig::new().init(),
-            opt_critic: AdamConfig::new().init(),
             scale,
             offset,
-            device,
             spec,
+            work: Work::default(),
         }
     }
 
@@ -231,108 +232,121 @@ impl Ddpg {
         &self.spec
     }
 
-    fn bounds(&self, n: usize, device: &Device) -> (Tensor<2>, Tensor<2>) {
-        let a = self.spec.action;
-        let rep = |v: &[f32]| v.iter().copied().cycle().take(n * a).collect::<Vec<_>>();
-        (rows(rep(&self.scale), n, a, device), rows(rep(&self.offset), n, a, device))
-    }
-
-    fn actor_out(&self, net: &Mlp, x: Tensor<2>, n: usize, device: &Device) -> Tensor<2> {
-        let (b, o) = self.bounds(n, device);
-        net.forward(x).tanh() * b + o
-    }
-
-    fn critic_out(&self, net: &Mlp, x: Tensor<2>) -> Tensor<2> {
-        sigmoid(net.forward(x).add_scalar(self.q_off)).mul_scalar(-self.spec.q_bound)
-    }
-
     /// Greedy actions for `n` rows of `[s, g]` (`inputs.len() == n·(state+goal)`), written to `out`.
     pub fn act(&self, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
-        act_with(&self.actor_infer, self.spec.state + self.spec.goal, &self.scale, &self.offset, inputs, n, out);
+        act_with(&self.actor, &self.scale, &self.offset, inputs, n, out);
     }
 
     /// A frozen copy of the greedy actor as it is now, to act with while this level learns.
     pub fn actor_copy(&self) -> ActorCopy {
-        ActorCopy {
-            net: self.actor_infer.clone(),
-            input: self.spec.state + self.spec.goal,
-            scale: self.scale.clone(),
-            offset: self.offset.clone(),
-        }
+        ActorCopy { net: self.actor.clone(), scale: self.scale.clone(), offset: self.offset.clone() }
     }
 
     /// Q values for `n` rows of `[s, g, a]`.
     pub fn q_values(&self, inputs: &[f32], n: usize) -> Vec<f32> {
-        let dev = Device::flex();
-        let x = rows(inputs.to_vec(), n, self.spec.state + self.spec.goal + self.spec.action, &dev);
-        to_vec(self.critic_out(&self.critic_infer, x))
+        let h = self.spec.q_bound;
+        self.critic.forward(inputs, n).into_iter().map(|z| -h * sigmoid1(z + self.q_off)).collect()
     }
 
     /// One DDPG update on a minibatch; returns `(critic loss, actor loss, mean Q)`.
     pub fn update(&mut self, b: &Batch) -> Result<(f32, f32, f32), NetError> {
         let n = b.len;
-        let sp = &self.spec;
-        let (sd, gd, ad) = (sp.state, sp.goal, sp.action);
-        let (gamma, h, lr_c, lr_a) = (sp.gamma, sp.q_bound, sp.lr_critic, sp.lr_actor);
-        // Targets from the current networks, without autodiff.
-        let s2g = cat_rows(&[(&b.s2, sd), (&b.g, gd)], n);
+        let (sd, gd, ad) = (self.spec.state, self.spec.goal, self.spec.action);
+        let (gamma, h) = (self.spec.gamma, self.spec.q_bound);
+        let mut w = std::mem::take(&mut self.work);
+        // Targets from the current networks.
         let mut a2 = Vec::new();
-        self.act(&s2g, n, &mut a2);
-        let s2ga2 = cat_rows(&[(&b.s2, sd), (&b.g, gd), (&a2, ad)], n);
-        let q2 = self.q_values(&s2ga2, n);
+        self.act(&cat_rows(&[(&b.s2, sd), (&b.g, gd)], n), n, &mut a2);
+        let q2 = self.q_values(&cat_rows(&[(&b.s2, sd), (&b.g, gd), (&a2, ad)], n), n);
         let y: Vec<f32> = (0..n).map(|r| td_target(b.r[r], b.term[r], q2[r], gamma, h)).collect();
-        let dev = self.device.clone();
-        // Critic step.
+        // Critic step on mean (Q − y)², with Q = −H·σ(z + q_off): dL/dz = 2(Q − y)/n · (−H·σ(1 − σ)).
         let sga = cat_rows(&[(&b.s, sd), (&b.g, gd), (&b.a, ad)], n);
-        let q = self.critic_out(&self.critic, rows(sga, n, sd + gd + ad, &dev));
-        let mean_q = q.clone().mean().into_scalar();
-        let loss_c = (q - rows(y, n, 1, &dev)).powi_scalar(2).mean();
-        let critic_loss: f32 = loss_c.clone().into_scalar();
+        let z = self.critic.forward_train(&sga, n, &mut w.critic);
+        let (mut loss_c, mut sum_q) = (0.0f64, 0.0f64);
+        w.d_out.clear();
+        for (z, y) in z.iter().zip(&y) {
+            let sg = sigmoid1(z + self.q_off);
+            let q = -h * sg;
+            loss_c += f64::from((q - y) * (q - y));
+            sum_q += f64::from(q);
+            w.d_out.push(2.0 * (q - y) / n as f32 * (-h * sg * (1.0 - sg)));
+        }
+        let (critic_loss, mean_q) = ((loss_c / n as f64) as f32, (sum_q / n as f64) as f32);
         if !critic_loss.is_finite() {
+            self.work = w;
             return Err(NetError::NonFinite("critic"));
         }
-        let grads = GradientsParams::from_grads(loss_c.backward(), &self.critic);
-        self.critic = self.opt_critic.step(lr_c, self.critic.clone(), grads);
-        // Actor step through the updated critic; only the actor's gradients are applied.
-        let sg = cat_rows(&[(&b.s, sd), (&b.g, gd)], n);
-        let sg_t = rows(sg, n, sd + gd, &dev);
-        let pi = self.actor_out(&self.actor, sg_t.clone(), n, &dev);
-        let q_pi = self.critic_out(&self.critic, Tensor::cat(vec![sg_t, pi], 1));
-        let loss_a = q_pi.mean().neg();
-        let actor_loss: f32 = loss_a.clone().into_scalar();
+        w.grads.clear();
+        w.grads.resize(self.critic.params().len(), 0.0);
+        self.critic.backward(&sga, &mut w.critic, &w.d_out, Some(&mut w.grads), None);
+        self.opt_critic.step(self.critic.params_mut(), &w.grads, self.spec.lr_critic);
+        // Actor step maximising mean Q(s, g, π(s, g)) through the just-updated critic; only the actor moves.
+        let sg_in = cat_rows(&[(&b.s, sd), (&b.g, gd)], n);
+        let u = self.actor.forward_train(&sg_in, n, &mut w.actor);
+        let th: Vec<f32> = u.iter().map(|v| v.tanh()).collect();
+        let pi: Vec<f32> = th.iter().enumerate().map(|(i, t)| t * self.scale[i % ad] + self.offset[i % ad]).collect();
+        let sgpi = cat_rows(&[(&sg_in, sd + gd), (&pi, ad)], n);
+        let z = self.critic.forward_train(&sgpi, n, &mut w.critic);
+        let mut sum_q = 0.0f64;
+        w.d_out.clear();
+        for z in z {
+            let sg = sigmoid1(z + self.q_off);
+            sum_q += f64::from(-h * sg);
+            // loss = −mean Q: dL/dz = −(1/n)·(−H·σ(1 − σ)).
+            w.d_out.push(h * sg * (1.0 - sg) / n as f32);
+        }
+        let actor_loss = (-sum_q / n as f64) as f32;
         if !actor_loss.is_finite() {
+            self.work = w;
             return Err(NetError::NonFinite("actor"));
         }
-        let mut grads = loss_a.backward();
-        let grads = GradientsParams::from_module(&mut grads, &self.actor);
-        self.actor = self.opt_actor.step(lr_a, self.actor.clone(), grads);
-        self.sync_inference();
+        self.critic.backward(&sgpi, &mut w.critic, &w.d_out, None, Some(&mut w.d_in));
+        // dL/du = dL/dπ · b · (1 − tanh²u), dL/dπ being the action columns of the critic's input gradient.
+        let width = sd + gd + ad;
+        w.d_out.clear();
+        for (r, row) in w.d_in.chunks_exact(width).enumerate() {
+            for (j, g) in row[sd + gd..].iter().enumerate() {
+                let t = th[r * ad + j];
+                w.d_out.push(g * self.scale[j] * (1.0 - t * t));
+            }
+        }
+        w.grads.clear();
+        w.grads.resize(self.actor.params().len(), 0.0);
+        self.actor.backward(&sg_in, &mut w.actor, &w.d_out, Some(&mut w.grads), None);
+        self.opt_actor.step(self.actor.params_mut(), &w.grads, self.spec.lr_actor);
+        self.work = w;
         Ok((critic_loss, actor_loss, mean_q))
+    }
+
+    /// Replaces both Adam states by fresh ones with another ε (for tests against other optimisers).
+    #[cfg(test)]
+    fn reset_adam(&mut self, eps: f32) {
+        self.opt_actor = Adam::with_epsilon(self.actor.params().len(), eps);
+        self.opt_critic = Adam::with_epsilon(self.critic.params().len(), eps);
     }
 
     /// All actor and critic parameters, flattened (for tests and diagnostics).
     pub fn weights(&self) -> Vec<f32> {
-        let mut v = self.actor.parameters();
-        v.extend(self.critic.parameters());
+        let mut v = self.actor.params().to_vec();
+        v.extend_from_slice(self.critic.params());
         v
     }
 
-    /// Refreshes the inference copies after the training networks changed.
-    pub fn sync_inference(&mut self) {
-        self.actor_infer = self.actor.valid();
-        self.critic_infer = self.critic.valid();
-    }
-
-    /// Encodes actor, critic and both optimiser states.
+    /// Encodes actor, critic and both Adam states.
     pub fn to_bytes(&self) -> Result<[Vec<u8>; 4], NetError> {
-        encode_pair([(&self.actor, &self.opt_actor), (&self.critic, &self.opt_critic)])
+        Ok([self.actor.to_bytes(), self.critic.to_bytes(), self.opt_actor.to_bytes(), self.opt_critic.to_bytes()])
     }
 
-    /// Restores what [`Ddpg::to_bytes`] wrote (the spec must match).
+    /// Restores what [`Ddpg::to_bytes`] wrote (the spec must match); on error nothing is changed.
     pub fn load_bytes(&mut self, parts: &[Vec<u8>; 4]) -> Result<(), NetError> {
-        (self.actor, self.opt_actor) = decode(&self.actor, &parts[0], &parts[2])?;
-        (self.critic, self.opt_critic) = decode(&self.critic, &parts[1], &parts[3])?;
-        self.sync_inference();
+        let (mut actor, mut critic) = (self.actor.clone(), self.critic.clone());
+        actor.load_bytes(&parts[0]).map_err(|e| NetError::Record(format!("actor {e}")))?;
+        critic.load_bytes(&parts[1]).map_err(|e| NetError::Record(format!("critic {e}")))?;
+        let opt_actor =
+            Adam::from_bytes(&parts[2], actor.params().len()).map_err(|e| NetError::Record(format!("actor {e}")))?;
+        let opt_critic =
+            Adam::from_bytes(&parts[3], critic.params().len()).map_err(|e| NetError::Record(format!("critic {e}")))?;
+        (self.actor, self.critic, self.opt_actor, self.opt_critic) = (actor, critic, opt_actor, opt_critic);
         Ok(())
     }
 }
@@ -405,6 +419,137 @@ mod tests {
         assert_eq!(td_target(0.0, 0.0, 5.0, 0.98, 10.0), 0.0);
         assert_eq!(td_target(-1.0, 1.0, -30.0, 0.98, 10.0), -1.0);
         assert!((td_target(-1.0, 0.0, -2.0, 0.98, 10.0) + 2.96).abs() < 1e-6);
+    }
+
+    /// The DDPG update as this crate ran it on burn's autodiff (up to commit 302c573), kept as the reference the
+    /// hand-written backward pass is checked against.
+    struct BurnDdpg {
+        spec: NetSpec,
+        actor: Mlp,
+        critic: Mlp,
+        opt_actor: ModuleOptimizer,
+        opt_critic: ModuleOptimizer,
+    }
+
+    impl BurnDdpg {
+        fn new(spec: NetSpec, rng: &mut Rng) -> Self {
+            let dev = Device::flex().autodiff();
+            let actor = Mlp::new(spec.state + spec.goal, &spec.hidden, spec.action, rng, &dev);
+            let critic = Mlp::new(spec.state + spec.goal + spec.action, &spec.hidden, 1, rng, &dev);
+            // burn adds ε·√(1 − β₂ᵗ) to √v where TF adds ε; with ε this small neither matters.
+            let adam = || AdamConfig::new().with_epsilon(1e-12).init();
+            Self { spec, actor, critic, opt_actor: adam(), opt_critic: adam() }
+        }
+
+        fn rows(v: Vec<f32>, n: usize, d: usize) -> Tensor<2> {
+            Tensor::from_data(TensorData::new(v, [n, d]), &Device::flex().autodiff())
+        }
+
+        fn bounds(&self, n: usize) -> (Tensor<2>, Tensor<2>) {
+            let a = self.spec.action;
+            let scale: Vec<f32> =
+                self.spec.action_low.iter().zip(&self.spec.action_high).map(|(l, h)| (h - l) / 2.0).collect();
+            let offset: Vec<f32> = self.spec.action_high.iter().zip(&scale).map(|(h, b)| h - b).collect();
+            let rep = |v: &[f32]| v.iter().copied().cycle().take(n * a).collect::<Vec<_>>();
+            (Self::rows(rep(&scale), n, a), Self::rows(rep(&offset), n, a))
+        }
+
+        fn critic_out(&self, x: Tensor<2>) -> Tensor<2> {
+            burn::tensor::activation::sigmoid(self.critic.forward(x).add_scalar(q_offset(self.spec.q_bound)))
+                .mul_scalar(-self.spec.q_bound)
+        }
+
+        fn update(&mut self, b: &Batch) -> (f32, f32, f32) {
+            use burn::optim::GradientsParams;
+            let n = b.len;
+            let (sd, gd, ad) = (self.spec.state, self.spec.goal, self.spec.action);
+            let (sb, ob) = self.bounds(n);
+            let s2g = Self::rows(cat_rows(&[(&b.s2, sd), (&b.g, gd)], n), n, sd + gd);
+            let a2 = (self.actor.forward(s2g.clone()).tanh() * sb.clone() + ob.clone()).detach();
+            let q2: Vec<f32> =
+                self.critic_out(Tensor::cat(vec![s2g, a2], 1)).detach().into_data().try_into_vec().unwrap();
+            let (gamma, h) = (self.spec.gamma, self.spec.q_bound);
+            let y: Vec<f32> = (0..n).map(|r| td_target(b.r[r], b.term[r], q2[r], gamma, h)).collect();
+            let sga = Self::rows(cat_rows(&[(&b.s, sd), (&b.g, gd), (&b.a, ad)], n), n, sd + gd + ad);
+            let q = self.critic_out(sga);
+            let mean_q = q.clone().mean().into_scalar();
+            let loss_c = (q - Self::rows(y, n, 1)).powi_scalar(2).mean();
+            let critic_loss = loss_c.clone().into_scalar();
+            let grads = GradientsParams::from_grads(loss_c.backward(), &self.critic);
+            self.critic = self.opt_critic.step(self.spec.lr_critic, self.critic.clone(), grads);
+            let sg = Self::rows(cat_rows(&[(&b.s, sd), (&b.g, gd)], n), n, sd + gd);
+            let pi = self.actor.forward(sg.clone()).tanh() * sb + ob;
+            let loss_a = self.critic_out(Tensor::cat(vec![sg, pi], 1)).mean().neg();
+            let actor_loss = loss_a.clone().into_scalar();
+            let mut grads = loss_a.backward();
+            let grads = GradientsParams::from_module(&mut grads, &self.actor);
+            self.actor = self.opt_actor.step(self.spec.lr_actor, self.actor.clone(), grads);
+            (critic_loss, actor_loss, mean_q)
+        }
+
+        fn weights(&self) -> Vec<f32> {
+            let mut v = self.actor.parameters();
+            v.extend(self.critic.parameters());
+            v
+        }
+    }
+
+    fn random_batch(spec: &NetSpec, n: usize, rng: &mut Rng) -> Batch {
+        let mut b = Batch { len: n, ..Default::default() };
+        for _ in 0..n {
+            b.s.extend((0..spec.state).map(|_| rng.random_range(-1.0..1.0f32)));
+            b.s2.extend((0..spec.state).map(|_| rng.random_range(-1.0..1.0f32)));
+            b.g.extend((0..spec.goal).map(|_| rng.random_range(-1.0..1.0f32)));
+            for (l, h) in spec.action_low.iter().zip(&spec.action_high) {
+                b.a.push(rng.random_range(*l..*h));
+            }
+            b.r.push(if rng.random_range(0.0..1.0f32) < 0.2 { 0.0 } else { -1.0 });
+            b.term.push(if b.r[b.r.len() - 1] == 0.0 { 1.0 } else { 0.0 });
+        }
+        b
+    }
+
+    #[test]
+    fn updates_match_the_burn_autodiff_reference() {
+        let sp = spec(10.0);
+        let mut ours = Ddpg::new(sp.clone(), &mut make_rng(5, 0, 0));
+        ours.reset_adam(1e-12);
+        let mut reference = BurnDdpg::new(sp.clone(), &mut make_rng(5, 0, 0));
+        assert_eq!(ours.weights(), reference.weights(), "same stream, same initial weights");
+        let mut rng = make_rng(6, 0, 0);
+        for step in 0..30 {
+            let b = random_batch(&sp, 128, &mut rng);
+            let (c1, a1, q1) = ours.update(&b).unwrap();
+            let (c2, a2, q2) = reference.update(&b);
+            for (x, y, what) in [(c1, c2, "critic loss"), (a1, a2, "actor loss"), (q1, q2, "mean Q")] {
+                assert!((x - y).abs() <= 5e-4 * (1.0 + y.abs()), "step {step}: {what} {x} vs {y}");
+            }
+        }
+        // Adam normalises each gradient, so float noise in near-zero gradients moves a few parameters apart by
+        // part of a step (1e-3); a wrong gradient, or ε placed as burn places it, moves many (mean above 1e-3).
+        let (w1, w2) = (ours.weights(), reference.weights());
+        let diffs: Vec<f32> = w1.iter().zip(&w2).map(|(a, b)| (a - b).abs()).collect();
+        let max = diffs.iter().copied().fold(0.0f32, f32::max);
+        let mean = diffs.iter().sum::<f32>() / diffs.len() as f32;
+        assert!(mean < 2e-4 && max < 2e-2, "weights differ: mean {mean}, max {max}");
+        let x: Vec<f32> = (0..16 * 7).map(|i| ((i * 13) % 17) as f32 / 8.0 - 1.0).collect();
+        let q_ref: Vec<f32> =
+            reference.critic_out(BurnDdpg::rows(x.clone(), 16, 7)).into_data().try_into_vec().unwrap();
+        for (a, b) in ours.q_values(&x, 16).iter().zip(&q_ref) {
+            assert!((a - b).abs() < 1e-4 * (1.0 + b.abs()), "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn checkpoints_of_the_burn_networks_are_refused_clearly() {
+        let reference = BurnDdpg::new(spec(10.0), &mut make_rng(5, 0, 0));
+        let old = encode_pair([(&reference.actor, &reference.opt_actor), (&reference.critic, &reference.opt_critic)])
+            .unwrap();
+        let mut d = Ddpg::new(spec(10.0), &mut make_rng(5, 0, 0));
+        let before = d.weights();
+        let e = d.load_bytes(&old).unwrap_err().to_string();
+        assert!(e.contains("not in this build's format") && e.contains("302c573"), "{e}");
+        assert_eq!(d.weights(), before, "nothing loaded");
     }
 
     #[test]
