@@ -316,11 +316,8 @@ const NET_MAGIC: &[u8; 8] = b"HSKNET\x00\x01";
 const ADAM_MAGIC: &[u8; 8] = b"HSKADM\x00\x01";
 
 fn not_ours(bytes: &[u8], what: &str) -> String {
-    if !bytes.starts_with(b"HSK") {
-        format!(
-            "{what}: not in this build's format (checkpoints written before the native DDPG networks, commit \
-             302c573 and older, hold burn records; that build reads them)"
-        )
+    if !DenseNet::is_native(bytes) {
+        format!("{what}: not in this build's format")
     } else {
         format!("{what}: unknown format version")
     }
@@ -346,6 +343,11 @@ impl DenseNet {
             out.extend_from_slice(&p.to_le_bytes());
         }
         out
+    }
+
+    /// Whether `bytes` are in this build's network format (as opposed to an older build's burn record).
+    pub fn is_native(bytes: &[u8]) -> bool {
+        bytes.starts_with(b"HSK")
     }
 
     /// Loads what [`DenseNet::to_bytes`] wrote into this network; the widths must be this network's.

@@ -338,8 +338,23 @@ impl Ddpg {
     }
 
     /// Restores what [`Ddpg::to_bytes`] wrote (the spec must match); on error nothing is changed.
-    pub fn load_bytes(&mut self, parts: &[Vec<u8>; 4]) -> Result<(), NetError> {
+    ///
+    /// Sections written by the burn networks (commit 302c573 and older) load their weights only
+    /// ([`Restored::WeightsOnly`]): enough to evaluate, inspect or plot a run, not to resume its training exactly.
+    pub fn load_bytes(&mut self, parts: &[Vec<u8>; 4]) -> Result<Restored, NetError> {
         let (mut actor, mut critic) = (self.actor.clone(), self.critic.clone());
+        if !DenseNet::is_native(&parts[0]) {
+            let w = |like: &DenseNet, bytes: &[u8], what: &str| -> Result<Vec<f32>, NetError> {
+                legacy_weights(like, bytes).map_err(|e| NetError::Record(format!("{what} network: {e}")))
+            };
+            let (wa, wc) = (w(&actor, &parts[0], "actor")?, w(&critic, &parts[1], "critic")?);
+            actor.set_params(wa).map_err(|e| NetError::Record(format!("actor network: {e}")))?;
+            critic.set_params(wc).map_err(|e| NetError::Record(format!("critic network: {e}")))?;
+            self.opt_actor = Adam::new(actor.params().len());
+            self.opt_critic = Adam::new(critic.params().len());
+            (self.actor, self.critic) = (actor, critic);
+            return Ok(Restored::WeightsOnly);
+        }
         actor.load_bytes(&parts[0]).map_err(|e| NetError::Record(format!("actor {e}")))?;
         critic.load_bytes(&parts[1]).map_err(|e| NetError::Record(format!("critic {e}")))?;
         let opt_actor =
@@ -347,8 +362,29 @@ impl Ddpg {
         let opt_critic =
             Adam::from_bytes(&parts[3], critic.params().len()).map_err(|e| NetError::Record(format!("critic {e}")))?;
         (self.actor, self.critic, self.opt_actor, self.opt_critic) = (actor, critic, opt_actor, opt_critic);
-        Ok(())
+        Ok(Restored::Exact)
     }
+}
+
+/// What [`Ddpg::load_bytes`] restored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Restored {
+    /// Weights and optimiser states: training continues exactly.
+    Exact,
+    /// Weights only (a checkpoint of the burn networks); the Adam states are fresh.
+    WeightsOnly,
+}
+
+/// The weights of a burn-record network shaped like `like` (checkpoints of commit 302c573 and older).
+fn legacy_weights(like: &DenseNet, bytes: &[u8]) -> Result<Vec<f32>, String> {
+    let s = like.sizes();
+    let hidden = &s[1..s.len() - 1];
+    // The draws only shape the network; the record replaces them.
+    let shape = Mlp::new(like.input(), hidden, like.output(), &mut hacesak_env::make_rng(0, 0, 0), &Device::flex());
+    let rec = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))
+        .map_err(|e| format!("neither this build's format nor a burn record ({e:?})"))?;
+    let m = shape.try_load_record(rec).map_err(|e| format!("burn record does not fit {s:?}: {e:?}"))?;
+    Ok(m.parameters())
 }
 
 fn record_err(e: burn::store::RecordError) -> NetError {
@@ -541,15 +577,23 @@ mod tests {
     }
 
     #[test]
-    fn checkpoints_of_the_burn_networks_are_refused_clearly() {
+    fn checkpoints_of_the_burn_networks_load_their_weights_only() {
         let reference = BurnDdpg::new(spec(10.0), &mut make_rng(5, 0, 0));
         let old = encode_pair([(&reference.actor, &reference.opt_actor), (&reference.critic, &reference.opt_critic)])
             .unwrap();
-        let mut d = Ddpg::new(spec(10.0), &mut make_rng(5, 0, 0));
-        let before = d.weights();
-        let e = d.load_bytes(&old).unwrap_err().to_string();
-        assert!(e.contains("not in this build's format") && e.contains("302c573"), "{e}");
-        assert_eq!(d.weights(), before, "nothing loaded");
+        let mut d = Ddpg::new(spec(10.0), &mut make_rng(7, 0, 0));
+        assert_ne!(d.weights(), reference.weights());
+        assert_eq!(d.load_bytes(&old).unwrap(), Restored::WeightsOnly);
+        assert_eq!(d.weights(), reference.weights());
+        // A record of other widths, or bytes of neither format, is refused and changes nothing.
+        let mut other = Ddpg::new(NetSpec { hidden: vec![32, 32], ..spec(10.0) }, &mut make_rng(7, 0, 0));
+        let before = other.weights();
+        let e = other.load_bytes(&old).unwrap_err().to_string();
+        assert!(e.contains("does not fit"), "{e}");
+        let e = other.load_bytes(&[vec![1, 2, 3], vec![], vec![], vec![]]).unwrap_err().to_string();
+        assert!(e.contains("neither"), "{e}");
+        assert_eq!(other.weights(), before);
+        assert_eq!(d.load_bytes(&d.to_bytes().unwrap()).unwrap(), Restored::Exact);
     }
 
     #[test]

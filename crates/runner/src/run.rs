@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use hacesak_env::{BatchEnv, EnvError, Task};
 use hacesak_hac::agent::{LaggedActor, LearnJob};
 use hacesak_hac::coordinator::Levels;
-use hacesak_hac::nets::NetError;
+use hacesak_hac::nets::{NetError, Restored};
 use hacesak_hac::{Agent, EpisodeResult, IterHac, coord_spec};
 
 use crate::checkpoint::{self, CheckpointError, Header, write_atomic};
@@ -306,6 +306,8 @@ pub struct Trainer {
     job: Option<(LearnJob, LaggedActor)>,
     /// Updates per level due but not started (at the end of a budget with `train.overlap_updates`).
     pending_updates: usize,
+    /// The checkpoint held an older build's networks: weights restored, optimiser states not.
+    weights_only: bool,
 }
 
 /// Called after every training step with the state of each active environment.
@@ -341,6 +343,7 @@ impl Trainer {
             observer: None,
             job: None,
             pending_updates: 0,
+            weights_only: false,
         })
     }
 
@@ -379,10 +382,22 @@ impl Trainer {
         }
         let (h, sections) = checkpoint::read(&ckpt)?;
         t.restore(&ckpt, h, sections)?;
+        if t.weights_only && episodes.is_some() {
+            return Err(t.weights_only_error());
+        }
         if episodes.is_some() {
             write_atomic(&t.dir.join("config.toml"), t.cfg.to_toml().as_bytes())?;
         }
         Ok(t)
+    }
+
+    fn weights_only_error(&self) -> RunError {
+        RunError::Folder(format!(
+            "{}: this checkpoint holds the networks of an older build (burn, commit 302c573 or older): their \
+             weights load, so `eval`, `inspect` and `plot-episode` work, but their optimiser states do not, so \
+             training cannot resume exactly; resume it with that build",
+            self.dir.display()
+        ))
     }
 
     fn restore(&mut self, path: &Path, h: Header, sections: Vec<Vec<u8>>) -> Result<(), RunError> {
@@ -410,7 +425,8 @@ impl Trainer {
         for (i, level) in self.agent.levels.iter_mut().enumerate() {
             let s = &sections[SECTIONS_PER_LEVEL * i..SECTIONS_PER_LEVEL * (i + 1)];
             let nets = [s[0].clone(), s[1].clone(), s[2].clone(), s[3].clone()];
-            level.nets.load_bytes(&nets).map_err(|e| corrupt(format!("level {i}: {e}")))?;
+            let restored = level.nets.load_bytes(&nets).map_err(|e| corrupt(format!("level {i}: {e}")))?;
+            self.weights_only |= restored == Restored::WeightsOnly;
             level.buffer.read_from(&s[4]).map_err(|e| corrupt(format!("level {i}: {e}")))?;
             if let Some(sp) = &mut level.surprise {
                 let nets = [s[5].clone(), s[6].clone(), s[7].clone(), s[8].clone()];
@@ -613,6 +629,9 @@ impl Trainer {
     /// Trains to the episode budget, evaluating, writing results and checkpointing on schedule. With `evals`
     /// false nothing is evaluated or written (benchmarks).
     pub fn run(&mut self, evals: bool, on_event: &mut dyn FnMut(Event<'_>)) -> Result<Summary, RunError> {
+        if self.weights_only {
+            return Err(self.weights_only_error());
+        }
         let total = self.cfg.train.episodes;
         let n = self.coord.len();
         let upd = self.cfg.hac.updates_per_episode;
