@@ -2,8 +2,8 @@
 //! SGEMM, and TensorFlow's Adam: the DDPG networks of every level ([`crate::nets`]).
 //!
 //! At HAC's sizes (batch 1024, three hidden layers of 64) an update is a handful of 1024×64×64 products; done
-//! here without an autodiff graph or per-op allocations it costs about a third of the same update on a general
-//! tensor library (`cargo run --release -p hacesak-hac --example update_cost` measures both side by side).
+//! here without an autodiff graph or per-op allocations it took 1/1.57 of the time of the same update on burn's
+//! autodiff, measured side by side (`cargo run --release -p hacesak-hac --example update_cost`; docs/results.md).
 //!
 //! Layout: activations are row-major `n × width`; a layer's weights are row-major `input × output` (so a layer
 //! is `y = x·W + b`), and a network's parameters are one flat vector `[W₀, b₀, W₁, b₁, …]`, the order in which
@@ -153,8 +153,11 @@ impl DenseNet {
         }
         gemm(n, i, o, x, (i, 1), w, (o, 1), 1.0, y);
         if l + 1 < self.layers() {
+            // ReLU that keeps NaN (`f32::max` would turn it into 0 and hide a diverged network).
             for v in y.iter_mut() {
-                *v = v.max(0.0);
+                if *v < 0.0 {
+                    *v = 0.0;
+                }
             }
         }
     }
@@ -424,6 +427,14 @@ mod tests {
         }
         let mut tape = Tape::default();
         assert_eq!(net.forward_train(&x, n, &mut tape), fast.as_slice());
+    }
+
+    #[test]
+    fn a_nan_weight_reaches_the_output() {
+        let mut net = net();
+        net.params[0] = f32::NAN;
+        let x = vec![0.5f32; 2 * 5];
+        assert!(net.forward(&x, 2).iter().all(|v| v.is_nan()));
     }
 
     #[test]
