@@ -207,7 +207,8 @@ impl Agent {
             .collect();
         // One single-threaded pool per level: each network's math stays on one thread (see docs/stack.md), and
         // levels can update in parallel.
-        let pools = one_thread_pools(k);
+        let pools =
+            (0..k).map(|_| rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a 1-thread pool")).collect();
         Self { levels, cfg: cfg.clone(), pools: std::sync::Arc::new(pools) }
     }
 
@@ -251,10 +252,6 @@ impl Agent {
             staged: Vec::new(),
         }
     }
-}
-
-fn one_thread_pools(k: usize) -> Vec<rayon::ThreadPool> {
-    (0..k).map(|_| rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a 1-thread pool")).collect()
 }
 
 fn learn_levels(

@@ -255,12 +255,14 @@ impl Ddpg {
         let (gamma, h) = (self.spec.gamma, self.spec.q_bound);
         let mut w = std::mem::take(&mut self.work);
         // Targets from the current networks.
+        let s2g = cat_rows(&[(&b.s2, sd), (&b.g, gd)], n);
         let mut a2 = Vec::new();
-        self.act(&cat_rows(&[(&b.s2, sd), (&b.g, gd)], n), n, &mut a2);
-        let q2 = self.q_values(&cat_rows(&[(&b.s2, sd), (&b.g, gd), (&a2, ad)], n), n);
+        self.act(&s2g, n, &mut a2);
+        let q2 = self.q_values(&cat_rows(&[(&s2g, sd + gd), (&a2, ad)], n), n);
         let y: Vec<f32> = (0..n).map(|r| td_target(b.r[r], b.term[r], q2[r], gamma, h)).collect();
         // Critic step on mean (Q − y)², with Q = −H·σ(z + q_off): dL/dz = 2(Q − y)/n · (−H·σ(1 − σ)).
-        let sga = cat_rows(&[(&b.s, sd), (&b.g, gd), (&b.a, ad)], n);
+        let sg_in = cat_rows(&[(&b.s, sd), (&b.g, gd)], n);
+        let sga = cat_rows(&[(&sg_in, sd + gd), (&b.a, ad)], n);
         let z = self.critic.forward_train(&sga, n, &mut w.critic);
         let (mut loss_c, mut sum_q) = (0.0f64, 0.0f64);
         w.d_out.clear();
@@ -281,7 +283,6 @@ impl Ddpg {
         self.critic.backward(&sga, &mut w.critic, &w.d_out, Some(&mut w.grads), None);
         self.opt_critic.step(self.critic.params_mut(), &w.grads, self.spec.lr_critic);
         // Actor step maximising mean Q(s, g, π(s, g)) through the just-updated critic; only the actor moves.
-        let sg_in = cat_rows(&[(&b.s, sd), (&b.g, gd)], n);
         let u = self.actor.forward_train(&sg_in, n, &mut w.actor);
         let th: Vec<f32> = u.iter().map(|v| v.tanh()).collect();
         let pi: Vec<f32> = th.iter().enumerate().map(|(i, t)| t * self.scale[i % ad] + self.offset[i % ad]).collect();
