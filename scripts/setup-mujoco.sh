@@ -3,11 +3,26 @@
 # (git-ignored), where .cargo/config.toml points mujoco-rs. Idempotent: does nothing when the library is there.
 # With --python it also makes third_party/mujoco/venv, a Python virtual environment with the `mujoco` 3.17.0
 # package from PyPI, which the alignment tests step as the reference.
+# Safe to run several times at once (cargo runs tests in parallel): one copy works under a lock
+# (third_party/mujoco/.setup.lock), the others wait for it and then find everything in place.
 # Needs python3 with pip and access to PyPI; downloads from nowhere else.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 dir=$root/third_party/mujoco
 lib=$dir/lib/libmujoco.so.3.17.0
+want_python=false
+[ "${1:-}" = "--python" ] && want_python=true
+# The common case, without waiting for anybody's lock.
+if [ -f "$lib" ] && { ! $want_python || [ -x "$dir/venv/bin/python" ]; }; then
+  exit 0
+fi
+mkdir -p "$dir"
+exec 9>"$dir/.setup.lock"
+if command -v flock >/dev/null; then
+  flock 9
+else
+  echo "setup-mujoco: flock (util-linux) not found; running without a lock" >&2
+fi
 if [ ! -f "$lib" ]; then
   tmp=$(mktemp -d)
   trap 'rm -rf "$tmp"' EXIT
@@ -21,9 +36,11 @@ with zipfile.ZipFile(sys.argv[1]) as z, open(sys.argv[2], "wb") as out:
     out.write(z.read("mujoco/libmujoco.so.3.17.0"))
 PY
   mkdir -p "$dir/lib"
-  mv "$tmp/libmujoco.so.3.17.0" "$lib"   # rename within one file system is atomic enough: a whole file or none
+  # Copied next to its final name, then renamed: a whole file or none, also across file systems.
+  cp "$tmp/libmujoco.so.3.17.0" "$lib.part"
+  mv "$lib.part" "$lib"
 fi
-if [ "${1:-}" = "--python" ] && [ ! -x "$dir/venv/bin/python" ]; then
+if $want_python && [ ! -x "$dir/venv/bin/python" ]; then
   echo "setup-mujoco: making third_party/mujoco/venv with mujoco==3.17.0 from PyPI" >&2
   rm -rf "$dir/venv.tmp"
   python3 -m venv "$dir/venv.tmp"

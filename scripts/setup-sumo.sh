@@ -1,11 +1,28 @@
 #!/usr/bin/env bash
 # Installs SUMO 1.15 (Debian packages `sumo` and `sumo-tools`, with TraCI's Python client) when it is missing.
 # SUMO is only the reference the traffic tests compare the native simulation with; nothing at run time needs it.
-# Idempotent. Needs apt-get (as root, or through sudo).
+# Idempotent, and safe to run several times at once (cargo runs tests in parallel): one copy installs under a
+# lock, the others wait for it. Needs apt-get as root, or through sudo without a password.
+# Exit status: 0 when SUMO is there; 77 when it is missing and cannot be installed here (not root, no sudo
+# without a password): the tests that need it then say so and skip; 1 when an installation failed.
 set -euo pipefail
-if command -v sumo >/dev/null && [ -d /usr/share/sumo/tools/traci ]; then
-  exit 0
+have() { command -v sumo >/dev/null && [ -d /usr/share/sumo/tools/traci ]; }
+have && exit 0
+if [ "$(id -u)" = 0 ]; then
+  sudo=""
+elif command -v sudo >/dev/null && sudo -n true 2>/dev/null; then
+  sudo="sudo -n"
+else
+  echo "setup-sumo: SUMO is not installed, and installing it needs root or sudo without a password:" \
+    "as root, run scripts/setup-sumo.sh (or apt-get install sumo sumo-tools)" >&2
+  exit 77
 fi
+lock=${TMPDIR:-/tmp}/hacesak-setup-sumo.lock
+exec 9>>"$lock"
+command -v flock >/dev/null && flock 9
+have && exit 0
 echo "setup-sumo: installing the Debian packages sumo and sumo-tools" >&2
-if [ "$(id -u)" = 0 ]; then sudo=""; else sudo="sudo"; fi
-$sudo apt-get install -y -q sumo sumo-tools >&2 || { $sudo apt-get update -q >&2 && $sudo apt-get install -y -q sumo sumo-tools >&2; }
+# Wait for dpkg's own lock too, should another apt-get be running.
+apt=($sudo apt-get -o DPkg::Lock::Timeout=600 -y -q)
+"${apt[@]}" install sumo sumo-tools >&2 || { "${apt[@]}" update >&2 && "${apt[@]}" install sumo sumo-tools >&2; }
+have

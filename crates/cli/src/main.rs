@@ -183,7 +183,8 @@ enum Cmd {
 fn overrides(c: &ConfigArgs) -> Result<Overrides> {
     let mut o = Overrides::default();
     if let Some(p) = &c.config {
-        let text = std::fs::read_to_string(p).with_context(|| format!("cannot read config file {}", p.display()))?;
+        let text = hacesak_runner::files::read_text(p, hacesak_runner::files::MAX_TEXT_BYTES)
+            .context("cannot read the config file")?;
         o.file = Some((p.display().to_string(), text));
     }
     let s = |v: &str| toml::Value::String(v.to_string());
@@ -413,6 +414,9 @@ fn bench_cmd(c: ConfigArgs, tasks: Vec<String>, ns: Vec<usize>, json: Option<Pat
     let tasks = if tasks.is_empty() { vec!["pendulum".to_string(), "point-four-rooms".to_string()] } else { tasks };
     if ns.contains(&0) {
         bail!("--n: the number of environments must be at least 1");
+    }
+    if let Some(n) = ns.iter().find(|&&n| n > hacesak_runner::config::MAX_ENVS) {
+        bail!("--n {n}: more than the limit of {} environments", hacesak_runner::config::MAX_ENVS);
     }
     let mut all = serde_json::Map::new();
     let threads = c.threads.unwrap_or(1).max(1);
@@ -673,13 +677,17 @@ fn run() -> Result<()> {
             if let Some(p) = policy {
                 runs.push((Driver::Policy(p), out.clone()));
             } else if controller == "all" {
+                hacesak_runner::files::claim_output_dir(&out, &["human", "hold", "follower-stopper"])?;
                 for c in ["human", "hold", "follower-stopper"] {
                     let d = hacesak_traffic::control::Controller::parse(c).expect("a known controller");
                     runs.push((Driver::Controller(d), out.join(c)));
                 }
             } else {
                 let d = hacesak_traffic::control::Controller::parse(&controller).with_context(|| {
-                    format!("--controller: unknown `{controller}` (human, hold, follower-stopper[=U], all)")
+                    format!(
+                        "--controller: unknown `{controller}` (human, hold, follower-stopper[=U] with U a finite \
+                         speed ≥ 0 in m/s, all)"
+                    )
                 })?;
                 runs.push((Driver::Controller(d), out.clone()));
             }

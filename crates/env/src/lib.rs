@@ -214,6 +214,11 @@ impl BatchEnv {
         &self.task
     }
 
+    /// Threads stepping the instances (1 when they step on the caller's thread).
+    pub fn threads(&self) -> usize {
+        self.pool.as_ref().map_or(1, rayon::ThreadPool::current_num_threads)
+    }
+
     /// The number of instances.
     pub fn len(&self) -> usize {
         self.envs.len()

@@ -50,6 +50,64 @@ pub fn coord_spec(cfg: &HacConfig, task: &TaskSpec, train: bool) -> CoordSpec {
     CoordSpec { levels, her_goals: cfg.her_goals, train }
 }
 
+/// The bytes a hierarchy for `task` allocates when it is built and when it learns: per level, the replay buffer
+/// at its capacity (and a surprise explorer's held-out set), every network's weights with both Adam moments
+/// (actor, critic; Lewis, Clark), and one minibatch's activations and gradients. Computed from the
+/// configuration alone, without allocating, so that a configuration the machine cannot hold is refused before
+/// anything is built (saturating: an absurd configuration gives `u64::MAX`).
+pub fn memory_bytes(cfg: &HacConfig, task: &TaskSpec) -> MemoryNeed {
+    let spec = coord_spec(cfg, task, true);
+    let k = cfg.levels;
+    let b = |x: usize| x as u64;
+    let mul = |a: u64, c: u64| a.saturating_mul(c);
+    let add = |a: u64, c: u64| a.saturating_add(c);
+    // Weights, gradient and two Adam moments per parameter, and the activations of a batch going forward and
+    // back through the widest part of the network.
+    let net = |input: usize, hidden: &[usize], output: usize, batch: usize| {
+        let mut params = 0u64;
+        let mut prev = b(input);
+        for &w in hidden.iter().chain(std::iter::once(&output)) {
+            params = add(params, add(mul(prev, b(w)), b(w)));
+            prev = b(w);
+        }
+        let widths = hidden.iter().fold(b(input + output), |acc, &w| add(acc, b(w)));
+        add(mul(params, 4 * 4), mul(mul(b(batch), widths), 4 * 3))
+    };
+    let mut m = MemoryNeed::default();
+    for (i, l) in spec.levels.iter().enumerate() {
+        let (s, a, g) = (task.state_dim, l.space.dim(), l.goal_dim);
+        let cap = hac_capacity(i, k, l.horizon, cfg.her_goals, cfg.episodes_to_store).max(6);
+        let row = b(2 * s + a + g + 2) * 4;
+        m.replay = add(m.replay, mul(b(cap), row));
+        m.networks = add(m.networks, net(s + g, &cfg.hidden, a, cfg.batch_size));
+        m.networks = add(m.networks, net(s + g + a, &cfg.hidden, 1, cfg.batch_size));
+        if cfg.explorer == ExplorerKind::Surprise {
+            let sc = &cfg.surprise;
+            let held = (cap / sc.held_out_every.max(1)).clamp(64, 100_000);
+            m.replay = add(m.replay, mul(b(held), row));
+            m.networks = add(m.networks, net(s + a, &sc.hidden, a, sc.batch_size));
+            m.networks = add(m.networks, net(s + a, &sc.hidden, s, sc.batch_size));
+        }
+    }
+    m
+}
+
+/// What [`memory_bytes`] estimates, in bytes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct MemoryNeed {
+    /// Replay buffers and held-out sets at capacity.
+    pub replay: u64,
+    /// Weights, gradients, Adam moments and one minibatch's activations of every network.
+    pub networks: u64,
+}
+
+impl MemoryNeed {
+    /// Everything (saturating).
+    pub fn total(&self) -> u64 {
+        self.replay.saturating_add(self.networks)
+    }
+}
+
 /// One level: networks, replay buffer, sampling stream and the statistics of its last update round.
 pub struct Level {
     /// Actor and critic.
@@ -428,6 +486,32 @@ mod tests {
                 v
             })
             .collect()
+    }
+
+    #[test]
+    fn the_memory_estimate_covers_what_an_agent_allocates_and_saturates_without_allocating() {
+        for explorer in [ExplorerKind::Gaussian, ExplorerKind::Surprise] {
+            let cfg =
+                HacConfig { levels: 2, horizon: 5, batch_size: 16, min_buffer: 8, explorer, ..HacConfig::default() };
+            let a = Agent::new(&cfg, &task(), 3);
+            let stored: usize = a
+                .levels
+                .iter()
+                .map(|l| {
+                    let held = l.surprise.as_ref().map_or(0, |s| s.held_out.storage_bytes());
+                    l.buffer.storage_bytes() + held + 4 * params_of(l)
+                })
+                .sum();
+            let est = memory_bytes(&cfg, &task()).total() as usize;
+            assert!(est >= stored && est < 4 * stored, "{explorer:?}: estimate {est}, buffers and weights {stored}");
+        }
+        // Sizes no machine holds: the estimate saturates (and nothing is allocated to compute it).
+        let huge = HacConfig { hidden: vec![1 << 40; 3], episodes_to_store: usize::MAX, ..HacConfig::default() };
+        assert_eq!(memory_bytes(&huge, &task()).total(), u64::MAX);
+    }
+
+    fn params_of(l: &Level) -> usize {
+        l.nets.weights().len() + l.surprise.as_ref().map_or(0, |s| s.nets.lewis_weights().len())
     }
 
     #[test]

@@ -21,6 +21,23 @@ impl ConfigError {
     }
 }
 
+/// Upper bounds of the sizes a configuration gives, checked before anything is allocated. They are far above
+/// any setting of HAC or of the report, and keep a typo from asking for the whole machine.
+pub mod limits {
+    /// Width of one hidden layer (`hac.hidden`, `hac.surprise.hidden`).
+    pub const WIDTH: usize = 16_384;
+    /// Hidden layers of one network.
+    pub const LAYERS: usize = 16;
+    /// A minibatch (`hac.batch_size`, `hac.surprise.batch_size`).
+    pub const BATCH: usize = 1 << 20;
+    /// `H` (`hac.horizon`).
+    pub const HORIZON: usize = 100_000;
+    /// Hindsight goals per attempt sequence (`hac.her_goals`).
+    pub const HER_GOALS: usize = 1_000;
+    /// Updates per level per episode (`hac.updates_per_episode`) and Lewis/Clark steps per update.
+    pub const UPDATES: usize = 1_000_000;
+}
+
 /// HAC hyperparameters [HAC §1.4–1.11], `hac-e-sak.md` §5. Defaults are HAC's common values; per-task presets
 /// override horizon, noise, ρ, G and `episodes_to_store`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -149,6 +166,26 @@ impl HacConfig {
         if self.horizon == 0 {
             return Err(ConfigError::new(key("horizon"), "H must be at least 1"));
         }
+        let at_most = |k: &str, v: usize, max: usize| {
+            if v > max { Err(ConfigError::new(key(k), format!("{v} is more than the limit {max}"))) } else { Ok(()) }
+        };
+        at_most("horizon", self.horizon, limits::HORIZON)?;
+        at_most("her_goals", self.her_goals, limits::HER_GOALS)?;
+        at_most("batch_size", self.batch_size, limits::BATCH)?;
+        at_most("updates_per_episode", self.updates_per_episode, limits::UPDATES)?;
+        at_most("surprise.batch_size", self.surprise.batch_size, limits::BATCH)?;
+        at_most("surprise.steps_per_update", self.surprise.steps_per_update, limits::UPDATES)?;
+        for (k, widths) in [("hidden", &self.hidden), ("surprise.hidden", &self.surprise.hidden)] {
+            if widths.len() > limits::LAYERS {
+                return Err(ConfigError::new(
+                    key(k),
+                    format!("{} hidden layers is more than the limit {}", widths.len(), limits::LAYERS),
+                ));
+            }
+            if let Some(w) = widths.iter().find(|&&w| w > limits::WIDTH) {
+                return Err(ConfigError::new(key(k), format!("a width of {w} is more than the limit {}", limits::WIDTH)));
+            }
+        }
         prob("subgoal_test", self.subgoal_test)?;
         prob("random_action", self.random_action)?;
         for (k, v) in [("atomic_noise", self.atomic_noise), ("subgoal_noise", self.subgoal_noise)] {
@@ -219,5 +256,25 @@ mod tests {
         assert!(c.validate("hac").unwrap_err().to_string().contains("`hac.levels`"));
         let c = HacConfig { subgoal_test: 1.5, ..Default::default() };
         assert!(c.validate("hac").unwrap_err().to_string().contains("`hac.subgoal_test`"));
+    }
+
+    #[test]
+    fn sizes_above_their_limits_name_the_key() {
+        for (c, k) in [
+            (HacConfig { hidden: vec![1_000_000_000], ..Default::default() }, "`hac.hidden`"),
+            (HacConfig { hidden: vec![64; 17], ..Default::default() }, "`hac.hidden`"),
+            (HacConfig { horizon: usize::MAX, ..Default::default() }, "`hac.horizon`"),
+            (HacConfig { her_goals: 1 << 40, ..Default::default() }, "`hac.her_goals`"),
+            (HacConfig { batch_size: usize::MAX, ..Default::default() }, "`hac.batch_size`"),
+            (HacConfig { updates_per_episode: usize::MAX, ..Default::default() }, "`hac.updates_per_episode`"),
+        ] {
+            let e = c.validate("hac").unwrap_err().to_string();
+            assert!(e.contains(k) && e.contains("limit"), "{e}");
+        }
+        let mut c = HacConfig::default();
+        c.surprise.hidden = vec![limits::WIDTH + 1];
+        assert!(c.validate("hac").unwrap_err().to_string().contains("`hac.surprise.hidden`"));
+        c.surprise.hidden = vec![limits::WIDTH];
+        c.validate("hac").unwrap();
     }
 }

@@ -239,7 +239,12 @@ impl IterHac {
         self.steps[e]
     }
 
-    /// The number of environments.
+    /// The constants it was built with (per level: horizon, space, exploration).
+    pub fn spec(&self) -> &CoordSpec {
+        &self.spec
+    }
+
+    /// Environments coordinated.
     pub fn len(&self) -> usize {
         self.n
     }

@@ -132,8 +132,33 @@ pub struct Layout {
     pub nv: usize,
 }
 
+/// Checks the compiled model's simulation options that every task relies on: a finite, positive time step (a
+/// NaN or negative one steps to NaN and floods the terminal with MuJoCo's warnings), finite gravity, wind,
+/// magnetic field, density and viscosity, and at least one solver iteration.
+fn check_options(model: &MjModel) -> Result<(), String> {
+    let o = &model.ffi().opt;
+    if !(o.timestep.is_finite() && o.timestep > 0.0 && o.timestep <= 1.0) {
+        return Err(format!("its option timestep = {} must be a finite time step in (0, 1] s", o.timestep));
+    }
+    for (k, v) in [("gravity", &o.gravity[..]), ("wind", &o.wind[..]), ("magnetic", &o.magnetic[..])] {
+        if v.iter().any(|x| !x.is_finite()) {
+            return Err(format!("its option {k} = {v:?} must be finite"));
+        }
+    }
+    for (k, v) in [("density", o.density), ("viscosity", o.viscosity)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(format!("its option {k} = {v} must be finite and non-negative"));
+        }
+    }
+    if o.iterations < 1 {
+        return Err(format!("its option iterations = {} must be at least 1", o.iterations));
+    }
+    Ok(())
+}
+
 fn layout<R: Robot>(robot: &R, model: &MjModel, origin: &str) -> Result<Layout, MujocoError> {
     let bad = |msg: String| MujocoError::Mismatch { origin: origin.into(), task: robot.name().into(), msg };
+    check_options(model).map_err(bad)?;
     let f = model.ffi();
     let mut joints = Vec::new();
     let (mut nq, mut nv) = (0, 0);
@@ -196,8 +221,14 @@ impl<R: Robot> MjTask<R> {
     /// The task on a user's MJCF file (same joint names and types, one actuator per driven joint).
     pub fn from_file(robot: R, path: &Path) -> Result<Self, MujocoError> {
         let origin = path.display().to_string();
-        if !path.is_file() {
-            return Err(MujocoError::Load { origin, msg: "no such file".into() });
+        let msg = match std::fs::metadata(path) {
+            Err(_) => Some("no such file"),
+            Ok(m) if m.is_dir() => Some("is a folder, not an MJCF file"),
+            Ok(m) if !m.is_file() => Some("is not a regular file (a device or a pipe?), not an MJCF file"),
+            Ok(_) => None,
+        };
+        if let Some(msg) = msg {
+            return Err(MujocoError::Load { origin, msg: msg.into() });
         }
         Self::build(robot, origin, |p| MjModel::from_xml(p))
     }

@@ -91,6 +91,42 @@ fn bad_models_are_clear_errors() {
     let e = err_of(Ur5Reacher, "slide.xml", &slide);
     assert!(e.contains("joint `elbow_joint`") && e.contains("Hinge"), "{e}");
     assert!(matches!(MjTask::from_file(Ur5Reacher, &file("s.xml", &slide)), Err(MujocoError::Mismatch { .. })));
+    // A folder or a device where a file is expected says so (it said "no such file").
+    let dir = std::env::temp_dir();
+    let e = MjTask::from_file(ant.clone(), &dir).err().unwrap().to_string();
+    assert!(e.contains("is a folder"), "{e}");
+    let e = MjTask::from_file(ant.clone(), std::path::Path::new("/dev/null")).err().unwrap().to_string();
+    assert!(e.contains("not a regular file"), "{e}");
+}
+
+/// Simulation options every task relies on are checked on the compiled model: a NaN time step used to be
+/// accepted and stepped to NaN with a flood of MuJoCo warnings.
+#[test]
+fn models_with_unusable_simulation_options_are_refused() {
+    let ant = Ant::reacher();
+    let xml = ant.model_xml();
+    assert!(xml.contains("<option timestep=\"0.02\""), "the shipped model sets its time step");
+    for (bad, key) in [
+        ("timestep=\"nan\"", "timestep"),
+        ("timestep=\"0\"", "timestep"),
+        ("timestep=\"-0.01\"", "timestep"),
+        ("timestep=\"inf\"", "timestep"),
+        ("timestep=\"0.02\" gravity=\"0 0 nan\"", "gravity"),
+        ("timestep=\"0.02\" density=\"-1\"", "density"),
+        ("timestep=\"0.02\" iterations=\"0\"", "iterations"),
+    ] {
+        let text = xml.replacen("timestep=\"0.02\"", bad, 1);
+        match MjTask::from_file(ant.clone(), &file("options.xml", &text)) {
+            Ok(_) => panic!("{bad} was accepted"),
+            // MuJoCo's own parser may refuse some of these first; either way the model is not used.
+            Err(e) => {
+                let e = e.to_string();
+                assert!(e.contains(key) || e.contains("options.xml"), "{bad}: {e}");
+            }
+        }
+    }
+    let e = err_of(ant.clone(), "nan-step.xml", &xml.replacen("timestep=\"0.02\"", "timestep=\"nan\"", 1));
+    assert!(e.contains("timestep = NaN"), "{e}");
 }
 
 #[test]

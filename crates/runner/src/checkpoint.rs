@@ -18,12 +18,12 @@ const MAGIC: &[u8; 8] = b"HACESAK\x01";
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     /// The file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}: {}", crate::files::io_reason(err))]
     Io {
         /// The file.
         path: String,
-        /// The OS error.
-        source: std::io::Error,
+        /// The OS error (in the message, and not repeated as a source).
+        err: std::io::Error,
     },
     /// The file is not a valid checkpoint.
     #[error("{path}: corrupt checkpoint ({msg})")]
@@ -91,14 +91,22 @@ impl PendingStats {
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed and synced, then renamed.
+/// On any error the temporary file is removed, so a full disk leaves nothing behind but the previous version.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
-    let io = |source| CheckpointError::Io { path: path.display().to_string(), source };
+    let io = |err| CheckpointError::Io { path: path.display().to_string(), err };
     let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
-    let mut f = std::fs::File::create(&tmp).map_err(io)?;
-    f.write_all(bytes).map_err(io)?;
-    f.sync_all().map_err(io)?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(io)?;
+    let written = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        drop(f);
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = written {
+        // Whatever went wrong (no space, a rename refused), the temporary file is not left behind.
+        let _ = std::fs::remove_file(&tmp);
+        return Err(io(e));
+    }
     if let Some(dir) = path.parent()
         && let Ok(d) = std::fs::File::open(dir)
     {
@@ -133,16 +141,26 @@ pub fn decode(path: &Path, bytes: &[u8]) -> Result<(Header, Vec<Vec<u8>>), Check
     if crc32fast::hash(body) != u32::from_le_bytes([crc[0], crc[1], crc[2], crc[3]]) {
         return Err(bad("checksum mismatch: the file is truncated or damaged"));
     }
-    let hlen = u64::from_le_bytes(body[8..16].try_into().map_err(|_| bad("short header"))?) as usize;
-    if 16 + hlen > body.len() {
-        return Err(bad("header length beyond the end of the file"));
+    // Every length read from the file is checked against what is there before it is used: no arithmetic on
+    // it may overflow, and nothing is allocated from it.
+    let hlen = u64::from_le_bytes(body[8..16].try_into().map_err(|_| bad("short header"))?);
+    let hend = usize::try_from(hlen)
+        .ok()
+        .and_then(|h| h.checked_add(16))
+        .filter(|&e| e <= body.len())
+        .ok_or_else(|| bad("header length beyond the end of the file"))?;
+    let header: Header = serde_json::from_slice(&body[16..hend]).map_err(|e| bad(&format!("header: {e}")))?;
+    let mut pos = hend;
+    if header.sections.len() > body.len() - pos {
+        return Err(bad("more sections than bytes"));
     }
-    let header: Header = serde_json::from_slice(&body[16..16 + hlen]).map_err(|e| bad(&format!("header: {e}")))?;
-    let mut pos = 16 + hlen;
     let mut sections = Vec::with_capacity(header.sections.len());
     for &len in &header.sections {
-        let end =
-            pos.checked_add(len as usize).filter(|&e| e <= body.len()).ok_or_else(|| bad("section beyond the end"))?;
+        let end = usize::try_from(len)
+            .ok()
+            .and_then(|l| pos.checked_add(l))
+            .filter(|&e| e <= body.len())
+            .ok_or_else(|| bad("section beyond the end"))?;
         sections.push(body[pos..end].to_vec());
         pos = end;
     }
@@ -155,7 +173,7 @@ pub fn decode(path: &Path, bytes: &[u8]) -> Result<(Header, Vec<Vec<u8>>), Check
 /// Reads and verifies a checkpoint file.
 pub fn read(path: &Path) -> Result<(Header, Vec<Vec<u8>>), CheckpointError> {
     let bytes =
-        std::fs::read(path).map_err(|source| CheckpointError::Io { path: path.display().to_string(), source })?;
+        std::fs::read(path).map_err(|err| CheckpointError::Io { path: path.display().to_string(), err })?;
     decode(path, &bytes)
 }
 
@@ -206,5 +224,56 @@ mod tests {
         flipped[30] ^= 1;
         assert!(decode(p, &flipped).is_err());
         assert!(decode(p, b"garbage garbage garbage").is_err());
+    }
+
+    /// A file whose CRC is right but whose length fields are hostile.
+    fn with_crc(mut body: Vec<u8>) -> Vec<u8> {
+        let crc = crc32fast::hash(&body);
+        body.extend_from_slice(&crc.to_le_bytes());
+        body
+    }
+
+    #[test]
+    fn hostile_lengths_are_refused_without_panic_or_allocation() {
+        let p = Path::new("x.bin");
+        // A header length that overflows when added to its offset (this panicked on a slice index).
+        for hlen in [u64::MAX, u64::MAX - 8, u64::MAX - 15, 1 << 40] {
+            let mut b = MAGIC.to_vec();
+            b.extend_from_slice(&hlen.to_le_bytes());
+            b.extend_from_slice(b"{}");
+            let e = decode(p, &with_crc(b)).unwrap_err().to_string();
+            assert!(e.contains("corrupt") && e.contains("header length"), "{hlen}: {e}");
+        }
+        // Section lengths that overflow, or that claim more sections than there are bytes.
+        let good = encode(header(), &[vec![1u8, 2, 3]]);
+        let body = &good[..good.len() - 4];
+        let hlen = u64::from_le_bytes(body[8..16].try_into().unwrap()) as usize;
+        let json = std::str::from_utf8(&body[16..16 + hlen]).unwrap();
+        assert!(json.contains("\"sections\":[3]"), "{json}");
+        for sections in [format!("[{}]", u64::MAX), format!("[1,{}]", u64::MAX), format!("[{}]", vec!["0"; 100].join(","))]
+        {
+            let json = json.replace("\"sections\":[3]", &format!("\"sections\":{sections}"));
+            let mut b = MAGIC.to_vec();
+            b.extend_from_slice(&(json.len() as u64).to_le_bytes());
+            b.extend_from_slice(json.as_bytes());
+            b.extend_from_slice(&[1, 2, 3]);
+            let e = decode(p, &with_crc(b)).unwrap_err().to_string();
+            assert!(e.contains("corrupt"), "{sections}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_failed_atomic_write_leaves_no_temporary_file() {
+        let dir = std::env::temp_dir().join(format!("hacesak-atomic-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("checkpoint.bin/occupied")).unwrap();
+        // The rename onto a non-empty folder fails after the temporary file was written in full.
+        let e = write_atomic(&dir.join("checkpoint.bin"), b"data").unwrap_err().to_string();
+        assert!(e.contains("checkpoint.bin"), "{e}");
+        let left: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(left, vec![std::ffi::OsString::from("checkpoint.bin")], "the temporary file was left behind");
+        write_atomic(&dir.join("summary.json"), b"{}").unwrap();
+        assert_eq!(std::fs::read(dir.join("summary.json")).unwrap(), b"{}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -47,8 +47,38 @@ pub enum ConfigError {
     },
 }
 
-fn invalid(key: &str, msg: impl Into<String>) -> ConfigError {
+pub(crate) fn invalid(key: &str, msg: impl Into<String>) -> ConfigError {
     ConfigError::Invalid { key: key.into(), msg: msg.into() }
+}
+
+/// The most greedy episodes of one evaluation (`train.eval_episodes`, `hacesak eval --episodes`).
+pub const MAX_EVAL_EPISODES: usize = 1_000_000;
+/// The most training episodes of a run (`train.episodes`).
+pub const MAX_EPISODES: usize = 1_000_000_000;
+/// The most environments advanced together (`train.envs`, `train.eval_envs`).
+pub const MAX_ENVS: usize = 65_536;
+/// The most threads (`train.threads`).
+pub const MAX_THREADS: usize = 1_024;
+
+/// Deserializes `v` as `T`, naming the key at fault (`prefix` first) in the error. Messages that already name
+/// their key (`` `env.ring`: … ``, from [`EnvSel`]) are kept as they are.
+fn deserialize<T: serde::de::DeserializeOwned>(v: Value, prefix: &str) -> Result<T, ConfigError> {
+    serde_path_to_error::deserialize::<_, T>(v).map_err(|e| {
+        let msg = plain_types(e.inner().message());
+        if let Some(key) = msg.strip_prefix("unknown config key `").and_then(|r| r.strip_suffix('`')) {
+            return ConfigError::UnknownKey(key.to_string());
+        }
+        if let Some((key, m)) = msg.strip_prefix('`').and_then(|r| r.split_once("`: ")) {
+            return invalid(key, m);
+        }
+        let path = e.path().to_string();
+        let key = match (prefix.is_empty(), path.as_str()) {
+            (_, ".") => prefix.to_string(),
+            (true, p) => p.to_string(),
+            (false, p) => format!("{prefix}.{p}"),
+        };
+        invalid(&key, msg)
+    })
 }
 
 /// Training-loop settings.
@@ -157,21 +187,14 @@ impl<'de> Deserialize<'de> for EnvSel {
                     Some(v) => Err(D::Error::custom(format!("`env.{k}` must be a string, got {v}"))),
                 };
                 let name = text("name")?.ok_or_else(|| D::Error::custom("`env` needs a `name`"))?;
+                let named = |e: ConfigError| D::Error::custom(e.to_string().replacen("invalid value for ", "", 1));
                 let ring = match t.get("ring") {
                     None => None,
-                    Some(v) => Some(
-                        v.clone()
-                            .try_into::<RingTaskParams>()
-                            .map_err(|e| D::Error::custom(format!("`env.ring`: {}", e.message())))?,
-                    ),
+                    Some(v) => Some(deserialize_params::<RingTaskParams>(v.clone(), "env.ring").map_err(named)?),
                 };
                 let highway = match t.get("highway") {
                     None => None,
-                    Some(v) => Some(
-                        v.clone()
-                            .try_into::<HighwayTaskParams>()
-                            .map_err(|e| D::Error::custom(format!("`env.highway`: {}", e.message())))?,
-                    ),
+                    Some(v) => Some(deserialize_params::<HighwayTaskParams>(v.clone(), "env.highway").map_err(named)?),
                 };
                 Ok(Self { name, model: text("model")?.filter(|m| !m.is_empty()), ring, highway })
             }
@@ -359,6 +382,64 @@ fn insert_path(t: &mut Table, path: &[String], v: Value) {
     }
 }
 
+/// serde's type names in words (`expected u32` → `expected an integer from 0 to 4294967295`).
+fn plain_types(msg: &str) -> String {
+    let mut m = msg.to_string();
+    for (t, words) in [
+        ("u32", format!("an integer from 0 to {}", u32::MAX)),
+        ("u64", format!("an integer from 0 to {}", u64::MAX)),
+        ("usize", "a non-negative integer".to_string()),
+        ("f32", "a number".to_string()),
+        ("f64", "a number".to_string()),
+        ("a boolean", "true or false".to_string()),
+    ] {
+        m = m.replace(&format!("expected {t}"), &format!("expected {words}"));
+    }
+    m
+}
+
+/// [`deserialize`] for a traffic road's parameters, whose `#[serde(flatten)]` hides the failing key's path from
+/// serde: when the error names only the table, each value is replaced in turn by its default until the table
+/// deserializes, and that key (or that key inside a sub-table) is named.
+fn deserialize_params<T>(v: Value, prefix: &str) -> Result<T, ConfigError>
+where
+    T: serde::de::DeserializeOwned + Serialize + Default,
+{
+    let e = match deserialize::<T>(v.clone(), prefix) {
+        Ok(t) => return Ok(t),
+        Err(e) => e,
+    };
+    let ConfigError::Invalid { key, msg } = e else { return Err(e) };
+    let ok = |t: &Table| Value::Table(t.clone()).try_into::<T>().is_ok();
+    if key == prefix
+        && let (Value::Table(t), Ok(Value::Table(d))) = (&v, Value::try_from(T::default()))
+    {
+        for (k, given) in t {
+            let Some(default) = d.get(k) else { continue };
+            let mut trial = t.clone();
+            trial.insert(k.clone(), default.clone());
+            if !ok(&trial) {
+                continue;
+            }
+            if let (Value::Table(sub), Value::Table(dsub)) = (given, default) {
+                for k2 in sub.keys() {
+                    let mut inner = sub.clone();
+                    if let Some(d2) = dsub.get(k2) {
+                        inner.insert(k2.clone(), d2.clone());
+                    }
+                    let mut trial = t.clone();
+                    trial.insert(k.clone(), Value::Table(inner));
+                    if ok(&trial) {
+                        return Err(invalid(&format!("{prefix}.{k}.{k2}"), msg));
+                    }
+                }
+            }
+            return Err(invalid(&format!("{prefix}.{k}"), msg));
+        }
+    }
+    Err(invalid(&key, msg))
+}
+
 /// `env = "NAME"` in its table form, `{ name = "NAME" }` (other values are left for validation).
 fn name_to_table(env: &mut Value) {
     if let Value::String(name) = env {
@@ -440,6 +521,19 @@ impl RunConfig {
             Some(Value::Integer(l)) if (1..=4).contains(l) => *l as usize,
             Some(v) => return Err(invalid("levels", format!("{v} is not an integer in 1..=4"))),
         };
+        // `hac.levels` is in the schema (config.toml repeats it) but the count is the top-level `levels`: a
+        // different value would be silently replaced, so it is refused.
+        if let Some(v) = user.get("hac").and_then(|h| h.get("levels"))
+            && v.as_integer() != Some(levels as i64)
+        {
+            return Err(invalid(
+                "hac.levels",
+                format!(
+                    "{v} disagrees with levels = {levels}; the level count is the top-level key `levels` \
+                     (`--set levels={v}`, or `levels = {v}` at the top of a config file)"
+                ),
+            ));
+        }
         let names: Vec<_> = hacesak_envs::list().iter().map(|(n, _)| *n).collect();
         if !names.contains(&env.as_str()) {
             return Err(invalid("env", format!("unknown task `{env}`; known: {}", names.join(", "))));
@@ -465,18 +559,19 @@ impl RunConfig {
         }
         table.insert("env".into(), Value::Table(env_table));
         merge(&mut table, &user, "")?;
-        let text = toml::to_string(&table).map_err(|e| invalid("", e.to_string()))?;
-        let mut cfg: RunConfig = toml::from_str(&text).map_err(|e| {
-            // serde's message names the field; point at the section too.
-            ConfigError::Parse { origin: "value".into(), msg: e.message().to_string() }
-        })?;
-        cfg.hac.levels = cfg.levels;
+        let cfg: RunConfig = deserialize(Value::Table(table), "")?;
         cfg.validate()?;
         Ok(cfg)
     }
 
     /// Range checks of every value, naming the key.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.hac.levels != self.levels {
+            return Err(invalid(
+                "hac.levels",
+                format!("{} disagrees with levels = {}; the level count is the top-level key `levels`", self.hac.levels, self.levels),
+            ));
+        }
         let t = &self.train;
         for (k, v) in [
             ("train.episodes", t.episodes),
@@ -490,8 +585,16 @@ impl RunConfig {
                 return Err(invalid(k, "must be at least 1"));
             }
         }
-        if t.envs > 65_536 {
-            return Err(invalid("train.envs", format!("{} is more than 65536", t.envs)));
+        for (k, v, max) in [
+            ("train.episodes", t.episodes, MAX_EPISODES),
+            ("train.envs", t.envs, MAX_ENVS),
+            ("train.eval_envs", t.eval_envs, MAX_ENVS),
+            ("train.threads", t.threads, MAX_THREADS),
+            ("train.eval_episodes", t.eval_episodes, MAX_EVAL_EPISODES),
+        ] {
+            if v > max {
+                return Err(invalid(k, format!("{v} is more than the limit {max}")));
+            }
         }
         self.hac.validate("hac").map_err(|e| invalid(&e.key, e.msg))?;
         let traffic = [hacesak_traffic::task::NAME, hacesak_traffic::highway_task::NAME];
@@ -527,9 +630,12 @@ impl RunConfig {
 
     /// Reads a resolved configuration written by [`RunConfig::to_toml`].
     pub fn from_toml(origin: &str, text: &str) -> Result<Self, ConfigError> {
-        let mut cfg: RunConfig = toml::from_str(text)
-            .map_err(|e| ConfigError::Parse { origin: origin.into(), msg: e.message().to_string() })?;
-        cfg.hac.levels = cfg.levels;
+        let table =
+            text.parse::<Table>().map_err(|e| ConfigError::Parse { origin: origin.into(), msg: e.message().to_string() })?;
+        let cfg: RunConfig = deserialize(Value::Table(table), "").map_err(|e| match e {
+            ConfigError::Invalid { key, msg } => ConfigError::Parse { origin: origin.into(), msg: format!("`{key}`: {msg}") },
+            e => e,
+        })?;
         cfg.validate()?;
         Ok(cfg)
     }

@@ -40,7 +40,7 @@ pub struct EpisodeTrace {
 
 /// Runs one greedy episode of the trained agent in `dir` and records it.
 pub fn record(dir: &Path, seed: Option<u64>) -> Result<EpisodeTrace, RunError> {
-    let mut t = Trainer::resume(dir.to_path_buf(), None)?;
+    let mut t = Trainer::open(dir)?;
     let cfg = t.config().clone();
     let task = t.task().clone();
     let spec = task.spec().clone();

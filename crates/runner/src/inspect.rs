@@ -149,7 +149,7 @@ pub fn level_health(index: usize, level: &Level, horizon: usize, seed: u64) -> L
 
 /// The run's training episodes at its last checkpoint, and the health of each of its levels, bottom first.
 pub fn inspect(dir: &Path) -> Result<(usize, Vec<LevelHealth>), RunError> {
-    let mut t = Trainer::resume(dir.to_path_buf(), None)?;
+    let mut t = Trainer::open(dir)?;
     let seed = t.config().seed;
     let episodes = t.train_episodes();
     let agent = t.agent_mut();

@@ -6,6 +6,7 @@ pub mod checkpoint;
 pub mod config;
 pub mod episode_plot;
 pub mod explore_map;
+pub mod files;
 pub mod inspect;
 pub mod plot;
 pub mod report;

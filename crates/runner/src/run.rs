@@ -20,7 +20,8 @@ use hacesak_hac::nets::{NetError, Restored};
 use hacesak_hac::{Agent, EpisodeResult, IterHac, coord_spec};
 
 use crate::checkpoint::{self, CheckpointError, Header, write_atomic};
-use crate::config::{ConfigError, RunConfig};
+use crate::config::{ConfigError, RunConfig, invalid};
+use crate::files::{FileError, FolderLock, MAX_TEXT_BYTES, io_reason, is_empty_dir, read_text};
 
 /// Random stream of training environments.
 pub const STREAM_ENV_TRAIN: u64 = 1;
@@ -53,6 +54,9 @@ pub enum RunError {
     /// A run folder problem.
     #[error("{0}")]
     Folder(String),
+    /// A file that could not be read, or a folder another process writes to.
+    #[error(transparent)]
+    File(#[from] FileError),
 }
 
 /// Results of one greedy evaluation.
@@ -221,11 +225,18 @@ pub fn evaluate(
     cfg: &RunConfig,
     episodes: usize,
 ) -> Result<EvalResult, RunError> {
+    if episodes > crate::config::MAX_EVAL_EPISODES {
+        return Err(invalid(
+            "train.eval_episodes",
+            format!("{episodes} evaluation episodes is more than the limit {}", crate::config::MAX_EVAL_EPISODES),
+        )
+        .into());
+    }
     let m = cfg.train.eval_envs.min(episodes).max(1);
     let mut batch = BatchEnv::new(task.clone(), m, cfg.seed, STREAM_ENV_EVAL, cfg.train.threads)?;
     let spec = coord_spec(&cfg.hac, task.spec(), false);
     let mut coord = IterHac::new(spec, &batch, cfg.seed, STREAM_AGENT_EVAL);
-    let (mut started, mut results) = (0usize, Vec::with_capacity(episodes));
+    let (mut started, mut results) = (0usize, Vec::new());
     let mut done = Vec::new();
     while results.len() < episodes {
         for e in 0..m {
@@ -308,19 +319,71 @@ pub struct Trainer {
     pending_updates: usize,
     /// The checkpoint held an older build's networks: weights restored, optimiser states not.
     weights_only: bool,
+    /// The run folder's lock, held by a trainer that writes to it (none for [`Trainer::open`] and
+    /// [`Trainer::detached`]).
+    lock: Option<FolderLock>,
 }
 
 /// Called after every training step with the state of each active environment.
 pub type StateObserver = Box<dyn FnMut(&[f32])>;
 
-fn folder_err(dir: &Path, what: &str, e: impl std::fmt::Display) -> RunError {
-    RunError::Folder(format!("{}: {what}: {e}", dir.display()))
+fn folder_err(dir: &Path, what: &str, e: &std::io::Error) -> RunError {
+    RunError::Folder(format!("{}: {what}: {}", dir.display(), io_reason(e)))
+}
+
+/// The machine's physical memory in bytes, if it can be read.
+fn physical_memory() -> Option<u64> {
+    // SAFETY: sysconf only reads system constants.
+    let (pages, size) = unsafe { (libc::sysconf(libc::_SC_PHYS_PAGES), libc::sysconf(libc::_SC_PAGESIZE)) };
+    (pages > 0 && size > 0).then(|| (pages as u64).saturating_mul(size as u64))
+}
+
+/// Refuses a configuration whose buffers and networks ([`hacesak_hac::agent::memory_bytes`]) would need more
+/// than `limit` bytes, naming the keys that size them; nothing has been allocated yet.
+pub fn check_memory(cfg: &RunConfig, task: &dyn Task, limit: u64) -> Result<(), ConfigError> {
+    let need = hacesak_hac::agent::memory_bytes(&cfg.hac, task.spec());
+    if need.total() <= limit {
+        return Ok(());
+    }
+    let gib = |b: u64| b as f64 / f64::from(1u32 << 30);
+    let h = &cfg.hac;
+    let (key, what) = if need.replay >= need.networks {
+        (
+            "hac.episodes_to_store",
+            format!(
+                "the replay buffers would need {:.1} GiB (they grow with hac.episodes_to_store = {}, hac.horizon = {}, \
+                 hac.her_goals = {} and levels = {})",
+                gib(need.replay),
+                h.episodes_to_store,
+                h.horizon,
+                h.her_goals,
+                cfg.levels
+            ),
+        )
+    } else {
+        (
+            "hac.hidden",
+            format!(
+                "the networks would need {:.1} GiB (they grow with hac.hidden = {:?}, hac.batch_size = {}, \
+                 hac.surprise.hidden = {:?} and hac.surprise.batch_size = {})",
+                gib(need.networks),
+                h.hidden,
+                h.batch_size,
+                h.surprise.hidden,
+                h.surprise.batch_size
+            ),
+        )
+    };
+    Err(invalid(key, format!("{what}; with everything else {:.1} GiB, more than this machine's {:.1} GiB of memory", gib(need.total()), gib(limit))))
 }
 
 impl Trainer {
     fn build(cfg: RunConfig, dir: PathBuf) -> Result<Self, RunError> {
         cfg.validate()?;
         let task = cfg.env.make()?;
+        if let Some(limit) = physical_memory() {
+            check_memory(&cfg, task.as_ref(), limit)?;
+        }
         let agent = Agent::new(&cfg.hac, task.spec(), cfg.seed);
         let batch = BatchEnv::new(task.clone(), cfg.train.envs, cfg.seed, STREAM_ENV_TRAIN, cfg.train.threads)?;
         let coord = IterHac::new(coord_spec(&cfg.hac, task.spec(), true), &batch, cfg.seed, 0);
@@ -344,20 +407,29 @@ impl Trainer {
             job: None,
             pending_updates: 0,
             weights_only: false,
+            lock: None,
         })
     }
 
     /// Creates a new run folder (it must not exist or be empty) and writes `config.toml`. Everything that can
     /// be checked is checked before the folder is made, so bad input leaves nothing behind.
     pub fn create(cfg: RunConfig, dir: PathBuf) -> Result<Self, RunError> {
-        let t = Self::build(cfg, dir)?;
-        if t.dir.exists() && std::fs::read_dir(&t.dir).map(|mut d| d.next().is_some()).unwrap_or(true) {
-            return Err(RunError::Folder(format!(
+        let mut t = Self::build(cfg, dir)?;
+        let not_empty = |dir: &Path| {
+            RunError::Folder(format!(
                 "{} already exists and is not empty (use --resume to continue a run)",
-                t.dir.display()
-            )));
+                dir.display()
+            ))
+        };
+        if t.dir.exists() && !is_empty_dir(&t.dir) {
+            return Err(not_empty(&t.dir));
         }
-        std::fs::create_dir_all(&t.dir).map_err(|e| folder_err(&t.dir, "cannot create", e))?;
+        std::fs::create_dir_all(&t.dir).map_err(|e| folder_err(&t.dir, "cannot create", &e))?;
+        t.lock = Some(FolderLock::acquire(&t.dir)?);
+        // Checked again under the lock: another writer may have come between the first check and the lock.
+        if !is_empty_dir(&t.dir) {
+            return Err(not_empty(&t.dir));
+        }
         write_atomic(&t.dir.join("config.toml"), t.cfg.to_toml().as_bytes())?;
         Ok(t)
     }
@@ -367,27 +439,78 @@ impl Trainer {
         Self::build(cfg, PathBuf::new())
     }
 
-    /// Opens a run folder and restores its last checkpoint; `episodes` raises the budget if given.
-    pub fn resume(dir: PathBuf, episodes: Option<usize>) -> Result<Self, RunError> {
+    /// Reads a run folder's `config.toml`.
+    fn read_config(dir: &Path) -> Result<RunConfig, RunError> {
+        if !dir.is_dir() {
+            return Err(RunError::Folder(format!("{}: no such run folder", dir.display())));
+        }
         let cfg_path = dir.join("config.toml");
-        let text = std::fs::read_to_string(&cfg_path).map_err(|e| folder_err(&cfg_path, "cannot read", e))?;
-        let mut cfg = RunConfig::from_toml(&cfg_path.display().to_string(), &text)?;
+        if !cfg_path.exists() {
+            return Err(RunError::Folder(format!("{}: not a run folder (it has no config.toml)", dir.display())));
+        }
+        let text = read_text(&cfg_path, MAX_TEXT_BYTES)?;
+        Ok(RunConfig::from_toml(&cfg_path.display().to_string(), &text)?)
+    }
+
+    /// Continues the run in `dir` (taking its lock: one writer per run folder) from its last checkpoint, or,
+    /// when it was interrupted before its first checkpoint, starts it again from its `config.toml`. `episodes`
+    /// raises the budget if given; a budget below the episodes already trained is refused, as is one for a
+    /// checkpoint of an older build.
+    pub fn resume(dir: PathBuf, episodes: Option<usize>) -> Result<Self, RunError> {
+        Self::read_config(&dir)?;
+        let lock = FolderLock::acquire(&dir)?;
+        // Read again under the lock: what a writer that just finished left is what counts.
+        let mut cfg = Self::read_config(&dir)?;
         if let Some(n) = episodes {
             cfg.train.episodes = n;
+            cfg.validate()?;
         }
         let mut t = Self::build(cfg, dir)?;
+        t.lock = Some(lock);
         let ckpt = t.dir.join("checkpoint.bin");
-        if !ckpt.exists() {
-            return Err(RunError::Folder(format!("{}: no checkpoint to resume from", ckpt.display())));
+        if ckpt.exists() {
+            let (h, sections) = checkpoint::read(&ckpt)?;
+            if let Some(n) = episodes
+                && n < h.train_episodes
+            {
+                return Err(invalid(
+                    "train.episodes",
+                    format!(
+                        "--episodes {n} is below the {} episodes this run has already trained (give at least {})",
+                        h.train_episodes, h.train_episodes
+                    ),
+                )
+                .into());
+            }
+            t.restore(&ckpt, h, sections)?;
+        } else {
+            // Killed before its first checkpoint: nothing learned is lost by starting again; the metrics of the
+            // interrupted start, if any, are replaced at the first evaluation.
+            t.rows.clear();
         }
-        let (h, sections) = checkpoint::read(&ckpt)?;
-        t.restore(&ckpt, h, sections)?;
         if t.weights_only && episodes.is_some() {
             return Err(t.weights_only_error());
         }
         if episodes.is_some() {
             write_atomic(&t.dir.join("config.toml"), t.cfg.to_toml().as_bytes())?;
         }
+        Ok(t)
+    }
+
+    /// Opens a run folder read-only and restores its last checkpoint (evaluation, inspection, pictures): no
+    /// lock is taken, so a run being trained can be looked at, and nothing is written.
+    pub fn open(dir: &Path) -> Result<Self, RunError> {
+        let cfg = Self::read_config(dir)?;
+        let mut t = Self::build(cfg, dir.to_path_buf())?;
+        let ckpt = t.dir.join("checkpoint.bin");
+        if !ckpt.exists() {
+            return Err(RunError::Folder(format!(
+                "{}: no checkpoint yet (the run has not reached its first checkpoint)",
+                dir.display()
+            )));
+        }
+        let (h, sections) = checkpoint::read(&ckpt)?;
+        t.restore(&ckpt, h, sections)?;
         Ok(t)
     }
 
@@ -490,6 +613,11 @@ impl Trainer {
     }
 
     /// The agent.
+    pub fn agent(&self) -> &Agent {
+        &self.agent
+    }
+
+    /// The agent, to act with.
     pub fn agent_mut(&mut self) -> &mut Agent {
         &mut self.agent
     }
@@ -497,6 +625,16 @@ impl Trainer {
     /// The training coordinator (timings).
     pub fn coordinator(&self) -> &IterHac {
         &self.coord
+    }
+
+    /// The training environments.
+    pub fn batch(&self) -> &BatchEnv {
+        &self.batch
+    }
+
+    /// Training episodes at which the next checkpoint is due.
+    pub fn next_checkpoint(&self) -> usize {
+        self.next_ckpt
     }
 
     /// Primitive steps taken in training.
@@ -584,7 +722,7 @@ impl Trainer {
         let mut sections = Vec::new();
         let rows = |b: &hacesak_hac::replay::ReplayBuffer| -> Result<Vec<u8>, RunError> {
             let mut v = Vec::with_capacity(b.len() * b.bytes_per_transition());
-            b.write_to(&mut v).map_err(|e| folder_err(&self.dir, "replay", e))?;
+            b.write_to(&mut v).map_err(|e| folder_err(&self.dir, "replay", &e))?;
             Ok(v)
         };
         for l in &self.agent.levels {
@@ -631,6 +769,12 @@ impl Trainer {
     pub fn run(&mut self, evals: bool, on_event: &mut dyn FnMut(Event<'_>)) -> Result<Summary, RunError> {
         if self.weights_only {
             return Err(self.weights_only_error());
+        }
+        if evals && !self.dir.as_os_str().is_empty() && self.lock.is_none() {
+            return Err(RunError::Folder(format!(
+                "{}: opened read-only; use Trainer::resume to train it",
+                self.dir.display()
+            )));
         }
         let total = self.cfg.train.episodes;
         let n = self.coord.len();
@@ -853,7 +997,13 @@ pub fn parse_metrics(text: &str, k: usize) -> Vec<MetricsRow> {
 
 /// Evaluates a saved run from its checkpoint: `episodes` greedy episodes.
 pub fn eval_run(dir: &Path, episodes: usize) -> Result<(RunConfig, EvalResult), RunError> {
-    let mut t = Trainer::resume(dir.to_path_buf(), None)?;
+    if episodes > crate::config::MAX_EVAL_EPISODES {
+        return Err(RunError::Folder(format!(
+            "--episodes {episodes} is more than the limit {}",
+            crate::config::MAX_EVAL_EPISODES
+        )));
+    }
+    let mut t = Trainer::open(dir)?;
     let cfg = t.cfg.clone();
     let task = t.task.clone();
     let r = evaluate(&mut t.agent, &task, &cfg, episodes.max(1))?;

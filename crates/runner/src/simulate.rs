@@ -206,7 +206,7 @@ fn highway_with_controller(
 }
 
 fn with_policy(dir: &Path, seed: u64, steps: usize, rec: &mut Recorder) -> Result<Outcome, RunError> {
-    let mut t = Trainer::resume(dir.to_path_buf(), None)?;
+    let mut t = Trainer::open(dir)?;
     let cfg = t.config().clone();
     let name = cfg.env.name.as_str();
     if name != hacesak_traffic::task::NAME && name != hacesak_traffic::highway_task::NAME {
@@ -247,7 +247,12 @@ pub enum Road {
     Highway(HighwayTaskParams),
 }
 
-/// Runs one episode and writes `trajectory.csv`, `time-space.png` and `summary.json` into `out`.
+/// The files [`simulate`] writes into its folder.
+pub const FILES: [&str; 3] = ["trajectory.csv", "time-space.png", "summary.json"];
+
+/// Runs one episode and writes `trajectory.csv`, `time-space.png` and `summary.json` into `out`, which must be
+/// new, empty, or a folder `simulate` wrote before (nothing else is overwritten). `steps` beyond the road's
+/// horizon are refused.
 pub fn simulate(
     driver: &Driver,
     road: &Road,
@@ -261,16 +266,32 @@ pub fn simulate(
             Road::Highway(p) => p.highway.horizon,
         },
         Driver::Policy(dir) => {
-            let text = std::fs::read_to_string(dir.join("config.toml"))
-                .map_err(|e| RunError::Folder(format!("{}: cannot read config.toml: {e}", dir.display())))?;
-            let cfg = crate::config::RunConfig::from_toml(&dir.display().to_string(), &text)?;
+            let path = dir.join("config.toml");
+            let text = crate::files::read_text(&path, crate::files::MAX_TEXT_BYTES)?;
+            let cfg = crate::config::RunConfig::from_toml(&path.display().to_string(), &text)?;
             match cfg.env.name.as_str() {
                 hacesak_traffic::highway_task::NAME => cfg.env.highway.unwrap_or_default().highway.horizon,
                 _ => cfg.env.ring.unwrap_or_default().ring.horizon,
             }
         }
     };
-    let steps = steps.unwrap_or(horizon).min(horizon).max(1);
+    let key = match road {
+        Road::Ring(_) => "env.ring.horizon",
+        Road::Highway(_) => "env.highway.horizon",
+    };
+    let steps = match steps {
+        None => horizon,
+        Some(0) => return Err(crate::config::invalid("--steps", "must be at least 1").into()),
+        Some(s) if s > horizon => {
+            return Err(RunError::Folder(format!(
+                "--steps {s} is more than the episode's horizon of {horizon} steps (an episode ends there; a \
+                 longer road episode is `--set {key}={s}`{})",
+                if matches!(driver, Driver::Policy(_)) { ", for a policy: its run's setting" } else { "" }
+            )));
+        }
+        Some(s) => s,
+    };
+    crate::files::claim_output_dir(out, &FILES)?;
     let mut rec = Recorder::new();
     let (label, o) = match (driver, road) {
         (Driver::Controller(c), Road::Ring(p)) => {
@@ -300,7 +321,6 @@ pub fn simulate(
         task_return,
         collision,
     };
-    std::fs::create_dir_all(out).map_err(|e| RunError::Folder(format!("{}: cannot create: {e}", out.display())))?;
     let w =
         |name: &str, bytes: &[u8]| write_atomic(&out.join(name), bytes).map_err(|e: CheckpointError| RunError::from(e));
     w("trajectory.csv", rec.rows.as_bytes())?;

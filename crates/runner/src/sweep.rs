@@ -22,9 +22,11 @@
 //! --episodes N --threads 1 --set …` would (one thread per run unless a `set` says otherwise; the child's
 //! library threads are limited to one too). Every run's configuration is resolved and checked before anything
 //! starts. Running the same command again skips finished runs, resumes interrupted ones from their last
-//! checkpoint (`hacesak train --resume`), starts a run afresh when it was interrupted before its first
-//! checkpoint, and refuses a run folder whose `config.toml` differs from the experiment's (so a changed
-//! experiment never mixes with old results). Children die with the sweep (`PR_SET_PDEATHSIG`), and every file
+//! checkpoint (`hacesak train --resume`, which starts a run again from its `config.toml` when it was
+//! interrupted before its first checkpoint), and refuses a run folder whose `config.toml` differs from the
+//! experiment's (so a changed experiment never mixes with old results). Nothing in a folder is ever cleared:
+//! files a user put beside a run stay. One sweep writes to a folder at a time, and one process to a run folder
+//! (`crate::files::FolderLock`). Children die with the sweep (`PR_SET_PDEATHSIG`), and every file
 //! a run writes is written atomically, so a SIGKILL of the sweep at any moment loses at most one checkpoint
 //! interval of each running run. Each child's output goes to `OUT/logs/ENV__VARIANT__SEED.log`.
 
@@ -41,6 +43,9 @@ use crate::config::{ConfigError, Overrides, RunConfig};
 /// The environment variable that makes `hacesak train` print `@episodes N` lines for a sweep's progress bar.
 pub const PROGRESS_ENV: &str = "HACESAK_SWEEP_PROGRESS";
 
+/// The most seeds an experiment may give (`seeds = N`); the grid is expanded in memory before anything runs.
+pub const MAX_SEEDS: usize = 10_000;
+
 /// What can go wrong with a sweep.
 #[derive(Debug, thiserror::Error)]
 pub enum SweepError {
@@ -53,12 +58,12 @@ pub enum SweepError {
         msg: String,
     },
     /// One run's configuration.
-    #[error("run {run}: {source}")]
+    #[error("run {run}: {err}")]
     Config {
         /// `ENV__VARIANT__SEED`.
         run: String,
-        /// The configuration error.
-        source: ConfigError,
+        /// The configuration error (in the message, and not repeated as a source).
+        err: ConfigError,
     },
     /// A run folder that belongs to another configuration.
     #[error(
@@ -151,9 +156,9 @@ impl Experiment {
     /// Reads an experiment file and resolves every run's configuration (nothing is written). `out` replaces
     /// the default folder `runs/NAME`.
     pub fn load(path: &Path, out: Option<&Path>) -> Result<Self, SweepError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SweepError::Experiment {
-            path: path.display().to_string(),
-            msg: format!("cannot read: {e}"),
+        let text = crate::files::read_text(path, crate::files::MAX_TEXT_BYTES).map_err(|e| match e {
+            crate::files::FileError::Read { path, msg } => SweepError::Experiment { path, msg },
+            e => SweepError::Io(e.to_string()),
         })?;
         Self::parse(&path.display().to_string(), &text, out)
     }
@@ -166,6 +171,9 @@ impl Experiment {
             return Err(bad(format!("`name` must be a plain folder name, got {:?}", f.name)));
         }
         let seeds: Vec<u64> = match f.seeds {
+            Seeds::Count(n) if n > MAX_SEEDS as u64 => {
+                return Err(bad(format!("`seeds = {n}` is more than the limit of {MAX_SEEDS} seeds")));
+            }
             Seeds::Count(n) => (0..n).collect(),
             Seeds::List(v) => v,
         };
@@ -217,7 +225,7 @@ impl Experiment {
                         ("train.threads".into(), toml::Value::Integer(1)),
                     ];
                     let cfg = RunConfig::resolve(&Overrides { file: None, flags, sets })
-                        .map_err(|source| SweepError::Config { run: name.clone(), source })?;
+                        .map_err(|err| SweepError::Config { run: name.clone(), err })?;
                     let dir = out.join(&name);
                     args.push("--out".into());
                     args.push(dir.display().to_string());
@@ -264,9 +272,11 @@ impl Experiment {
 /// Where a run stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RunState {
-    /// Not started, or interrupted before its first checkpoint (its folder is cleared before it starts).
+    /// Not started: no folder yet, or an empty one.
     Fresh,
-    /// Interrupted after a checkpoint: it resumes from there.
+    /// Started and not finished: it resumes from its last checkpoint, or starts again from its `config.toml`
+    /// when it was interrupted before its first checkpoint (`hacesak train --resume` does both; nothing in the
+    /// folder is cleared).
     Resumable,
     /// Done.
     Finished,
@@ -276,9 +286,8 @@ pub enum RunState {
 pub fn state(run: &PlannedRun) -> Result<RunState, SweepError> {
     let cfg_path = run.dir.join("config.toml");
     let Ok(text) = std::fs::read_to_string(&cfg_path) else {
-        // Nothing of ours there; a folder with other contents is never cleared.
-        let empty = std::fs::read_dir(&run.dir).map_or(true, |mut d| d.next().is_none());
-        if !empty {
+        // Nothing of ours there; a folder with other contents is never touched.
+        if !crate::files::is_empty_dir(&run.dir) {
             return Err(SweepError::Conflict {
                 dir: run.dir.display().to_string(),
                 what: "it is not a run folder (no config.toml) and is not empty".into(),
@@ -302,13 +311,7 @@ pub fn state(run: &PlannedRun) -> Result<RunState, SweepError> {
         .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
         .and_then(|v| v.get("finished").and_then(serde_json::Value::as_bool))
         .unwrap_or(false);
-    if finished {
-        Ok(RunState::Finished)
-    } else if run.dir.join("checkpoint.bin").exists() {
-        Ok(RunState::Resumable)
-    } else {
-        Ok(RunState::Fresh)
-    }
+    Ok(if finished { RunState::Finished } else { RunState::Resumable })
 }
 
 /// What the sweep reports while it runs.
@@ -401,6 +404,8 @@ pub fn run(
     let states = exp.runs.iter().map(state).collect::<Result<Vec<_>, _>>()?;
     let logs = exp.out_dir().join("logs");
     std::fs::create_dir_all(&logs).map_err(|e| SweepError::Io(format!("{}: cannot create: {e}", logs.display())))?;
+    // One sweep per folder; each run's own process takes its run folder's lock.
+    let _lock = crate::files::FolderLock::acquire(&exp.out_dir()).map_err(|e| SweepError::Io(e.to_string()))?;
     let mut queue: Vec<usize> = (0..exp.runs.len()).filter(|&i| states[i] != RunState::Finished).collect();
     queue.reverse();
     let skipped = exp.runs.len() - queue.len();
@@ -419,11 +424,6 @@ pub fn run(
         {
             let r = &exp.runs[i];
             let resume = states[i] == RunState::Resumable;
-            if !resume && r.dir.exists() {
-                // Interrupted before its first checkpoint: nothing to keep.
-                std::fs::remove_dir_all(&r.dir)
-                    .map_err(|e| SweepError::Io(format!("{}: cannot clear: {e}", r.dir.display())))?;
-            }
             let log = logs.join(format!("{}.log", r.name));
             let mut child = spawn(exe, r, resume, &log)?;
             let stdout = child.stdout.take().ok_or_else(|| SweepError::Io("no stdout from a run".into()))?;
@@ -596,7 +596,7 @@ set = ["train.eval_every=3"]
         assert_eq!(state(r).unwrap(), RunState::Fresh);
         std::fs::create_dir_all(&r.dir).unwrap();
         std::fs::write(r.dir.join("config.toml"), r.cfg.to_toml()).unwrap();
-        assert_eq!(state(r).unwrap(), RunState::Fresh, "no checkpoint yet");
+        assert_eq!(state(r).unwrap(), RunState::Resumable, "no checkpoint yet: it starts again from config.toml");
         std::fs::write(r.dir.join("checkpoint.bin"), b"x").unwrap();
         assert_eq!(state(r).unwrap(), RunState::Resumable);
         std::fs::write(r.dir.join("summary.json"), br#"{"finished": true}"#).unwrap();

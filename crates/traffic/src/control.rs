@@ -36,7 +36,11 @@ impl Controller {
             "hold" => Some(Self::Hold),
             "follower-stopper" => Some(Self::FollowerStopper(None)),
             _ => {
-                s.strip_prefix("follower-stopper=").and_then(|u| u.parse().ok()).map(|u| Self::FollowerStopper(Some(u)))
+                // A desired speed must be a finite, non-negative number of m/s.
+                s.strip_prefix("follower-stopper=")
+                    .and_then(|u| u.parse::<f64>().ok())
+                    .filter(|u| u.is_finite() && *u >= 0.0)
+                    .map(|u| Self::FollowerStopper(Some(u)))
             }
         }
     }
@@ -101,5 +105,9 @@ mod tests {
         assert_eq!(Controller::parse("human"), Some(Controller::Human));
         assert_eq!(Controller::parse("follower-stopper=4.5"), Some(Controller::FollowerStopper(Some(4.5))));
         assert_eq!(Controller::parse("nope"), None);
+        for bad in ["nan", "NaN", "-1", "inf", "-inf", "1e999", ""] {
+            assert_eq!(Controller::parse(&format!("follower-stopper={bad}")), None, "{bad}");
+        }
+        assert_eq!(Controller::parse("follower-stopper=0"), Some(Controller::FollowerStopper(Some(0.0))));
     }
 }

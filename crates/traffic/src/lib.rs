@@ -18,6 +18,13 @@ pub mod idm;
 pub mod ring;
 pub mod task;
 
+/// The most steps of a horizon, a warm-up or a frame spacing (a thousand times the tasks' 1 000).
+pub const MAX_STEPS: usize = 1_000_000;
+/// The most stacked observation frames.
+pub const MAX_FRAMES: usize = 1_000;
+/// The most vehicles on a ring (the report's has 22).
+pub const MAX_RING_VEHICLES: usize = 10_000;
+
 /// A parameter outside its range.
 #[derive(Debug, thiserror::Error)]
 #[error("invalid traffic parameter `{key}`: {msg}")]

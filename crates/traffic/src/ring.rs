@@ -189,8 +189,24 @@ impl RingParams {
         if !(self.command_gain.is_finite() && self.command_gain > 0.0 && self.command_gain <= 1.0) {
             return Err(bad("ring.command_gain", format!("{} must be in (0, 1]", self.command_gain)));
         }
-        if self.horizon == 0 || self.frames == 0 || self.frame_every == 0 {
-            return Err(bad("ring.horizon", "horizon, frames and frame_every must be at least 1"));
+        for (k, v, max) in [
+            ("horizon", self.horizon, crate::MAX_STEPS),
+            ("warmup", self.warmup, crate::MAX_STEPS),
+            ("frames", self.frames, crate::MAX_FRAMES),
+            ("frame_every", self.frame_every, crate::MAX_STEPS),
+        ] {
+            if v == 0 && k != "warmup" {
+                return Err(bad(&format!("ring.{k}"), "must be at least 1"));
+            }
+            if v > max {
+                return Err(bad(&format!("ring.{k}"), format!("{v} is more than the limit {max}")));
+            }
+        }
+        if self.vehicles > crate::MAX_RING_VEHICLES {
+            return Err(bad(
+                "ring.vehicles",
+                format!("{} is more than the limit {}", self.vehicles, crate::MAX_RING_VEHICLES),
+            ));
         }
         self.idm.validate("ring.idm")
     }

@@ -151,6 +151,11 @@ impl RingEnv {
         }
     }
 
+    /// The task's parameters this environment runs with.
+    pub fn params(&self) -> &RingTaskParams {
+        &self.p
+    }
+
     /// The simulated ring.
     pub fn rings(&self) -> &Rings {
         &self.rings
