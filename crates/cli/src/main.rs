@@ -57,7 +57,8 @@ enum Cmd {
         /// Run folder (default: runs/{env}__{variant}__{seed}__{time}).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// Continue the run in this folder from its last checkpoint.
+        /// Continue the run in this folder from its last checkpoint (a run killed before its first checkpoint
+        /// starts again from its config.toml). One process writes to a run folder at a time.
         #[arg(long, conflicts_with_all = ["env", "variant", "seed", "envs", "threads", "config", "sets", "out"])]
         resume: Option<PathBuf>,
     },
@@ -268,6 +269,9 @@ fn train(c: ConfigArgs, out: Option<PathBuf>, resume: Option<PathBuf>) -> Result
         }
     };
     let cfg = t.config().clone();
+    if t.restarted() {
+        eprintln!("{}: no checkpoint yet; starting the run again from its config.toml", t.dir().display());
+    }
     eprintln!(
         "training {} / {} / seed {} : {} levels, H = {}, {} episodes, {} envs -> {}",
         cfg.env,
@@ -331,7 +335,7 @@ fn sweep_cmd(
     let states = exp.runs.iter().map(state).collect::<Result<Vec<_>, _>>()?;
     let count = |s: RunState| states.iter().filter(|x| **x == s).count();
     println!(
-        "sweep {}: {} runs in {} ({} finished, {} to resume, {} to start), {jobs} at once{}",
+        "sweep {}: {} runs in {} ({} finished, {} to resume or restart, {} to start), {jobs} at once{}",
         exp.name,
         exp.runs.len(),
         exp.out_dir().display(),
@@ -677,6 +681,15 @@ fn run() -> Result<()> {
             if let Some(p) = policy {
                 runs.push((Driver::Policy(p), out.clone()));
             } else if controller == "all" {
+                let horizon = match &road {
+                    Road::Ring(p) => p.ring.horizon,
+                    Road::Highway(p) => p.highway.horizon,
+                };
+                if let Some(s) = steps.filter(|&s| s > horizon) {
+                    bail!(
+                        "--steps {s} is more than the episode's horizon of {horizon} steps (`--set env.{env}.horizon={s}`)"
+                    );
+                }
                 hacesak_runner::files::claim_output_dir(&out, &["human", "hold", "follower-stopper"])?;
                 for c in ["human", "hold", "follower-stopper"] {
                     let d = hacesak_traffic::control::Controller::parse(c).expect("a known controller");

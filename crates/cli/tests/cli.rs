@@ -175,6 +175,7 @@ fn missing_or_corrupt_checkpoints_are_clear_errors() {
     let o = bin().arg("inspect").arg(&dir).output().unwrap();
     assert_clean_error(&o, "corrupt checkpoint");
     std::fs::remove_file(&ckpt).unwrap();
+    // A finished run without its checkpoint is not started again (that would replace its results).
     let o = bin().arg("train").arg("--resume").arg(&dir).output().unwrap();
     assert_clean_error(&o, "no checkpoint");
     // Nothing was lost: the results of the run are still there.
@@ -313,13 +314,13 @@ fn sigkill_loses_at_most_one_checkpoint_interval() {
     assert_eq!(s["finished"], false);
     let o = bin().arg("eval").arg(&dir).args(["--episodes", "5"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = bin().arg("train").arg("--resume").arg(&dir).args(["--episodes", "20"]).output().unwrap();
+    // The summary is written with every checkpoint, so it counts at least the checkpoint's episodes.
+    let budget = s["train_episodes"].as_u64().unwrap() + 6;
+    let o = bin().arg("train").arg("--resume").arg(&dir).args(["--episodes", &budget.to_string()]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    if s["train_episodes"].as_u64().unwrap() < 20 {
-        panic!("resumed run did not reach the budget: {s}");
-    }
+    assert!(s["train_episodes"] == budget && s["finished"] == true, "resumed run did not reach {budget}: {s}");
 }
 
 #[test]

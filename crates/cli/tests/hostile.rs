@@ -96,16 +96,17 @@ fn an_endless_config_file_is_cut_off_and_a_pipe_still_works() {
     refused(&run(&["train", "--config", "/no/such.toml", "--out", o]), &["/no/such.toml", "no such file"]);
     // A pipe (`--config <(...)` in a shell).
     let mut child = bin()
-        .args(["train", "--config", "/dev/stdin", "--set", "train.episodes=0", "--out", o])
+        .args(["train", "--config", "/dev/stdin", "--out", o])
         .stdin(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
     use std::io::Write;
-    child.stdin.take().unwrap().write_all(b"[hac]\nhorizon = 7\n").unwrap();
+    child.stdin.take().unwrap().write_all(b"[hac]\nhorizon = 7\n[train]\neval_every = 0\n").unwrap();
     let r = child.wait_with_output().unwrap();
-    // The file was read (its settings merged) and only the deliberate bad episode count is refused.
-    refused(&r, &["train.episodes"]);
+    // The piped file was read: its deliberately bad value is what is refused.
+    refused(&r, &["train.eval_every"]);
+    assert!(!out.exists());
 }
 
 #[test]
@@ -173,8 +174,11 @@ fn a_second_writer_is_refused_naming_the_holder() {
     assert!(run(&["train", "--resume", o, "--episodes", "4"]).status.success());
     // A sweep's folder too.
     let exp = out.with_extension("toml");
-    std::fs::write(&exp, "name = \"l\"\nvariants = [\"hac-2l\"]\nseeds = 1\n[[task]]\nenv = \"pendulum\"\nepisodes = 1\n")
-        .unwrap();
+    std::fs::write(
+        &exp,
+        "name = \"l\"\nvariants = [\"hac-2l\"]\nseeds = 1\n[[task]]\nenv = \"pendulum\"\nepisodes = 1\n",
+    )
+    .unwrap();
     let sweep_dir = tmp("locked-sweep");
     std::fs::create_dir_all(&sweep_dir).unwrap();
     let lock = FolderLock::acquire(&sweep_dir).unwrap();

@@ -178,7 +178,8 @@ fn bad_experiments_fail_before_anything_is_written() {
         assert!(!out.exists(), "{text}: the sweep wrote something");
     }
     let o = bin().args(["sweep", "/no/such/experiment.toml"]).output().unwrap();
-    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("cannot read"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("/no/such/experiment.toml: no such file"), "{err}");
     let _ = std::fs::remove_dir_all(&base);
 }
 
@@ -226,4 +227,29 @@ fn the_shipped_experiments_resolve() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(!o.status.success() && err.contains(want), "{args:?}: {err}");
     }
+}
+
+/// A run interrupted before its first checkpoint used to be cleared with `remove_dir_all`, taking the files a
+/// user had put beside it. Now it starts again from its `config.toml` and nothing else in the folder changes.
+#[test]
+fn a_rerun_never_deletes_the_users_files() {
+    let base = tmp("keep");
+    let exp = write_experiment(&base, &EXPERIMENT.replace("seeds = 2", "seeds = 1").replace("\"hac-e-sak\"", ""));
+    let out = base.join("out");
+    let o = sweep(&exp, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let run = out.join("pendulum__hac-2l__0");
+    let want = results(&out);
+    // As a kill before the first checkpoint leaves it, plus a file of the user's.
+    for f in ["checkpoint.bin", "summary.json", "metrics.csv"] {
+        std::fs::remove_file(run.join(f)).unwrap();
+    }
+    std::fs::write(run.join("notes.txt"), "my notes").unwrap();
+    std::fs::write(out.join("README.txt"), "what this sweep is").unwrap();
+    let o = sweep(&exp, &out);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read_to_string(run.join("notes.txt")).unwrap(), "my notes");
+    assert_eq!(std::fs::read_to_string(out.join("README.txt")).unwrap(), "what this sweep is");
+    assert_eq!(results(&out), want, "the restarted run repeats the uninterrupted one");
+    let _ = std::fs::remove_dir_all(&base);
 }

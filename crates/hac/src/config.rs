@@ -183,7 +183,10 @@ impl HacConfig {
                 ));
             }
             if let Some(w) = widths.iter().find(|&&w| w > limits::WIDTH) {
-                return Err(ConfigError::new(key(k), format!("a width of {w} is more than the limit {}", limits::WIDTH)));
+                return Err(ConfigError::new(
+                    key(k),
+                    format!("a width of {w} is more than the limit {}", limits::WIDTH),
+                ));
             }
         }
         prob("subgoal_test", self.subgoal_test)?;

@@ -151,9 +151,6 @@ pub fn decode(path: &Path, bytes: &[u8]) -> Result<(Header, Vec<Vec<u8>>), Check
         .ok_or_else(|| bad("header length beyond the end of the file"))?;
     let header: Header = serde_json::from_slice(&body[16..hend]).map_err(|e| bad(&format!("header: {e}")))?;
     let mut pos = hend;
-    if header.sections.len() > body.len() - pos {
-        return Err(bad("more sections than bytes"));
-    }
     let mut sections = Vec::with_capacity(header.sections.len());
     for &len in &header.sections {
         let end = usize::try_from(len)
@@ -172,8 +169,7 @@ pub fn decode(path: &Path, bytes: &[u8]) -> Result<(Header, Vec<Vec<u8>>), Check
 
 /// Reads and verifies a checkpoint file.
 pub fn read(path: &Path) -> Result<(Header, Vec<Vec<u8>>), CheckpointError> {
-    let bytes =
-        std::fs::read(path).map_err(|err| CheckpointError::Io { path: path.display().to_string(), err })?;
+    let bytes = std::fs::read(path).map_err(|err| CheckpointError::Io { path: path.display().to_string(), err })?;
     decode(path, &bytes)
 }
 
@@ -250,7 +246,8 @@ mod tests {
         let hlen = u64::from_le_bytes(body[8..16].try_into().unwrap()) as usize;
         let json = std::str::from_utf8(&body[16..16 + hlen]).unwrap();
         assert!(json.contains("\"sections\":[3]"), "{json}");
-        for sections in [format!("[{}]", u64::MAX), format!("[1,{}]", u64::MAX), format!("[{}]", vec!["0"; 100].join(","))]
+        for sections in
+            [format!("[{}]", u64::MAX), format!("[1,{}]", u64::MAX), format!("[{}]", vec!["0"; 100].join(","))]
         {
             let json = json.replace("\"sections\":[3]", &format!("\"sections\":{sections}"));
             let mut b = MAGIC.to_vec();

@@ -529,8 +529,8 @@ impl RunConfig {
             return Err(invalid(
                 "hac.levels",
                 format!(
-                    "{v} disagrees with levels = {levels}; the level count is the top-level key `levels` \
-                     (`--set levels={v}`, or `levels = {v}` at the top of a config file)"
+                    "{v} disagrees with levels = {levels}; the level count is the top-level key `levels`: \
+                     set that, and remove `hac.levels` or make it equal"
                 ),
             ));
         }
@@ -569,7 +569,10 @@ impl RunConfig {
         if self.hac.levels != self.levels {
             return Err(invalid(
                 "hac.levels",
-                format!("{} disagrees with levels = {}; the level count is the top-level key `levels`", self.hac.levels, self.levels),
+                format!(
+                    "{} disagrees with levels = {}; the level count is the top-level key `levels`",
+                    self.hac.levels, self.levels
+                ),
             ));
         }
         let t = &self.train;
@@ -630,10 +633,13 @@ impl RunConfig {
 
     /// Reads a resolved configuration written by [`RunConfig::to_toml`].
     pub fn from_toml(origin: &str, text: &str) -> Result<Self, ConfigError> {
-        let table =
-            text.parse::<Table>().map_err(|e| ConfigError::Parse { origin: origin.into(), msg: e.message().to_string() })?;
+        let table = text
+            .parse::<Table>()
+            .map_err(|e| ConfigError::Parse { origin: origin.into(), msg: e.message().to_string() })?;
         let cfg: RunConfig = deserialize(Value::Table(table), "").map_err(|e| match e {
-            ConfigError::Invalid { key, msg } => ConfigError::Parse { origin: origin.into(), msg: format!("`{key}`: {msg}") },
+            ConfigError::Invalid { key, msg } => {
+                ConfigError::Parse { origin: origin.into(), msg: format!("`{key}`: {msg}") }
+            }
             e => e,
         })?;
         cfg.validate()?;

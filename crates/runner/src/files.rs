@@ -83,13 +83,18 @@ impl FolderLock {
     pub fn acquire(dir: &Path) -> Result<Self, FileError> {
         let path = dir.join(LOCK_FILE);
         let read_err = |e: std::io::Error| FileError::Read { path: path.display().to_string(), msg: io_reason(&e) };
-        let mut file =
-            std::fs::OpenOptions::new().read(true).write(true).create(true).truncate(false).open(&path).map_err(read_err)?;
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(read_err)?;
         match file.try_lock() {
             Ok(()) => {}
             Err(std::fs::TryLockError::WouldBlock) => {
                 let mut holder = String::new();
-                let _ = file.read_to_string(&mut holder);
+                let _ = (&mut file).take(4096).read_to_string(&mut holder);
                 let holder = holder.trim();
                 return Err(FileError::Locked {
                     dir: dir.display().to_string(),
@@ -141,10 +146,10 @@ pub fn is_empty_dir(dir: &Path) -> bool {
 /// The marker a command leaves in an output folder it made, so that it may write there again.
 pub const OUTPUT_MARKER: &str = ".hacesak-output";
 
-/// Makes `dir` an output folder of a command whose files are named `own`: a missing or empty folder is taken
-/// (and marked); one the command marked before is taken again if it holds nothing but `own` files; any other
-/// folder is refused, so that nothing of the user's is overwritten.
-pub fn claim_output_dir(dir: &Path, own: &[&str]) -> Result<(), FileError> {
+/// Whether `dir` may be an output folder of a command whose files are named `own`, without writing anything:
+/// a missing or empty folder may; one the command marked before may if it holds nothing but `own` files; any
+/// other folder may not, so that nothing of the user's is overwritten.
+pub fn check_output_dir(dir: &Path, own: &[&str]) -> Result<(), FileError> {
     let err = |msg: String| FileError::Read { path: dir.display().to_string(), msg };
     if dir.exists() {
         if !dir.is_dir() {
@@ -160,11 +165,16 @@ pub fn claim_output_dir(dir: &Path, own: &[&str]) -> Result<(), FileError> {
             names.iter().filter(|n| *n != OUTPUT_MARKER && !own.contains(&n.as_str())).collect();
         if !names.is_empty() && (!ours || !foreign.is_empty()) {
             let what = foreign.first().map_or_else(|| names[0].clone(), |n| (*n).clone());
-            return Err(err(format!(
-                "holds files this command did not write (`{what}`); give an empty or new folder"
-            )));
+            return Err(err(format!("holds files this command did not write (`{what}`); give an empty or new folder")));
         }
     }
+    Ok(())
+}
+
+/// [`check_output_dir`], then makes the folder and marks it as this command's.
+pub fn claim_output_dir(dir: &Path, own: &[&str]) -> Result<(), FileError> {
+    check_output_dir(dir, own)?;
+    let err = |msg: String| FileError::Read { path: dir.display().to_string(), msg };
     std::fs::create_dir_all(dir).map_err(|e| err(format!("cannot create: {}", io_reason(&e))))?;
     std::fs::write(dir.join(OUTPUT_MARKER), b"written by hacesak; it may write here again\n")
         .map_err(|e| err(format!("cannot write: {}", io_reason(&e))))

@@ -319,6 +319,8 @@ pub struct Trainer {
     pending_updates: usize,
     /// The checkpoint held an older build's networks: weights restored, optimiser states not.
     weights_only: bool,
+    /// [`Trainer::resume`] found no checkpoint and started the run again from its `config.toml`.
+    restarted: bool,
     /// The run folder's lock, held by a trainer that writes to it (none for [`Trainer::open`] and
     /// [`Trainer::detached`]).
     lock: Option<FolderLock>,
@@ -342,6 +344,29 @@ fn physical_memory() -> Option<u64> {
 /// than `limit` bytes, naming the keys that size them; nothing has been allocated yet.
 pub fn check_memory(cfg: &RunConfig, task: &dyn Task, limit: u64) -> Result<(), ConfigError> {
     let need = hacesak_hac::agent::memory_bytes(&cfg.hac, task.spec());
+    // The environments' side: states, goals and the coordinator's per-level rows of every training and
+    // evaluation environment (a generous 16 state-sized rows each).
+    let spec = task.spec();
+    let envs = (cfg.train.envs as u64).saturating_add(cfg.train.eval_envs as u64);
+    let row = (spec.state_dim as u64).saturating_add(spec.end_goal_dim as u64).saturating_add(spec.action_dim as u64);
+    let env_bytes = envs.saturating_mul(row).saturating_mul(16 * 4);
+    if env_bytes > limit {
+        let gib = |b: u64| b as f64 / f64::from(1u32 << 30);
+        return Err(invalid(
+            "train.envs",
+            format!(
+                "{} training and {} evaluation environments of {} state values would need {:.1} GiB, more than \
+                 this machine's {:.1} GiB of memory",
+                cfg.train.envs,
+                cfg.train.eval_envs,
+                spec.state_dim,
+                gib(env_bytes),
+                gib(limit)
+            ),
+        ));
+    }
+    let need =
+        hacesak_hac::agent::MemoryNeed { replay: need.replay, networks: need.networks.saturating_add(env_bytes) };
     if need.total() <= limit {
         return Ok(());
     }
@@ -374,7 +399,14 @@ pub fn check_memory(cfg: &RunConfig, task: &dyn Task, limit: u64) -> Result<(), 
             ),
         )
     };
-    Err(invalid(key, format!("{what}; with everything else {:.1} GiB, more than this machine's {:.1} GiB of memory", gib(need.total()), gib(limit))))
+    Err(invalid(
+        key,
+        format!(
+            "{what}; with everything else {:.1} GiB, more than this machine's {:.1} GiB of memory",
+            gib(need.total()),
+            gib(limit)
+        ),
+    ))
 }
 
 impl Trainer {
@@ -407,6 +439,7 @@ impl Trainer {
             job: None,
             pending_updates: 0,
             weights_only: false,
+            restarted: false,
             lock: None,
         })
     }
@@ -484,9 +517,29 @@ impl Trainer {
             }
             t.restore(&ckpt, h, sections)?;
         } else {
-            // Killed before its first checkpoint: nothing learned is lost by starting again; the metrics of the
-            // interrupted start, if any, are replaced at the first evaluation.
+            // Killed before its first checkpoint: nothing learned is lost by starting again (the first
+            // evaluation rewrites metrics.csv and summary.json from the new start). A run whose results reach
+            // past its first checkpoint, or that finished, has lost its checkpoint some other way: starting it
+            // again would replace results that cannot be made again, so it is refused.
+            let summary = std::fs::read_to_string(t.dir.join("summary.json"))
+                .ok()
+                .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
+            let finished = summary.as_ref().and_then(|v| v.get("finished")?.as_bool()).unwrap_or(false);
+            let first_ckpt = next_checkpoint(0, t.cfg.train.checkpoint_every);
+            let reached = std::fs::read_to_string(t.dir.join("metrics.csv"))
+                .map(|m| parse_metrics(&m, t.cfg.levels).iter().map(|r| r.train_episodes).max().unwrap_or(0))
+                .unwrap_or(0);
+            if finished || reached >= first_ckpt {
+                return Err(RunError::Folder(format!(
+                    "{}: no checkpoint to resume from, but its results reach {} ({reached} episodes); they are \
+                     left as they are (train it again into a new folder with --config {}/config.toml)",
+                    t.dir.display(),
+                    if finished { "the end of the run" } else { "past its first checkpoint" },
+                    t.dir.display()
+                )));
+            }
             t.rows.clear();
+            t.restarted = true;
         }
         if t.weights_only && episodes.is_some() {
             return Err(t.weights_only_error());
@@ -602,6 +655,11 @@ impl Trainer {
         &self.cfg
     }
 
+    /// Whether [`Trainer::resume`] started the run again from its `config.toml` (no checkpoint yet).
+    pub fn restarted(&self) -> bool {
+        self.restarted
+    }
+
     /// The run folder.
     pub fn dir(&self) -> &Path {
         &self.dir
@@ -714,11 +772,12 @@ impl Trainer {
         Ok(())
     }
 
-    /// Writes `checkpoint.bin` (atomically).
+    /// Writes `checkpoint.bin` (atomically); only a trainer that holds its folder's lock writes.
     pub fn checkpoint(&self) -> Result<(), RunError> {
         if self.dir.as_os_str().is_empty() {
             return Ok(());
         }
+        self.check_writer()?;
         let mut sections = Vec::new();
         let rows = |b: &hacesak_hac::replay::ReplayBuffer| -> Result<Vec<u8>, RunError> {
             let mut v = Vec::with_capacity(b.len() * b.bytes_per_transition());
@@ -770,11 +829,8 @@ impl Trainer {
         if self.weights_only {
             return Err(self.weights_only_error());
         }
-        if evals && !self.dir.as_os_str().is_empty() && self.lock.is_none() {
-            return Err(RunError::Folder(format!(
-                "{}: opened read-only; use Trainer::resume to train it",
-                self.dir.display()
-            )));
+        if evals && !self.dir.as_os_str().is_empty() {
+            self.check_writer()?;
         }
         let total = self.cfg.train.episodes;
         let n = self.coord.len();
@@ -880,6 +936,17 @@ impl Trainer {
             self.write_results(true)?;
         }
         Ok(self.summary(self.train_episodes >= total))
+    }
+
+    /// Refuses to write into a folder opened read-only ([`Trainer::open`]).
+    fn check_writer(&self) -> Result<(), RunError> {
+        if self.lock.is_none() {
+            return Err(RunError::Folder(format!(
+                "{}: opened read-only; use Trainer::resume to train it",
+                self.dir.display()
+            )));
+        }
+        Ok(())
     }
 
     /// Starts `n` updates per level in the background; the coordinator acts with the policy as it is now.

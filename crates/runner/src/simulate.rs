@@ -260,24 +260,22 @@ pub fn simulate(
     steps: Option<usize>,
     out: &Path,
 ) -> Result<SimSummary, RunError> {
-    let horizon = match driver {
+    let (horizon, key) = match driver {
         Driver::Controller(_) => match road {
-            Road::Ring(p) => p.ring.horizon,
-            Road::Highway(p) => p.highway.horizon,
+            Road::Ring(p) => (p.ring.horizon, "env.ring.horizon"),
+            Road::Highway(p) => (p.highway.horizon, "env.highway.horizon"),
         },
         Driver::Policy(dir) => {
             let path = dir.join("config.toml");
             let text = crate::files::read_text(&path, crate::files::MAX_TEXT_BYTES)?;
             let cfg = crate::config::RunConfig::from_toml(&path.display().to_string(), &text)?;
             match cfg.env.name.as_str() {
-                hacesak_traffic::highway_task::NAME => cfg.env.highway.unwrap_or_default().highway.horizon,
-                _ => cfg.env.ring.unwrap_or_default().ring.horizon,
+                hacesak_traffic::highway_task::NAME => {
+                    (cfg.env.highway.unwrap_or_default().highway.horizon, "env.highway.horizon")
+                }
+                _ => (cfg.env.ring.unwrap_or_default().ring.horizon, "env.ring.horizon"),
             }
         }
-    };
-    let key = match road {
-        Road::Ring(_) => "env.ring.horizon",
-        Road::Highway(_) => "env.highway.horizon",
     };
     let steps = match steps {
         None => horizon,
@@ -291,7 +289,8 @@ pub fn simulate(
         }
         Some(s) => s,
     };
-    crate::files::claim_output_dir(out, &FILES)?;
+    // Refused before anything runs; made and marked only once there is something to write.
+    crate::files::check_output_dir(out, &FILES)?;
     let mut rec = Recorder::new();
     let (label, o) = match (driver, road) {
         (Driver::Controller(c), Road::Ring(p)) => {
@@ -321,6 +320,7 @@ pub fn simulate(
         task_return,
         collision,
     };
+    crate::files::claim_output_dir(out, &FILES)?;
     let w =
         |name: &str, bytes: &[u8]| write_atomic(&out.join(name), bytes).map_err(|e: CheckpointError| RunError::from(e));
     w("trajectory.csv", rec.rows.as_bytes())?;

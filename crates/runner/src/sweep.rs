@@ -175,16 +175,18 @@ impl Experiment {
                 return Err(bad(format!("`seeds = {n}` is more than the limit of {MAX_SEEDS} seeds")));
             }
             Seeds::Count(n) => (0..n).collect(),
+            Seeds::List(v) if v.len() > MAX_SEEDS => {
+                return Err(bad(format!("`seeds` lists {} seeds, more than the limit of {MAX_SEEDS}", v.len())));
+            }
             Seeds::List(v) => v,
         };
         if seeds.is_empty() || f.variants.is_empty() || f.task.is_empty() {
             return Err(bad("an experiment needs at least one seed, one variant and one [[task]]".into()));
         }
-        let mut unique = seeds.clone();
-        unique.sort_unstable();
-        unique.dedup();
-        if unique.len() != seeds.len() {
-            return Err(bad(format!("`seeds` repeats a seed: {seeds:?}")));
+        let mut sorted = seeds.clone();
+        sorted.sort_unstable();
+        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+            return Err(bad(format!("`seeds` repeats a seed: {}", w[0])));
         }
         let out = out.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("runs").join(&f.name));
         let mut runs = Vec::new();
@@ -317,7 +319,8 @@ pub fn state(run: &PlannedRun) -> Result<RunState, SweepError> {
 /// What the sweep reports while it runs.
 #[derive(Debug, Clone)]
 pub enum SweepEvent<'a> {
-    /// A run started (`resumed`: from its checkpoint).
+    /// A run started (`resumed`: with `train --resume`, from its checkpoint or, without one, from its
+    /// `config.toml`).
     Started {
         /// The run.
         run: &'a PlannedRun,
@@ -401,11 +404,12 @@ pub fn run(
 ) -> Result<SweepStats, SweepError> {
     let t0 = std::time::Instant::now();
     let (cpu0, child0) = (cpu_seconds(libc::RUSAGE_SELF), cpu_seconds(libc::RUSAGE_CHILDREN));
-    let states = exp.runs.iter().map(state).collect::<Result<Vec<_>, _>>()?;
     let logs = exp.out_dir().join("logs");
     std::fs::create_dir_all(&logs).map_err(|e| SweepError::Io(format!("{}: cannot create: {e}", logs.display())))?;
-    // One sweep per folder; each run's own process takes its run folder's lock.
+    // One sweep per folder (each run's own process takes its run folder's lock); the runs' states are read
+    // under the lock, so a sweep that just ended is seen as it left them.
     let _lock = crate::files::FolderLock::acquire(&exp.out_dir()).map_err(|e| SweepError::Io(e.to_string()))?;
+    let states = exp.runs.iter().map(state).collect::<Result<Vec<_>, _>>()?;
     let mut queue: Vec<usize> = (0..exp.runs.len()).filter(|&i| states[i] != RunState::Finished).collect();
     queue.reverse();
     let skipped = exp.runs.len() - queue.len();

@@ -182,7 +182,9 @@ fn every_key_of_the_schema_reaches_the_component_that_uses_it() {
         let mut keys = Vec::new();
         leaves(&cfg, "", &mut keys);
         for key in keys {
-            if checked.contains(&key) || (key.starts_with("hac.surprise.") && !base.contains(&"variant=hac-e-sak".to_string())) {
+            if checked.contains(&key)
+                || (key.starts_with("hac.surprise.") && !base.contains(&"variant=hac-e-sak".to_string()))
+            {
                 continue;
             }
             // Keys with their own tests below: which variant, which seed, which model.

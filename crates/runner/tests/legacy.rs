@@ -40,7 +40,8 @@ fn burn_checkpoints_evaluate_but_do_not_resume() {
     let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
     let ckpt = std::fs::read(&path).unwrap();
 
-    // The weights load as they were written.
+    // The weights load as they were written (the writer first lets go of the folder: one writer at a time).
+    drop(t);
     let mut old = Trainer::resume(dir.clone(), None).unwrap();
     for (level, w) in old.agent_mut().levels.iter().zip(&burn_weights) {
         assert_eq!(&level.nets.weights(), w);
@@ -48,6 +49,7 @@ fn burn_checkpoints_evaluate_but_do_not_resume() {
     // Training does not resume, with or without a new budget, and nothing in the folder changes.
     let e = old.run(true, &mut |_| {}).unwrap_err().to_string();
     assert!(e.contains("older build") && e.contains("302c573"), "{e}");
+    drop(old);
     let e = Trainer::resume(dir.clone(), Some(10)).err().map(|e| e.to_string()).unwrap_or_default();
     assert!(e.contains("cannot resume exactly"), "{e}");
     assert_eq!(std::fs::read_to_string(dir.join("config.toml")).unwrap(), config);

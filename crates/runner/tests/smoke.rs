@@ -54,7 +54,8 @@ fn smoke(env: &str, variant: &str) {
             .collect::<Vec<_>>()
     };
     assert_eq!(key(&rows), key(t2.rows()), "{env}: not deterministic");
-    // A checkpoint resumes and finishes two more episodes.
+    // A checkpoint resumes and finishes two more episodes (once the first writer has let go of the folder).
+    drop(t);
     let mut r = Trainer::resume(dir.clone(), Some(6)).unwrap_or_else(|e| panic!("{env}: resume: {e}"));
     r.run(true, &mut |_| {}).unwrap();
     assert_eq!(r.rows().last().unwrap().train_episodes, 6);

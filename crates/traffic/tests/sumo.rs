@@ -26,12 +26,13 @@ fn root() -> PathBuf {
 
 /// Installs SUMO if it is missing (`scripts/setup-sumo.sh`, safe to run from several tests at once). Returns
 /// false, after saying so, when SUMO is missing and this user cannot install it (the script's status 77: not
-/// root, no sudo without a password): the comparison is then skipped. Any other failure fails the test.
+/// root, no sudo without a password): the comparison is then skipped, unless `HACESAK_REQUIRE_SUMO=1` (CI).
+/// Any other failure fails the test.
 fn ensure_sumo() -> bool {
     let status = Command::new("bash").arg(root().join("scripts/setup-sumo.sh")).status();
     match status.map(|s| s.code()) {
         Ok(Some(0)) => true,
-        Ok(Some(77)) => {
+        Ok(Some(77)) if std::env::var("HACESAK_REQUIRE_SUMO").as_deref() != Ok("1") => {
             eprintln!("SKIPPED: SUMO is not installed and cannot be installed without root (scripts/setup-sumo.sh)");
             false
         }
