@@ -633,6 +633,7 @@ fn run() -> Result<()> {
             for v in variants::VARIANTS {
                 println!("{:<10} {}", v.name, v.description);
             }
+            println!("\n{}", variants::RULE);
             Ok(())
         }
         Cmd::Bench { c, tasks, ns, json } => bench_cmd(c, tasks, ns, json),

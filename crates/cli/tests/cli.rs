@@ -400,3 +400,26 @@ fn simulate_runs_the_highway_and_checks_its_settings() {
     assert_clean_error(&o.unwrap(), "env.highway.inflow");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// A run made before `hac.exploration_revision` existed (its `config.toml` lacks the key) resumes under
+/// revision 1, the rule it was trained with, and says so in its configuration from then on.
+#[test]
+fn a_run_of_revision_1_resumes_under_revision_1() {
+    let dir = tmp("rev1");
+    let o = train(&dir, 4, &["--variant", "hac-e-snn"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let path = dir.join("config.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains("exploration_revision = 2") && text.contains("sync_fallback = \"random\""), "{text}");
+    let old: String = text
+        .lines()
+        .filter(|l| !l.starts_with("exploration_revision") && !l.starts_with("sync_fallback"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&path, old).unwrap();
+    let o = bin().arg("train").arg("--resume").arg(&dir).args(["--episodes", "6"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains("exploration_revision = 1") && text.contains("sync_fallback = \"greedy\""), "{text}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -5,7 +5,7 @@ use hacesak_env::{Rng, TaskSpec, make_rng};
 
 use crate::config::HacConfig;
 use crate::coordinator::{CoordSpec, LevelSpec, Levels, Transition};
-use crate::explore::{ActionSpace, ExploreParams, ExplorerKind};
+use crate::explore::{ActionSpace, ExploreParams, ExplorerKind, SyncFallback};
 use crate::nets::{ActorCopy, Ddpg, NetError, NetSpec, UpdateStats};
 use crate::replay::{Batch, Dims, ReplayBuffer, hac_capacity};
 use crate::surprise::{LewisCopy, Surprise, SurpriseSpec};
@@ -43,6 +43,10 @@ pub fn coord_spec(cfg: &HacConfig, task: &TaskSpec, train: bool) -> CoordSpec {
                 lambda: cfg.subgoal_test,
                 kind: cfg.explorer,
                 ou_theta: cfg.ou_theta,
+                // Level 0 never acts greedily in training outside `Test` (§3).
+                greedy_fallback: cfg.sync_fallback == SyncFallback::Greedy && i > 0,
+                revision: cfg.exploration_revision,
+                lewis_action: cfg.surprise.output == crate::surprise::SurpriseOutput::Action,
             };
             LevelSpec { horizon: h, space, goal_dim, thresholds, explore }
         })
@@ -242,6 +246,7 @@ impl Agent {
                         hidden: sc.hidden.clone(),
                         lr: sc.lr,
                         clark_on: sc.clark_on,
+                        output: sc.output,
                     };
                     SurpriseLevel {
                         nets: Surprise::new(spec, &mut init),
@@ -409,13 +414,19 @@ impl Levels for Agent {
         self.levels[level].nets.act(inputs, n, out);
     }
 
+    /// Every transition goes to the level's replay buffer; a surprise explorer's held-out set gets a copy of
+    /// every `held_out_every`-th (`docs/hac-e-sak.md` §4), so surprise variants learn from the same data as the
+    /// others. Under revision 1 the held-out transitions were taken out of the buffer instead.
     fn store(&mut self, level: usize, t: Transition<'_>) {
+        let revision_1 = self.cfg.exploration_revision == 1;
         let l = &mut self.levels[level];
         if let Some(sp) = &mut l.surprise {
             sp.stored += 1;
             if sp.stored % sp.every == 0 {
                 sp.held_out.push(t.s, t.a, t.r, t.s2, t.g, t.terminal);
-                return;
+                if revision_1 {
+                    return;
+                }
             }
         }
         l.buffer.push(t.s, t.a, t.r, t.s2, t.g, t.terminal);
@@ -486,6 +497,41 @@ mod tests {
                 v
             })
             .collect()
+    }
+
+    #[test]
+    fn the_held_out_set_is_made_of_copies_and_the_buffer_keeps_every_transition() {
+        for (revision, fallback) in [(2, SyncFallback::Random), (1, SyncFallback::Greedy)] {
+            let cfg = HacConfig {
+                levels: 2,
+                horizon: 5,
+                explorer: ExplorerKind::Surprise,
+                exploration_revision: revision,
+                sync_fallback: fallback,
+                ..HacConfig::default()
+            };
+            let mut a = Agent::new(&cfg, &task(), 3);
+            for j in 0..100 {
+                fill(&mut a, j);
+            }
+            let every = cfg.surprise.held_out_every;
+            let held = a.levels[0].surprise.as_ref().unwrap().held_out.len();
+            assert_eq!(held, 100 / every, "revision {revision}");
+            let kept = if revision == 2 { 100 } else { 100 - 100 / every };
+            assert_eq!(a.levels[0].buffer.len(), kept, "revision {revision}");
+        }
+    }
+
+    #[test]
+    fn level_0_never_takes_the_greedy_fallback() {
+        for fallback in [SyncFallback::Random, SyncFallback::Greedy] {
+            let cfg = HacConfig { levels: 3, sync: true, sync_fallback: fallback, ..HacConfig::default() };
+            let spec = coord_spec(&cfg, &task(), true);
+            let greedy: Vec<bool> = spec.levels.iter().map(|l| l.explore.greedy_fallback).collect();
+            let want = fallback == SyncFallback::Greedy;
+            assert_eq!(greedy, vec![false, want, want], "{fallback:?}");
+            assert!(spec.levels.iter().all(|l| l.explore.revision == 2 && l.explore.gamma == 0.8));
+        }
     }
 
     #[test]

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::explore::ExplorerKind;
+use crate::explore::{ExplorerKind, SyncFallback};
 
 /// Errors of configuration validation.
 #[derive(Debug, thiserror::Error)]
@@ -79,9 +79,16 @@ pub struct HacConfig {
     pub sync: bool,
     /// The explorer of every level: `gaussian`, `ou` or `surprise`.
     pub explorer: ExplorerKind,
-    /// `γ_i`, the probability that a synchronized `Free` level perturbs a decision: one value for every level,
-    /// or one per level (bottom first).
+    /// `γ_i`, the probability that a synchronized `Free` level takes its explorer's action (its child then
+    /// explores too): one value for every level, or one per level (bottom first). Default `1 − ρ` of the task's
+    /// preset (`docs/hac-e-sak.md` §3).
     pub perturb_prob: Vec<f64>,
+    /// What a synchronized `Free` level does when it does not explore: `random` (HAC's uniform random action,
+    /// the default) or `greedy` (the greedy action, at levels above 0 only; an ablation).
+    pub sync_fallback: SyncFallback,
+    /// The reading of the synchronized rule (`docs/hac-e-sak.md` §3): 2, the method; 1, the first reading,
+    /// which runs made before it keep (a `config.toml` without this key means 1).
+    pub exploration_revision: u8,
     /// Ornstein–Uhlenbeck mean reversion `θ`.
     pub ou_theta: f32,
     /// The adversarial-surprise explorer's networks.
@@ -106,6 +113,9 @@ pub struct SurpriseConfig {
     /// `perturbed` (the specification: Clark trains on Lewis's perturbed actions) or `executed` (Clark trains
     /// on the stored actions; a departure offered to study the joint game, see docs/results.md).
     pub clark_on: crate::surprise::ClarkActions,
+    /// What Lewis proposes: `action` (the exploratory action itself, over the level's range; revision 2, the
+    /// default) or `perturbation` (revision 1's bounded `a + σ b ⊙ δ`; an ablation).
+    pub output: crate::surprise::SurpriseOutput,
 }
 
 impl Default for SurpriseConfig {
@@ -117,6 +127,7 @@ impl Default for SurpriseConfig {
             steps_per_update: 1,
             held_out_every: 20,
             clark_on: crate::surprise::ClarkActions::Perturbed,
+            output: crate::surprise::SurpriseOutput::Action,
         }
     }
 }
@@ -142,7 +153,9 @@ impl Default for HacConfig {
             lr_critic: 1e-3,
             sync: false,
             explorer: ExplorerKind::Gaussian,
-            perturb_prob: vec![0.5],
+            perturb_prob: vec![0.8],
+            sync_fallback: SyncFallback::Random,
+            exploration_revision: 2,
             ou_theta: 0.15,
             surprise: SurpriseConfig::default(),
         }
@@ -221,6 +234,24 @@ impl HacConfig {
         }
         for &g in &self.perturb_prob {
             prob("perturb_prob", g)?;
+        }
+        match (self.exploration_revision, self.sync_fallback, self.surprise.output) {
+            (2, _, _) | (1, SyncFallback::Greedy, crate::surprise::SurpriseOutput::Perturbation) => {}
+            (1, SyncFallback::Random, _) => {
+                return Err(ConfigError::new(
+                    key("sync_fallback"),
+                    "revision 1 of the rule (hac.exploration_revision = 1) has only the greedy fallback",
+                ));
+            }
+            (1, _, _) => {
+                return Err(ConfigError::new(
+                    key("surprise.output"),
+                    "revision 1 (hac.exploration_revision = 1) has only Lewis's perturbations",
+                ));
+            }
+            (r, _, _) => {
+                return Err(ConfigError::new(key("exploration_revision"), format!("{r}: the revisions are 1 and 2")));
+            }
         }
         if !(self.ou_theta.is_finite() && self.ou_theta > 0.0 && self.ou_theta <= 1.0) {
             return Err(ConfigError::new(key("ou_theta"), format!("{} is not in (0, 1]", self.ou_theta)));

@@ -380,6 +380,9 @@ impl IterHac {
                 let noise = match spec_i.explore.kind {
                     ExplorerKind::Gaussian => Noise::Gaussian,
                     ExplorerKind::Ou => Noise::Ou(&mut l.ou[e * ad..(e + 1) * ad]),
+                    ExplorerKind::Surprise if surprise && spec_i.explore.lewis_action => {
+                        Noise::Action(&self.lewis_out[row * ad..(row + 1) * ad])
+                    }
                     ExplorerKind::Surprise if surprise => Noise::Surprise(&self.lewis_out[row * ad..(row + 1) * ad]),
                     ExplorerKind::Surprise => Noise::Gaussian,
                 };

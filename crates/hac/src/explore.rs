@@ -2,23 +2,34 @@
 //! and explorers (§4).
 //!
 //! Every level has a [`Mode`] for the whole attempt sequence of its current goal, set by its parent when the
-//! goal is emitted (the top level: [`Mode::Free`] in training, [`Mode::Test`] in evaluation):
+//! goal is emitted (the top level: [`Mode::Free`] in training, [`Mode::Test`] in evaluation). Revision 2 of
+//! `docs/hac-e-sak.md` §3, the default:
 //! - `Test`: greedy; the emitted subgoal puts the child in `Test` too.
-//! - `Explore`: every action perturbed; the child inherits `Explore` (unless a test is drawn).
-//! - `Free`: with `sync = false` (HAC's independent exploration) every action is perturbed and the child is
-//!   `Free`; with `sync = true` the action is perturbed with probability `γ_i`, and a perturbed subgoal puts
-//!   the child in `Explore`, so the whole sub-hierarchy explores together.
+//! - `Explore` (synchronized only): every decision is the explorer's action, never a uniform random one; the
+//!   child inherits `Explore` (unless a test is drawn).
+//! - `Free`, synchronized: with probability `γ_i` the explorer's action, and the child is put in `Explore`;
+//!   otherwise the fallback, and the child is `Free`. The fallback is HAC's uniform random action
+//!   (`hac.sync_fallback = random`, the default) or, at levels above 0 only, the greedy action (`greedy`):
+//!   level 0 never acts greedily in training outside `Test`. With `γ = 1 − ρ` (the default) a `Free` level
+//!   makes exactly HAC's per-decision choice; what synchronization adds is that a sub-hierarchy put in
+//!   `Explore` explores with the explorer through its whole attempt sequence.
+//! - `Free`, independent (`sync = false`, HAC): every decision is, with probability `ρ`, a uniform random
+//!   action, else the explorer's; the child is `Free`.
 //!
-//! In any mode but `Test`, the emitted subgoal is tested with probability `λ` (the child then acts in `Test`);
-//! a tested subgoal may itself be perturbed, as in HAC.
+//! In any mode but `Test`, the emitted subgoal is tested with probability `λ` (the child then acts in `Test`
+//! whatever this level's mode: "Test wins"); a tested subgoal may itself be perturbed, as in HAC.
 //!
-//! A perturbation is, with probability `ρ`, a uniform action over the level's bounds; otherwise the level's
-//! explorer ([`Noise`]): Gaussian `a + b ⊙ N(0, σ²)`, Ornstein–Uhlenbeck `a + b ⊙ x`, or adversarial surprise
-//! `a + σ b ⊙ δ` with `δ = Lewis(s, a)`. The result is clipped to the bounds.
+//! The explorers ([`Noise`]): Gaussian `a + b ⊙ N(0, σ²)`, Ornstein–Uhlenbeck `a + b ⊙ x`, or adversarial
+//! surprise `a + σ b ⊙ δ` with `δ = Lewis(s, a)`. The result is clipped to the bounds.
 //!
-//! Draw order, fixed: the `γ` draw (synchronized `Free` only), the `ρ` draw, one value per dimension (uniform,
-//! normal, or OU innovation; none for surprise), the `λ` draw. With `sync = false` and a Gaussian explorer this
-//! is exactly HAC's `choose_action`.
+//! Draw order of one decision, fixed: (1) the `γ` draw (synchronized `Free` only) or the `ρ` draw
+//! (independent only); (2) one value per dimension (uniform, normal, or OU innovation; none for surprise or a
+//! greedy fallback); (3) the `λ` draw. With `sync = false` and a Gaussian explorer this is exactly HAC's
+//! `choose_action`.
+//!
+//! Revision 1 (`hac.exploration_revision = 1`, the reading of runs made before revision 2; kept so that they
+//! resume as they ran): a synchronized `Free` level, level 0 included, perturbs with probability `γ` and is
+//! greedy otherwise, and `Explore` draws `ρ` too.
 
 use rand::RngExt;
 use rand_distr::{Distribution, StandardNormal};
@@ -104,6 +115,25 @@ pub struct ExploreParams {
     pub kind: ExplorerKind,
     /// OU mean reversion `θ`.
     pub ou_theta: f32,
+    /// A synchronized `Free` level's fallback is the greedy action (`hac.sync_fallback = greedy`; levels above
+    /// 0 only); otherwise HAC's uniform random action.
+    pub greedy_fallback: bool,
+    /// The reading of `docs/hac-e-sak.md` §3 the level follows: 2 (the method), or 1 (runs made before it).
+    pub revision: u8,
+    /// A surprise explorer's Lewis proposes the action itself (`hac.surprise.output = action`), not a
+    /// perturbation of the greedy one.
+    pub lewis_action: bool,
+}
+
+/// The fallback of a synchronized `Free` level that does not explore (`hac.sync_fallback`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SyncFallback {
+    /// HAC's uniform random action over the level's range (the report's public code; the default).
+    #[default]
+    Random,
+    /// The greedy action at levels above 0 (Alg. 2's lines 16–18 read literally; an ablation).
+    Greedy,
 }
 
 /// The explorer-specific source of a perturbation for one decision.
@@ -112,8 +142,10 @@ pub enum Noise<'a> {
     Gaussian,
     /// This environment's OU process state for the level (advanced when used).
     Ou(&'a mut [f32]),
-    /// Lewis's proposal `δ ∈ [−1, 1]^d` for this row.
+    /// Lewis's proposal `δ ∈ [−1, 1]^d` for this row: the action is `a + σ b ⊙ δ`.
     Surprise(&'a [f32]),
+    /// Lewis's proposed action for this row (`hac.surprise.output = action`): the action is the proposal.
+    Action(&'a [f32]),
 }
 
 /// What one decision did.
@@ -137,39 +169,93 @@ pub fn decide(
     if mode == Mode::Test {
         return Decision { perturbed: false, child: Mode::Test };
     }
+    if p.revision == 1 {
+        return decide_revision_1(a, space, mode, p, noise, rng);
+    }
+    /// What an untested decision does.
+    #[derive(PartialEq)]
+    enum Act {
+        Explorer,
+        Uniform,
+        Greedy,
+    }
+    let act = match (p.sync, mode) {
+        (false, _) if rng.random::<f64>() < p.rho => Act::Uniform,
+        (false, _) | (true, Mode::Explore) => Act::Explorer,
+        _ if rng.random::<f64>() < p.gamma => Act::Explorer,
+        _ if p.greedy_fallback => Act::Greedy,
+        _ => Act::Uniform,
+    };
+    match act {
+        Act::Uniform => uniform(a, space, rng),
+        Act::Explorer => explore(a, space, p, noise, rng),
+        Act::Greedy => {}
+    }
+    let tested = rng.random::<f64>() < p.lambda;
+    let child = if tested {
+        Mode::Test
+    } else if p.sync && act == Act::Explorer {
+        Mode::Explore
+    } else {
+        Mode::Free
+    };
+    Decision { perturbed: act != Act::Greedy, child }
+}
+
+/// A uniform random action over the level's bounds.
+fn uniform(a: &mut [f32], space: &ActionSpace, rng: &mut Rng) {
+    for (d, x) in a.iter_mut().enumerate() {
+        *x = rng.random_range(space.low[d]..=space.high[d]);
+    }
+}
+
+/// The explorer's action from the greedy one, clipped to the bounds.
+fn explore(a: &mut [f32], space: &ActionSpace, p: &ExploreParams, noise: Noise<'_>, rng: &mut Rng) {
+    match noise {
+        Noise::Gaussian => {
+            for (d, x) in a.iter_mut().enumerate() {
+                let z: f32 = StandardNormal.sample(rng);
+                *x += space.noise_std[d] * z;
+            }
+        }
+        Noise::Ou(state) => {
+            for (d, x) in a.iter_mut().enumerate() {
+                let z: f32 = StandardNormal.sample(rng);
+                state[d] += -p.ou_theta * state[d] + space.sigma * z;
+                *x += space.half[d] * state[d];
+            }
+        }
+        Noise::Surprise(delta) => {
+            for (d, x) in a.iter_mut().enumerate() {
+                *x += space.noise_std[d] * delta[d];
+            }
+        }
+        Noise::Action(proposal) => a.copy_from_slice(proposal),
+    }
+    for (d, x) in a.iter_mut().enumerate() {
+        *x = x.clamp(space.low[d], space.high[d]);
+    }
+}
+
+/// [`decide`] under revision 1's reading (runs made before revision 2): a synchronized `Free` level perturbs
+/// with probability `γ` and is greedy otherwise (level 0 included), and every perturbation draws `ρ`.
+fn decide_revision_1(
+    a: &mut [f32],
+    space: &ActionSpace,
+    mode: Mode,
+    p: &ExploreParams,
+    noise: Noise<'_>,
+    rng: &mut Rng,
+) -> Decision {
     let perturbed = match (p.sync, mode) {
         (false, _) | (true, Mode::Explore) => true,
         _ => rng.random::<f64>() < p.gamma,
     };
     if perturbed {
         if rng.random::<f64>() < p.rho {
-            for (d, x) in a.iter_mut().enumerate() {
-                *x = rng.random_range(space.low[d]..=space.high[d]);
-            }
+            uniform(a, space, rng);
         } else {
-            match noise {
-                Noise::Gaussian => {
-                    for (d, x) in a.iter_mut().enumerate() {
-                        let z: f32 = StandardNormal.sample(rng);
-                        *x += space.noise_std[d] * z;
-                    }
-                }
-                Noise::Ou(state) => {
-                    for (d, x) in a.iter_mut().enumerate() {
-                        let z: f32 = StandardNormal.sample(rng);
-                        state[d] += -p.ou_theta * state[d] + space.sigma * z;
-                        *x += space.half[d] * state[d];
-                    }
-                }
-                Noise::Surprise(delta) => {
-                    for (d, x) in a.iter_mut().enumerate() {
-                        *x += space.noise_std[d] * delta[d];
-                    }
-                }
-            }
-            for (d, x) in a.iter_mut().enumerate() {
-                *x = x.clamp(space.low[d], space.high[d]);
-            }
+            explore(a, space, p, noise, rng);
         }
     }
     let tested = rng.random::<f64>() < p.lambda;
@@ -198,7 +284,17 @@ pub fn choose_action(
     if greedy {
         return tested;
     }
-    let p = ExploreParams { sync: false, gamma: 1.0, rho, lambda, kind: ExplorerKind::Gaussian, ou_theta: 0.0 };
+    let p = ExploreParams {
+        sync: false,
+        gamma: 1.0,
+        rho,
+        lambda,
+        kind: ExplorerKind::Gaussian,
+        ou_theta: 0.0,
+        greedy_fallback: false,
+        revision: 2,
+        lewis_action: false,
+    };
     decide(a, space, Mode::Free, &p, Noise::Gaussian, rng).child == Mode::Test
 }
 
@@ -208,7 +304,94 @@ mod tests {
     use hacesak_env::make_rng;
 
     fn params(sync: bool, kind: ExplorerKind) -> ExploreParams {
-        ExploreParams { sync, gamma: 0.5, rho: 0.0, lambda: 0.0, kind, ou_theta: 0.15 }
+        ExploreParams {
+            sync,
+            gamma: 0.5,
+            rho: 0.0,
+            lambda: 0.0,
+            kind,
+            ou_theta: 0.15,
+            greedy_fallback: false,
+            revision: 2,
+            lewis_action: false,
+        }
+    }
+
+    /// Over `n` decisions from the greedy action 0 in `[−1, 1]` with a tiny explorer noise: how many took the
+    /// explorer's action (within 1e-6 of 0; a uniform draw lands there once in 10⁶), a uniform one (farther), or
+    /// the greedy one (exactly 0); and the children's modes.
+    fn tally(mode: Mode, p: &ExploreParams, n: usize, rng: &mut Rng) -> ([usize; 3], [usize; 3]) {
+        let sp = ActionSpace::new(vec![-1.0], vec![1.0], 1e-8);
+        let (mut acts, mut children) = ([0usize; 3], [0usize; 3]);
+        for _ in 0..n {
+            let mut a = [0.0f32];
+            let d = decide(&mut a, &sp, mode, p, Noise::Gaussian, rng);
+            let kind = if !d.perturbed {
+                assert_eq!(a[0], 0.0, "not perturbed but changed");
+                2
+            } else if a[0].abs() < 1e-6 {
+                0
+            } else {
+                1
+            };
+            acts[kind] += 1;
+            children[d.child.index()] += 1;
+        }
+        (acts, children)
+    }
+
+    /// `|x − n p| ≤ 5 σ` of a binomial count.
+    fn near(x: usize, n: usize, p: f64) -> bool {
+        (x as f64 - n as f64 * p).abs() <= 5.0 * (n as f64 * p * (1.0 - p)).sqrt() + 1.0
+    }
+
+    #[test]
+    fn a_free_level_with_the_random_fallback_makes_hacs_choice_and_hands_down_explore_with_the_explorer() {
+        let mut rng = make_rng(7, 0, 0);
+        let n = 20_000;
+        // HAC: ρ = 0.2 uniform, else the explorer; the child stays Free.
+        let hac = ExploreParams { rho: 0.2, ..params(false, ExplorerKind::Gaussian) };
+        let (acts, children) = tally(Mode::Free, &hac, n, &mut rng);
+        assert!(near(acts[1], n, 0.2) && acts[2] == 0 && children == [0, 0, n], "{acts:?} {children:?}");
+        // Synchronized Free with γ = 1 − ρ: the same shares; exactly the explorer's decisions hand down Explore.
+        let sync = ExploreParams { rho: 0.2, gamma: 0.8, ..params(true, ExplorerKind::Gaussian) };
+        let (acts, children) = tally(Mode::Free, &sync, n, &mut rng);
+        assert!(near(acts[1], n, 0.2) && acts[2] == 0, "{acts:?}");
+        assert_eq!(children, [0, acts[0], acts[1]]);
+        // γ set apart from ρ: the fallback has probability 1 − γ, whatever ρ.
+        let other = ExploreParams { gamma: 0.5, ..sync.clone() };
+        let (acts, _) = tally(Mode::Free, &other, n, &mut rng);
+        assert!(near(acts[1], n, 0.5), "{acts:?}");
+    }
+
+    #[test]
+    fn explore_takes_the_explorers_action_every_time_and_never_a_uniform_one() {
+        let mut rng = make_rng(8, 0, 0);
+        let p = ExploreParams { rho: 1.0, gamma: 0.0, ..params(true, ExplorerKind::Gaussian) };
+        assert_eq!(tally(Mode::Explore, &p, 5000, &mut rng), ([5000, 0, 0], [0, 5000, 0]));
+    }
+
+    #[test]
+    fn the_greedy_fallback_keeps_the_greedy_action_and_the_child_free() {
+        let mut rng = make_rng(9, 0, 0);
+        let n = 20_000;
+        let p = ExploreParams { rho: 0.2, gamma: 0.3, greedy_fallback: true, ..params(true, ExplorerKind::Gaussian) };
+        let (acts, children) = tally(Mode::Free, &p, n, &mut rng);
+        assert!(near(acts[0], n, 0.3) && acts[1] == 0, "{acts:?}");
+        assert_eq!(children, [0, acts[0], acts[2]]);
+    }
+
+    #[test]
+    fn revision_1_is_kept_for_the_runs_made_under_it() {
+        // γ-gated perturbations, greedy otherwise; Explore draws ρ too.
+        let mut rng = make_rng(10, 0, 0);
+        let n = 20_000;
+        let p = ExploreParams { rho: 0.2, gamma: 0.5, revision: 1, ..params(true, ExplorerKind::Gaussian) };
+        let (acts, children) = tally(Mode::Free, &p, n, &mut rng);
+        assert!(near(acts[2], n, 0.5) && near(acts[1], n, 0.1), "{acts:?}");
+        assert_eq!(children, [0, acts[0] + acts[1], acts[2]]);
+        let (acts, _) = tally(Mode::Explore, &p, n, &mut rng);
+        assert!(near(acts[1], n, 0.2) && acts[2] == 0, "{acts:?}");
     }
 
     #[test]
@@ -286,11 +469,12 @@ mod tests {
         let ind = params(false, ExplorerKind::Gaussian);
         let (pert, ch) = count(Mode::Free, &ind, &mut rng);
         assert_eq!((pert, ch), (10_000, [0, 0, 10_000]));
-        // Synchronized Free: perturbs with γ = 0.5, and exactly the perturbed decisions hand down Explore.
+        // Synchronized Free: every decision acts (the explorer with γ = 0.5, else the uniform fallback); exactly
+        // the explorer's hand down Explore.
         let syn = params(true, ExplorerKind::Gaussian);
         let (pert, ch) = count(Mode::Free, &syn, &mut rng);
-        assert!((4800..5200).contains(&pert), "{pert}");
-        assert_eq!(ch, [0, pert, 10_000 - pert]);
+        assert_eq!(pert, 10_000);
+        assert!((4800..5200).contains(&ch[1]) && ch[0] == 0 && ch[1] + ch[2] == 10_000, "{ch:?}");
         // Explore always perturbs and propagates Explore.
         let (pert, ch) = count(Mode::Explore, &syn, &mut rng);
         assert_eq!((pert, ch), (10_000, [0, 10_000, 0]));
@@ -308,8 +492,7 @@ mod tests {
         let theta = 0.15f32;
         // σ small enough that |x| stays far below 1, so nothing is clipped to the bounds ±b.
         let sp = ActionSpace::new(vec![-10.0], vec![10.0], 0.05);
-        let p =
-            ExploreParams { sync: true, gamma: 1.0, rho: 0.0, lambda: 0.0, kind: ExplorerKind::Ou, ou_theta: theta };
+        let p = ExploreParams { gamma: 1.0, ou_theta: theta, ..params(true, ExplorerKind::Ou) };
         let mut rng = make_rng(3, 0, 0);
         let mut x = [0.0f32];
         let n = 200_000;

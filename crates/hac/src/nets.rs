@@ -36,6 +36,20 @@ pub struct Mlp {
 impl Mlp {
     /// Builds the network with HAC's initialisation drawn from `rng`.
     pub fn new(input: usize, hidden: &[usize], output: usize, rng: &mut Rng, device: &Device) -> Self {
+        Self::with_output_bound(input, hidden, output, None, rng, device)
+    }
+
+    /// [`Mlp::new`] with the output layer's weights drawn from `U(±out_bound / √fan_in)` and its bias zero,
+    /// instead of HAC's `U(±3·10⁻³)` for both (`None`): a network whose outputs must spread from the start
+    /// (Lewis proposing actions).
+    pub fn with_output_bound(
+        input: usize,
+        hidden: &[usize],
+        output: usize,
+        out_bound: Option<f32>,
+        rng: &mut Rng,
+        device: &Device,
+    ) -> Self {
         let mut sizes = vec![input];
         sizes.extend_from_slice(hidden);
         sizes.push(output);
@@ -43,12 +57,27 @@ impl Mlp {
         let layers = (0..n)
             .map(|l| {
                 let (i, o) = (sizes[l], sizes[l + 1]);
-                let bound = if l + 1 == n { 3e-3 } else { 1.0 / (i as f32).sqrt() };
+                let bound = match (l + 1 == n, out_bound) {
+                    (true, None) => 3e-3,
+                    (true, Some(c)) => c / (i as f32).sqrt(),
+                    (false, _) => 1.0 / (i as f32).sqrt(),
+                };
                 let mut draw =
                     |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-bound..=bound)).collect() };
                 let mut lin = LinearConfig::new(i, o).init(device);
-                lin.weight = Param::from_data(TensorData::new(draw(i * o), [i, o]), device);
-                lin.bias = Some(Param::from_data(TensorData::new(draw(o), [o]), device));
+                let mut w = draw(i * o);
+                if l + 1 == n && out_bound.is_some() {
+                    // Centred over the inputs of each output: the ReLU features below are all positive, and a
+                    // common-mode part of the weights would only shift the output, not spread it over states.
+                    for c in 0..o {
+                        let mean = (0..i).map(|r| w[r * o + c]).sum::<f32>() / i as f32;
+                        (0..i).for_each(|r| w[r * o + c] -= mean);
+                    }
+                }
+                lin.weight = Param::from_data(TensorData::new(w, [i, o]), device);
+                // A spread-out output layer starts without bias, so that no output starts pinned to one side.
+                let bias = if l + 1 == n && out_bound.is_some() { vec![0.0; o] } else { draw(o) };
+                lin.bias = Some(Param::from_data(TensorData::new(bias, [o]), device));
                 lin
             })
             .collect();

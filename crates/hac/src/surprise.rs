@@ -2,13 +2,18 @@
 //!
 //! - *Clark* `C(s, a) → ŝ′ − s` predicts the change of state the level's action causes (level 0: one primitive
 //!   step; above: one subgoal attempt).
-//! - *Lewis* `L(s, a) → δ ∈ [−1, 1]^d` (tanh) proposes the perturbation `a_e = clip(a + σ b ⊙ δ)`.
-//! - One step on a minibatch `(S, A, S′)` of the level's replay buffer: `A_e = a_e(S, A)`,
-//!   `R = MSE(C(S, A_e), S′ − S)`. Clark takes an Adam step to **decrease** `R` with `A_e` held fixed; then
-//!   Lewis takes an Adam step to **increase** `R`, its gradient flowing **through Clark** (Clark's weights are
-//!   not changed by that step). Unlike the report's public code, Lewis's loss is not detached: Lewis learns,
-//!   and the tests check that its weights move and that its perturbations surprise Clark more than random ones
-//!   of the same size.
+//! - *Lewis* `L(s, a)` proposes the exploratory action itself (`hac.surprise.output = action`, the default;
+//!   Alg. 3 line 4): `a_e = b ⊙ tanh(z) + o` over the level's whole range, scaled like the actor, from an
+//!   initialisation whose outputs already spread over the range (its output layer is drawn like a hidden
+//!   layer's, times [`LEWIS_OUTPUT_BOUND`], not near zero like a DDPG actor's). With `output = perturbation`
+//!   (revision 1's explorer, kept as an ablation) it proposes `δ ∈ [−1, 1]^d` and `a_e = clip(a + σ b ⊙ δ)`.
+//! - One training step on a minibatch `(S, A, S′)` of the level's replay buffer (Alg. 3 lines 3–9), for
+//!   `output = action`: one pass `A_e = L(S, A)`, `R = MSE(C(S, A_e), S′ − S)`; from it Clark's gradient to
+//!   **decrease** `R` with `A_e` held fixed, and Lewis's to **increase** `R`, flowing **through Clark**; then
+//!   both Adam steps, so neither sees the other's step of this iteration. With `output = perturbation` the
+//!   step is revision 1's: Clark steps first, then Lewis through the stepped Clark. Unlike the report's public
+//!   code, Lewis's loss is not detached: Lewis learns, and the tests check that its weights move and that its
+//!   proposals surprise Clark more than chance (uniform actions, or random perturbations of the same size).
 
 use burn::module::Module;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
@@ -40,6 +45,24 @@ pub struct SurpriseSpec {
     pub lr: f64,
     /// Which actions Clark is trained on.
     pub clark_on: ClarkActions,
+    /// What Lewis proposes: the action itself, or a perturbation of the greedy one.
+    pub output: SurpriseOutput,
+}
+
+/// Lewis's output layer is drawn from `U(±LEWIS_OUTPUT_BOUND / √fan_in)` when it proposes actions, so that
+/// its proposals spread over the level's range from the start (`docs/hac-e-sak.md` §4; measured in the test
+/// `lewis_proposals_spread_over_the_range_from_the_start`).
+pub const LEWIS_OUTPUT_BOUND: f32 = 10.0;
+
+/// What Lewis proposes (`hac.surprise.output`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SurpriseOutput {
+    /// The exploratory action itself, over the level's whole range (revision 2; the default).
+    #[default]
+    Action,
+    /// A bounded perturbation `a + σ b ⊙ δ` of the greedy action (revision 1; an ablation).
+    Perturbation,
 }
 
 /// The actions Clark's training step pairs with each state.
@@ -84,14 +107,22 @@ pub struct Surprise {
 pub struct LewisCopy {
     net: Mlp,
     input: usize,
+    /// For proposals of actions: the half-range `b` and the centre `o` of the level's range.
+    range: Option<(Vec<f32>, Vec<f32>)>,
 }
 
 impl LewisCopy {
-    /// Proposals `δ ∈ [−1, 1]^d` for `n` rows of `[s, a]`, as [`Surprise::propose`].
+    /// Proposals for `n` rows of `[s, a]`, as [`Surprise::propose`].
     pub fn propose(&self, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
         let dev = Device::flex();
         let x = rows(inputs.to_vec(), n, self.input, &dev);
         *out = to_vec(self.net.forward(x).tanh());
+        if let Some((half, centre)) = &self.range {
+            let ad = half.len();
+            for (j, v) in out.iter_mut().enumerate() {
+                *v = half[j % ad] * *v + centre[j % ad];
+            }
+        }
     }
 }
 
@@ -118,7 +149,8 @@ impl Surprise {
     pub fn new(spec: SurpriseSpec, rng: &mut Rng) -> Self {
         let device = Device::flex().autodiff();
         let (sd, ad) = (spec.state, spec.action);
-        let lewis = Mlp::new(sd + ad, &spec.hidden, ad, rng, &device);
+        let bound = (spec.output == SurpriseOutput::Action).then_some(LEWIS_OUTPUT_BOUND);
+        let lewis = Mlp::with_output_bound(sd + ad, &spec.hidden, ad, bound, rng, &device);
         let clark = Mlp::new(sd + ad, &spec.hidden, sd, rng, &device);
         Self {
             lewis_infer: lewis.valid(),
@@ -138,26 +170,39 @@ impl Surprise {
         &self.spec
     }
 
-    /// Lewis's proposals `δ ∈ [−1, 1]^d` for `n` rows of `[s, a]`.
+    /// Lewis's proposals for `n` rows of `[s, a]`: actions `b ⊙ tanh(z) + o` in the level's range
+    /// (`output = action`), or perturbations `δ = tanh(z) ∈ [−1, 1]^d` (`output = perturbation`).
     pub fn propose(&self, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
         self.lewis_copy().propose(inputs, n, out);
     }
 
-    /// A frozen copy of Lewis as it is now, to propose with while this level learns.
-    pub fn lewis_copy(&self) -> LewisCopy {
-        LewisCopy { net: self.lewis_infer.clone(), input: self.spec.state + self.spec.action }
+    /// The half-range `b` and centre `o` of the level's range, per dimension.
+    fn range(&self) -> (Vec<f32>, Vec<f32>) {
+        let s = &self.spec;
+        let half = s.low.iter().zip(&s.high).map(|(l, h)| (h - l) / 2.0).collect();
+        let centre = s.low.iter().zip(&s.high).map(|(l, h)| (h + l) / 2.0).collect();
+        (half, centre)
     }
 
-    /// `clip(a + σ b ⊙ δ)` for rows of actions and proposals.
+    /// A frozen copy of Lewis as it is now, to propose with while this level learns.
+    pub fn lewis_copy(&self) -> LewisCopy {
+        let range = (self.spec.output == SurpriseOutput::Action).then(|| self.range());
+        LewisCopy { net: self.lewis_infer.clone(), input: self.spec.state + self.spec.action, range }
+    }
+
+    /// The exploratory actions for rows of greedy actions and Lewis's proposals: the proposals themselves
+    /// (`output = action`), or `clip(a + σ b ⊙ δ)`.
     pub fn apply(&self, actions: &[f32], delta: &[f32]) -> Vec<f32> {
         let ad = self.spec.action;
+        let s = &self.spec;
         actions
             .iter()
             .zip(delta)
             .enumerate()
             .map(|(j, (a, d))| {
                 let k = j % ad;
-                (a + self.spec.scale[k] * d).clamp(self.spec.low[k], self.spec.high[k])
+                let x = if s.output == SurpriseOutput::Action { *d } else { a + s.scale[k] * d };
+                x.clamp(s.low[k], s.high[k])
             })
             .collect()
     }
@@ -180,10 +225,15 @@ impl Surprise {
         self.apply(&b.a, &delta)
     }
 
-    /// One Clark step then one Lewis step (see the module doc); returns `(Clark's loss, Lewis's objective)`.
+    /// One training step (see the module doc); returns `(Clark's loss, Lewis's objective)`.
     pub fn train_step(&mut self, b: &Batch) -> Result<(f32, f32), NetError> {
-        let clark_loss = self.clark_step(b)?;
-        let objective = self.lewis_step(b)?;
+        let (clark_loss, objective) = match self.spec.output {
+            SurpriseOutput::Action => self.joint_step(b)?,
+            SurpriseOutput::Perturbation => {
+                let c = self.clark_step(b)?;
+                (c, self.lewis_step(b)?)
+            }
+        };
         self.stats.clark_loss += f64::from(clark_loss);
         self.stats.lewis_objective += f64::from(objective);
         self.stats.steps += 1;
@@ -217,6 +267,45 @@ impl Surprise {
         Ok(clark_loss)
     }
 
+    /// Alg. 3's step for `output = action`: one pass of Lewis, `R` through Clark with the weights both had
+    /// before the step; Clark descends `R` with `A_e` held fixed (or on the executed actions with
+    /// `clark_on = executed`), Lewis ascends it through Clark; then both Adam steps. Returns `(Clark's loss, R)`.
+    pub fn joint_step(&mut self, b: &Batch) -> Result<(f32, f32), NetError> {
+        let (sd, ad, n) = (self.spec.state, self.spec.action, b.len);
+        let dev = self.device.clone();
+        let target = self.target(b, &dev);
+        let s = rows(b.s.clone(), n, sd, &dev);
+        let sa = rows(state_action(b, sd, ad, &b.a), n, sd + ad, &dev);
+        let (half, centre) = self.range();
+        let rep = |v: &[f32]| rows(v.iter().copied().cycle().take(n * ad).collect(), n, ad, &dev);
+        let a_e = self.lewis.forward(sa).tanh() * rep(&half) + rep(&centre);
+        let a_c = match self.spec.clark_on {
+            ClarkActions::Perturbed => a_e.clone().detach(),
+            ClarkActions::Executed => rows(b.a.clone(), n, ad, &dev),
+        };
+        // Clark's loss reaches Clark's weights only (A_e detached); Lewis's objective reaches Lewis's only
+        // (through a copy of Clark that records no gradient). Both use the weights from before this step.
+        let r_c = (self.clark.forward(Tensor::cat(vec![s.clone(), a_c], 1)) - target.clone()).powi_scalar(2).mean();
+        let frozen = self.clark.clone().no_grad();
+        let r_l = (frozen.forward(Tensor::cat(vec![s, a_e], 1)) - target).powi_scalar(2).mean();
+        let clark_loss: f32 = r_c.clone().into_scalar();
+        let objective: f32 = r_l.clone().into_scalar();
+        if !clark_loss.is_finite() {
+            return Err(NetError::NonFinite("clark"));
+        }
+        if !objective.is_finite() {
+            return Err(NetError::NonFinite("lewis"));
+        }
+        let mut grads = (r_c - r_l).backward();
+        let gc = GradientsParams::from_module(&mut grads, &self.clark);
+        let gl = GradientsParams::from_module(&mut grads, &self.lewis);
+        self.clark = self.opt_clark.step(self.spec.lr, self.clark.clone(), gc);
+        self.lewis = self.opt_lewis.step(self.spec.lr, self.lewis.clone(), gl);
+        self.clark_infer = self.clark.valid();
+        self.lewis_infer = self.lewis.valid();
+        Ok((clark_loss, objective))
+    }
+
     /// Lewis's step: increase `R`, the gradient flowing through Clark, whose weights this step leaves alone;
     /// returns `R` before the step (Lewis's objective).
     pub fn lewis_step(&mut self, b: &Batch) -> Result<f32, NetError> {
@@ -229,8 +318,16 @@ impl Surprise {
         let s = rows(b.s.clone(), n, sd, &dev);
         let a = rows(b.a.clone(), n, ad, &dev);
         let rep = |v: &[f32]| rows(v.iter().copied().cycle().take(n * ad).collect(), n, ad, &dev);
-        let (scale, low, high) = (rep(&self.spec.scale), rep(&self.spec.low), rep(&self.spec.high));
-        let a_e = (a + self.lewis.forward(sa).tanh() * scale).max_pair(low).min_pair(high);
+        let a_e = match self.spec.output {
+            SurpriseOutput::Action => {
+                let (half, centre) = self.range();
+                self.lewis.forward(sa).tanh() * rep(&half) + rep(&centre)
+            }
+            SurpriseOutput::Perturbation => {
+                let (scale, low, high) = (rep(&self.spec.scale), rep(&self.spec.low), rep(&self.spec.high));
+                (a + self.lewis.forward(sa).tanh() * scale).max_pair(low).min_pair(high)
+            }
+        };
         let r = (self.clark.forward(Tensor::cat(vec![s, a_e], 1)) - target).powi_scalar(2).mean();
         let objective: f32 = r.clone().into_scalar();
         if !objective.is_finite() {
@@ -311,11 +408,16 @@ mod tests {
         b
     }
 
+    /// Revision 1's explorer (`output = perturbation`, the ablation), which the older tests study.
     fn explorer() -> Surprise {
         explorer_with(ClarkActions::Perturbed)
     }
 
     fn explorer_with(clark_on: ClarkActions) -> Surprise {
+        explorer_of(clark_on, SurpriseOutput::Perturbation)
+    }
+
+    fn explorer_of(clark_on: ClarkActions, output: SurpriseOutput) -> Surprise {
         let spec = SurpriseSpec {
             state: 2,
             action: 2,
@@ -325,8 +427,106 @@ mod tests {
             hidden: vec![64, 64],
             lr: 1e-3,
             clark_on,
+            output,
         };
         Surprise::new(spec, &mut make_rng(0, 0, 0))
+    }
+
+    /// `docs/hac-e-sak.md` §4's bar: over a batch of states, each dimension of Lewis's proposed actions has a
+    /// standard deviation of at least 0.3 of the half-range at initialisation. Measured on the shapes of the
+    /// tasks' levels (state 2 with actions in ±1 or subgoals in ±8; the Ant's state 29 with 8 actions in ±1
+    /// or 5-dimensional subgoals), inputs drawn over the ranges.
+    #[test]
+    fn lewis_proposals_spread_over_the_range_from_the_start() {
+        for (sd, ad, s_range, a_range, seed) in
+            [(2, 2, 8.0f32, 1.0f32, 0u64), (2, 2, 8.0, 8.0, 1), (29, 8, 2.0, 1.0, 2), (29, 5, 2.0, 8.0, 3)]
+        {
+            let spec = SurpriseSpec {
+                state: sd,
+                action: ad,
+                low: vec![-a_range; ad],
+                high: vec![a_range; ad],
+                scale: vec![0.1 * a_range; ad],
+                hidden: vec![64, 64],
+                lr: 1e-3,
+                clark_on: ClarkActions::Perturbed,
+                output: SurpriseOutput::Action,
+            };
+            let x = Surprise::new(spec, &mut make_rng(seed, 0, 0));
+            let mut rng = make_rng(seed, 1, 0);
+            let n = 2000;
+            let mut inputs = Vec::with_capacity(n * (sd + ad));
+            for _ in 0..n {
+                inputs.extend((0..sd).map(|_| rng.random_range(-s_range..=s_range)));
+                inputs.extend((0..ad).map(|_| rng.random_range(-a_range..=a_range)));
+            }
+            let mut out = Vec::new();
+            x.propose(&inputs, n, &mut out);
+            let spread: Vec<f32> = (0..ad)
+                .map(|d| {
+                    let v: Vec<f32> = (0..n).map(|r| out[r * ad + d]).collect();
+                    assert!(v.iter().all(|a| a.abs() <= a_range), "proposals stay in the range");
+                    let m = v.iter().sum::<f32>() / n as f32;
+                    (v.iter().map(|a| (a - m).powi(2)).sum::<f32>() / n as f32).sqrt() / a_range
+                })
+                .collect();
+            let saturated = out.iter().filter(|a| a.abs() > 0.99 * a_range).count() as f32 / out.len() as f32;
+            eprintln!(
+                "state {sd}, action {ad} in ±{a_range}: proposal std / half-range per dimension {spread:.2?}, \
+                 {saturated:.2} of proposals within 1 % of the bounds"
+            );
+            assert!(spread.iter().all(|&s| s >= 0.3), "{spread:?}");
+        }
+    }
+
+    /// The joint step of `output = action`: Clark's update is the one it would take alone with Lewis's actions
+    /// held fixed (Lewis's path adds nothing to Clark's gradient), and Lewis's weights move.
+    #[test]
+    fn the_joint_step_updates_clark_as_alone_and_moves_lewis() {
+        let train = dataset(1024, 1);
+        let held = dataset(512, 2);
+        let mut joint = explorer_of(ClarkActions::Perturbed, SurpriseOutput::Action);
+        let mut alone = explorer_of(ClarkActions::Perturbed, SurpriseOutput::Action);
+        let mut rng = make_rng(4, 0, 0);
+        let lewis0 = joint.lewis_weights();
+        let err0 = joint.clark_error(&held, &held.a);
+        for _ in 0..5 {
+            let m = minibatch(&train, &mut rng, 128);
+            // `alone` proposes with `joint`'s Lewis as it is before this step, so both Clarks see the same actions.
+            alone.lewis = joint.lewis.clone();
+            alone.lewis_infer = joint.lewis_infer.clone();
+            alone.clark_step(&m).unwrap();
+            joint.joint_step(&m).unwrap();
+        }
+        // Equal up to rounding (the two compute Lewis's actions in different orders): the gap is far below what
+        // the steps changed. Had Lewis's objective reached Clark, Clark would not have moved at all.
+        let (a, b) = (joint.clark_error(&held, &held.a), alone.clark_error(&held, &held.a));
+        assert!((a - b).abs() <= 0.01 * (err0 - b).abs(), "Clark from {err0}: after joint steps {a}, alone {b}");
+        let moved = lewis0.iter().zip(joint.lewis_weights()).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+        assert!(moved > 1e-4, "Lewis's largest weight change is {moved}");
+    }
+
+    /// Against a fixed, trained Clark, Lewis's steps (through Clark) find actions that raise Clark's held-out
+    /// error above uniform random actions over the range: "more surprising than chance" for `output = action`.
+    #[test]
+    fn lewis_actions_surprise_a_fixed_clark_more_than_uniform_ones() {
+        let train = dataset(4096, 1);
+        let held = dataset(2048, 2);
+        let mut x = explorer_of(ClarkActions::Executed, SurpriseOutput::Action);
+        let mut rng = make_rng(8, 0, 0);
+        for _ in 0..800 {
+            x.clark_step(&minibatch(&train, &mut rng, 256)).unwrap();
+        }
+        let clark_before = x.clark_error(&held, &held.a);
+        for _ in 0..300 {
+            x.lewis_step(&minibatch(&train, &mut rng, 256)).unwrap();
+        }
+        assert_eq!(x.clark_error(&held, &held.a), clark_before, "Lewis's steps leave Clark unchanged");
+        let lewis_a = x.perturbed(&held);
+        let uniform: Vec<f32> = (0..lewis_a.len()).map(|_| rng.random_range(-1.0f32..=1.0)).collect();
+        let (l, u) = (x.clark_error(&held, &lewis_a), x.clark_error(&held, &uniform));
+        eprintln!("fixed Clark: held-out error under Lewis's actions {l:.5}, under uniform actions {u:.5}");
+        assert!(l > u, "Lewis {l} vs uniform {u}");
     }
 
     fn minibatch(b: &Batch, rng: &mut Rng, n: usize) -> Batch {

@@ -7,7 +7,10 @@
 //! - Fixed linear policies per level (`a = clip(W·[s, g] + b)`), plain Rust, behind a [`Levels`] recorder that
 //!   logs every policy query and every stored transition, in order.
 //! - A recursive reference of HAC's `train_level` ([`Reference`]), drawing from the same random streams as the
-//!   coordinator and using the same action-choice helper and hindsight index picker.
+//!   coordinator, with its own implementation of the exploration rule of `docs/hac-e-sak.md` §3 (revision 2:
+//!   modes inherited over whole attempt sequences, both fallbacks, the draw order, Gaussian, OU and a surprise
+//!   explorer whose Lewis is a fixed function behind the recorder), sharing nothing with `explore.rs` but the
+//!   random stream; only the hindsight index picker is the crate's.
 //! - Tests: `n = 1` gives the same transitions (f32 bit for bit), in the same order, with the same policy queries
 //!   and episode results as the reference, for 1, 2 and 3 levels; `n = 4` environments give, per environment,
 //!   the transitions of separate runs; rule checks (penalties only when tested and maxed out, sizes of finished
@@ -21,9 +24,10 @@ use rand::RngExt;
 
 use hacesak_env::{BatchEnv, Env, Rng, Task, TaskSpec, goal_reached, make_rng};
 use hacesak_hac::coordinator::STREAM_AGENT;
-use hacesak_hac::explore::{ActionSpace, ExploreParams, ExplorerKind, choose_action};
+use hacesak_hac::explore::{ActionSpace, ExploreParams, ExplorerKind};
 use hacesak_hac::hindsight::HerSequence;
 use hacesak_hac::{CoordSpec, EpisodeResult, IterHac, LevelSpec, Levels, Transition};
+use rand_distr::{Distribution, StandardNormal};
 
 // ------------------------------------------------------------------------------------------------------------
 // Toy task
@@ -127,20 +131,45 @@ struct Cfg {
     rho: f64,
     her_goals: usize,
     terminate_on_goal: bool,
+    x: Xp,
+}
+
+/// How the levels explore: HAC's independent Gaussian exploration, or a synchronized or independent variant.
+#[derive(Debug, Clone, Copy)]
+struct Xp {
+    sync: bool,
+    kind: ExplorerKind,
+    /// `γ` of a synchronized `Free` level.
+    gamma: f64,
+    /// The greedy fallback (`hac.sync_fallback = greedy`), else the uniform random one.
+    greedy: bool,
+    /// A surprise explorer's Lewis proposes the action itself (else a perturbation `a + σ b ⊙ δ`).
+    lewis_action: bool,
+}
+
+const HAC: Xp = Xp { sync: false, kind: ExplorerKind::Gaussian, gamma: 1.0, greedy: false, lewis_action: true };
+
+const fn sync(kind: ExplorerKind, gamma: f64, greedy: bool) -> Xp {
+    Xp { sync: true, kind, gamma, greedy, lewis_action: true }
 }
 
 const fn cfg(k: usize, h: usize, max_actions: usize) -> Cfg {
-    Cfg { k, h, max_actions, lambda: 0.3, rho: 0.2, her_goals: 3, terminate_on_goal: true }
+    Cfg { k, h, max_actions, lambda: 0.3, rho: 0.2, her_goals: 3, terminate_on_goal: true, x: HAC }
 }
+
+/// Noise fractions `σ` of level 0 and of the levels above.
+const SIGMA: [f32; 2] = [0.3, 0.15];
+/// OU mean reversion.
+const THETA: f32 = 0.15;
 
 fn coord_spec(task: &Toy, c: &Cfg, train: bool) -> CoordSpec {
     let t = &task.spec;
     let levels = (0..c.k)
         .map(|i| {
             let space = if i == 0 {
-                ActionSpace::new(t.action_low.clone(), t.action_high.clone(), 0.3)
+                ActionSpace::new(t.action_low.clone(), t.action_high.clone(), SIGMA[0])
             } else {
-                ActionSpace::new(t.subgoal_low.clone(), t.subgoal_high.clone(), 0.15)
+                ActionSpace::new(t.subgoal_low.clone(), t.subgoal_high.clone(), SIGMA[1])
             };
             let (goal_dim, thresholds) = if i == c.k - 1 {
                 (t.end_goal_dim, t.end_goal_thresholds.clone())
@@ -153,14 +182,18 @@ fn coord_spec(task: &Toy, c: &Cfg, train: bool) -> CoordSpec {
                 space,
                 goal_dim,
                 thresholds,
-                // HAC's independent Gaussian exploration.
                 explore: ExploreParams {
-                    sync: false,
-                    gamma: 1.0,
+                    sync: c.x.sync,
+                    gamma: c.x.gamma,
                     rho: c.rho,
                     lambda: c.lambda,
-                    kind: ExplorerKind::Gaussian,
-                    ou_theta: 0.15,
+                    kind: c.x.kind,
+                    ou_theta: THETA,
+                    // As `hacesak_hac::coord_spec` sets it: never at level 0 (the reference applies that rule
+                    // on its own, so a spec that broke it would show).
+                    greedy_fallback: c.x.greedy && i > 0,
+                    revision: 2,
+                    lewis_action: c.x.lewis_action,
                 },
             }
         })
@@ -279,6 +312,8 @@ enum Ev {
     Act(usize, Vec<f32>, usize),
     /// A stored transition: level, index into that level's rows.
     Store(usize, usize),
+    /// A query of Lewis: level, the `n × (state + action)` inputs, `n`.
+    Lewis(usize, Vec<f32>, usize),
     /// An episode ended (pushed by the drivers).
     EpisodeEnd,
 }
@@ -288,6 +323,7 @@ enum Ev {
 enum EvKey {
     Act(usize, Bits, usize),
     Store(usize, RowKey),
+    Lewis(usize, Bits, usize),
     EpisodeEnd,
 }
 
@@ -308,6 +344,7 @@ impl Rec {
             .map(|e| match e {
                 Ev::Act(l, x, n) => EvKey::Act(*l, bits(x), *n),
                 Ev::Store(l, j) => EvKey::Store(*l, self.rows[*l][*j].key()),
+                Ev::Lewis(l, x, n) => EvKey::Lewis(*l, bits(x), *n),
                 Ev::EpisodeEnd => EvKey::EpisodeEnd,
             })
             .collect()
@@ -335,6 +372,20 @@ impl Levels for Rec {
         });
         self.log.push(Ev::Store(level, self.rows[level].len() - 1));
     }
+    fn lewis(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
+        let w = SD + self.pol[level].b.len();
+        assert_eq!(inputs.len(), n * w);
+        out.clear();
+        for r in 0..n {
+            out.extend(lewis_of(&inputs[r * w..(r + 1) * w], self.pol[level].b.len()));
+        }
+        self.log.push(Ev::Lewis(level, inputs.to_vec(), n));
+    }
+}
+
+/// The fixed "Lewis" of the tests: `δ_d = tanh(1.7 s_d − 0.9 a_d + 0.3 d) ∈ (−1, 1)` for rows `[s, a]`.
+fn lewis_of(row: &[f32], ad: usize) -> Vec<f32> {
+    (0..ad).map(|d| (1.7 * row[d % SD] - 0.9 * row[SD + d] + 0.3 * d as f32).tanh()).collect()
 }
 
 // ------------------------------------------------------------------------------------------------------------
@@ -354,6 +405,10 @@ struct Coverage {
     penalties: usize,
     child_reached: usize,
     child_missed: usize,
+    /// Training decisions per mode (`Test`, `Explore`, `Free`), greedy fallbacks and uniform actions.
+    modes: [usize; 3],
+    greedy_fallbacks: usize,
+    uniform: usize,
 }
 
 impl Coverage {
@@ -368,6 +423,11 @@ impl Coverage {
         self.penalties += o.penalties;
         self.child_reached += o.child_reached;
         self.child_missed += o.child_missed;
+        for m in 0..3 {
+            self.modes[m] += o.modes[m];
+        }
+        self.greedy_fallbacks += o.greedy_fallbacks;
+        self.uniform += o.uniform;
     }
 }
 
@@ -379,6 +439,7 @@ type HerItem = (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>);
 struct Reference<'a> {
     task: &'a Toy,
     spec: &'a CoordSpec,
+    c: Cfg,
     rec: &'a mut Rec,
     index: usize,
     env: Box<dyn Env>,
@@ -391,14 +452,34 @@ struct Reference<'a> {
     ret: f32,
     success: bool,
     cov: Coverage,
+    /// Per level, this environment's OU process (zero at every episode start).
+    ou: Vec<Vec<f32>>,
+}
+
+/// A level's mode for one attempt sequence (`docs/hac-e-sak.md` §3), the reference's own.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RMode {
+    Test,
+    Explore,
+    Free,
 }
 
 impl<'a> Reference<'a> {
-    fn new(task: &'a Toy, spec: &'a CoordSpec, rec: &'a mut Rec, seed: u64, stream: u64, index: usize) -> Self {
+    fn new(
+        task: &'a Toy,
+        c: &Cfg,
+        spec: &'a CoordSpec,
+        rec: &'a mut Rec,
+        seed: u64,
+        stream: u64,
+        index: usize,
+    ) -> Self {
         let k = spec.levels.len();
         Self {
             task,
             spec,
+            c: *c,
+            ou: spec.levels.iter().map(|l| vec![0.0; l.space.dim()]).collect(),
             rec,
             index,
             env: task.new_env(),
@@ -427,8 +508,12 @@ impl<'a> Reference<'a> {
         self.steps = 0;
         self.ret = 0.0;
         self.success = false;
+        for x in &mut self.ou {
+            x.iter_mut().for_each(|v| *v = 0.0);
+        }
         let tag = self.state[2];
-        self.train_level(k - 1, false);
+        // The top level has no parent: Free in training, greedy (Test) in evaluation.
+        self.train_level(k - 1, if self.spec.train { RMode::Free } else { RMode::Test });
         let p = proj(self.task, k, k - 1, &self.state);
         let dist = self.goals[k - 1].iter().zip(&p).map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt();
         self.cov.episodes += 1;
@@ -480,8 +565,106 @@ impl<'a> Reference<'a> {
         }
     }
 
-    /// `train_level(i, subgoal_test)` of [HAC §1.3], line by line.
-    fn train_level(&mut self, i: usize, subgoal_test: bool) -> (Vec<bool>, Option<usize>) {
+    /// The bounds of level `i`'s actions, from the task: primitive actions at level 0, subgoals above.
+    fn bounds(&self, i: usize) -> (Vec<f32>, Vec<f32>) {
+        let t = &self.task.spec;
+        if i == 0 {
+            (t.action_low.clone(), t.action_high.clone())
+        } else {
+            (t.subgoal_low.clone(), t.subgoal_high.clone())
+        }
+    }
+
+    /// One decision of level `i` in `mode`, written from `docs/hac-e-sak.md` §3 (revision 2) and §4: turns the
+    /// greedy `a` into the action taken and returns the mode the emitted subgoal hands to the child.
+    /// - `Test`: greedy, the child in `Test`; no draws.
+    /// - Independent: with probability `ρ` a uniform action, else the explorer's; the child `Free`.
+    /// - Synchronized `Explore`: the explorer's action, never a uniform one; the child in `Explore`.
+    /// - Synchronized `Free`: with probability `γ` the explorer's action and the child in `Explore`; else the
+    ///   fallback (uniform, or greedy at levels above 0 with the greedy fallback) and the child `Free`.
+    /// - Then the `λ` draw: a tested subgoal puts the child in `Test` whatever the mode.
+    ///
+    /// Draws in order: the `γ` or `ρ` draw, the action's draws, the `λ` draw. A surprise level asks Lewis for
+    /// every training decision (with the greedy action), as the coordinator does over its batch.
+    fn choose(&mut self, i: usize, mode: RMode, s: &[f32], a: &mut [f32]) -> RMode {
+        let c = self.c;
+        let delta = if self.spec.train && c.x.kind == ExplorerKind::Surprise {
+            let mut row = s.to_vec();
+            row.extend_from_slice(a);
+            let mut out = Vec::new();
+            self.rec.lewis(i, &row, 1, &mut out);
+            out
+        } else {
+            Vec::new()
+        };
+        if self.spec.train {
+            self.cov.modes[mode as usize] += 1;
+        }
+        if mode == RMode::Test {
+            return RMode::Test;
+        }
+        #[derive(PartialEq)]
+        enum Act {
+            Explorer,
+            Uniform,
+            Greedy,
+        }
+        let act = if !c.x.sync {
+            if self.rng.random::<f64>() < c.rho { Act::Uniform } else { Act::Explorer }
+        } else if mode == RMode::Explore || self.rng.random::<f64>() < c.x.gamma {
+            Act::Explorer
+        } else if c.x.greedy && i > 0 {
+            Act::Greedy
+        } else {
+            Act::Uniform
+        };
+        self.cov.greedy_fallbacks += usize::from(act == Act::Greedy);
+        self.cov.uniform += usize::from(act == Act::Uniform);
+        let (low, high) = self.bounds(i);
+        let sigma = SIGMA[usize::from(i > 0)];
+        match act {
+            Act::Uniform => {
+                for d in 0..a.len() {
+                    a[d] = self.rng.random_range(low[d]..=high[d]);
+                }
+            }
+            Act::Explorer => {
+                for d in 0..a.len() {
+                    let half = (high[d] - low[d]) / 2.0;
+                    match c.x.kind {
+                        ExplorerKind::Gaussian => {
+                            let z: f32 = StandardNormal.sample(&mut self.rng);
+                            a[d] += sigma * half * z;
+                        }
+                        ExplorerKind::Ou => {
+                            let z: f32 = StandardNormal.sample(&mut self.rng);
+                            let x = &mut self.ou[i][d];
+                            *x += -THETA * *x + sigma * z;
+                            a[d] += half * *x;
+                        }
+                        // Lewis's proposal is the action (output = action), or a perturbation of it.
+                        ExplorerKind::Surprise if c.x.lewis_action => a[d] = delta[d],
+                        ExplorerKind::Surprise => a[d] += sigma * half * delta[d],
+                    }
+                }
+                for d in 0..a.len() {
+                    a[d] = a[d].clamp(low[d], high[d]);
+                }
+            }
+            Act::Greedy => {}
+        }
+        if self.rng.random::<f64>() < c.lambda {
+            RMode::Test
+        } else if c.x.sync && act == Act::Explorer {
+            RMode::Explore
+        } else {
+            RMode::Free
+        }
+    }
+
+    /// `train_level(i, subgoal_test)` of [HAC §1.3], line by line, with the level's mode for the whole attempt
+    /// sequence in place of `subgoal_test` (`Test` is HAC's tested subgoal).
+    fn train_level(&mut self, i: usize, mode: RMode) -> (Vec<bool>, Option<usize>) {
         let spec = self.spec;
         let k = self.k();
         let lvl = &spec.levels[i];
@@ -499,19 +682,11 @@ impl<'a> Reference<'a> {
             input.extend_from_slice(&g_i);
             let mut a = Vec::new();
             self.rec.act(i, &input, 1, &mut a);
-            let greedy = !train || subgoal_test;
-            let next_test = choose_action(
-                &mut a,
-                &lvl.space,
-                greedy,
-                subgoal_test,
-                lvl.explore.rho,
-                lvl.explore.lambda,
-                &mut self.rng,
-            );
+            let child = self.choose(i, mode, &s_i, &mut a);
+            let next_test = child == RMode::Test;
             let (status, maxlay) = if i > 0 {
                 self.goals[i - 1] = a.clone();
-                self.train_level(i - 1, next_test)
+                self.train_level(i - 1, child)
             } else {
                 let mut s2 = vec![0.0; SD];
                 self.env.step(&a, &mut s2);
@@ -589,12 +764,20 @@ struct RefRun {
     cov: Coverage,
 }
 
-fn run_reference(task: &Toy, spec: &CoordSpec, seed: u64, stream: u64, index: usize, episodes: usize) -> RefRun {
+fn run_reference(
+    task: &Toy,
+    c: &Cfg,
+    spec: &CoordSpec,
+    seed: u64,
+    stream: u64,
+    index: usize,
+    episodes: usize,
+) -> RefRun {
     let mut rec = Rec::new(spec);
     let mut results = Vec::new();
     let mut tags = Vec::new();
     let cov = {
-        let mut r = Reference::new(task, spec, &mut rec, seed, stream, index);
+        let mut r = Reference::new(task, c, spec, &mut rec, seed, stream, index);
         for _ in 0..episodes {
             let (res, tag) = r.episode();
             results.push(res);
@@ -672,6 +855,25 @@ fn configs() -> Vec<Cfg> {
     ]
 }
 
+/// The exploration variants of `docs/hac-e-sak.md` §3–4 on hierarchies of 1–3 levels: synchronized with each
+/// explorer and both fallbacks, and the independent OU and surprise ablations.
+fn explore_configs() -> Vec<Cfg> {
+    use ExplorerKind::{Gaussian, Ou, Surprise};
+    vec![
+        Cfg { x: sync(Gaussian, 0.8, false), ..cfg(2, 5, 30) },
+        Cfg { x: sync(Gaussian, 0.5, true), ..cfg(3, 3, 30) },
+        Cfg { x: sync(Ou, 0.8, false), ..cfg(3, 4, 30) },
+        Cfg { x: sync(Ou, 0.6, true), lambda: 0.5, ..cfg(2, 6, 30) },
+        Cfg { x: sync(Surprise, 0.7, false), ..cfg(2, 6, 30) },
+        Cfg { x: sync(Surprise, 0.6, true), ..cfg(3, 3, 30) },
+        Cfg { x: Xp { lewis_action: false, ..sync(Surprise, 0.8, false) }, ..cfg(2, 5, 30) },
+        Cfg { x: sync(Gaussian, 0.8, false), terminate_on_goal: false, ..cfg(2, 5, 30) },
+        Cfg { x: sync(Ou, 0.8, true), ..cfg(1, 0, 20) },
+        Cfg { x: Xp { kind: Ou, ..HAC }, ..cfg(2, 5, 30) },
+        Cfg { x: Xp { kind: Surprise, ..HAC }, ..cfg(3, 3, 30) },
+    ]
+}
+
 // ------------------------------------------------------------------------------------------------------------
 // Equivalence tests
 // ------------------------------------------------------------------------------------------------------------
@@ -681,14 +883,15 @@ fn one_env_matches_recursive_reference() {
     let episodes = 12;
     let mut cov = Coverage::default();
     let mut cov_hier = Coverage::default();
+    let mut cov_sync = Coverage::default();
     let mut total = 0;
-    for c in configs() {
+    for c in configs().into_iter().chain(explore_configs()) {
         let task = toy(c.max_actions, c.terminate_on_goal);
         let spec = coord_spec(&task, &c, true);
         for seed in SEEDS {
             let stream = seed % 3;
             let what = format!("{c:?}, seed {seed}");
-            let reference = run_reference(&task, &spec, seed, stream, 0, episodes);
+            let reference = run_reference(&task, &c, &spec, seed, stream, 0, episodes);
             let (rec, results) = run_iter(&task, &spec, 1, seed, stream, episodes);
             for l in 0..c.k {
                 assert_same_rows(&rec.rows[l], &reference.rec.rows[l], &format!("{what}, level {l}"));
@@ -700,6 +903,9 @@ fn one_env_matches_recursive_reference() {
             cov.add(&reference.cov);
             if c.k > 1 {
                 cov_hier.add(&reference.cov);
+            }
+            if c.x.sync && c.k > 1 {
+                cov_sync.add(&reference.cov);
             }
         }
     }
@@ -720,16 +926,19 @@ fn one_env_matches_recursive_reference() {
         assert!(v > 0, "no {name} in the test runs: {c:?}");
     }
     assert!(cov.successes < cov.episodes, "{cov:?}");
+    // The synchronized configurations exercised every mode and both kinds of fallback.
+    let s = cov_sync;
+    assert!(s.modes.iter().all(|&m| m > 100) && s.greedy_fallbacks > 100 && s.uniform > 100, "{s:?}");
 }
 
 #[test]
 fn evaluation_matches_recursive_reference_and_stores_nothing() {
-    for c in configs() {
+    for c in configs().into_iter().chain(explore_configs()) {
         let task = toy(c.max_actions, c.terminate_on_goal);
         let spec = coord_spec(&task, &c, false);
         for seed in SEEDS {
             let what = format!("{c:?}, seed {seed}, evaluation");
-            let reference = run_reference(&task, &spec, seed, 0, 0, 6);
+            let reference = run_reference(&task, &c, &spec, seed, 0, 0, 6);
             let (rec, results) = run_iter(&task, &spec, 1, seed, 0, 6);
             for l in 0..c.k {
                 assert!(rec.rows[l].is_empty(), "{what}: level {l} stored transitions");
@@ -764,14 +973,19 @@ fn by_episode(rows: &[Row]) -> HashMap<u32, Vec<RowKey>> {
 fn n_envs_give_the_transitions_of_separate_runs() {
     let n = 4;
     let episodes = 6;
-    for c in [cfg(2, 5, 30), cfg(3, 4, 30), cfg(2, 6, 30)] {
+    let variants = [
+        Cfg { x: sync(ExplorerKind::Surprise, 0.7, true), ..cfg(3, 4, 30) },
+        Cfg { x: sync(ExplorerKind::Ou, 0.8, false), ..cfg(2, 5, 30) },
+    ];
+    for c in [cfg(2, 5, 30), cfg(3, 4, 30), cfg(2, 6, 30)].into_iter().chain(variants) {
         let task = toy(c.max_actions, c.terminate_on_goal);
         let spec = coord_spec(&task, &c, true);
         for seed in [3u64, 99] {
             let stream = 5;
             let what = format!("{c:?}, seed {seed}, {n} envs");
             let (rec, results) = run_iter(&task, &spec, n, seed, stream, episodes);
-            let refs: Vec<RefRun> = (0..n).map(|e| run_reference(&task, &spec, seed, stream, e, episodes)).collect();
+            let refs: Vec<RefRun> =
+                (0..n).map(|e| run_reference(&task, &c, &spec, seed, stream, e, episodes)).collect();
             // Episode tags are unique, so each transition names the (environment, episode) it came from.
             let tags: HashSet<u32> = refs.iter().flat_map(|r| r.tags.iter().map(|t| t.to_bits())).collect();
             assert_eq!(tags.len(), n * episodes, "{what}: episode tags collide");
@@ -842,6 +1056,7 @@ fn parse_steps(rec: &Rec, k: usize) -> Vec<StepLog> {
             }
             Ev::Store(l, j) => steps.last_mut().unwrap().stores[*l].push(rec.rows[*l][*j].clone()),
             Ev::EpisodeEnd => steps.last_mut().unwrap().end = true,
+            Ev::Lewis(..) => {}
         }
     }
     steps

@@ -320,6 +320,14 @@ pub fn preset(env: &str, levels: usize) -> (HacConfig, TrainConfig) {
         }
         _ => {}
     }
+    // A synchronized `Free` level explores with probability `1 − ρ`, so that it makes HAC's per-decision choice
+    // (`docs/hac-e-sak.md` §3).
+    h.perturb_prob = vec![1.0 - h.random_action];
+    // Updates start as in each task's reference code (§5): once the buffer holds a whole batch (HAC's root code:
+    // pendulum, UR5, and this project's point-four-rooms and traffic tasks), or, in the Ant code, once it holds
+    // more than 250, with batches of min(size, batch) until it holds a whole one.
+    let ant = env == "ant-reacher" || env == "ant-four-rooms";
+    h.min_buffer = if ant { 250 } else { h.batch_size - 1 };
     h.levels = levels;
     (h, t)
 }
@@ -440,6 +448,22 @@ where
     Err(invalid(&key, msg))
 }
 
+/// A resolved configuration written before `hac.exploration_revision` existed ran under revision 1 of the
+/// synchronized rule (`docs/hac-e-sak.md` §5): it says so now, so that it repeats and resumes as it ran.
+/// Only a whole resolved configuration (a `config.toml`: every top-level key present) is taken to be one.
+fn mark_revision_1(t: &mut Table) {
+    let whole = ["env", "variant", "seed", "levels", "train", "hac"].iter().all(|k| t.contains_key(*k));
+    if let (true, Some(Value::Table(h))) = (whole, t.get_mut("hac"))
+        && !h.contains_key("exploration_revision")
+    {
+        h.insert("exploration_revision".into(), Value::Integer(1));
+        h.entry("sync_fallback").or_insert_with(|| Value::String("greedy".into()));
+        if let Some(Value::Table(s)) = h.get_mut("surprise") {
+            s.entry("output").or_insert_with(|| Value::String("perturbation".into()));
+        }
+    }
+}
+
 /// `env = "NAME"` in its table form, `{ name = "NAME" }` (other values are left for validation).
 fn name_to_table(env: &mut Value) {
     if let Value::String(name) = env {
@@ -485,6 +509,7 @@ impl RunConfig {
         if let Some((origin, text)) = &o.file {
             user =
                 text.parse::<Table>().map_err(|e| ConfigError::Parse { origin: origin.clone(), msg: e.to_string() })?;
+            mark_revision_1(&mut user);
         }
         if let Some(env) = user.get_mut("env") {
             name_to_table(env);
@@ -633,9 +658,10 @@ impl RunConfig {
 
     /// Reads a resolved configuration written by [`RunConfig::to_toml`].
     pub fn from_toml(origin: &str, text: &str) -> Result<Self, ConfigError> {
-        let table = text
+        let mut table = text
             .parse::<Table>()
             .map_err(|e| ConfigError::Parse { origin: origin.into(), msg: e.message().to_string() })?;
+        mark_revision_1(&mut table);
         let cfg: RunConfig = deserialize(Value::Table(table), "").map_err(|e| match e {
             ConfigError::Invalid { key, msg } => {
                 ConfigError::Parse { origin: origin.into(), msg: format!("`{key}`: {msg}") }
@@ -665,6 +691,58 @@ mod tests {
         assert_eq!((c.levels, c.hac.sync, c.hac.explorer), (3, true, hacesak_hac::explore::ExplorerKind::Surprise));
         let c = RunConfig::resolve(&sets(&["variant=hac-e-on"])).unwrap();
         assert_eq!((c.levels, c.hac.sync, c.hac.explorer), (2, false, hacesak_hac::explore::ExplorerKind::Ou));
+    }
+
+    #[test]
+    fn revision_2_is_the_default_and_gamma_follows_the_presets_rho() {
+        use hacesak_hac::explore::SyncFallback;
+        let c = RunConfig::resolve(&sets(&["variant=hac-e-snn"])).unwrap();
+        assert_eq!((c.hac.exploration_revision, c.hac.sync_fallback), (2, SyncFallback::Random));
+        assert_eq!(c.hac.perturb_prob, vec![0.8], "1 − ρ with ρ = 0.2");
+        let ant = RunConfig::resolve(&sets(&["variant=hac-e-sak", "env=ant-reacher"])).unwrap();
+        assert!((ant.hac.perturb_prob[0] - 0.7).abs() < 1e-12, "1 − ρ with the Ants' ρ = 0.3");
+        // Of the preset: a ρ set by the user does not move γ; a γ set explicitly overrides it.
+        let c = RunConfig::resolve(&sets(&["hac.random_action=0.5"])).unwrap();
+        assert_eq!(c.hac.perturb_prob, vec![0.8]);
+        let c = RunConfig::resolve(&sets(&["hac.perturb_prob=[0.5]", "hac.sync_fallback=greedy"])).unwrap();
+        assert_eq!((c.hac.perturb_prob.clone(), c.hac.sync_fallback), (vec![0.5], SyncFallback::Greedy));
+        let e = RunConfig::resolve(&sets(&["hac.exploration_revision=1"])).unwrap_err().to_string();
+        assert!(e.contains("hac.sync_fallback") && e.contains("revision 1"), "{e}");
+        let e = RunConfig::resolve(&sets(&["hac.exploration_revision=3"])).unwrap_err().to_string();
+        assert!(e.contains("hac.exploration_revision"), "{e}");
+        let e = RunConfig::resolve(&sets(&["hac.sync_fallback=sideways"])).unwrap_err().to_string();
+        assert!(e.contains("`hac.sync_fallback`") && e.contains("sideways"), "{e}");
+    }
+
+    /// A `config.toml` written before `hac.exploration_revision` existed ran under revision 1: read back (to
+    /// resume, or passed with `--config` to repeat the run) it still means revision 1, greedy fallback and its
+    /// stored γ. A partial config file is not such a configuration.
+    #[test]
+    fn configurations_written_before_revision_2_keep_revision_1() {
+        use hacesak_hac::explore::SyncFallback;
+        let now = RunConfig::resolve(&sets(&["variant=hac-e-sak"])).unwrap();
+        let old_text: String = now
+            .to_toml()
+            .lines()
+            .filter(|l| !l.starts_with("exploration_revision") && !l.starts_with("sync_fallback"))
+            .map(
+                |l| if l.starts_with("perturb_prob") { "perturb_prob = [0.5]\n".to_string() } else { format!("{l}\n") },
+            )
+            .collect();
+        assert!(!old_text.contains("exploration_revision") && old_text.contains("perturb_prob = [0.5]"));
+        let old = RunConfig::from_toml("old/config.toml", &old_text).unwrap();
+        assert_eq!((old.hac.exploration_revision, old.hac.sync_fallback), (1, SyncFallback::Greedy));
+        assert_eq!(old.hac.perturb_prob, vec![0.5]);
+        // It round-trips as revision 1 from now on.
+        assert_eq!(RunConfig::from_toml("x", &old.to_toml()).unwrap(), old);
+        let file = Overrides { file: Some(("old/config.toml".into(), old_text)), ..Default::default() };
+        assert_eq!(RunConfig::resolve(&file).unwrap(), old);
+        let partial =
+            Overrides { file: Some(("mine.toml".into(), "[hac]\nhorizon = 7\n".into())), ..Default::default() };
+        assert_eq!(RunConfig::resolve(&partial).unwrap().hac.exploration_revision, 2);
+        // Built, a revision-1 run's levels follow revision 1.
+        let spec = hacesak_hac::coord_spec(&old.hac, old.env.make().unwrap().spec(), true);
+        assert!(spec.levels.iter().all(|l| l.explore.revision == 1));
     }
 
     #[test]
@@ -735,6 +813,12 @@ mod tests {
         assert_eq!((c.hac.horizon, c.hac.pretrain_episodes, c.hac.her_goals, c.train.eval_every), (27, 30, 2, 100));
         let c = RunConfig::resolve(&sets(&["env=ant-reacher"])).unwrap();
         assert_eq!((c.hac.horizon, c.hac.pretrain_episodes, c.hac.random_action), (23, 25, 0.3));
+        // Updates start as in each task's code: more than 250 for the Ants, a whole batch of 1024 elsewhere.
+        assert_eq!((c.hac.min_buffer, c.hac.batch_size), (250, 1024));
+        for env in ["pendulum", "point-four-rooms", "ur5-reacher", "ring", "highway"] {
+            let c = RunConfig::resolve(&sets(&[&format!("env={env}")])).unwrap();
+            assert_eq!(c.hac.min_buffer, 1023, "{env}: no updates until the buffer holds more than 1023");
+        }
     }
 
     #[test]

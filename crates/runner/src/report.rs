@@ -105,7 +105,7 @@ pub fn collect(root: &Path) -> Result<Vec<RunData>, ReportError> {
         runs.push(RunData {
             dir,
             env: cfg.env.name.clone(),
-            variant: cfg.variant.clone(),
+            variant: variant_label(&cfg),
             seed: cfg.seed,
             finished,
             rows,
@@ -205,6 +205,12 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(255, 127, 14),
     RGBColor(127, 127, 127),
 ];
+
+/// A run's variant as the report names it: runs made under revision 1 of the exploration rule are kept apart
+/// from revision 2's as `NAME (rev 1)` (`docs/hac-e-sak.md` §5).
+pub fn variant_label(cfg: &RunConfig) -> String {
+    if cfg.hac.exploration_revision == 1 { format!("{} (rev 1)", cfg.variant) } else { cfg.variant.clone() }
+}
 
 fn colour(variant: &str) -> RGBColor {
     let known = ["hac-2l", "hac-3l", "hac-e-snn", "hac-e-son", "hac-e-sak", "hac-e-on", "hac-e-ak"];
@@ -553,6 +559,15 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn runs_of_revision_1_are_kept_apart() {
+        let o = crate::Overrides { sets: vec!["variant=hac-e-sak".into()], ..Default::default() };
+        let mut cfg = RunConfig::resolve(&o).unwrap();
+        assert_eq!(variant_label(&cfg), "hac-e-sak");
+        cfg.hac.exploration_revision = 1;
+        assert_eq!(variant_label(&cfg), "hac-e-sak (rev 1)");
+    }
 
     #[test]
     fn iqm_is_scipys_trimmed_mean() {

@@ -61,6 +61,21 @@ pub fn find(name: &str) -> Option<&'static Variant> {
     VARIANTS.iter().find(|v| v.name == name)
 }
 
+/// The exploration rule every variant follows (`docs/hac-e-sak.md` §3, revision 2), as `hacesak variants`
+/// prints it.
+pub const RULE: &str = "\
+Exploration (docs/hac-e-sak.md §3, revision 2). A parent sets its child's mode with each subgoal, for the
+child's whole attempt sequence:
+  Test     greedy; the child is in Test too. A subgoal is tested with probability λ (hac.subgoal_test),
+           whatever the parent's mode (Test wins).
+  Explore  synchronized only: every decision is the explorer's action, never a uniform one; the child explores.
+  Free     synchronized: with probability γ (hac.perturb_prob, default 1 − ρ of the task's preset) the
+           explorer's action, and the child is put in Explore; otherwise the fallback (hac.sync_fallback):
+           random = HAC's uniform random action (default), greedy = the greedy action at levels above 0 only.
+           Independent (HAC): with probability ρ (hac.random_action) a uniform action, else the explorer's.
+Level 0 never acts greedily in training outside Test. Runs made before revision 2 keep revision 1
+(hac.exploration_revision = 1: greedy fallback at every level, γ = 0.5).";
+
 /// All variant names.
 pub fn names() -> Vec<&'static str> {
     VARIANTS.iter().map(|v| v.name).collect()

@@ -87,6 +87,11 @@ fn probe(t: &Trainer, key: &str) -> Option<Value> {
         "hac.explorer" => value(l0.explore.kind),
         "hac.perturb_prob" => Value::Array(spec.levels.iter().map(|l| Value::Float(l.explore.gamma)).collect()),
         "hac.ou_theta" => Value::Float(f64::from(l0.explore.ou_theta)),
+        "hac.sync_fallback" => {
+            assert!(!l0.explore.greedy_fallback, "level 0 never takes the greedy fallback");
+            Value::String(if top.explore.greedy_fallback { "greedy" } else { "random" }.into())
+        }
+        "hac.exploration_revision" => Value::Integer(i64::from(l0.explore.revision)),
         "hac.episodes_to_store" => {
             // The top level's capacity is T_att · E with T_att = (1 + G) H + ⌊H/3⌋ [HAC §1.7].
             let (h, g) = (top.horizon, spec.her_goals);
@@ -101,6 +106,7 @@ fn probe(t: &Trainer, key: &str) -> Option<Value> {
                 "steps_per_update" => int(sp.steps_per_update),
                 "held_out_every" => int(sp.every as usize),
                 "clark_on" => value(sp.nets.spec().clark_on),
+                "output" => value(sp.nets.spec().output),
                 _ => return None,
             }
         }
@@ -131,10 +137,15 @@ fn changed(key: &str, v: &Value) -> (Value, Vec<String>) {
         "hac.levels" => Some((Value::Integer(3), ctx(&["levels=3"]))),
         "train.threads" => Some((Value::Integer(3), ctx(&["env=ring", "train.envs=4"]))),
         "hac.explorer" => Some((Value::String("ou".into()), vec![])),
+        "hac.sync_fallback" => Some((Value::String("greedy".into()), vec![])),
+        "hac.exploration_revision" => {
+            Some((Value::Integer(1), ctx(&["hac.sync_fallback=greedy", "hac.surprise.output=perturbation"])))
+        }
         "hac.hidden" => Some((value(vec![32, 48]), vec![])),
         "hac.perturb_prob" => Some((value(vec![0.25, 0.75]), vec![])),
         "hac.surprise.hidden" => Some((value(vec![16, 8]), vec![])),
         "hac.surprise.clark_on" => Some((Value::String("executed".into()), vec![])),
+        "hac.surprise.output" => Some((Value::String("perturbation".into()), vec![])),
         "env.ring.noise_scaling" | "env.highway.noise_scaling" => Some((Value::String("per-step".into()), vec![])),
         "env.highway.length" => Some((Value::Float(3000.0), vec![])),
         "env.ring.reward" => Some((Value::String("target-velocity".into()), vec![])),
