@@ -238,24 +238,27 @@ fn resumed_run_equals_uninterrupted_run() {
 fn overlapped_updates_are_deterministic_resume_exactly_and_only_lag_the_policy() {
     const OVERLAP: [&str; 2] = ["--set", "train.overlap_updates=true"];
     for variant in ["hac-2l", "hac-e-sak"] {
-        let run = |name: &str, episodes: usize, extra: &[&str]| {
+        let run_n = |name: &str, episodes: usize, envs: &str, extra: &[&str]| {
             let d = tmp(&format!("ovl-{name}-{variant}"));
-            let mut args = vec!["--variant", variant, "--envs", "2", "--threads", "2"];
+            let mut args = vec!["--variant", variant, "--envs", envs, "--threads", "2"];
             args.extend_from_slice(extra);
             let o = train(&d, episodes, &args);
             assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
             d
         };
-        // Deterministic, and resumable to exactly the same results (the checkpoint at the end of the first
-        // budget holds the round that was due and had not started).
+        let run = |name: &str, episodes: usize, extra: &[&str]| run_n(name, episodes, "2", extra);
+        // Deterministic with 2 environments on 2 threads.
         let a = run("a", 12, &OVERLAP);
         let a2 = run("a2", 12, &OVERLAP);
         assert_eq!(metrics_without_wall(&a), metrics_without_wall(&a2), "{variant}: determinism");
-        // (8: with 2 environments, episodes end in pairs, and 8 keeps the evaluations at 4, 8 and 12.)
-        let b = run("b", 8, &OVERLAP);
+        // Resumable to exactly the same results: the checkpoint at the end of the first budget holds the round
+        // that was due and had not started. (One environment, so that no episode is in flight at the
+        // checkpoint; 6 keeps the evaluations at 3, 6, 9 and 12.)
+        let one = run_n("one", 12, "1", &OVERLAP);
+        let b = run_n("b", 6, "1", &OVERLAP);
         let o = bin().arg("train").arg("--resume").arg(&b).args(["--episodes", "12"]).output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        assert_eq!(metrics_without_wall(&a), metrics_without_wall(&b), "{variant}: resume");
+        assert_eq!(metrics_without_wall(&one), metrics_without_wall(&b), "{variant}: resume");
         // The policy lags one round, so the results differ from HAC's order ...
         let serial = run("serial", 12, &[]);
         assert_ne!(metrics_without_wall(&a), metrics_without_wall(&serial), "{variant}: the option does something");
@@ -282,7 +285,7 @@ fn overlapped_updates_are_deterministic_resume_exactly_and_only_lag_the_policy()
                 .collect::<Vec<_>>()
         };
         assert_eq!(env_side(&f_serial), env_side(&f_overlap), "{variant}: frozen");
-        for d in [a, a2, b, serial, f_serial, f_overlap] {
+        for d in [a, a2, one, b, serial, f_serial, f_overlap] {
             let _ = std::fs::remove_dir_all(d);
         }
     }
@@ -406,14 +409,14 @@ fn simulate_runs_the_highway_and_checks_its_settings() {
 #[test]
 fn a_run_of_revision_1_resumes_under_revision_1() {
     let dir = tmp("rev1");
-    let o = train(&dir, 4, &["--variant", "hac-e-snn"]);
+    let o = train(&dir, 4, &["--variant", "hac-e-snn", "--set", "hac.exploration_revision=2"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let path = dir.join("config.toml");
     let text = std::fs::read_to_string(&path).unwrap();
     assert!(text.contains("exploration_revision = 2") && text.contains("sync_fallback = \"random\""), "{text}");
     let old: String = text
         .lines()
-        .filter(|l| !l.starts_with("exploration_revision") && !l.starts_with("sync_fallback"))
+        .filter(|l| !["exploration_revision", "sync_fallback", "output"].iter().any(|k| l.starts_with(k)))
         .map(|l| format!("{l}\n"))
         .collect();
     std::fs::write(&path, old).unwrap();
@@ -421,5 +424,6 @@ fn a_run_of_revision_1_resumes_under_revision_1() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = std::fs::read_to_string(&path).unwrap();
     assert!(text.contains("exploration_revision = 1") && text.contains("sync_fallback = \"greedy\""), "{text}");
+    assert!(text.contains("output = \"perturbation\""), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -3,14 +3,14 @@
 //!
 //! Every level has a [`Mode`] for the whole attempt sequence of its current goal, set by its parent when the
 //! goal is emitted (the top level: [`Mode::Free`] in training, [`Mode::Test`] in evaluation). Revision 2 of
-//! `docs/hac-e-sak.md` §3, the default:
+//! `docs/hac-e-sak.md` §3 (the method; a run selects it with `hac.exploration_revision = 2`):
 //! - `Test`: greedy; the emitted subgoal puts the child in `Test` too.
 //! - `Explore` (synchronized only): every decision is the explorer's action, never a uniform random one; the
 //!   child inherits `Explore` (unless a test is drawn).
 //! - `Free`, synchronized: with probability `γ_i` the explorer's action, and the child is put in `Explore`;
 //!   otherwise the fallback, and the child is `Free`. The fallback is HAC's uniform random action
-//!   (`hac.sync_fallback = random`, the default) or, at levels above 0 only, the greedy action (`greedy`):
-//!   level 0 never acts greedily in training outside `Test`. With `γ = 1 − ρ` (the default) a `Free` level
+//!   (`hac.sync_fallback = random`, revision 2's preset) or, at levels above 0 only, the greedy action (`greedy`):
+//!   level 0 never acts greedily in training outside `Test`. With `γ = 1 − ρ` (revision 2's preset) a `Free` level
 //!   makes exactly HAC's per-decision choice; what synchronization adds is that a sub-hierarchy put in
 //!   `Explore` explores with the explorer through its whole attempt sequence.
 //! - `Free`, independent (`sync = false`, HAC): every decision is, with probability `ρ`, a uniform random

@@ -51,6 +51,11 @@ pub(crate) fn invalid(key: &str, msg: impl Into<String>) -> ConfigError {
     ConfigError::Invalid { key: key.into(), msg: msg.into() }
 }
 
+/// The revision of the exploration rule a new run gets (`hac.exploration_revision`). Revision 2 (the method,
+/// `docs/hac-e-sak.md` §3–5) is built and selectable; it becomes the default once its runs are measured: on
+/// `point-four-rooms` seed 0 its surprise variants miss the learning bar the other variants pass (README).
+pub const DEFAULT_REVISION: u8 = 1;
+
 /// The most greedy episodes of one evaluation (`train.eval_episodes`, `hacesak eval --episodes`).
 pub const MAX_EVAL_EPISODES: usize = 1_000_000;
 /// The most training episodes of a run (`train.episodes`).
@@ -225,7 +230,11 @@ pub struct RunConfig {
 /// (UR5: the root code's; the Ants: the 2020 values of the Ant code, with its warm-up episodes), a test every
 /// 50 (UR5) or 100 (Ant) training episodes as HAC's schedule, and budgets of 600 (UR5) and 1 500 (Ant)
 /// training episodes. A level count HAC does not define (4 levels) reuses the 3-level horizon.
-pub fn preset(env: &str, levels: usize) -> (HacConfig, TrainConfig) {
+///
+/// The exploration settings follow the revision of the rule (`docs/hac-e-sak.md` §3–5): revision 2 takes
+/// `γ = 1 − ρ`, the uniform fallback, Lewis proposing actions and each task's update start; revision 1 its own
+/// values (`γ = 0.5`, the greedy fallback, Lewis's perturbations, updates from more than 256 transitions).
+pub fn preset(env: &str, levels: usize, revision: u8) -> (HacConfig, TrainConfig) {
     let mut h = HacConfig::default();
     let mut t = TrainConfig {
         episodes: 500,
@@ -320,14 +329,24 @@ pub fn preset(env: &str, levels: usize) -> (HacConfig, TrainConfig) {
         }
         _ => {}
     }
-    // A synchronized `Free` level explores with probability `1 − ρ`, so that it makes HAC's per-decision choice
-    // (`docs/hac-e-sak.md` §3).
-    h.perturb_prob = vec![1.0 - h.random_action];
-    // Updates start as in each task's reference code (§5): once the buffer holds a whole batch (HAC's root code:
-    // pendulum, UR5, and this project's point-four-rooms and traffic tasks), or, in the Ant code, once it holds
-    // more than 250, with batches of min(size, batch) until it holds a whole one.
-    let ant = env == "ant-reacher" || env == "ant-four-rooms";
-    h.min_buffer = if ant { 250 } else { h.batch_size - 1 };
+    h.exploration_revision = revision;
+    if revision == 1 {
+        h.perturb_prob = vec![0.5];
+        h.sync_fallback = hacesak_hac::explore::SyncFallback::Greedy;
+        h.surprise.output = hacesak_hac::surprise::SurpriseOutput::Perturbation;
+        h.min_buffer = 256;
+    } else {
+        // A synchronized `Free` level explores with probability `1 − ρ`, so that it makes HAC's per-decision
+        // choice (`docs/hac-e-sak.md` §3).
+        h.perturb_prob = vec![1.0 - h.random_action];
+        h.sync_fallback = hacesak_hac::explore::SyncFallback::Random;
+        h.surprise.output = hacesak_hac::surprise::SurpriseOutput::Action;
+        // Updates start as in each task's reference code (§5): once the buffer holds a whole batch (HAC's root
+        // code: pendulum, UR5, and this project's point-four-rooms and traffic tasks), or, in the Ant code,
+        // once it holds more than 250, with batches of min(size, batch) until it holds a whole one.
+        let ant = env == "ant-reacher" || env == "ant-four-rooms";
+        h.min_buffer = if ant { 250 } else { h.batch_size - 1 };
+    }
     h.levels = levels;
     (h, t)
 }
@@ -563,7 +582,14 @@ impl RunConfig {
         if !names.contains(&env.as_str()) {
             return Err(invalid("env", format!("unknown task `{env}`; known: {}", names.join(", "))));
         }
-        let (mut hac, train) = preset(&env, levels);
+        // The revision of the exploration rule picks the exploration presets (a config.toml without the key was
+        // marked revision 1 above).
+        let revision = match user.get("hac").and_then(|h| h.get("exploration_revision")) {
+            None => DEFAULT_REVISION,
+            Some(Value::Integer(r)) if (1..=2).contains(r) => *r as u8,
+            Some(v) => return Err(invalid("hac.exploration_revision", format!("{v}: the revisions are 1 and 2"))),
+        };
+        let (mut hac, train) = preset(&env, levels, revision);
         hac.sync = variant.sync;
         hac.explorer = variant.explorer;
         let base = RunConfig { env: EnvSel::named(&env), variant: variant_name, seed: 0, levels, train, hac };
@@ -694,19 +720,28 @@ mod tests {
     }
 
     #[test]
-    fn revision_2_is_the_default_and_gamma_follows_the_presets_rho() {
+    fn each_revision_has_its_presets_and_gamma_follows_the_presets_rho() {
         use hacesak_hac::explore::SyncFallback;
+        use hacesak_hac::surprise::SurpriseOutput;
+        const REV2: &str = "hac.exploration_revision=2";
+        // The default is still revision 1 (see DEFAULT_REVISION), with its own presets.
         let c = RunConfig::resolve(&sets(&["variant=hac-e-snn"])).unwrap();
+        assert_eq!((c.hac.exploration_revision, c.hac.sync_fallback), (DEFAULT_REVISION, SyncFallback::Greedy));
+        assert_eq!((c.hac.perturb_prob.clone(), c.hac.min_buffer), (vec![0.5], 256));
+        assert_eq!(c.hac.surprise.output, SurpriseOutput::Perturbation);
+        let c = RunConfig::resolve(&sets(&["variant=hac-e-snn", REV2])).unwrap();
         assert_eq!((c.hac.exploration_revision, c.hac.sync_fallback), (2, SyncFallback::Random));
-        assert_eq!(c.hac.perturb_prob, vec![0.8], "1 − ρ with ρ = 0.2");
-        let ant = RunConfig::resolve(&sets(&["variant=hac-e-sak", "env=ant-reacher"])).unwrap();
+        assert_eq!((c.hac.perturb_prob.clone(), c.hac.surprise.output), (vec![0.8], SurpriseOutput::Action));
+        let ant = RunConfig::resolve(&sets(&["variant=hac-e-sak", "env=ant-reacher", REV2])).unwrap();
         assert!((ant.hac.perturb_prob[0] - 0.7).abs() < 1e-12, "1 − ρ with the Ants' ρ = 0.3");
         // Of the preset: a ρ set by the user does not move γ; a γ set explicitly overrides it.
-        let c = RunConfig::resolve(&sets(&["hac.random_action=0.5"])).unwrap();
+        let c = RunConfig::resolve(&sets(&["hac.random_action=0.5", REV2])).unwrap();
         assert_eq!(c.hac.perturb_prob, vec![0.8]);
-        let c = RunConfig::resolve(&sets(&["hac.perturb_prob=[0.5]", "hac.sync_fallback=greedy"])).unwrap();
+        let c = RunConfig::resolve(&sets(&["hac.perturb_prob=[0.5]", "hac.sync_fallback=greedy", REV2])).unwrap();
         assert_eq!((c.hac.perturb_prob.clone(), c.hac.sync_fallback), (vec![0.5], SyncFallback::Greedy));
-        let e = RunConfig::resolve(&sets(&["hac.exploration_revision=1"])).unwrap_err().to_string();
+        let e = RunConfig::resolve(&sets(&["hac.exploration_revision=1", "hac.sync_fallback=random"]))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("hac.sync_fallback") && e.contains("revision 1"), "{e}");
         let e = RunConfig::resolve(&sets(&["hac.exploration_revision=3"])).unwrap_err().to_string();
         assert!(e.contains("hac.exploration_revision"), "{e}");
@@ -720,11 +755,11 @@ mod tests {
     #[test]
     fn configurations_written_before_revision_2_keep_revision_1() {
         use hacesak_hac::explore::SyncFallback;
-        let now = RunConfig::resolve(&sets(&["variant=hac-e-sak"])).unwrap();
+        let now = RunConfig::resolve(&sets(&["variant=hac-e-sak", "hac.exploration_revision=2"])).unwrap();
         let old_text: String = now
             .to_toml()
             .lines()
-            .filter(|l| !l.starts_with("exploration_revision") && !l.starts_with("sync_fallback"))
+            .filter(|l| !["exploration_revision", "sync_fallback", "output"].iter().any(|k| l.starts_with(k)))
             .map(
                 |l| if l.starts_with("perturb_prob") { "perturb_prob = [0.5]\n".to_string() } else { format!("{l}\n") },
             )
@@ -732,14 +767,17 @@ mod tests {
         assert!(!old_text.contains("exploration_revision") && old_text.contains("perturb_prob = [0.5]"));
         let old = RunConfig::from_toml("old/config.toml", &old_text).unwrap();
         assert_eq!((old.hac.exploration_revision, old.hac.sync_fallback), (1, SyncFallback::Greedy));
+        assert_eq!(old.hac.surprise.output, hacesak_hac::surprise::SurpriseOutput::Perturbation);
         assert_eq!(old.hac.perturb_prob, vec![0.5]);
         // It round-trips as revision 1 from now on.
         assert_eq!(RunConfig::from_toml("x", &old.to_toml()).unwrap(), old);
         let file = Overrides { file: Some(("old/config.toml".into(), old_text)), ..Default::default() };
         assert_eq!(RunConfig::resolve(&file).unwrap(), old);
-        let partial =
-            Overrides { file: Some(("mine.toml".into(), "[hac]\nhorizon = 7\n".into())), ..Default::default() };
-        assert_eq!(RunConfig::resolve(&partial).unwrap().hac.exploration_revision, 2);
+        // A partial file is not an old config.toml: it gets the default, or the revision it names.
+        let partial = |text: &str| Overrides { file: Some(("mine.toml".into(), text.into())), ..Default::default() };
+        let r = |text: &str| RunConfig::resolve(&partial(text)).unwrap().hac.exploration_revision;
+        assert_eq!(r("[hac]\nhorizon = 7\n"), DEFAULT_REVISION);
+        assert_eq!(r("[hac]\nhorizon = 7\nexploration_revision = 2\n"), 2);
         // Built, a revision-1 run's levels follow revision 1.
         let spec = hacesak_hac::coord_spec(&old.hac, old.env.make().unwrap().spec(), true);
         assert!(spec.levels.iter().all(|l| l.explore.revision == 1));
@@ -813,10 +851,12 @@ mod tests {
         assert_eq!((c.hac.horizon, c.hac.pretrain_episodes, c.hac.her_goals, c.train.eval_every), (27, 30, 2, 100));
         let c = RunConfig::resolve(&sets(&["env=ant-reacher"])).unwrap();
         assert_eq!((c.hac.horizon, c.hac.pretrain_episodes, c.hac.random_action), (23, 25, 0.3));
-        // Updates start as in each task's code: more than 250 for the Ants, a whole batch of 1024 elsewhere.
+        // Under revision 2, updates start as in each task's code: more than 250 for the Ants, a whole batch of
+        // 1024 elsewhere.
+        let c = RunConfig::resolve(&sets(&["env=ant-reacher", "hac.exploration_revision=2"])).unwrap();
         assert_eq!((c.hac.min_buffer, c.hac.batch_size), (250, 1024));
         for env in ["pendulum", "point-four-rooms", "ur5-reacher", "ring", "highway"] {
-            let c = RunConfig::resolve(&sets(&[&format!("env={env}")])).unwrap();
+            let c = RunConfig::resolve(&sets(&[&format!("env={env}"), "hac.exploration_revision=2"])).unwrap();
             assert_eq!(c.hac.min_buffer, 1023, "{env}: no updates until the buffer holds more than 1023");
         }
     }

@@ -206,10 +206,11 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(127, 127, 127),
 ];
 
-/// A run's variant as the report names it: runs made under revision 1 of the exploration rule are kept apart
-/// from revision 2's as `NAME (rev 1)` (`docs/hac-e-sak.md` §5).
+/// A run's variant as the report names it: runs of the other revision of the exploration rule than the
+/// default ([`crate::config::DEFAULT_REVISION`]) are kept apart as `NAME (rev R)` (`docs/hac-e-sak.md` §5).
 pub fn variant_label(cfg: &RunConfig) -> String {
-    if cfg.hac.exploration_revision == 1 { format!("{} (rev 1)", cfg.variant) } else { cfg.variant.clone() }
+    let r = cfg.hac.exploration_revision;
+    if r == crate::config::DEFAULT_REVISION { cfg.variant.clone() } else { format!("{} (rev {r})", cfg.variant) }
 }
 
 fn colour(variant: &str) -> RGBColor {
@@ -564,9 +565,10 @@ mod tests {
     fn runs_of_revision_1_are_kept_apart() {
         let o = crate::Overrides { sets: vec!["variant=hac-e-sak".into()], ..Default::default() };
         let mut cfg = RunConfig::resolve(&o).unwrap();
-        assert_eq!(variant_label(&cfg), "hac-e-sak");
-        cfg.hac.exploration_revision = 1;
-        assert_eq!(variant_label(&cfg), "hac-e-sak (rev 1)");
+        assert_eq!(variant_label(&cfg), "hac-e-sak", "the default revision");
+        let other = 3 - crate::config::DEFAULT_REVISION;
+        cfg.hac.exploration_revision = other;
+        assert_eq!(variant_label(&cfg), format!("hac-e-sak (rev {other})"));
     }
 
     #[test]

@@ -73,8 +73,9 @@ child's whole attempt sequence:
            explorer's action, and the child is put in Explore; otherwise the fallback (hac.sync_fallback):
            random = HAC's uniform random action (default), greedy = the greedy action at levels above 0 only.
            Independent (HAC): with probability ρ (hac.random_action) a uniform action, else the explorer's.
-Level 0 never acts greedily in training outside Test. Runs made before revision 2 keep revision 1
-(hac.exploration_revision = 1: greedy fallback at every level, γ = 0.5).";
+Level 0 never acts greedily in training outside Test. Select it with --set hac.exploration_revision=2: the
+default is still revision 1 (greedy fallback at every level, Explore drawing ρ, γ = 0.5, Lewis's bounded
+perturbations) until revision 2's runs are measured (README, \"Which revision runs\").";
 
 /// All variant names.
 pub fn names() -> Vec<&'static str> {

@@ -137,15 +137,14 @@ fn changed(key: &str, v: &Value) -> (Value, Vec<String>) {
         "hac.levels" => Some((Value::Integer(3), ctx(&["levels=3"]))),
         "train.threads" => Some((Value::Integer(3), ctx(&["env=ring", "train.envs=4"]))),
         "hac.explorer" => Some((Value::String("ou".into()), vec![])),
-        "hac.sync_fallback" => Some((Value::String("greedy".into()), vec![])),
-        "hac.exploration_revision" => {
-            Some((Value::Integer(1), ctx(&["hac.sync_fallback=greedy", "hac.surprise.output=perturbation"])))
-        }
+        // Under revision 2, whose defaults these are not.
+        "hac.sync_fallback" => Some((Value::String("greedy".into()), ctx(&["hac.exploration_revision=2"]))),
+        "hac.exploration_revision" => Some((Value::Integer(2), vec![])),
         "hac.hidden" => Some((value(vec![32, 48]), vec![])),
         "hac.perturb_prob" => Some((value(vec![0.25, 0.75]), vec![])),
         "hac.surprise.hidden" => Some((value(vec![16, 8]), vec![])),
         "hac.surprise.clark_on" => Some((Value::String("executed".into()), vec![])),
-        "hac.surprise.output" => Some((Value::String("perturbation".into()), vec![])),
+        "hac.surprise.output" => Some((Value::String("perturbation".into()), ctx(&["hac.exploration_revision=2"]))),
         "env.ring.noise_scaling" | "env.highway.noise_scaling" => Some((Value::String("per-step".into()), vec![])),
         "env.highway.length" => Some((Value::Float(3000.0), vec![])),
         "env.ring.reward" => Some((Value::String("target-velocity".into()), vec![])),
@@ -204,8 +203,9 @@ fn every_key_of_the_schema_reaches_the_component_that_uses_it() {
             }
             let default = lookup(&cfg, &key).expect("a leaf").clone();
             let (new, extra) = changed(&key, &default);
-            let mut sets = base.clone();
-            sets.extend(extra);
+            let mut context = base.clone();
+            context.extend(extra);
+            let mut sets = context.clone();
             sets.push(format!("{key}={}", new));
             let t = build(&sets);
             let seen = probe(&t, &key).unwrap_or_else(|| panic!("no probe for the configuration key `{key}`"));
@@ -216,7 +216,7 @@ fn every_key_of_the_schema_reaches_the_component_that_uses_it() {
                 toml_text(&seen),
                 toml_text(&default)
             );
-            let before = probe(&build(&base), &key).expect("probed above");
+            let before = probe(&build(&context), &key).expect("probed above");
             assert!(!same(&before, &new), "`{key}`: the probe cannot tell the change ({})", toml_text(&before));
             checked.push(key);
         }

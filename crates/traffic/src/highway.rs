@@ -228,19 +228,7 @@ impl HighwayParams {
         if !(self.command_gain.is_finite() && self.command_gain > 0.0 && self.command_gain <= 1.0) {
             return Err(bad("highway.command_gain", format!("{} must be in (0, 1]", self.command_gain)));
         }
-        for (k, v, max) in [
-            ("horizon", self.horizon, crate::MAX_STEPS),
-            ("warmup", self.warmup, crate::MAX_STEPS),
-            ("frames", self.frames, crate::MAX_FRAMES),
-            ("frame_every", self.frame_every, crate::MAX_STEPS),
-        ] {
-            if v == 0 && k != "warmup" {
-                return Err(bad(&format!("highway.{k}"), "must be at least 1"));
-            }
-            if v > max {
-                return Err(bad(&format!("highway.{k}"), format!("{v} is more than the limit {max}")));
-            }
-        }
+        crate::check_steps("highway", self.horizon, self.warmup, self.frames, self.frame_every)?;
         self.idm.validate("highway.idm")
     }
 

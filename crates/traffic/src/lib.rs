@@ -25,6 +25,31 @@ pub const MAX_FRAMES: usize = 1_000;
 /// The most vehicles on a ring (the report's has 22).
 pub const MAX_RING_VEHICLES: usize = 10_000;
 
+/// Checks a road's step counts, naming the parameter (`ROAD.KEY`): `horizon`, `frames` and `frame_every` at
+/// least 1, and all of them (`warmup` too) within their limits.
+pub(crate) fn check_steps(
+    road: &str,
+    horizon: usize,
+    warmup: usize,
+    frames: usize,
+    frame_every: usize,
+) -> Result<(), ParamError> {
+    for (k, v, max) in [
+        ("horizon", horizon, MAX_STEPS),
+        ("warmup", warmup, MAX_STEPS),
+        ("frames", frames, MAX_FRAMES),
+        ("frame_every", frame_every, MAX_STEPS),
+    ] {
+        if v == 0 && k != "warmup" {
+            return Err(bad(&format!("{road}.{k}"), "must be at least 1"));
+        }
+        if v > max {
+            return Err(bad(&format!("{road}.{k}"), format!("{v} is more than the limit {max}")));
+        }
+    }
+    Ok(())
+}
+
 /// A parameter outside its range.
 #[derive(Debug, thiserror::Error)]
 #[error("invalid traffic parameter `{key}`: {msg}")]
