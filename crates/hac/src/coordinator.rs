@@ -367,8 +367,13 @@ impl IterHac {
                 let t = Instant::now();
                 levels.lewis(i, &self.lewis_rows, self.idx.len(), &mut self.lewis_out);
                 self.timing.policy += t.elapsed().as_secs_f64();
-                // Rows Lewis did not fill are not perturbed by it.
+                // Rows Lewis did not fill (a `Levels` without a surprise explorer) get no proposal of it: a
+                // perturbation of zero, or, where Lewis proposes actions, the greedy action itself.
+                let filled = self.lewis_out.len().min(self.idx.len() * ad);
                 self.lewis_out.resize(self.idx.len() * ad, 0.0);
+                if self.spec.levels[i].explore.lewis_action {
+                    self.lewis_out[filled..].copy_from_slice(&self.out[filled..self.idx.len() * ad]);
+                }
             }
             for (row, &e) in self.idx.iter().enumerate() {
                 let mode = self.lv[i].mode[e];

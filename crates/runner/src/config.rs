@@ -477,7 +477,8 @@ fn mark_revision_1(t: &mut Table) {
     {
         h.insert("exploration_revision".into(), Value::Integer(1));
         h.entry("sync_fallback").or_insert_with(|| Value::String("greedy".into()));
-        if let Some(Value::Table(s)) = h.get_mut("surprise") {
+        // Files from before the surprise explorer have no `[hac.surprise]` table at all.
+        if let Value::Table(s) = h.entry("surprise").or_insert_with(|| Value::Table(Table::new())) {
             s.entry("output").or_insert_with(|| Value::String("perturbation".into()));
         }
     }
@@ -533,6 +534,9 @@ impl RunConfig {
         if let Some(env) = user.get_mut("env") {
             name_to_table(env);
         }
+        // The revision a config file is written for (named, or marked above for an old config.toml): its
+        // exploration settings are that revision's, so a flag or `--set` may not switch it underneath them.
+        let file_revision = user.get("hac").and_then(|h| h.get("exploration_revision")).cloned();
         for (k, v) in &o.flags {
             insert_setting(&mut user, &k.split('.').map(str::to_string).collect::<Vec<_>>(), v.clone());
         }
@@ -589,6 +593,17 @@ impl RunConfig {
             Some(Value::Integer(r)) if (1..=2).contains(r) => *r as u8,
             Some(v) => return Err(invalid("hac.exploration_revision", format!("{v}: the revisions are 1 and 2"))),
         };
+        if let Some(f) = file_revision
+            && f.as_integer() != Some(i64::from(revision))
+        {
+            return Err(invalid(
+                "hac.exploration_revision",
+                format!(
+                    "the config file is a revision-{f} configuration (its exploration settings are that \
+                     revision's); {revision} would mix the two: start from the task's preset, or edit the file"
+                ),
+            ));
+        }
         let (mut hac, train) = preset(&env, levels, revision);
         hac.sync = variant.sync;
         hac.explorer = variant.explorer;
@@ -755,6 +770,7 @@ mod tests {
     #[test]
     fn configurations_written_before_revision_2_keep_revision_1() {
         use hacesak_hac::explore::SyncFallback;
+        use hacesak_hac::surprise::SurpriseOutput;
         let now = RunConfig::resolve(&sets(&["variant=hac-e-sak", "hac.exploration_revision=2"])).unwrap();
         let old_text: String = now
             .to_toml()
@@ -767,12 +783,34 @@ mod tests {
         assert!(!old_text.contains("exploration_revision") && old_text.contains("perturb_prob = [0.5]"));
         let old = RunConfig::from_toml("old/config.toml", &old_text).unwrap();
         assert_eq!((old.hac.exploration_revision, old.hac.sync_fallback), (1, SyncFallback::Greedy));
-        assert_eq!(old.hac.surprise.output, hacesak_hac::surprise::SurpriseOutput::Perturbation);
+        assert_eq!(old.hac.surprise.output, SurpriseOutput::Perturbation);
         assert_eq!(old.hac.perturb_prob, vec![0.5]);
         // It round-trips as revision 1 from now on.
         assert_eq!(RunConfig::from_toml("x", &old.to_toml()).unwrap(), old);
-        let file = Overrides { file: Some(("old/config.toml".into(), old_text)), ..Default::default() };
+        let file = Overrides { file: Some(("old/config.toml".into(), old_text.clone())), ..Default::default() };
         assert_eq!(RunConfig::resolve(&file).unwrap(), old);
+        // Switching such a file to revision 2 would lay revision 1's γ, fallback and Lewis over revision 2's
+        // rule: refused.
+        let mixed = Overrides { sets: vec!["hac.exploration_revision=2".into()], ..file };
+        let e = RunConfig::resolve(&mixed).unwrap_err().to_string();
+        assert!(e.contains("hac.exploration_revision") && e.contains("revision-1 configuration"), "{e}");
+        // A file from before the surprise explorer (no [hac.surprise] table) still reads as revision 1.
+        let no_surprise: String = {
+            let mut skip = false;
+            old_text
+                .lines()
+                .filter(|l| {
+                    if l.starts_with('[') {
+                        skip = l.starts_with("[hac.surprise]");
+                    }
+                    !skip
+                })
+                .map(|l| format!("{l}\n"))
+                .collect()
+        };
+        assert!(!no_surprise.contains("[hac.surprise]"));
+        let c = RunConfig::from_toml("older/config.toml", &no_surprise).unwrap();
+        assert_eq!((c.hac.exploration_revision, c.hac.surprise.output), (1, SurpriseOutput::Perturbation));
         // A partial file is not an old config.toml: it gets the default, or the revision it names.
         let partial = |text: &str| Overrides { file: Some(("mine.toml".into(), text.into())), ..Default::default() };
         let r = |text: &str| RunConfig::resolve(&partial(text)).unwrap().hac.exploration_revision;
