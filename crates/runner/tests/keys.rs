@@ -216,8 +216,10 @@ fn every_key_of_the_schema_reaches_the_component_that_uses_it() {
                 toml_text(&seen),
                 toml_text(&default)
             );
-            let before = probe(&build(&context), &key).expect("probed above");
-            assert!(!same(&before, &new), "`{key}`: the probe cannot tell the change ({})", toml_text(&before));
+            // The probe must see the change: against the defaults, or, where the defaults already hold the new
+            // value (a revision's preset), against the settings the new value needs beside it.
+            let differs = [&base, &context].iter().any(|b| !same(&probe(&build(b), &key).expect("probed above"), &new));
+            assert!(differs, "`{key}`: the probe cannot tell the change to {}", toml_text(&new));
             checked.push(key);
         }
     }
