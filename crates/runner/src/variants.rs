@@ -69,9 +69,9 @@ child's whole attempt sequence:
   Test     greedy; the child is in Test too. A subgoal is tested with probability λ (hac.subgoal_test),
            whatever the parent's mode (Test wins).
   Explore  synchronized only: every decision is the explorer's action, never a uniform one; the child explores.
-  Free     synchronized: with probability γ (hac.perturb_prob, default 1 − ρ of the task's preset) the
+  Free     synchronized: with probability γ (hac.perturb_prob, 1 − ρ of the task's preset) the
            explorer's action, and the child is put in Explore; otherwise the fallback (hac.sync_fallback):
-           random = HAC's uniform random action (default), greedy = the greedy action at levels above 0 only.
+           random = HAC's uniform random action, greedy = the greedy action at levels above 0 only.
            Independent (HAC): with probability ρ (hac.random_action) a uniform action, else the explorer's.
 Level 0 never acts greedily in training outside Test. Select it with --set hac.exploration_revision=2: the
 default is still revision 1 (greedy fallback at every level, Explore drawing ρ, γ = 0.5, Lewis's bounded
