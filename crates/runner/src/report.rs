@@ -97,11 +97,7 @@ pub fn collect(root: &Path) -> Result<Vec<RunData>, ReportError> {
         };
         let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap_or_default();
         let rows = parse_metrics(&metrics, cfg.levels);
-        let finished = std::fs::read_to_string(dir.join("summary.json"))
-            .ok()
-            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
-            .and_then(|v| v.get("finished").and_then(serde_json::Value::as_bool))
-            .unwrap_or(false);
+        let finished = crate::run::summary_finished(&dir);
         runs.push(RunData {
             dir,
             env: cfg.env.name.clone(),

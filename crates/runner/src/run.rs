@@ -350,8 +350,8 @@ pub fn check_memory(cfg: &RunConfig, task: &dyn Task, limit: u64) -> Result<(), 
     let envs = (cfg.train.envs as u64).saturating_add(cfg.train.eval_envs as u64);
     let row = (spec.state_dim as u64).saturating_add(spec.end_goal_dim as u64).saturating_add(spec.action_dim as u64);
     let env_bytes = envs.saturating_mul(row).saturating_mul(16 * 4);
+    let gib = |b: u64| b as f64 / f64::from(1u32 << 30);
     if env_bytes > limit {
-        let gib = |b: u64| b as f64 / f64::from(1u32 << 30);
         return Err(invalid(
             "train.envs",
             format!(
@@ -370,7 +370,6 @@ pub fn check_memory(cfg: &RunConfig, task: &dyn Task, limit: u64) -> Result<(), 
     if need.total() <= limit {
         return Ok(());
     }
-    let gib = |b: u64| b as f64 / f64::from(1u32 << 30);
     let h = &cfg.hac;
     let (key, what) = if need.replay >= need.networks {
         (
@@ -521,10 +520,7 @@ impl Trainer {
             // evaluation rewrites metrics.csv and summary.json from the new start). A run whose results reach
             // past its first checkpoint, or that finished, has lost its checkpoint some other way: starting it
             // again would replace results that cannot be made again, so it is refused.
-            let summary = std::fs::read_to_string(t.dir.join("summary.json"))
-                .ok()
-                .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
-            let finished = summary.as_ref().and_then(|v| v.get("finished")?.as_bool()).unwrap_or(false);
+            let finished = summary_finished(&t.dir);
             let first_ckpt = next_checkpoint(0, t.cfg.train.checkpoint_every);
             let reached = std::fs::read_to_string(t.dir.join("metrics.csv"))
                 .map(|m| parse_metrics(&m, t.cfg.levels).iter().map(|r| r.train_episodes).max().unwrap_or(0))
@@ -982,6 +978,16 @@ impl Trainer {
             finished,
         }
     }
+}
+
+/// Whether the `summary.json` in run folder `dir` says the run finished (false when it is missing, does not
+/// parse, or lacks the field; read loosely, so summaries of older builds count too).
+pub fn summary_finished(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
+        .and_then(|v| v.get("finished").and_then(serde_json::Value::as_bool))
+        .unwrap_or(false)
 }
 
 /// The first multiple of `every` above `episodes` (`every = 0`: none; the run then checkpoints only at its end).

@@ -308,12 +308,7 @@ pub fn state(run: &PlannedRun) -> Result<RunState, SweepError> {
             });
         return Err(SweepError::Conflict { dir, what });
     }
-    let finished = std::fs::read_to_string(run.dir.join("summary.json"))
-        .ok()
-        .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
-        .and_then(|v| v.get("finished").and_then(serde_json::Value::as_bool))
-        .unwrap_or(false);
-    Ok(if finished { RunState::Finished } else { RunState::Resumable })
+    Ok(if crate::run::summary_finished(&run.dir) { RunState::Finished } else { RunState::Resumable })
 }
 
 /// What the sweep reports while it runs.
