@@ -3,6 +3,8 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
@@ -10,7 +12,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use hacesak_runner::bench;
 use hacesak_runner::config::Overrides;
-use hacesak_runner::run::{Event, default_run_dir};
+use hacesak_runner::run::{EXIT_INTERRUPTED, Event, RunError, default_run_dir};
 use hacesak_runner::{RunConfig, Trainer, variants};
 
 #[derive(Parser)]
@@ -259,7 +261,22 @@ fn progress_printer(total: usize) -> impl FnMut(Event<'_>) {
     }
 }
 
+/// A flag that the first SIGTERM or SIGINT sets, for a run or a sweep to stop at its next safe point with a
+/// checkpoint; a second one ends the process at once (status 128 + the signal's number).
+fn interrupt_flag() -> Result<Arc<AtomicBool>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let flag = Arc::new(AtomicBool::new(false));
+    for sig in [SIGTERM, SIGINT] {
+        // The shutdown is registered first, so that the signal that sets the flag does not also end the process.
+        signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(&flag))
+            .and_then(|_| signal_hook::flag::register(sig, Arc::clone(&flag)))
+            .context("cannot install the SIGTERM/SIGINT handlers")?;
+    }
+    Ok(flag)
+}
+
 fn train(c: ConfigArgs, out: Option<PathBuf>, resume: Option<PathBuf>) -> Result<()> {
+    let cancel = interrupt_flag()?;
     let mut t = match resume {
         Some(dir) => Trainer::resume(dir, c.episodes)?,
         None => {
@@ -283,6 +300,7 @@ fn train(c: ConfigArgs, out: Option<PathBuf>, resume: Option<PathBuf>) -> Result
         cfg.train.envs,
         t.dir().display()
     );
+    t.set_cancel(cancel);
     let s = t.run(true, &mut progress_printer(cfg.train.episodes))?;
     println!(
         "done: {} episodes, {} steps, {:.1} s, {:.0} actions/s; final success_hac {:.2}, success_final_l2 {:.2}",
@@ -365,7 +383,8 @@ fn sweep_cmd(
     let (mut finished, n) = (count(RunState::Finished), exp.runs.len());
     let index: std::collections::HashMap<&str, usize> =
         exp.runs.iter().enumerate().map(|(i, r)| (r.name.as_str(), i)).collect();
-    let result = run(&exp, &exe, jobs, &mut |ev| match ev {
+    let cancel = interrupt_flag()?;
+    let result = run(&exp, &exe, jobs, Some(&cancel), &mut |ev| match ev {
         SweepEvent::Progress { index, episodes } => {
             done[index] = episodes as u64;
             bar.set_position(done.iter().sum());
@@ -376,7 +395,7 @@ fn sweep_cmd(
                 bar.println(format!("resuming {}", run.name));
             }
         }
-        SweepEvent::Finished { run, ok, success_hac, wall_s } => {
+        SweepEvent::Finished { run, ok, interrupted, success_hac, wall_s } => {
             finished += usize::from(ok);
             if let Some(&i) = index.get(run.name.as_str())
                 && ok
@@ -386,6 +405,7 @@ fn sweep_cmd(
             }
             let line = match success_hac {
                 Some(s) => format!("done   {:<40} success_hac {s:.2}  {wall_s:.0} s", run.name),
+                None if interrupted => format!("stopped {:<39} checkpoint written; resumes next time", run.name),
                 None => format!("FAILED {:<40} (log: logs/{}.log)", run.name, run.name),
             };
             bar.println(&line);
@@ -800,7 +820,12 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            let interrupted = matches!(e.downcast_ref::<RunError>(), Some(RunError::Interrupted { .. }))
+                || matches!(
+                    e.downcast_ref::<hacesak_runner::sweep::SweepError>(),
+                    Some(hacesak_runner::sweep::SweepError::Interrupted { .. })
+                );
+            if interrupted { ExitCode::from(EXIT_INTERRUPTED) } else { ExitCode::FAILURE }
         }
     }
 }

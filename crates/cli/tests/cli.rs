@@ -427,3 +427,52 @@ fn a_run_of_revision_1_resumes_under_revision_1() {
     assert!(text.contains("output = \"perturbation\""), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// SIGTERM (a scheduler's preemption) or SIGINT (Ctrl-C) stops a run at its next episode's end: it writes its
+/// results and a checkpoint, exits with status 75 ("interrupted, resumable"), and resumed it ends with exactly
+/// the metrics of an uninterrupted run (one environment; no scheduled checkpoint falls in the run, so the only
+/// one is the interrupt's).
+#[test]
+fn sigterm_and_sigint_stop_a_run_with_a_checkpoint_that_resumes_exactly() {
+    use std::io::BufRead;
+    const NO_SCHEDULED: [&str; 2] = ["--set", "train.checkpoint_every=1000"];
+    let reference = tmp("sig-ref");
+    assert!(train(&reference, 40, &NO_SCHEDULED).status.success());
+    for (name, sig) in [("term", libc::SIGTERM), ("int", libc::SIGINT)] {
+        let dir = tmp(&format!("sig-{name}"));
+        let mut child = bin()
+            .arg("train")
+            .args(TINY)
+            .args(["--episodes", "40", "--out"])
+            .arg(&dir)
+            .args(NO_SCHEDULED)
+            .env("HACESAK_SWEEP_PROGRESS", "1")
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let stdout = child.stdout.take().unwrap();
+        for line in std::io::BufReader::new(stdout).lines() {
+            let line = line.unwrap();
+            if line.strip_prefix("@episodes ").and_then(|n| n.trim().parse::<usize>().ok()).is_some_and(|n| n >= 4) {
+                break;
+            }
+        }
+        // SAFETY: a signal to our own child, not yet waited for.
+        assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, sig) }, 0);
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(75), "{name}: {err}");
+        assert!(err.contains("interrupted after") && err.contains("--resume"), "{name}: {err}");
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+        let done = s["train_episodes"].as_u64().unwrap();
+        assert!(s["finished"] == false && (4..40).contains(&done), "{name}: {s}");
+        assert!(dir.join("checkpoint.bin").exists(), "{name}: the interrupt's checkpoint");
+        let o = bin().arg("train").arg("--resume").arg(&dir).output().unwrap();
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(metrics_without_wall(&reference), metrics_without_wall(&dir), "{name}: resumed after {done}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    let _ = std::fs::remove_dir_all(&reference);
+}

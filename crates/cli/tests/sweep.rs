@@ -253,3 +253,59 @@ fn a_rerun_never_deletes_the_users_files() {
     assert_eq!(results(&out), want, "the restarted run repeats the uninterrupted one");
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// SIGINT or SIGTERM to a sweep: it starts nothing more, its running runs stop at their next episode's end with
+/// a checkpoint, and it exits with status 75; run again, it ends with the results of an uninterrupted sweep.
+#[test]
+fn an_interrupted_sweep_stops_its_runs_with_checkpoints_and_resumes_to_the_same_results() {
+    let base = tmp("sigint");
+    let slower =
+        EXPERIMENT.replace("episodes = 30", "episodes = 60").replace("checkpoint_every=4", "checkpoint_every=100");
+    let exp = write_experiment(&base, &slower);
+    let reference = base.join("reference");
+    let o = sweep(&exp, &reference);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let want = results(&reference);
+    for (name, sig) in [("int", libc::SIGINT), ("term", libc::SIGTERM)] {
+        let out = base.join(name);
+        let child = bin()
+            .arg("sweep")
+            .arg(&exp)
+            .args(["--jobs", "2", "--out"])
+            .arg(&out)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Once the first runs have written their first evaluation (at episode 0), they are training.
+        let t0 = Instant::now();
+        let started = |s: u64| out.join(format!("pendulum__hac-2l__{s}/metrics.csv")).exists();
+        while !(started(0) && started(1)) {
+            assert!(t0.elapsed() < Duration::from_secs(60), "{name}: the runs did not start");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        std::thread::sleep(Duration::from_millis(100));
+        // SAFETY: a signal to our own child, not yet waited for.
+        assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, sig) }, 0);
+        let o = child.wait_with_output().unwrap();
+        let (text, err) = (String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        assert_eq!(o.status.code(), Some(75), "{name}: {text}\n{err}");
+        assert!(err.contains("interrupted") && !text.contains("FAILED"), "{name}: {text}\n{err}");
+        assert!(!out.join("pendulum__hac-e-sak__1").exists(), "{name}: nothing is started after the signal");
+        let stopped: Vec<u64> = (0..2)
+            .filter(|s| {
+                !std::fs::read_to_string(out.join(format!("pendulum__hac-2l__{s}/summary.json")))
+                    .unwrap_or_default()
+                    .contains("\"finished\": true")
+            })
+            .collect();
+        assert!(!stopped.is_empty(), "{name}: both runs finished before the signal; nothing was interrupted");
+        for s in &stopped {
+            assert!(out.join(format!("pendulum__hac-2l__{s}/checkpoint.bin")).exists(), "{name}: seed {s}");
+        }
+        let o = sweep(&exp, &out);
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(results(&out), want, "{name}: a resumed sweep differs from an uninterrupted one");
+    }
+    let _ = std::fs::remove_dir_all(&base);
+}

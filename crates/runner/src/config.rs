@@ -51,10 +51,10 @@ pub(crate) fn invalid(key: &str, msg: impl Into<String>) -> ConfigError {
     ConfigError::Invalid { key: key.into(), msg: msg.into() }
 }
 
-/// The revision of the exploration rule a new run gets (`hac.exploration_revision`). Revision 2 (the method,
-/// `docs/hac-e-sak.md` §3–5) is built and selectable; it becomes the default once its runs are measured: on
-/// `point-four-rooms` seed 0 its surprise variants miss the learning bar the other variants pass (README).
-pub const DEFAULT_REVISION: u8 = 1;
+/// The revision of the exploration rule a new run gets (`hac.exploration_revision`): revision 2, the method
+/// (`docs/hac-e-sak.md` §3–5). Revision 1, the first reading, is kept for the runs made under it (a
+/// `config.toml` without the key) and selectable with `hac.exploration_revision = 1`.
+pub const DEFAULT_REVISION: u8 = 2;
 
 /// The most greedy episodes of one evaluation (`train.eval_episodes`, `hacesak eval --episodes`).
 pub const MAX_EVAL_EPISODES: usize = 1_000_000;
@@ -739,14 +739,18 @@ mod tests {
         use hacesak_hac::explore::SyncFallback;
         use hacesak_hac::surprise::SurpriseOutput;
         const REV2: &str = "hac.exploration_revision=2";
-        // The default is still revision 1 (see DEFAULT_REVISION), with its own presets.
-        let c = RunConfig::resolve(&sets(&["variant=hac-e-snn"])).unwrap();
-        assert_eq!((c.hac.exploration_revision, c.hac.sync_fallback), (DEFAULT_REVISION, SyncFallback::Greedy));
+        // The default is revision 2; revision 1 keeps its own presets.
+        let c = RunConfig::resolve(&sets(&["variant=hac-e-snn", "hac.exploration_revision=1"])).unwrap();
+        assert_eq!((c.hac.exploration_revision, c.hac.sync_fallback), (1, SyncFallback::Greedy));
         assert_eq!((c.hac.perturb_prob.clone(), c.hac.min_buffer), (vec![0.5], 256));
         assert_eq!(c.hac.surprise.output, SurpriseOutput::Perturbation);
-        let c = RunConfig::resolve(&sets(&["variant=hac-e-snn", REV2])).unwrap();
-        assert_eq!((c.hac.exploration_revision, c.hac.sync_fallback), (2, SyncFallback::Random));
-        assert_eq!((c.hac.perturb_prob.clone(), c.hac.surprise.output), (vec![0.8], SurpriseOutput::Action));
+        for s in [&["variant=hac-e-snn"][..], &["variant=hac-e-snn", REV2]] {
+            let c = RunConfig::resolve(&sets(s)).unwrap();
+            assert_eq!((c.hac.exploration_revision, c.hac.sync_fallback), (2, SyncFallback::Random));
+            assert_eq!((c.hac.perturb_prob.clone(), c.hac.surprise.output), (vec![0.8], SurpriseOutput::Action));
+            assert_eq!(c.hac.min_buffer, 1023, "a whole batch of 1024");
+        }
+        assert_eq!(DEFAULT_REVISION, 2);
         let ant = RunConfig::resolve(&sets(&["variant=hac-e-sak", "env=ant-reacher", REV2])).unwrap();
         assert!((ant.hac.perturb_prob[0] - 0.7).abs() < 1e-12, "1 − ρ with the Ants' ρ = 0.3");
         // Of the preset: a ρ set by the user does not move γ; a γ set explicitly overrides it.

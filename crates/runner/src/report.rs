@@ -204,10 +204,82 @@ const PALETTE: [RGBColor; 8] = [
 
 /// A run's variant as the report names it: runs of the other revision of the exploration rule than the
 /// default ([`crate::config::DEFAULT_REVISION`]) are kept apart as `NAME (rev R)` (`docs/hac-e-sak.md` §5).
+///
+/// A run whose exploration settings depart from its task's preset for that revision (the ablations of
+/// [`exploration_departures`]) is labelled with them too, `NAME [key=value, …]`, so that an ablation is never
+/// pooled with the variant it changes.
 pub fn variant_label(cfg: &RunConfig) -> String {
     let r = cfg.hac.exploration_revision;
-    if r == crate::config::DEFAULT_REVISION { cfg.variant.clone() } else { format!("{} (rev {r})", cfg.variant) }
+    let mut label =
+        if r == crate::config::DEFAULT_REVISION { cfg.variant.clone() } else { format!("{} (rev {r})", cfg.variant) };
+    let departures = exploration_departures(cfg);
+    if !departures.is_empty() {
+        let _ = write!(label, " [{}]", departures.join(", "));
+    }
+    label
 }
+
+/// The exploration settings (`hac.perturb_prob`, `hac.sync_fallback`, `hac.surprise.output`,
+/// `hac.surprise.clark_on`) in which `cfg` departs from the preset of its task, levels and revision, as
+/// `key=value`: the settings that make a run of a variant a different method (`docs/hac-e-sak.md` §3–4).
+pub fn exploration_departures(cfg: &RunConfig) -> Vec<String> {
+    fn text<T: serde::Serialize>(v: &T) -> String {
+        toml::Value::try_from(v).map(|v| v.to_string().trim_matches('"').to_string()).unwrap_or_default()
+    }
+    let (p, _) = crate::config::preset(&cfg.env.name, cfg.levels, cfg.hac.exploration_revision);
+    let h = &cfg.hac;
+    let mut out = Vec::new();
+    if h.perturb_prob != p.perturb_prob {
+        out.push(format!("perturb_prob={}", text(&h.perturb_prob)));
+    }
+    if h.sync_fallback != p.sync_fallback {
+        out.push(format!("sync_fallback={}", text(&h.sync_fallback)));
+    }
+    if h.surprise.output != p.surprise.output {
+        out.push(format!("surprise.output={}", text(&h.surprise.output)));
+    }
+    if h.surprise.clark_on != p.surprise.clark_on {
+        out.push(format!("surprise.clark_on={}", text(&h.surprise.clark_on)));
+    }
+    out
+}
+
+/// The success a run must reach for the report's "episodes to pass" ([`first_pass`]).
+pub const PASS: f64 = 0.7;
+
+/// The normalised area under a curve of `(x, success)` points (trapezoids between evaluations, divided by the
+/// `x` spanned): the mean success over training, 1 for a run that succeeds from its first evaluation on. NaN
+/// for fewer than two points.
+pub fn curve_area(points: &[(f64, f64)]) -> f64 {
+    let (Some(first), Some(last)) = (points.first(), points.last()) else { return f64::NAN };
+    let span = last.0 - first.0;
+    if points.len() < 2 || span <= 0.0 {
+        return f64::NAN;
+    }
+    points.windows(2).map(|w| 0.5 * (w[0].1 + w[1].1) * (w[1].0 - w[0].0)).sum::<f64>() / span
+}
+
+/// The first `x` of a curve at which success reached `bar`; `None` if it never did.
+pub fn first_pass(points: &[(f64, f64)], bar: f64) -> Option<f64> {
+    points.iter().find(|p| p.1 >= bar).map(|p| p.0)
+}
+
+/// The report's three claims, each as the pairs "A beats B" that test it (the same explorer or the same
+/// synchronization on both sides).
+pub const CLAIMS: [(&str, &[(&str, &str)]); 3] = [
+    (
+        "synchronized beats independent exploration",
+        &[("hac-e-snn", "hac-2l"), ("hac-e-son", "hac-e-on"), ("hac-e-sak", "hac-e-ak")],
+    ),
+    (
+        "surprise beats Gaussian and OU",
+        &[("hac-e-sak", "hac-e-snn"), ("hac-e-sak", "hac-e-son"), ("hac-e-ak", "hac-2l"), ("hac-e-ak", "hac-e-on")],
+    ),
+    (
+        "2-level synchronized beats 3-level HAC",
+        &[("hac-e-snn", "hac-3l"), ("hac-e-son", "hac-3l"), ("hac-e-sak", "hac-3l")],
+    ),
+];
 
 fn colour(variant: &str) -> RGBColor {
     let known = ["hac-2l", "hac-3l", "hac-e-snn", "hac-e-son", "hac-e-sak", "hac-e-on", "hac-e-ak"];
@@ -541,6 +613,7 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
         }
         let _ = writeln!(md);
     }
+    speed_and_claims(&mut md, &runs, &tasks);
     let _ = writeln!(md, "## Plots\n");
     for t in &tasks {
         for (name, _, _) in metrics.iter().filter(|m| applies(m.0, t)) {
@@ -553,18 +626,282 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
     Ok(ReportSummary { runs: runs.len(), tasks, files, png_skipped: !png })
 }
 
+/// A finished run's scores on `success_hac`: final success, the area under its curve against episodes
+/// ([`curve_area`]), and the episodes and environment steps at which it first reached [`PASS`].
+struct Scores {
+    seed: u64,
+    last: f64,
+    area: f64,
+    pass_episodes: Option<f64>,
+    pass_steps: Option<f64>,
+}
+
+impl Scores {
+    fn of(r: &RunData) -> Option<Scores> {
+        if !r.finished || r.rows.is_empty() {
+            return None;
+        }
+        let by_episodes: Vec<(f64, f64)> =
+            r.rows.iter().map(|x| (x.train_episodes as f64, x.eval.success_hac)).collect();
+        let by_steps: Vec<(f64, f64)> = r.rows.iter().map(|x| (x.env_steps as f64, x.eval.success_hac)).collect();
+        Some(Scores {
+            seed: r.seed,
+            last: r.rows.last().map_or(f64::NAN, |x| x.eval.success_hac),
+            area: curve_area(&by_episodes),
+            pass_episodes: first_pass(&by_episodes, PASS),
+            pass_steps: first_pass(&by_steps, PASS),
+        })
+    }
+}
+
+/// Finished runs' scores by (task, variant label).
+type Groups = BTreeMap<(String, String), Vec<Scores>>;
+
+/// The median of values where `None` (never) counts as larger than any; `None` when the median is never.
+fn median_pass(x: &[Option<f64>]) -> Option<f64> {
+    let mut v: Vec<f64> = x.iter().map(|p| p.unwrap_or(f64::INFINITY)).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let m = if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) };
+    m.is_finite().then_some(m)
+}
+
+fn fmt_count(x: Option<f64>) -> String {
+    match x {
+        None => "never".into(),
+        Some(v) if v >= 1e4 => format!("{:.0}k", v / 1e3),
+        Some(v) => format!("{v:.0}"),
+    }
+}
+
+/// `>` when the 95 % interval of P(A > B) lies above ½, `<` when below, `=` when it contains ½.
+fn mark(ci: (f64, f64, f64)) -> &'static str {
+    if ci.0.is_nan() {
+        "?"
+    } else if ci.1 > 0.5 {
+        ">"
+    } else if ci.2 < 0.5 {
+        "<"
+    } else {
+        "="
+    }
+}
+
+/// Three comparisons of run groups `a` against `b` (each: per task, the runs' scores): P(A > B) on final
+/// success, on the area under the curve, and on reaching [`PASS`] earlier (runs that never do tie with each
+/// other and lose to any that does), each with its stratified bootstrap interval.
+fn compare(a: &[Vec<&Scores>], b: &[Vec<&Scores>]) -> [(f64, f64, f64); 3] {
+    let pick = |g: &[Vec<&Scores>], f: &dyn Fn(&Scores) -> f64| -> Vec<Vec<f64>> {
+        g.iter().map(|t| t.iter().map(|s| f(s)).collect()).collect()
+    };
+    let last = |s: &Scores| s.last;
+    let area = |s: &Scores| s.area;
+    let early = |s: &Scores| -s.pass_episodes.unwrap_or(f64::INFINITY);
+    [
+        prob_improvement_ci(&pick(a, &last), &pick(b, &last), 0),
+        prob_improvement_ci(&pick(a, &area), &pick(b, &area), 0),
+        prob_improvement_ci(&pick(a, &early), &pick(b, &early), 0),
+    ]
+}
+
+/// The report's sections on learning speed, the three claims and the ablations (success_hac, finished runs).
+fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
+    let mut groups: Groups = BTreeMap::new();
+    for r in runs {
+        if let Some(s) = Scores::of(r) {
+            groups.entry((r.env.clone(), r.variant.clone())).or_default().push(s);
+        }
+    }
+    if groups.is_empty() {
+        return;
+    }
+    for g in groups.values_mut() {
+        g.sort_by_key(|s| s.seed);
+    }
+    let _ = writeln!(
+        md,
+        "## Learning speed (success_hac)\n\nFinished runs. Area: the area under a run's curve of greedy success \
+         against training episodes, divided by the episodes (its mean success over training; higher is faster). \
+         Episodes to {PASS}: the first evaluation at which a run's greedy success reached {PASS}, by seed \
+         (`never`: not within its budget); medians count `never` as the largest.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| task | variant | runs | final IQM [95 % CI] | area IQM [95 % CI] | reached {PASS} | episodes to {PASS}, by seed | median episodes | median steps |\n|---|---|---:|---:|---:|---:|---|---:|---:|"
+    );
+    for ((task, variant), g) in &groups {
+        let lasts: Vec<f64> = g.iter().map(|s| s.last).collect();
+        let areas: Vec<f64> = g.iter().map(|s| s.area).filter(|a| a.is_finite()).collect();
+        let passes: Vec<Option<f64>> = g.iter().map(|s| s.pass_episodes).collect();
+        let steps: Vec<Option<f64>> = g.iter().map(|s| s.pass_steps).collect();
+        let by_seed: Vec<String> = g.iter().map(|s| format!("{}: {}", s.seed, fmt_count(s.pass_episodes))).collect();
+        let _ = writeln!(
+            md,
+            "| {task} | {variant} | {} | {} | {} | {}/{} | {} | {} | {} |",
+            g.len(),
+            fmt_ci(iqm_ci(&[lasts], 0)),
+            fmt_ci(iqm_ci(&[areas], 0)),
+            passes.iter().filter(|p| p.is_some()).count(),
+            g.len(),
+            by_seed.join(", "),
+            fmt_count(median_pass(&passes)),
+            fmt_count(median_pass(&steps)),
+        );
+    }
+    let _ = writeln!(md);
+    // The claims: for each pair, variants of one label suffix (one revision and set of exploration settings).
+    let labels: Vec<&str> = {
+        let mut v: Vec<&str> = groups.keys().map(|k| k.1.as_str()).collect();
+        v.sort();
+        v.dedup();
+        v
+    };
+    let suffixes: Vec<&str> = {
+        let mut v: Vec<&str> = labels.iter().map(|l| l.find(' ').map_or("", |i| &l[i..])).collect();
+        v.sort();
+        v.dedup();
+        v
+    };
+    let has = |t: &str, label: &str| groups.contains_key(&(t.to_string(), label.to_string()));
+    fn by_task<'g>(groups: &'g Groups, label: &str, ts: &[&str]) -> Vec<Vec<&'g Scores>> {
+        ts.iter()
+            .map(|t| groups.get(&(t.to_string(), label.to_string())).map(|g| g.iter().collect()).unwrap_or_default())
+            .collect()
+    }
+    let per_task = |label: &str, ts: &[&str]| by_task(&groups, label, ts);
+    let mut rows = String::new();
+    let mut row = |claim: &str, a: &str, b: &str, ts: &[&str], task_label: &str| {
+        let (ga, gb) = (per_task(a, ts), per_task(b, ts));
+        let n = |g: &[Vec<&Scores>]| g.iter().map(Vec::len).sum::<usize>();
+        let c = compare(&ga, &gb);
+        let _ = writeln!(
+            rows,
+            "| {claim} | {a} vs {b} | {task_label} | {}/{} | {} | {} | {} | {} {} {} |",
+            n(&ga),
+            n(&gb),
+            fmt_ci(c[0]),
+            fmt_ci(c[1]),
+            fmt_ci(c[2]),
+            mark(c[0]),
+            mark(c[1]),
+            mark(c[2])
+        );
+    };
+    for (claim, pairs) in CLAIMS {
+        for suffix in &suffixes {
+            for (a, b) in pairs.iter() {
+                let (a, b) = (format!("{a}{suffix}"), format!("{b}{suffix}"));
+                let both: Vec<&str> = tasks.iter().map(String::as_str).filter(|t| has(t, &a) && has(t, &b)).collect();
+                for t in &both {
+                    row(claim, &a, &b, &[t], t);
+                }
+                if both.len() > 1 {
+                    row(claim, &a, &b, &both, &format!("all of {}", both.join(", ")));
+                }
+            }
+        }
+    }
+    if !rows.is_empty() {
+        let _ = writeln!(
+            md,
+            "## The report's claims\n\nEach claim is tested by pairs \"A beats B\" (same explorer, or same \
+             synchronization, on both sides), on finished runs of one revision and set of exploration settings. \
+             P(A > B): the probability that a run of A beats a run of B of the same task (ties ½; over several \
+             tasks, the mean over tasks), with its 95 % stratified bootstrap interval, on final success, on the \
+             area under the curve, and on reaching {PASS} in fewer episodes (runs that never do tie with each \
+             other). Reading, per measure in that order: `>` A better (the interval lies above ½), `<` B better \
+             (below ½), `=` no difference shown.\n\n\
+             | claim | pair | task | runs A/B | P(A > B) final | P(A > B) area | P(A reaches {PASS} first) | reading |\n\
+             |---|---|---|---:|---:|---:|---:|---|\n{rows}"
+        );
+    }
+    // Ablations: a label with exploration settings of its own against the variant it changes.
+    let mut rows = String::new();
+    for label in labels.iter().filter(|l| l.contains(" [")) {
+        let base = &label[..label.find(" [").unwrap_or(label.len())];
+        for t in tasks.iter().map(String::as_str).filter(|t| has(t, label)) {
+            if !has(t, base) {
+                continue;
+            }
+            let (ga, gb) = (per_task(label, &[t]), per_task(base, &[t]));
+            let c = compare(&ga, &gb);
+            let iqm_of = |g: &[Vec<&Scores>]| iqm(&g[0].iter().map(|s| s.last).collect::<Vec<_>>());
+            let _ = writeln!(
+                rows,
+                "| {label} | {t} | {}/{} | {:.2} vs {:.2} | {} | {} | {} | {} {} {} |",
+                ga[0].len(),
+                gb[0].len(),
+                iqm_of(&ga),
+                iqm_of(&gb),
+                fmt_ci(c[0]),
+                fmt_ci(c[1]),
+                fmt_ci(c[2]),
+                mark(c[0]),
+                mark(c[1]),
+                mark(c[2])
+            );
+        }
+    }
+    if !rows.is_empty() {
+        let _ = writeln!(
+            md,
+            "## Ablations\n\nA run labelled with exploration settings of its own (A) against the variant it \
+             changes (B), as in the claims table.\n\n\
+             | ablation (A) | task | runs A/B | final IQM A vs B | P(A > B) final | P(A > B) area | P(A reaches {PASS} first) | reading |\n\
+             |---|---|---:|---:|---:|---:|---:|---|\n{rows}"
+        );
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn runs_of_revision_1_are_kept_apart() {
-        let o = crate::Overrides { sets: vec!["variant=hac-e-sak".into()], ..Default::default() };
-        let mut cfg = RunConfig::resolve(&o).unwrap();
+        let resolve = |sets: Vec<String>| RunConfig::resolve(&crate::Overrides { sets, ..Default::default() });
+        let cfg = resolve(vec!["variant=hac-e-sak".into()]).unwrap();
         assert_eq!(variant_label(&cfg), "hac-e-sak", "the default revision");
         let other = 3 - crate::config::DEFAULT_REVISION;
-        cfg.hac.exploration_revision = other;
+        let cfg = resolve(vec!["variant=hac-e-sak".into(), format!("hac.exploration_revision={other}")]).unwrap();
         assert_eq!(variant_label(&cfg), format!("hac-e-sak (rev {other})"));
+    }
+
+    #[test]
+    fn ablations_are_labelled_with_the_settings_they_change() {
+        let cfg = |sets: &[&str]| {
+            let mut all = vec!["variant=hac-e-snn".to_string(), "env=point-four-rooms".to_string()];
+            all.extend(sets.iter().map(|s| s.to_string()));
+            RunConfig::resolve(&crate::Overrides { sets: all, ..Default::default() }).unwrap()
+        };
+        let rev = |r: u8| format!("hac.exploration_revision={r}");
+        for r in [1, 2] {
+            assert!(exploration_departures(&cfg(&[&rev(r)])).is_empty(), "revision {r}'s own preset");
+        }
+        let c = cfg(&[&rev(2), "hac.sync_fallback=greedy", "hac.perturb_prob=[0.5]"]);
+        assert_eq!(exploration_departures(&c), ["perturb_prob=[0.5]", "sync_fallback=greedy"]);
+        let c = cfg(&[&rev(2), "hac.surprise.output=perturbation", "hac.surprise.clark_on=executed"]);
+        assert_eq!(exploration_departures(&c), ["surprise.output=perturbation", "surprise.clark_on=executed"]);
+        assert!(variant_label(&c).ends_with(" [surprise.output=perturbation, surprise.clark_on=executed]"));
+        assert!(variant_label(&c).starts_with("hac-e-snn"));
+    }
+
+    #[test]
+    fn curve_area_and_first_pass() {
+        assert_eq!(curve_area(&[(0.0, 0.0), (100.0, 1.0)]), 0.5, "a straight ramp");
+        assert_eq!(curve_area(&[(0.0, 1.0), (50.0, 1.0), (300.0, 1.0)]), 1.0);
+        assert_eq!(curve_area(&[(0.0, 0.0), (50.0, 0.0), (100.0, 1.0), (200.0, 1.0)]), 0.625);
+        assert!(curve_area(&[(0.0, 0.3)]).is_nan() && curve_area(&[]).is_nan());
+        let c = [(0.0, 0.0), (25.0, 0.5), (50.0, 0.7), (75.0, 0.2), (100.0, 0.9)];
+        assert_eq!(first_pass(&c, PASS), Some(50.0), "the first, not the last, crossing");
+        assert_eq!(first_pass(&c, 0.95), None);
+        assert_eq!(median_pass(&[Some(10.0), None, Some(30.0)]), Some(30.0), "never counts as the largest");
+        assert_eq!(median_pass(&[Some(10.0), None]), None);
+        assert_eq!(median_pass(&[Some(10.0), Some(20.0)]), Some(15.0));
+        assert_eq!((mark((0.8, 0.6, 0.9)), mark((0.3, 0.1, 0.45)), mark((0.5, 0.2, 0.8))), (">", "<", "="));
     }
 
     #[test]

@@ -57,7 +57,25 @@ pub enum RunError {
     /// A file that could not be read, or a folder another process writes to.
     #[error(transparent)]
     File(#[from] FileError),
+    /// The run was asked to stop ([`Trainer::set_cancel`]) and stopped at an episode's end, after writing its
+    /// results and a checkpoint: it resumes from there.
+    #[error(
+        "{dir}: interrupted after {done} of {total} training episodes; checkpoint written, resume with `hacesak train --resume {dir}`"
+    )]
+    Interrupted {
+        /// The run folder.
+        dir: String,
+        /// Training episodes done.
+        done: usize,
+        /// The budget.
+        total: usize,
+    },
 }
+
+/// The exit status of a `hacesak train` (and `sweep`) that was interrupted by SIGTERM or SIGINT after writing a
+/// checkpoint: "interrupted, resumable" (`EX_TEMPFAIL` of `sysexits.h`). A second signal ends the process at
+/// once, with status 130 (SIGINT) or 143 (SIGTERM), losing at most what the last checkpoint did not hold.
+pub const EXIT_INTERRUPTED: u8 = 75;
 
 /// Results of one greedy evaluation.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -324,6 +342,9 @@ pub struct Trainer {
     /// The run folder's lock, held by a trainer that writes to it (none for [`Trainer::open`] and
     /// [`Trainer::detached`]).
     lock: Option<FolderLock>,
+    /// Set by another thread (a signal handler, the Python package) to stop [`Trainer::run`] at the next
+    /// episode's end.
+    cancel: Option<Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// Called after every training step with the state of each active environment.
@@ -440,6 +461,7 @@ impl Trainer {
             weights_only: false,
             restarted: false,
             lock: None,
+            cancel: None,
         })
     }
 
@@ -819,6 +841,18 @@ impl Trainer {
         Ok(())
     }
 
+    /// Makes [`Trainer::run`] stop when `flag` becomes true: at the next end of a training episode (after an
+    /// evaluation in progress, if one is), it writes the results and a checkpoint and returns
+    /// [`RunError::Interrupted`]. A run resumed from there repeats an uninterrupted one exactly where
+    /// checkpoints do (one environment).
+    pub fn set_cancel(&mut self, flag: Arc<std::sync::atomic::AtomicBool>) {
+        self.cancel = Some(flag);
+    }
+
+    fn cancelled(&self) -> bool {
+        self.cancel.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::SeqCst))
+    }
+
     /// Trains to the episode budget, evaluating, writing results and checkpointing on schedule. With `evals`
     /// false nothing is evaluated or written (benchmarks).
     pub fn run(&mut self, evals: bool, on_event: &mut dyn FnMut(Event<'_>)) -> Result<Summary, RunError> {
@@ -915,12 +949,20 @@ impl Trainer {
                 }
                 wrote = true;
             }
-            if evals && (self.train_episodes >= self.next_ckpt || self.train_episodes == total) {
+            let stop = self.cancelled() && self.train_episodes < total;
+            if evals && (stop || self.train_episodes >= self.next_ckpt || self.train_episodes == total) {
                 if !wrote {
                     self.write_results(false)?;
                 }
                 self.checkpoint()?;
                 self.next_ckpt = next_checkpoint(self.train_episodes, self.cfg.train.checkpoint_every);
+            }
+            if stop {
+                return Err(RunError::Interrupted {
+                    dir: self.dir.display().to_string(),
+                    done: self.train_episodes,
+                    total,
+                });
             }
             if self.pending_updates > 0 && self.train_episodes < total {
                 let n = std::mem::take(&mut self.pending_updates);

@@ -79,6 +79,17 @@ pub enum SweepError {
     /// Files and processes.
     #[error("{0}")]
     Io(String),
+    /// The sweep was asked to stop: it started nothing more, and the runs it had running stopped at their next
+    /// episode's end with a checkpoint.
+    #[error(
+        "interrupted: {stopped} running runs stopped with a checkpoint ({names}); run the same sweep again to resume"
+    )]
+    Interrupted {
+        /// How many runs were stopped.
+        stopped: usize,
+        /// Their names.
+        names: String,
+    },
     /// Runs that failed.
     #[error("{failed} of {total} runs failed: {names} (see their logs in {logs})")]
     Failed {
@@ -335,6 +346,8 @@ pub enum SweepEvent<'a> {
         run: &'a PlannedRun,
         /// Whether it succeeded (its summary says finished).
         ok: bool,
+        /// Whether it stopped with a checkpoint because the sweep was interrupted (then not `ok`, not failed).
+        interrupted: bool,
         /// Its final greedy success (HAC's), if it finished.
         success_hac: Option<f64>,
         /// Its own training clock (s).
@@ -378,10 +391,12 @@ fn spawn(exe: &Path, run: &PlannedRun, resume: bool, log: &Path) -> Result<Child
     }
     let err = std::fs::OpenOptions::new().create(true).append(true).open(log).map_err(io)?;
     cmd.env(PROGRESS_ENV, "1").env("RAYON_NUM_THREADS", "1").stdout(Stdio::piped()).stderr(err);
-    // SAFETY: prctl is async-signal-safe; it only asks the kernel to kill the child when this process dies.
+    // SAFETY: prctl and setpgid are async-signal-safe. The first asks the kernel to kill the child when this
+    // process dies; the second gives the child a process group of its own, so that a Ctrl-C in the terminal
+    // reaches the sweep only, which forwards one SIGTERM (two signals would end a run without its checkpoint).
     unsafe {
         cmd.pre_exec(|| {
-            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 || libc::setpgid(0, 0) != 0 {
                 return Err(std::io::Error::last_os_error());
             }
             Ok(())
@@ -390,11 +405,15 @@ fn spawn(exe: &Path, run: &PlannedRun, resume: bool, log: &Path) -> Result<Child
     cmd.spawn().map_err(|e| SweepError::Io(format!("cannot start {}: {e}", exe.display())))
 }
 
-/// Runs every unfinished run of `exp` with at most `jobs` at once, `exe` being the `hacesak` binary.
+/// Runs every unfinished run of `exp` with at most `jobs` at once, `exe` being the `hacesak` binary. When
+/// `cancel` becomes true, nothing more is started, each running run gets one SIGTERM (it checkpoints at its next
+/// episode's end and exits with [`crate::run::EXIT_INTERRUPTED`]), and once they have all ended the sweep returns
+/// [`SweepError::Interrupted`].
 pub fn run(
     exp: &Experiment,
     exe: &Path,
     jobs: usize,
+    cancel: Option<&std::sync::atomic::AtomicBool>,
     on: &mut dyn FnMut(SweepEvent<'_>),
 ) -> Result<SweepStats, SweepError> {
     let t0 = std::time::Instant::now();
@@ -417,6 +436,8 @@ pub fn run(
     let mut running: HashMap<usize, Child> = HashMap::new();
     let mut failed = Vec::new();
     let ran = queue.len();
+    let mut stopping = false;
+    let mut stopped = Vec::new();
     loop {
         while running.len() < jobs.max(1)
             && let Some(i) = queue.pop()
@@ -445,7 +466,21 @@ pub fn run(
         if running.is_empty() {
             break;
         }
-        let Ok((i, msg)) = rx.recv() else { break };
+        if !stopping && cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::SeqCst)) {
+            stopping = true;
+            queue.clear();
+            for child in running.values() {
+                if let Ok(pid) = libc::pid_t::try_from(child.id()) {
+                    // SAFETY: kill only sends a signal to our own child, which has not been waited for yet.
+                    unsafe { libc::kill(pid, libc::SIGTERM) };
+                }
+            }
+        }
+        let (i, msg) = match rx.recv_timeout(std::time::Duration::from_millis(200)) {
+            Ok(m) => m,
+            Err(mpsc::RecvTimeoutError::Timeout) => continue,
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+        };
         match msg {
             Some(n) => on(SweepEvent::Progress { index: i, episodes: n }),
             None => {
@@ -459,12 +494,19 @@ pub fn run(
                 let get = |k: &str| summary.as_ref().and_then(|v| v.get(k)).cloned();
                 let finished = get("finished").and_then(|v| v.as_bool()).unwrap_or(false);
                 let ok = status.success() && finished;
-                if !ok {
+                // A run stopped by the sweep exits "interrupted", or dies of the SIGTERM itself when it came before
+                // the run had installed its handler (it had then written nothing new).
+                let interrupted = status.code() == Some(i32::from(crate::run::EXIT_INTERRUPTED))
+                    || std::os::unix::process::ExitStatusExt::signal(&status) == Some(libc::SIGTERM);
+                if interrupted && stopping {
+                    stopped.push(r.name.clone());
+                } else if !ok {
                     failed.push(r.name.clone());
                 }
                 on(SweepEvent::Finished {
                     run: r,
                     ok,
+                    interrupted: interrupted && stopping,
                     success_hac: get("final_success_hac").and_then(|v| v.as_f64()).filter(|_| ok),
                     wall_s: get("wall_s").and_then(|v| v.as_f64()).unwrap_or(f64::NAN),
                 });
@@ -478,15 +520,17 @@ pub fn run(
         self_cpu_s: cpu_seconds(libc::RUSAGE_SELF) - cpu0,
         children_cpu_s: cpu_seconds(libc::RUSAGE_CHILDREN) - child0,
     };
-    if failed.is_empty() {
-        Ok(stats)
-    } else {
+    if !failed.is_empty() {
         Err(SweepError::Failed {
             failed: failed.len(),
             total: exp.runs.len(),
             names: failed.join(", "),
             logs: logs.display().to_string(),
         })
+    } else if stopping {
+        Err(SweepError::Interrupted { stopped: stopped.len(), names: stopped.join(", ") })
+    } else {
+        Ok(stats)
     }
 }
 

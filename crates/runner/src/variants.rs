@@ -73,9 +73,9 @@ child's whole attempt sequence:
            explorer's action, and the child is put in Explore; otherwise the fallback (hac.sync_fallback):
            random = HAC's uniform random action, greedy = the greedy action at levels above 0 only.
            Independent (HAC): with probability ρ (hac.random_action) a uniform action, else the explorer's.
-Level 0 never acts greedily in training outside Test. Select it with --set hac.exploration_revision=2: the
-default is still revision 1 (greedy fallback at every level, Explore drawing ρ, γ = 0.5, Lewis's bounded
-perturbations) until revision 2's runs are measured (README, \"Which revision runs\").";
+Level 0 never acts greedily in training outside Test. This is the default. Revision 1, the first reading
+(greedy fallback at every level, Explore drawing ρ, γ = 0.5, Lewis's bounded perturbations), is kept for
+the runs made under it and selected with --set hac.exploration_revision=1 (README, \"Which revision runs\").";
 
 /// All variant names.
 pub fn names() -> Vec<&'static str> {

@@ -137,9 +137,9 @@ fn changed(key: &str, v: &Value) -> (Value, Vec<String>) {
         "hac.levels" => Some((Value::Integer(3), ctx(&["levels=3"]))),
         "train.threads" => Some((Value::Integer(3), ctx(&["env=ring", "train.envs=4"]))),
         "hac.explorer" => Some((Value::String("ou".into()), vec![])),
-        // Under revision 2, whose defaults these are not.
+        // Under revision 2 (named, since revision 1 has only `greedy` and `perturbation`).
         "hac.sync_fallback" => Some((Value::String("greedy".into()), ctx(&["hac.exploration_revision=2"]))),
-        "hac.exploration_revision" => Some((Value::Integer(2), vec![])),
+        "hac.exploration_revision" => Some((Value::Integer(1), vec![])),
         "hac.hidden" => Some((value(vec![32, 48]), vec![])),
         "hac.perturb_prob" => Some((value(vec![0.25, 0.75]), vec![])),
         "hac.surprise.hidden" => Some((value(vec![16, 8]), vec![])),
