@@ -10,6 +10,8 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
+mod sweep_cmd;
+
 use hacesak_runner::bench;
 use hacesak_runner::config::Overrides;
 use hacesak_runner::run::{EXIT_INTERRUPTED, Event, RunError, default_run_dir};
@@ -157,6 +159,36 @@ enum Cmd {
         /// Run only these seeds: `3`, `0-4` or `1,5,7` (repeat for several; default: all).
         #[arg(long = "seed", value_name = "SEEDS")]
         seeds: Vec<String>,
+        /// Submit the unfinished runs to Slurm as job arrays (one task per run) and return; with --dry-run, only
+        /// write the batch scripts (into OUT/slurm/).
+        #[arg(long, conflicts_with_all = ["status", "cancel", "jobs"])]
+        slurm: bool,
+        /// Slurm partition (with --slurm).
+        #[arg(long, requires = "slurm")]
+        partition: Option<String>,
+        /// Slurm time limit of each task, e.g. 04:00:00 (with --slurm; a task's `slurm_time` overrides it). A run
+        /// near the limit checkpoints and its task requeues itself.
+        #[arg(long, requires = "slurm")]
+        time: Option<String>,
+        /// At most this many array tasks at once (with --slurm).
+        #[arg(long, requires = "slurm")]
+        max_running: Option<usize>,
+        /// One more `sbatch` argument, e.g. --sbatch-arg=--mem=4G (with --slurm; repeatable).
+        #[arg(long = "sbatch-arg", requires = "slurm", allow_hyphen_values = true)]
+        sbatch_args: Vec<String>,
+        /// Seconds before the time limit at which a run is told to checkpoint (with --slurm).
+        #[arg(long, requires = "slurm", default_value_t = 300)]
+        lead: u32,
+        /// Print where every run stands (finished, running, pending, interrupted, failed, not started), from the
+        /// run folders and Slurm's queue.
+        #[arg(long, conflicts_with_all = ["cancel", "dry_run", "jobs"])]
+        status: bool,
+        /// Cancel the experiment's Slurm jobs (runs keep their last checkpoints).
+        #[arg(long, conflicts_with_all = ["dry_run", "jobs"])]
+        cancel: bool,
+        /// Run one run of the experiment in this process, by the sweep's rules (what an array task runs).
+        #[arg(long, hide = true, conflicts_with_all = ["slurm", "status", "cancel", "dry_run", "jobs"])]
+        run_one: Option<String>,
     },
     /// Aggregate the runs under a folder: Figure-3 plots (SVG and PNG), final-success tables with IQM, bootstrap
     /// intervals and the probability that HAC-E-SAK beats each variant, and one CSV of every evaluation.
@@ -263,7 +295,7 @@ fn progress_printer(total: usize) -> impl FnMut(Event<'_>) {
 
 /// A flag that the first SIGTERM or SIGINT sets, for a run or a sweep to stop at its next safe point with a
 /// checkpoint; a second one ends the process at once (status 128 + the signal's number).
-fn interrupt_flag() -> Result<Arc<AtomicBool>> {
+pub(crate) fn interrupt_flag() -> Result<Arc<AtomicBool>> {
     use signal_hook::consts::{SIGINT, SIGTERM};
     let flag = Arc::new(AtomicBool::new(false));
     for sig in [SIGTERM, SIGINT] {
@@ -277,7 +309,7 @@ fn interrupt_flag() -> Result<Arc<AtomicBool>> {
 
 fn train(c: ConfigArgs, out: Option<PathBuf>, resume: Option<PathBuf>) -> Result<()> {
     let cancel = interrupt_flag()?;
-    let mut t = match resume {
+    let t = match resume {
         Some(dir) => Trainer::resume(dir, c.episodes)?,
         None => {
             let cfg = RunConfig::resolve(&overrides(&c)?)?;
@@ -285,6 +317,11 @@ fn train(c: ConfigArgs, out: Option<PathBuf>, resume: Option<PathBuf>) -> Result
             Trainer::create(cfg, dir)?
         }
     };
+    train_with(t, cancel)
+}
+
+/// Trains `t` to its budget, printing progress, stopping with a checkpoint when `cancel` is set.
+pub(crate) fn train_with(mut t: Trainer, cancel: Arc<AtomicBool>) -> Result<()> {
     let cfg = t.config().clone();
     if t.restarted() {
         eprintln!("{}: no checkpoint yet; starting the run again from its config.toml", t.dir().display());
@@ -308,129 +345,6 @@ fn train(c: ConfigArgs, out: Option<PathBuf>, resume: Option<PathBuf>) -> Result
     );
     println!("curve:   {} (data: {})", t.dir().join("curve.svg").display(), t.dir().join("metrics.csv").display());
     println!("summary: {}", t.dir().join("summary.json").display());
-    Ok(())
-}
-
-/// Seeds given as `3`, `0-4` (inclusive) or `1,5,7`.
-fn parse_seeds(text: &str) -> Result<Vec<u64>> {
-    let mut out = Vec::new();
-    for part in text.split(',').map(str::trim) {
-        let num = |t: &str| t.trim().parse::<u64>().with_context(|| format!("--seed {text}: `{t}` is not a seed"));
-        match part.split_once('-') {
-            Some((a, b)) => {
-                let (a, b) = (num(a)?, num(b)?);
-                if a > b {
-                    bail!("--seed {text}: the range {a}-{b} is empty");
-                }
-                if b - a >= 100_000 {
-                    bail!("--seed {text}: the range {a}-{b} is too long (an experiment lists its seeds)");
-                }
-                out.extend(a..=b);
-            }
-            None => out.push(num(part)?),
-        }
-    }
-    Ok(out)
-}
-
-/// Which runs of an experiment to keep: tasks, variants, seeds (empty: all).
-type Subset<'a> = (&'a [String], &'a [String], &'a [u64]);
-
-fn sweep_cmd(
-    path: &std::path::Path,
-    jobs: Option<usize>,
-    out: Option<PathBuf>,
-    dry_run: bool,
-    subset: Subset<'_>,
-) -> Result<()> {
-    use hacesak_runner::sweep::{Experiment, RunState, SweepEvent, run, state};
-    if jobs == Some(0) {
-        bail!("--jobs must be at least 1");
-    }
-    let mut exp = Experiment::load(path, out.as_deref())?;
-    exp.retain(subset.0, subset.1, subset.2)?;
-    let jobs = jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let states = exp.runs.iter().map(state).collect::<Result<Vec<_>, _>>()?;
-    let count = |s: RunState| states.iter().filter(|x| **x == s).count();
-    println!(
-        "sweep {}: {} runs in {} ({} finished, {} to resume or restart, {} to start), {jobs} at once{}",
-        exp.name,
-        exp.runs.len(),
-        exp.out_dir().display(),
-        count(RunState::Finished),
-        count(RunState::Resumable),
-        count(RunState::Fresh),
-        exp.cpu_hours.map_or(String::new(), |h| format!("; estimated {h} CPU hours in all"))
-    );
-    if dry_run {
-        for (r, s) in exp.runs.iter().zip(&states) {
-            println!("{:<40} {:<10} {} episodes", r.name, format!("{s:?}"), r.cfg.train.episodes);
-        }
-        return Ok(());
-    }
-    let exe = std::env::current_exe().context("cannot find the hacesak binary to start runs with")?;
-    let total: u64 = exp.runs.iter().map(|r| r.cfg.train.episodes as u64).sum();
-    let bar = ProgressBar::new(total);
-    if std::io::stderr().is_terminal() {
-        bar.set_style(
-            ProgressStyle::with_template("{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise} < {eta_precise}]")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-    } else {
-        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    }
-    let mut done = vec![0u64; exp.runs.len()];
-    let (mut finished, n) = (count(RunState::Finished), exp.runs.len());
-    let index: std::collections::HashMap<&str, usize> =
-        exp.runs.iter().enumerate().map(|(i, r)| (r.name.as_str(), i)).collect();
-    let cancel = interrupt_flag()?;
-    let result = run(&exp, &exe, jobs, Some(&cancel), &mut |ev| match ev {
-        SweepEvent::Progress { index, episodes } => {
-            done[index] = episodes as u64;
-            bar.set_position(done.iter().sum());
-        }
-        SweepEvent::Started { run, resumed } => {
-            bar.set_message(format!("{finished}/{n} runs done; started {}", run.name));
-            if resumed {
-                bar.println(format!("resuming {}", run.name));
-            }
-        }
-        SweepEvent::Finished { run, ok, interrupted, success_hac, wall_s } => {
-            finished += usize::from(ok);
-            if let Some(&i) = index.get(run.name.as_str())
-                && ok
-            {
-                done[i] = run.cfg.train.episodes as u64;
-                bar.set_position(done.iter().sum());
-            }
-            let line = match success_hac {
-                Some(s) => format!("done   {:<40} success_hac {s:.2}  {wall_s:.0} s", run.name),
-                None if interrupted => format!("stopped {:<39} checkpoint written; resumes next time", run.name),
-                None => format!("FAILED {:<40} (log: logs/{}.log)", run.name, run.name),
-            };
-            bar.println(&line);
-            if bar.is_hidden() {
-                println!("{line}");
-            }
-            bar.set_message(format!("{finished}/{n} runs done"));
-        }
-    });
-    bar.finish_and_clear();
-    let s = result?;
-    if s.ran == 0 {
-        println!("sweep {}: all {n} runs were already finished; nothing to do", exp.name);
-        return Ok(());
-    }
-    println!(
-        "sweep {}: {} runs run, {} skipped as already finished; {:.1} s wall; the runs used {:.1} CPU s, the sweep itself {:.3} CPU s ({:.3} %)",
-        exp.name,
-        s.ran,
-        s.skipped,
-        s.wall_s,
-        s.children_cpu_s,
-        s.self_cpu_s,
-        100.0 * s.self_cpu_s / s.children_cpu_s.max(1e-9)
-    );
     Ok(())
 }
 
@@ -657,9 +571,39 @@ fn run() -> Result<()> {
             Ok(())
         }
         Cmd::Bench { c, tasks, ns, json } => bench_cmd(c, tasks, ns, json),
-        Cmd::Sweep { experiment, jobs, out, dry_run, tasks, variants, seeds } => {
-            let seeds = seeds.iter().map(|s| parse_seeds(s)).collect::<Result<Vec<_>>>()?.concat();
-            sweep_cmd(&experiment, jobs, out, dry_run, (&tasks, &variants, &seeds))
+        Cmd::Sweep {
+            experiment,
+            jobs,
+            out,
+            dry_run,
+            tasks,
+            variants,
+            seeds,
+            slurm,
+            partition,
+            time,
+            max_running,
+            sbatch_args,
+            lead,
+            status,
+            cancel,
+            run_one,
+        } => {
+            let seeds = seeds.iter().map(|s| sweep_cmd::parse_seeds(s)).collect::<Result<Vec<_>>>()?.concat();
+            let subset = (&tasks[..], &variants[..], &seeds[..]);
+            if let Some(name) = run_one {
+                sweep_cmd::run_one(&experiment, out, &name)
+            } else if status {
+                sweep_cmd::status_cmd(&experiment, out, subset)
+            } else if cancel {
+                sweep_cmd::cancel_cmd(&experiment, out)
+            } else if slurm {
+                let opts =
+                    hacesak_runner::slurm::SlurmOptions { partition, time, max_running, sbatch_args, lead_s: lead };
+                sweep_cmd::slurm_submit(&experiment, out, subset, &opts, dry_run)
+            } else {
+                sweep_cmd::sweep_cmd(&experiment, jobs, out, dry_run, subset)
+            }
         }
         Cmd::Report { runs_dir, out } => {
             let r = hacesak_runner::report::report(&runs_dir, out.as_deref())?;

@@ -303,9 +303,68 @@ fn an_interrupted_sweep_stops_its_runs_with_checkpoints_and_resumes_to_the_same_
         for s in &stopped {
             assert!(out.join(format!("pendulum__hac-2l__{s}/checkpoint.bin")).exists(), "{name}: seed {s}");
         }
+        // `--status` reads where each run stands from the folders (no Slurm here).
+        let o = bin().arg("sweep").arg(&exp).arg("--out").arg(&out).arg("--status").output().unwrap();
+        let st = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "{name}: {st}");
+        for s in &stopped {
+            assert!(
+                st.lines().any(|l| l.starts_with(&format!("pendulum__hac-2l__{s} ")) && l.contains(" interrupted ")),
+                "{name}: {st}"
+            );
+        }
+        assert!(st.lines().any(|l| l.starts_with("pendulum__hac-e-sak__1 ") && l.contains(" not started ")), "{st}");
         let o = sweep(&exp, &out);
         assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(results(&out), want, "{name}: a resumed sweep differs from an uninterrupted one");
     }
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// `--slurm` on a machine without Slurm's commands: one line that says what to install, and nothing written.
+#[test]
+fn slurm_without_sbatch_says_what_to_install() {
+    let base = tmp("nosbatch");
+    let exp = write_experiment(&base, EXPERIMENT);
+    let out = base.join("out");
+    let empty = base.join("empty-path");
+    std::fs::create_dir_all(&empty).unwrap();
+    let o = bin().arg("sweep").arg(&exp).arg("--out").arg(&out).arg("--slurm").env("PATH", &empty).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("`sbatch` not found") && err.contains("slurm-client"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(!out.exists(), "nothing written");
+    // Bad values are refused before anything is submitted.
+    let o = bin()
+        .arg("sweep")
+        .arg(&exp)
+        .arg("--out")
+        .arg(&out)
+        .args(["--slurm", "--dry-run", "--time", "4h"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--time 4h"), "{err}");
+    // A dry run writes the batch script and submits nothing.
+    let o = bin()
+        .arg("sweep")
+        .arg(&exp)
+        .arg("--out")
+        .arg(&out)
+        .args(["--slurm", "--dry-run"])
+        .env("PATH", &empty)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && text.contains("not submitted"), "{text}{}", String::from_utf8_lossy(&o.stderr));
+    let scripts: Vec<_> = std::fs::read_dir(out.join("slurm"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().extension().is_some_and(|x| x == "sbatch"))
+        .collect();
+    assert_eq!(scripts.len(), 1);
+    let script = std::fs::read_to_string(scripts[0].path()).unwrap();
+    assert!(script.contains("#SBATCH --array=0-3") && script.contains("--run-one"), "{script}");
+    assert!(!out.join("slurm/jobs.tsv").exists(), "nothing submitted");
     let _ = std::fs::remove_dir_all(&base);
 }

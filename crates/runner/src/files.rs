@@ -8,7 +8,7 @@
 //!   The lock file records its holder (host, pid, Slurm job if any) for the message a second writer gets.
 
 use std::fs::File;
-use std::io::{Read, Write};
+use std::io::{Read, Seek, Write};
 use std::path::{Path, PathBuf};
 
 /// The largest configuration or experiment file read (1 MiB; the largest shipped one is under 4 KiB).
@@ -90,21 +90,33 @@ impl FolderLock {
             .truncate(false)
             .open(&path)
             .map_err(read_err)?;
-        match file.try_lock() {
-            Ok(()) => {}
-            Err(std::fs::TryLockError::WouldBlock) => {
-                let mut holder = String::new();
-                let _ = (&mut file).take(4096).read_to_string(&mut holder);
-                let holder = holder.trim();
-                return Err(FileError::Locked {
-                    dir: dir.display().to_string(),
-                    holder: if holder.is_empty() { "another process".into() } else { holder.to_string() },
-                    lock: path.display().to_string(),
-                });
+        let t0 = std::time::Instant::now();
+        loop {
+            match file.try_lock() {
+                Ok(()) => break,
+                Err(std::fs::TryLockError::WouldBlock) => {
+                    let mut holder = String::new();
+                    let _ = file.seek(std::io::SeekFrom::Start(0));
+                    let _ = (&mut file).take(4096).read_to_string(&mut holder);
+                    let holder = holder.trim().to_string();
+                    // A requeued Slurm task may find the lock of its own earlier allocation not yet released (a
+                    // cluster file system frees the lock of a dead node's process only when its lease runs out):
+                    // it waits for it instead of failing.
+                    if own_job(&holder) && t0.elapsed() < STALE_OWN_LOCK_WAIT {
+                        std::thread::sleep(std::time::Duration::from_secs(1));
+                        continue;
+                    }
+                    return Err(FileError::Locked {
+                        dir: dir.display().to_string(),
+                        holder: if holder.is_empty() { "another process".into() } else { holder },
+                        lock: path.display().to_string(),
+                    });
+                }
+                Err(std::fs::TryLockError::Error(e)) => return Err(read_err(e)),
             }
-            Err(std::fs::TryLockError::Error(e)) => return Err(read_err(e)),
         }
         // The holder, for a second writer's message (best effort: the lock itself is what excludes).
+        let _ = file.seek(std::io::SeekFrom::Start(0));
         let _ = file.set_len(0);
         let _ = file.write_all(holder().as_bytes());
         let _ = file.flush();
@@ -114,6 +126,43 @@ impl FolderLock {
     /// The lock file.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+}
+
+/// How long [`FolderLock::acquire`] waits for a lock that its own Slurm job holds (an earlier allocation of a
+/// requeued task) before giving up.
+pub const STALE_OWN_LOCK_WAIT: std::time::Duration = std::time::Duration::from_secs(120);
+
+/// Whether a lock holder's record names this process's own Slurm job (`SLURM_JOB_ID`, which a requeued task
+/// keeps), and not this process.
+fn own_job(holder: &str) -> bool {
+    same_job(holder, std::env::var("SLURM_JOB_ID").ok().as_deref(), std::process::id())
+}
+
+/// [`own_job`] for the job `job` and process `pid`.
+fn same_job(holder: &str, job: Option<&str>, pid: u32) -> bool {
+    match job {
+        Some(job) if !job.is_empty() => {
+            let line = holder.lines().next().unwrap_or("");
+            line.ends_with(&format!(", Slurm job {job}")) && !line.starts_with(&format!("pid {pid} on host "))
+        }
+        _ => false,
+    }
+}
+
+/// Who holds the lock of `dir` (its record: pid, host, Slurm job), or `None` when nobody does (or the folder
+/// has no lock file). Reads only: the lock is probed with a shared lock, released at once, and nothing is
+/// written.
+pub fn lock_holder(dir: &Path) -> Option<String> {
+    let mut file = std::fs::File::open(dir.join(LOCK_FILE)).ok()?;
+    match file.try_lock_shared() {
+        Ok(()) => None,
+        Err(std::fs::TryLockError::WouldBlock) => {
+            let mut holder = String::new();
+            let _ = (&mut file).take(4096).read_to_string(&mut holder);
+            Some(holder.trim().to_string()).filter(|h| !h.is_empty()).or_else(|| Some("another process".into()))
+        }
+        Err(std::fs::TryLockError::Error(_)) => None,
     }
 }
 
@@ -237,9 +286,23 @@ mod tests {
         let e = FolderLock::acquire(&d).unwrap_err().to_string();
         assert!(e.contains("in use by") && e.contains(&format!("pid {}", std::process::id())), "{e}");
         assert!(is_empty_dir(&d), "the lock file alone does not make a folder non-empty");
+        let holder = lock_holder(&d).expect("held");
+        assert!(holder.starts_with(&format!("pid {} on host ", std::process::id())), "{holder}");
         drop(first);
+        assert_eq!(lock_holder(&d), None, "released");
+        assert_eq!(lock_holder(&d.join("none")), None, "no lock file");
         let again = FolderLock::acquire(&d).unwrap();
         assert!(again.path().ends_with(LOCK_FILE));
+        assert!(!std::fs::read_to_string(again.path()).unwrap().starts_with('\0'), "the record starts at byte 0");
         let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_task_waits_only_for_its_own_jobs_lock() {
+        let rec = "pid 41 on host n7, Slurm job 1234";
+        assert!(same_job(rec, Some("1234"), 99), "an earlier allocation of this job");
+        assert!(!same_job(rec, Some("12345"), 99) && !same_job(rec, Some("123"), 99), "another job");
+        assert!(!same_job(rec, None, 99) && !same_job("pid 41 on host n7", Some("1234"), 99), "outside Slurm");
+        assert!(!same_job(rec, Some("1234"), 41), "this very process");
     }
 }

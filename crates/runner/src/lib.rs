@@ -12,6 +12,7 @@ pub mod plot;
 pub mod report;
 pub mod run;
 pub mod simulate;
+pub mod slurm;
 pub mod sweep;
 pub mod tensorboard;
 pub mod variants;

@@ -16,6 +16,7 @@
 //! episodes = 40                       # the budget for this task
 //! set = ["train.eval_every=10"]       # optional: settings for this task's runs (after the common ones)
 //! variants = ["hac-2l"]               # optional: only these variants on this task
+//! slurm_time = "04:00:00"             # optional: this task's time limit under `sweep --slurm` (its own array)
 //! ```
 //!
 //! Each run is `OUT/ENV__VARIANT__SEED`, configured as `hacesak train --env ENV --variant VARIANT --seed SEED
@@ -120,6 +121,8 @@ struct TaskEntry {
     set: Vec<String>,
     #[serde(default)]
     variants: Option<Vec<String>>,
+    #[serde(default)]
+    slurm_time: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -148,6 +151,8 @@ pub struct PlannedRun {
     pub cfg: RunConfig,
     /// The `hacesak train` arguments that start it.
     pub args: Vec<String>,
+    /// Its task's Slurm time limit (`slurm_time` of its `[[task]]`), if the experiment gives one.
+    pub slurm_time: Option<String>,
 }
 
 /// A parsed experiment and its runs.
@@ -206,6 +211,14 @@ impl Experiment {
             if t.episodes == 0 {
                 return Err(bad(format!("task `{}`: `episodes` must be at least 1", t.env)));
             }
+            if let Some(time) = &t.slurm_time
+                && !crate::slurm::valid_time(time)
+            {
+                return Err(bad(format!(
+                    "task `{}`: slurm_time = {time:?} is not a Slurm time limit (MM, HH:MM:SS or D-HH:MM:SS)",
+                    t.env
+                )));
+            }
             for v in t.variants.as_ref().unwrap_or(&f.variants) {
                 for &seed in &seeds {
                     let name = format!("{}__{v}__{seed}", t.env);
@@ -242,7 +255,7 @@ impl Experiment {
                     let dir = out.join(&name);
                     args.push("--out".into());
                     args.push(dir.display().to_string());
-                    runs.push(PlannedRun { name, dir, cfg, args });
+                    runs.push(PlannedRun { name, dir, cfg, args, slurm_time: t.slurm_time.clone() });
                 }
             }
         }

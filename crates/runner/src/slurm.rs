@@ -1,0 +1,524 @@
+//! Sweeps on a Slurm cluster: `hacesak sweep EXP --slurm` submits an experiment's unfinished runs as job arrays
+//! (one array task = one run), `--status` says where every run stands, `--cancel` cancels the experiment's jobs.
+//!
+//! A submission writes into `OUT/slurm/`: a copy of the experiment file (`array-STAMP.toml`) and of the
+//! `hacesak` binary (`hacesak-STAMP`), so that later edits or builds cannot change what the tasks run, one batch
+//! script per time limit
+//! (`array-STAMP-K.sbatch`, the runs listed in the script itself), and a line per submitted array in
+//! `jobs.tsv` (`job id, script`). Each array task runs `hacesak sweep COPY --out OUT --run-one RUN`: the local
+//! sweep's rules for one run (a folder with another configuration is refused; a new run starts, an interrupted
+//! one resumes from its checkpoint, a finished one is left), in the task's own process, its output appended to
+//! `OUT/logs/RUN.log` as the local sweep does.
+//!
+//! Time limits: the script asks Slurm for SIGUSR1 `lead` seconds before the limit (`--signal=B:USR1@lead`); on
+//! it, it passes one SIGTERM to the run, which writes a checkpoint at its next episode's end and exits with
+//! status 75 ([`crate::run::EXIT_INTERRUPTED`]), and then requeues its own task (`scontrol requeue`: Slurm does
+//! not requeue a job that reached its limit by itself), so a run longer than the partition allows finishes over
+//! several allocations. A SIGTERM from Slurm itself (`scancel`, preemption, `scontrol requeue`) reaches the run
+//! directly (Slurm signals every process of the job); the script then only waits for the run's checkpoint.
+//!
+//! Submitting again submits only the runs that are not finished, not pending or running in Slurm (the jobs in
+//! `jobs.tsv`, asked of `squeue`) and not held by a live process (their folder's lock).
+
+use std::collections::{BTreeMap, HashMap};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use crate::sweep::{Experiment, PlannedRun, RunState, SweepError, state};
+
+/// How a submission asks Slurm for resources.
+#[derive(Debug, Clone, Default)]
+pub struct SlurmOptions {
+    /// `--partition`.
+    pub partition: Option<String>,
+    /// `--time` for tasks without their own `slurm_time`.
+    pub time: Option<String>,
+    /// At most this many array tasks at once (`--array=…%N`).
+    pub max_running: Option<usize>,
+    /// More `sbatch` arguments, as given.
+    pub sbatch_args: Vec<String>,
+    /// Seconds before the time limit at which a run is told to checkpoint and its task requeued.
+    pub lead_s: u32,
+}
+
+/// The most array tasks one submission makes (Slurm's default `MaxArraySize` is 1 001).
+pub const MAX_ARRAY: usize = 1000;
+
+/// One array a submission wrote (and, unless it was a dry run, submitted).
+#[derive(Debug, Clone)]
+pub struct ArrayJob {
+    /// Its batch script.
+    pub script: PathBuf,
+    /// The runs, by array index.
+    pub runs: Vec<String>,
+    /// Its time limit, if any.
+    pub time: Option<String>,
+    /// The job id `sbatch` gave it (none for a dry run).
+    pub job: Option<String>,
+}
+
+/// Whether `t` has the shape of a Slurm time limit: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M` or `D-H:M:S`.
+pub fn valid_time(t: &str) -> bool {
+    let num = |s: &str| !s.is_empty() && s.len() <= 6 && s.bytes().all(|b| b.is_ascii_digit());
+    let (days, rest) = match t.split_once('-') {
+        Some((d, r)) => (Some(d), r),
+        None => (None, t),
+    };
+    let fields: Vec<&str> = rest.split(':').collect();
+    days.is_none_or(num) && fields.len() <= 3 && fields.iter().all(|f| num(f))
+}
+
+fn io(what: &str, path: &Path, e: &std::io::Error) -> SweepError {
+    SweepError::Io(format!("{}: {what}: {}", path.display(), crate::files::io_reason(e)))
+}
+
+/// Runs a Slurm client command, with a one-line error when it is not installed or fails.
+fn slurm_cmd(cmd: &str, args: &[&str]) -> Result<String, SweepError> {
+    let out = Command::new(cmd).args(args).output().map_err(|e| {
+        if e.kind() == std::io::ErrorKind::NotFound {
+            SweepError::Io(format!(
+                "`{cmd}` not found: --slurm needs Slurm's client commands on this machine (Debian: apt-get install \
+                 slurm-client; or run on the cluster's login node; scripts/slurm-local.sh up starts a local cluster)"
+            ))
+        } else {
+            SweepError::Io(format!("cannot run `{cmd}`: {}", crate::files::io_reason(&e)))
+        }
+    })?;
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let line = err.lines().find(|l| !l.trim().is_empty()).unwrap_or("").trim();
+        return Err(SweepError::Io(format!("`{cmd} {}` failed: {line}", args.join(" "))));
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+}
+
+/// `'…'` for a POSIX shell.
+fn quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', r"'\''"))
+}
+
+fn absolute(p: &Path) -> Result<PathBuf, SweepError> {
+    std::path::absolute(p).map_err(|e| io("cannot make the path absolute", p, &e))
+}
+
+/// The array tasks of the experiment's recorded jobs that Slurm still has, as run name → Slurm state
+/// (`PENDING`, `RUNNING`, …). Empty when nothing was submitted.
+pub fn queue(out: &Path) -> Result<HashMap<String, String>, SweepError> {
+    let jobs = out.join("slurm").join("jobs.tsv");
+    let Ok(text) = std::fs::read_to_string(&jobs) else { return Ok(HashMap::new()) };
+    let mut names: HashMap<String, Vec<String>> = HashMap::new();
+    for line in text.lines() {
+        let Some((job, script)) = line.split_once('\t') else { continue };
+        let runs = read_runs(&out.join("slurm").join(script));
+        names.insert(job.to_string(), runs);
+    }
+    if names.is_empty() {
+        return Ok(HashMap::new());
+    }
+    let ids: Vec<&str> = names.keys().map(String::as_str).collect();
+    let list = ids.join(",");
+    // Every state (`-t all`), so that a task between two allocations (REQUEUED, REQUEUE_FED, …) is seen; the
+    // ended ones, which squeue keeps listing for a while, are left out.
+    let text = slurm_cmd("squeue", &["-h", "-r", "-t", "all", "-j", &list, "-o", "%F|%K|%T"])?;
+    let mut states = HashMap::new();
+    for line in text.lines() {
+        let f: Vec<&str> = line.trim().split('|').collect();
+        if let [job, task, st] = f[..]
+            && !ENDED.contains(&st)
+            && let Ok(k) = task.parse::<usize>()
+            && let Some(name) = names.get(job).and_then(|r| r.get(k))
+        {
+            states.insert(name.clone(), st.to_string());
+        }
+    }
+    Ok(states)
+}
+
+/// Slurm job states after which the job does not run again by itself.
+const ENDED: [&str; 10] = [
+    "BOOT_FAIL",
+    "CANCELLED",
+    "COMPLETED",
+    "DEADLINE",
+    "FAILED",
+    "NODE_FAIL",
+    "OUT_OF_MEMORY",
+    "PREEMPTED",
+    "REVOKED",
+    "TIMEOUT",
+];
+
+/// Whether a Slurm state counts as running (else, when queued at all, as pending).
+pub fn is_running(state: &str) -> bool {
+    matches!(state, "RUNNING" | "COMPLETING" | "SUSPENDED" | "STOPPED" | "SIGNALING" | "STAGE_OUT" | "RESIZING")
+}
+
+/// The run names of a batch script written by [`submit`] (its `runs=(…)` line).
+fn read_runs(script: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(script).unwrap_or_default();
+    text.lines()
+        .find_map(|l| l.strip_prefix("runs=(").and_then(|l| l.strip_suffix(')')))
+        .map(|l| l.split_whitespace().map(|s| s.trim_matches('\'').to_string()).collect())
+        .unwrap_or_default()
+}
+
+/// Writes the batch scripts for the experiment's runs that need one and, unless `dry_run`, submits them.
+/// `exp_path` is the experiment file (copied into `OUT/slurm/`), `exe` the `hacesak` binary the tasks run.
+pub fn submit(
+    exp: &Experiment,
+    exp_path: &Path,
+    exe: &Path,
+    opts: &SlurmOptions,
+    dry_run: bool,
+) -> Result<Vec<ArrayJob>, SweepError> {
+    let out = absolute(&exp.out_dir())?;
+    let exe = absolute(exe)?;
+    if let Some(t) = opts.time.as_deref().filter(|t| !valid_time(t)) {
+        return Err(SweepError::Io(format!("--time {t}: not a Slurm time limit (MM, HH:MM:SS or D-HH:MM:SS)")));
+    }
+    if opts.max_running == Some(0) {
+        return Err(SweepError::Io("--max-running must be at least 1".into()));
+    }
+    if !dry_run {
+        // Fails with its one-line message here, before anything is written, when Slurm is not installed.
+        slurm_cmd("sbatch", &["--version"])?;
+    }
+    std::fs::create_dir_all(&out).map_err(|e| io("cannot create", &out, &e))?;
+    let _lock = crate::files::FolderLock::acquire(&out).map_err(|e| SweepError::Io(e.to_string()))?;
+    let queued = if dry_run { HashMap::new() } else { queue(&out)? };
+    let states = exp.runs.iter().map(state).collect::<Result<Vec<_>, _>>()?;
+    let todo: Vec<&PlannedRun> = exp
+        .runs
+        .iter()
+        .zip(&states)
+        .filter(|(r, s)| {
+            **s != RunState::Finished && !queued.contains_key(&r.name) && crate::files::lock_holder(&r.dir).is_none()
+        })
+        .map(|(r, _)| r)
+        .collect();
+    if todo.is_empty() {
+        return Ok(Vec::new());
+    }
+    if todo.len() > MAX_ARRAY * 100 {
+        return Err(SweepError::Io(format!("{} runs to submit: more than {} arrays", todo.len(), 100)));
+    }
+    // One array per (time limit, CPUs per task), each at most MAX_ARRAY tasks.
+    let mut groups: BTreeMap<(Option<String>, usize), Vec<&PlannedRun>> = BTreeMap::new();
+    for r in &todo {
+        let time = r.slurm_time.clone().or_else(|| opts.time.clone());
+        groups.entry((time, r.cfg.train.threads.max(1))).or_default().push(r);
+    }
+    let dir = out.join("slurm");
+    let logs = out.join("logs");
+    for d in [&dir, &logs] {
+        std::fs::create_dir_all(d).map_err(|e| io("cannot create", d, &e))?;
+    }
+    let stamp = stamp();
+    let copy = dir.join(format!("array-{stamp}.toml"));
+    let text =
+        crate::files::read_text(exp_path, crate::files::MAX_TEXT_BYTES).map_err(|e| SweepError::Io(e.to_string()))?;
+    crate::checkpoint::write_atomic(&copy, text.as_bytes()).map_err(|e| SweepError::Io(e.to_string()))?;
+    // A private copy of the binary: rebuilding while tasks wait in the queue cannot mix two builds in one
+    // experiment.
+    let bin = dir.join(format!("hacesak-{stamp}"));
+    let tmp = dir.join(format!(".hacesak-{stamp}.tmp"));
+    std::fs::copy(&exe, &tmp).and_then(|_| std::fs::rename(&tmp, &bin)).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        io("cannot copy the hacesak binary here", &bin, &e)
+    })?;
+    let mut arrays = Vec::new();
+    let mut k = 0;
+    for ((time, cpus), runs) in groups {
+        for chunk in runs.chunks(MAX_ARRAY) {
+            let names: Vec<String> = chunk.iter().map(|r| r.name.clone()).collect();
+            let script = dir.join(format!("array-{stamp}-{k}.sbatch"));
+            k += 1;
+            let body = batch_script(&exp.name, &names, &bin, &copy, &out, time.as_deref(), cpus, opts);
+            crate::checkpoint::write_atomic(&script, body.as_bytes()).map_err(|e| SweepError::Io(e.to_string()))?;
+            let mut job = None;
+            if !dry_run {
+                let script_arg = script.display().to_string();
+                let id = slurm_cmd("sbatch", &["--parsable", &script_arg])?;
+                let id = id.trim().split(';').next().unwrap_or("").to_string();
+                if id.is_empty() || !id.bytes().all(|b| b.is_ascii_digit()) {
+                    return Err(SweepError::Io(format!("sbatch gave no job id (it printed {id:?})")));
+                }
+                let jobs = dir.join("jobs.tsv");
+                let mut f = std::fs::OpenOptions::new()
+                    .create(true)
+                    .append(true)
+                    .open(&jobs)
+                    .map_err(|e| io("cannot write", &jobs, &e))?;
+                let name = script.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                std::io::Write::write_all(&mut f, format!("{id}\t{name}\n").as_bytes())
+                    .map_err(|e| io("cannot write", &jobs, &e))?;
+                job = Some(id);
+            }
+            arrays.push(ArrayJob { script, runs: names, time: time.clone(), job });
+        }
+    }
+    Ok(arrays)
+}
+
+/// A UTC time stamp for file names, `YYYYMMDDTHHMMSS-PID` (the process id keeps two submissions of one second
+/// apart).
+fn stamp() -> String {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}{m:02}{d:02}T{:02}{:02}{:02}-{}", rem / 3600, rem / 60 % 60, rem % 60, std::process::id())
+}
+
+/// The batch script of one array.
+#[allow(clippy::too_many_arguments)]
+fn batch_script(
+    name: &str,
+    runs: &[String],
+    exe: &Path,
+    exp: &Path,
+    out: &Path,
+    time: Option<&str>,
+    cpus: usize,
+    opts: &SlurmOptions,
+) -> String {
+    let mut s = String::from("#!/bin/bash\n");
+    let _ = writeln!(s, "#SBATCH --job-name=hacesak-{name}");
+    let throttle = opts.max_running.map_or(String::new(), |m| format!("%{m}"));
+    let _ = writeln!(s, "#SBATCH --array=0-{}{throttle}", runs.len() - 1);
+    let _ = writeln!(s, "#SBATCH --ntasks=1");
+    let _ = writeln!(s, "#SBATCH --cpus-per-task={cpus}");
+    let _ = writeln!(s, "#SBATCH --output={}/logs/slurm-%A_%a.out", out.display());
+    let _ = writeln!(s, "#SBATCH --open-mode=append");
+    let _ = writeln!(s, "#SBATCH --requeue");
+    let _ = writeln!(s, "#SBATCH --signal=B:USR1@{}", opts.lead_s);
+    if let Some(t) = time {
+        let _ = writeln!(s, "#SBATCH --time={t}");
+    }
+    if let Some(p) = &opts.partition {
+        let _ = writeln!(s, "#SBATCH --partition={p}");
+    }
+    for a in &opts.sbatch_args {
+        let _ = writeln!(s, "#SBATCH {a}");
+    }
+    let _ = writeln!(
+        s,
+        "# Written by `hacesak sweep --slurm`: one array task = one run of the experiment, which starts it, or\n\
+         # resumes it from its checkpoint. SIGUSR1 (sent {lead} s before the time limit): the run checkpoints and\n\
+         # exits with status 75, and the task requeues itself.",
+        lead = opts.lead_s
+    );
+    let quoted: Vec<String> = runs.iter().map(|r| quote(r)).collect();
+    let _ = writeln!(s, "runs=({})", quoted.join(" "));
+    let _ = writeln!(s, "run=${{runs[$SLURM_ARRAY_TASK_ID]}}");
+    let _ = writeln!(s, "out={}", quote(&out.display().to_string()));
+    let _ = writeln!(s, "export RAYON_NUM_THREADS={cpus}");
+    let _ = writeln!(
+        s,
+        "{} sweep {} --out \"$out\" --run-one \"$run\" >> \"$out/logs/$run.log\" 2>&1 &",
+        quote(&exe.display().to_string()),
+        quote(&exp.display().to_string())
+    );
+    s.push_str(
+        r#"child=$!
+requeue=0
+trap 'requeue=1; kill -TERM "$child" 2>/dev/null' USR1
+trap ':' TERM
+# `wait` returns early when a trapped signal arrives; wait again until the run has ended.
+while :; do
+  wait "$child"; status=$?
+  kill -0 "$child" 2>/dev/null || break
+done
+echo "$(date -u +%FT%TZ) task $SLURM_ARRAY_TASK_ID ($run): exit $status"
+if [ "$status" -eq 75 ] && [ "$requeue" -eq 1 ]; then
+  echo "$(date -u +%FT%TZ) task $SLURM_ARRAY_TASK_ID ($run): near the time limit; requeued"
+  scontrol requeue "${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}"
+fi
+exit "$status"
+"#,
+    );
+    s
+}
+
+/// Cancels every job the experiment's submissions recorded; returns how many job ids were given to `scancel`.
+pub fn cancel(out: &Path) -> Result<usize, SweepError> {
+    let jobs = out.join("slurm").join("jobs.tsv");
+    let Ok(text) = std::fs::read_to_string(&jobs) else { return Ok(0) };
+    let ids: Vec<&str> = text.lines().filter_map(|l| l.split('\t').next()).filter(|s| !s.is_empty()).collect();
+    if ids.is_empty() {
+        return Ok(0);
+    }
+    slurm_cmd("scancel", &ids)?;
+    Ok(ids.len())
+}
+
+/// Where one run stands ([`status`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Standing {
+    /// Reached its budget.
+    Finished,
+    /// Slurm runs its task, or a process holds its folder.
+    Running,
+    /// Waiting in Slurm's queue.
+    Pending,
+    /// Started and stopped before its budget (it resumes).
+    Interrupted,
+    /// Its log ends with an error.
+    Failed,
+    /// Nothing trained yet.
+    NotStarted,
+}
+
+impl Standing {
+    /// Its name in the table.
+    pub fn name(self) -> &'static str {
+        match self {
+            Standing::Finished => "finished",
+            Standing::Running => "running",
+            Standing::Pending => "pending",
+            Standing::Interrupted => "interrupted",
+            Standing::Failed => "failed",
+            Standing::NotStarted => "not started",
+        }
+    }
+}
+
+/// One row of `sweep --status`.
+#[derive(Debug, Clone)]
+pub struct RunStatus {
+    /// `ENV__VARIANT__SEED`.
+    pub name: String,
+    /// Where it stands.
+    pub standing: Standing,
+    /// Slurm's state of its task, if Slurm has it.
+    pub slurm: Option<String>,
+    /// Training episodes done (as of its last summary).
+    pub episodes: usize,
+    /// Its budget.
+    pub budget: usize,
+    /// Its last greedy success (HAC's), if evaluated.
+    pub success: Option<f64>,
+    /// For a failed run, the end of its log.
+    pub log_tail: Vec<String>,
+}
+
+/// Where every run of `exp` stands, from its folder, its log and (`slurm`) Slurm's queue.
+pub fn status(exp: &Experiment, slurm: bool) -> Result<Vec<RunStatus>, SweepError> {
+    let out = exp.out_dir();
+    let queued = if slurm { queue(&out)? } else { HashMap::new() };
+    let mut rows = Vec::new();
+    for r in &exp.runs {
+        let summary = std::fs::read_to_string(r.dir.join("summary.json"))
+            .ok()
+            .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
+        let get = |k: &str| summary.as_ref().and_then(|v| v.get(k)).cloned();
+        let episodes = get("train_episodes").and_then(|v| v.as_u64()).unwrap_or(0) as usize;
+        let success = get("final_success_hac").and_then(|v| v.as_f64());
+        let finished = get("finished").and_then(|v| v.as_bool()).unwrap_or(false);
+        let log = std::fs::read_to_string(out.join("logs").join(format!("{}.log", r.name))).unwrap_or_default();
+        let lines: Vec<&str> = log.lines().filter(|l| !l.trim().is_empty()).collect();
+        let last = lines.last().copied().unwrap_or("");
+        let failed = last.starts_with("error:") && !last.contains("interrupted after");
+        let slurm_state = queued.get(&r.name).cloned();
+        let standing = if finished {
+            Standing::Finished
+        } else if let Some(s) = &slurm_state {
+            if is_running(s) { Standing::Running } else { Standing::Pending }
+        } else if crate::files::lock_holder(&r.dir).is_some() {
+            Standing::Running
+        } else if failed {
+            Standing::Failed
+        } else if episodes > 0 || r.dir.join("checkpoint.bin").exists() {
+            Standing::Interrupted
+        } else {
+            Standing::NotStarted
+        };
+        let log_tail = if standing == Standing::Failed {
+            lines[lines.len().saturating_sub(3)..].iter().map(|l| l.to_string()).collect()
+        } else {
+            Vec::new()
+        };
+        rows.push(RunStatus {
+            name: r.name.clone(),
+            standing,
+            slurm: slurm_state,
+            episodes,
+            budget: r.cfg.train.episodes,
+            success,
+            log_tail,
+        });
+    }
+    Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn slurm_time_limits() {
+        for t in ["30", "30:00", "04:00:00", "1-00", "1-12:00", "2-04:00:00", "0:30"] {
+            assert!(valid_time(t), "{t}");
+        }
+        for t in ["", "1h", "4:00:00:00", "-1", "1-", "04::00", "a-04:00", "12 00"] {
+            assert!(!valid_time(t), "{t}");
+        }
+    }
+
+    #[test]
+    fn the_batch_script_lists_its_runs_and_requeues_only_near_the_limit() {
+        let opts = SlurmOptions {
+            partition: Some("cpu".into()),
+            max_running: Some(4),
+            sbatch_args: vec!["--mem=4G".into()],
+            lead_s: 300,
+            ..Default::default()
+        };
+        let runs = vec!["pendulum__hac-2l__0".to_string(), "pendulum__hac-2l__1".to_string()];
+        let s = batch_script(
+            "t",
+            &runs,
+            Path::new("/opt/it's/hacesak"),
+            Path::new("/o/slurm/a.toml"),
+            Path::new("/o"),
+            Some("01:00:00"),
+            1,
+            &opts,
+        );
+        for want in [
+            "#SBATCH --array=0-1%4",
+            "#SBATCH --signal=B:USR1@300",
+            "#SBATCH --time=01:00:00",
+            "#SBATCH --partition=cpu",
+            "#SBATCH --mem=4G",
+            "#SBATCH --requeue",
+            "'/opt/it'\\''s/hacesak' sweep '/o/slurm/a.toml' --out \"$out\" --run-one \"$run\"",
+            "[ \"$status\" -eq 75 ] && [ \"$requeue\" -eq 1 ]",
+        ] {
+            assert!(s.contains(want), "missing {want:?} in\n{s}");
+        }
+        let dir = std::env::temp_dir().join(format!("hacesak-slurm-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("a.sbatch");
+        std::fs::write(&p, &s).unwrap();
+        assert_eq!(read_runs(&p), runs, "the runs read back by array index");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn stamps_are_utc_dates() {
+        let s = stamp();
+        assert_eq!(&s[8..9], "T", "{s}");
+        let year: i32 = s[..4].parse().unwrap();
+        assert!((2024..2200).contains(&year), "{s}");
+    }
+}
