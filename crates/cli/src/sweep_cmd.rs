@@ -212,7 +212,7 @@ pub(crate) fn status_cmd(path: &Path, out: Option<PathBuf>, subset: Subset<'_>) 
 pub(crate) fn cancel_cmd(path: &Path, out: Option<PathBuf>) -> Result<()> {
     let exp = Experiment::load(path, out.as_deref())?;
     let n = slurm::cancel(&exp.out_dir())?;
-    println!("sweep {}: cancelled {n} Slurm jobs (their runs keep their last checkpoints)", exp.name);
+    println!("sweep {}: cancelled {n} Slurm array tasks (their runs keep their last checkpoints)", exp.name);
     Ok(())
 }
 

@@ -105,8 +105,13 @@ fn absolute(p: &Path) -> Result<PathBuf, SweepError> {
 /// The array tasks of the experiment's recorded jobs that Slurm still has, as run name → Slurm state
 /// (`PENDING`, `RUNNING`, …). Empty when nothing was submitted.
 pub fn queue(out: &Path) -> Result<HashMap<String, String>, SweepError> {
+    Ok(live_tasks(out)?.into_iter().map(|(_, _, name, st)| (name, st)).collect())
+}
+
+/// [`queue`] with the job id and array index of each task.
+fn live_tasks(out: &Path) -> Result<Vec<(String, usize, String, String)>, SweepError> {
     let jobs = out.join("slurm").join("jobs.tsv");
-    let Ok(text) = std::fs::read_to_string(&jobs) else { return Ok(HashMap::new()) };
+    let Ok(text) = std::fs::read_to_string(&jobs) else { return Ok(Vec::new()) };
     let mut names: HashMap<String, Vec<String>> = HashMap::new();
     for line in text.lines() {
         let Some((job, script)) = line.split_once('\t') else { continue };
@@ -114,14 +119,13 @@ pub fn queue(out: &Path) -> Result<HashMap<String, String>, SweepError> {
         names.insert(job.to_string(), runs);
     }
     if names.is_empty() {
-        return Ok(HashMap::new());
+        return Ok(Vec::new());
     }
-    let ids: Vec<&str> = names.keys().map(String::as_str).collect();
-    let list = ids.join(",");
-    // Every state (`-t all`), so that a task between two allocations (REQUEUED, REQUEUE_FED, …) is seen; the
-    // ended ones, which squeue keeps listing for a while, are left out.
-    let text = slurm_cmd("squeue", &["-h", "-r", "-t", "all", "-j", &list, "-o", "%F|%K|%T"])?;
-    let mut states = HashMap::new();
+    // This user's jobs in every state (`-t all`), so that a task between two allocations (REQUEUED,
+    // REQUEUE_FED, …) is seen; the ended ones, which squeue keeps listing for a while, are left out. (Not
+    // `-j IDS`: squeue fails on a single id it has forgotten.)
+    let text = slurm_cmd("squeue", &["-h", "-r", "-t", "all", "--me", "-o", "%F|%K|%T"])?;
+    let mut tasks = Vec::new();
     for line in text.lines() {
         let f: Vec<&str> = line.trim().split('|').collect();
         if let [job, task, st] = f[..]
@@ -129,10 +133,10 @@ pub fn queue(out: &Path) -> Result<HashMap<String, String>, SweepError> {
             && let Ok(k) = task.parse::<usize>()
             && let Some(name) = names.get(job).and_then(|r| r.get(k))
         {
-            states.insert(name.clone(), st.to_string());
+            tasks.push((job.to_string(), k, name.clone(), st.to_string()));
         }
     }
-    Ok(states)
+    Ok(tasks)
 }
 
 /// Slurm job states after which the job does not run again by itself.
@@ -349,15 +353,17 @@ exit "$status"
     s
 }
 
-/// Cancels every job the experiment's submissions recorded; returns how many job ids were given to `scancel`.
+/// Cancels the experiment's jobs that Slurm still has (pending or running); returns how many array tasks that
+/// was.
 pub fn cancel(out: &Path) -> Result<usize, SweepError> {
-    let jobs = out.join("slurm").join("jobs.tsv");
-    let Ok(text) = std::fs::read_to_string(&jobs) else { return Ok(0) };
-    let ids: Vec<&str> = text.lines().filter_map(|l| l.split('\t').next()).filter(|s| !s.is_empty()).collect();
+    let live = live_tasks(out)?;
+    let mut ids: Vec<String> = live.iter().map(|t| format!("{}_{}", t.0, t.1)).collect();
+    ids.sort();
     if ids.is_empty() {
         return Ok(0);
     }
-    slurm_cmd("scancel", &ids)?;
+    let args: Vec<&str> = ids.iter().map(String::as_str).collect();
+    slurm_cmd("scancel", &args)?;
     Ok(ids.len())
 }
 
