@@ -707,6 +707,11 @@ fn compare(a: &[Vec<&Scores>], b: &[Vec<&Scores>]) -> [(f64, f64, f64); 3] {
     ]
 }
 
+/// The three comparisons' cells and their reading, `P final | P area | P first | marks`.
+fn comparison_cells(c: &[(f64, f64, f64); 3]) -> String {
+    format!("{} | {} | {} | {} {} {}", fmt_ci(c[0]), fmt_ci(c[1]), fmt_ci(c[2]), mark(c[0]), mark(c[1]), mark(c[2]))
+}
+
 /// The report's sections on learning speed, the three claims and the ablations (success_hac, finished runs).
 fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
     let mut groups: Groups = BTreeMap::new();
@@ -779,15 +784,10 @@ fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
         let c = compare(&ga, &gb);
         let _ = writeln!(
             rows,
-            "| {claim} | {a} vs {b} | {task_label} | {}/{} | {} | {} | {} | {} {} {} |",
+            "| {claim} | {a} vs {b} | {task_label} | {}/{} | {} |",
             n(&ga),
             n(&gb),
-            fmt_ci(c[0]),
-            fmt_ci(c[1]),
-            fmt_ci(c[2]),
-            mark(c[0]),
-            mark(c[1]),
-            mark(c[2])
+            comparison_cells(&c)
         );
     };
     for (claim, pairs) in CLAIMS {
@@ -831,17 +831,12 @@ fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
             let iqm_of = |g: &[Vec<&Scores>]| iqm(&g[0].iter().map(|s| s.last).collect::<Vec<_>>());
             let _ = writeln!(
                 rows,
-                "| {label} | {t} | {}/{} | {:.2} vs {:.2} | {} | {} | {} | {} {} {} |",
+                "| {label} | {t} | {}/{} | {:.2} vs {:.2} | {} |",
                 ga[0].len(),
                 gb[0].len(),
                 iqm_of(&ga),
                 iqm_of(&gb),
-                fmt_ci(c[0]),
-                fmt_ci(c[1]),
-                fmt_ci(c[2]),
-                mark(c[0]),
-                mark(c[1]),
-                mark(c[2])
+                comparison_cells(&c)
             );
         }
     }
@@ -902,6 +897,63 @@ mod tests {
         assert_eq!(median_pass(&[Some(10.0), None]), None);
         assert_eq!(median_pass(&[Some(10.0), Some(20.0)]), Some(15.0));
         assert_eq!((mark((0.8, 0.6, 0.9)), mark((0.3, 0.1, 0.45)), mark((0.5, 0.2, 0.8))), (">", "<", "="));
+    }
+
+    /// A finished run of `variant` on `env` whose greedy success follows `curve` (one point per 50 episodes).
+    fn fake_run(env: &str, variant: &str, seed: u64, curve: &[f64]) -> RunData {
+        let rows = curve
+            .iter()
+            .enumerate()
+            .map(|(i, &s)| MetricsRow {
+                train_episodes: 50 * i,
+                env_steps: 1000 * i as u64,
+                wall_s: i as f64,
+                eval: crate::run::EvalResult { success_hac: s, ..Default::default() },
+                train_success: 0.0,
+                levels: Vec::new(),
+            })
+            .collect();
+        RunData {
+            dir: PathBuf::from(format!("{env}__{variant}__{seed}")),
+            env: env.into(),
+            variant: variant.into(),
+            seed,
+            finished: true,
+            rows,
+        }
+    }
+
+    #[test]
+    fn the_claims_table_compares_each_pair_and_reads_the_intervals() {
+        let mut runs = Vec::new();
+        for seed in 0..6 {
+            // Synchronized Gaussian learns early and ends high; plain HAC learns late; 3-level HAC the same as
+            // the synchronized variant.
+            let j = seed as f64 * 0.01;
+            runs.push(fake_run("t", "hac-e-snn", seed, &[0.0, 0.5, 0.8, 0.9 + j]));
+            runs.push(fake_run("t", "hac-2l", seed, &[0.0, 0.0, 0.2, 0.5 + j]));
+            runs.push(fake_run("t", "hac-3l", seed, &[0.0, 0.5, 0.8, 0.9 + j]));
+            runs.push(fake_run("t", "hac-e-snn [sync_fallback=greedy]", seed, &[0.0, 0.0, 0.0, 0.0]));
+        }
+        let mut md = String::new();
+        speed_and_claims(&mut md, &runs, &["t".to_string()]);
+        let line = |start: &str| {
+            md.lines().find(|l| l.starts_with(start)).unwrap_or_else(|| panic!("no row {start:?} in\n{md}")).to_string()
+        };
+        let l = line("| synchronized beats independent exploration | hac-e-snn vs hac-2l | t | 6/6 |");
+        assert!(l.ends_with("| > > > |"), "{l}");
+        let l = line("| 2-level synchronized beats 3-level HAC | hac-e-snn vs hac-3l | t | 6/6 |");
+        assert!(l.contains("| 0.50 [") && l.ends_with("| = = = |"), "{l}");
+        // Pairs whose runs are missing are left out.
+        assert!(!md.contains("hac-e-son vs"), "{md}");
+        // Learning speed: episodes to 0.7 by seed, and the median.
+        let l = line("| t | hac-2l | 6 |");
+        assert!(l.contains("0: never") && l.ends_with("| never | never |"), "{l}");
+        let l = line("| t | hac-e-snn | 6 |");
+        assert!(l.contains("6/6") && l.contains("| 100 | 2000 |"), "{l}");
+        // The ablation against the variant it changes.
+        let l = line("| hac-e-snn [sync_fallback=greedy] | t | 6/6 |");
+        assert!(l.ends_with("| < < < |"), "{l}");
     }
 
     #[test]
