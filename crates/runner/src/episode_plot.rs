@@ -132,6 +132,12 @@ impl Canvas {
         }
     }
 
+    /// A canvas holding `rgb` (`w × h` pixels, 3 bytes each), e.g. what a plotters bitmap drew.
+    pub(crate) fn from_rgb(w: usize, h: usize, rgb: Vec<u8>) -> Self {
+        debug_assert_eq!(rgb.len(), w * h * 3);
+        Self { w, h, rgb }
+    }
+
     pub(crate) fn png(&self, path: &Path) -> Result<(), RunError> {
         let mut bytes = Vec::new();
         {

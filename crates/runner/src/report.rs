@@ -385,7 +385,7 @@ fn draw<DB: DrawingBackend>(
 
 /// Registers a system sans-serif font for the PNG plots (DejaVu Sans or Liberation Sans, as Debian installs
 /// them); false when none is found (the PNGs are then skipped; the SVGs name the font and need none).
-fn font_ready() -> bool {
+pub(crate) fn font_ready() -> bool {
     static READY: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *READY.get_or_init(|| {
         let candidates = [

@@ -6,9 +6,11 @@
 //! `trajectory.csv` has one row per vehicle and step: `t` (s since the end of the warm-up), `vehicle` (its
 //! index on the ring; on the highway its number in order of entry), `position` (m along the ring, in `[0, L)`;
 //! on the highway from its start, the ghost edge beyond `length`), `speed` (m/s), `accel` (m/s², applied in
-//! that step), `is_av`. `time-space.png`: time left to right, position bottom to top, each vehicle a dot
-//! coloured by speed (red stopped, yellow about half the top speed drawn, green fast); AVs in black.
-//! Stop-and-go waves are the red bands running backwards (down and to the right).
+//! that step), `is_av`. `time-space.png`: time (s) left to right, position (m) bottom to top, each vehicle a
+//! dot coloured by speed (red stopped, yellow about half the top speed drawn, green fast, with a colour bar in
+//! m/s); AVs in black; the title names the road, its length, who drove and the seed. Stop-and-go waves are the
+//! red bands running backwards (down and to the right). (Without a system font, DejaVu or Liberation Sans, the
+//! same picture is drawn without axes, bar or title.)
 //!
 //! The summary's speeds are those the task judges: all vehicles on the ring, the control range on the highway.
 
@@ -73,6 +75,8 @@ struct Frame {
 }
 
 struct Recorder {
+    /// Seconds per step.
+    dt: f64,
     rows: String,
     frames: Vec<Frame>,
     means: Vec<f64>,
@@ -82,6 +86,7 @@ struct Recorder {
 impl Recorder {
     fn new() -> Self {
         Self {
+            dt: 0.1,
             rows: String::from("t,vehicle,position,speed,accel,is_av\n"),
             frames: vec![],
             means: vec![],
@@ -93,6 +98,7 @@ impl Recorder {
     /// `a`, AV flags `av`, and the (mean, std) of the speeds the task judges.
     #[allow(clippy::too_many_arguments)]
     fn push(&mut self, dt: f64, ids: &[u64], x: Vec<f64>, v: &[f64], a: &[f64], av: &[bool], stats: (f64, f64)) {
+        self.dt = dt;
         let t = (self.frames.len() + 1) as f64 * dt;
         for ((((id, x), v), a), av) in ids.iter().zip(&x).zip(v).zip(a).zip(av) {
             self.rows.push_str(&format!("{t:.1},{id},{x:.3},{v:.4},{a:.4},{}\n", u8::from(*av)));
@@ -325,7 +331,24 @@ pub fn simulate(
         |name: &str, bytes: &[u8]| write_atomic(&out.join(name), bytes).map_err(|e: CheckpointError| RunError::from(e));
     w("trajectory.csv", rec.rows.as_bytes())?;
     w("summary.json", serde_json::to_string_pretty(&summary).unwrap_or_default().as_bytes())?;
-    time_space(&rec.frames, length).png(&out.join("time-space.png"))?;
+    let road_name = match road {
+        Road::Ring(_) => "Ring road",
+        Road::Highway(_) => "Highway",
+    };
+    let who = match driver {
+        Driver::Controller(Controller::Human) => "AVs driven as humans (all-human)".to_string(),
+        Driver::Controller(Controller::Hold) => "AVs holding their speed".to_string(),
+        Driver::Controller(Controller::FollowerStopper(None)) => "AVs: FollowerStopper".to_string(),
+        Driver::Controller(Controller::FollowerStopper(Some(u))) => format!("AVs: FollowerStopper, U = {u} m/s"),
+        Driver::Policy(dir) => format!("AVs: the policy of {}", dir.display()),
+    };
+    let title = format!("{road_name} ({length:.0} m), {who}, seed {seed}");
+    let png = out.join("time-space.png");
+    if crate::report::font_ready() {
+        time_space_chart(&rec, length, &title)?.png(&png)?;
+    } else {
+        time_space(&rec.frames, length).png(&png)?;
+    }
     Ok(summary)
 }
 
@@ -350,4 +373,76 @@ fn time_space(frames: &[Frame], length: f64) -> Canvas {
         }
     }
     c
+}
+
+/// The time-space diagram with axes (time in s, position in m), a colour bar of speed (m/s) and a title.
+fn time_space_chart(rec: &Recorder, length: f64, title: &str) -> Result<Canvas, RunError> {
+    use plotters::prelude::*;
+    let frames = &rec.frames;
+    let (w, h) = (1200usize, 540usize);
+    let mut buf = vec![255u8; w * h * 3];
+    let top = frames.iter().flat_map(|f| f.v.iter().copied()).fold(1.0f64, f64::max);
+    let t_end = frames.len().max(1) as f64 * rec.dt;
+    let rgb = |c: [u8; 3]| RGBColor(c[0], c[1], c[2]);
+    {
+        fn err<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> RunError {
+            RunError::Folder(format!("time-space diagram: {e}"))
+        }
+        let root = BitMapBackend::with_buffer(&mut buf, (w as u32, h as u32)).into_drawing_area();
+        root.fill(&WHITE).map_err(err)?;
+        let root = root.titled(title, ("sans-serif", 20)).map_err(err)?;
+        let (main, bar) = root.split_horizontally(w as u32 - 120);
+        let mut chart = ChartBuilder::on(&main)
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..t_end, 0.0..length)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("time (s)")
+            .y_desc("position (m)")
+            .axis_desc_style(("sans-serif", 15))
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(err)?;
+        // Humans first, AVs on top.
+        for av_pass in [false, true] {
+            let points = frames.iter().enumerate().flat_map(|(k, f)| {
+                let t = (k + 1) as f64 * rec.dt;
+                f.x.iter().zip(&f.v).zip(&f.av).filter(move |(_, av)| **av == av_pass).map(move |((x, v), _)| {
+                    let col = if av_pass { BLACK } else { rgb(speed_colour(*v, top)) };
+                    Rectangle::new([(t, *x), (t + rec.dt, (x + length / 400.0).min(length))], col.filled())
+                })
+            });
+            chart.draw_series(points).map_err(err)?;
+        }
+        // The colour bar: speed from 0 to the top speed drawn, and the AVs' black.
+        let (bar, key) = bar.split_vertically(h as u32 - 110);
+        let mut cb = ChartBuilder::on(&bar)
+            .margin_top(10)
+            .margin_right(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(0.0..1.0, 0.0..top)
+            .map_err(err)?;
+        cb.configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_desc("speed (m/s)")
+            .axis_desc_style(("sans-serif", 15))
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(err)?;
+        let steps = 100;
+        cb.draw_series((0..steps).map(|i| {
+            let (a, b) = (top * i as f64 / steps as f64, top * (i + 1) as f64 / steps as f64);
+            Rectangle::new([(0.0, a), (1.0, b)], rgb(speed_colour(0.5 * (a + b), top)).filled())
+        }))
+        .map_err(err)?;
+        key.draw(&Rectangle::new([(16, 14), (34, 22)], BLACK.filled())).map_err(err)?;
+        key.draw(&Text::new("AV", (42, 10), ("sans-serif", 15))).map_err(err)?;
+        root.present().map_err(err)?;
+    }
+    Ok(Canvas::from_rgb(w, h, buf))
 }
