@@ -505,6 +505,7 @@ fn explore_cmd(mut c: ConfigArgs, out: PathBuf) -> Result<()> {
         None => vec!["hac-2l".to_string()],
     };
     let mut maps = Vec::new();
+    let (mut episodes, mut seed) = (0, 0);
     for v in &names {
         let mut cv = c.clone();
         cv.variant = Some(v.clone());
@@ -514,9 +515,14 @@ fn explore_cmd(mut c: ConfigArgs, out: PathBuf) -> Result<()> {
         let cfg = RunConfig::resolve(&overrides(&cv)?)?;
         let map = hacesak_runner::explore_map::record(&cfg)?;
         println!("{v:<10} {} training episodes, seed {}: coverage {:.3}", cfg.train.episodes, cfg.seed, map.coverage());
-        maps.push(map);
+        episodes = cfg.train.episodes;
+        seed = cfg.seed;
+        maps.push((format!("{v}: coverage {:.3}", map.coverage()), map));
     }
-    hacesak_runner::explore_map::write_png(&out, &maps)?;
+    let title = format!(
+        "point-four-rooms: positions visited in the first {episodes} training episodes, seed {seed} (axes in m)"
+    );
+    hacesak_runner::explore_map::write_png(&out, &maps, &title)?;
     println!("map: {} (panels left to right: {})", out.display(), names.join(", "));
     Ok(())
 }

@@ -36,6 +36,10 @@ pub struct EpisodeTrace {
     pub subgoals: Vec<Vec<Vec<f32>>>,
     /// Whether the episode reached its end goal.
     pub success: bool,
+    /// The run folder it came from.
+    pub run: String,
+    /// The episode's seed.
+    pub seed: u64,
 }
 
 /// Runs one greedy episode of the trained agent in `dir` and records it.
@@ -55,6 +59,8 @@ pub fn record(dir: &Path, seed: Option<u64>) -> Result<EpisodeTrace, RunError> {
         thresholds: spec.end_goal_thresholds.clone(),
         subgoals: vec![Vec::new(); levels.saturating_sub(1)],
         success: false,
+        run: dir.display().to_string(),
+        seed,
     };
     let mut proj = vec![0.0; spec.end_goal_dim];
     let mut done = Vec::new();
@@ -169,12 +175,226 @@ fn arena(env: &str) -> Option<(f32, Boxes)> {
     }
 }
 
-/// Draws `trace` into a PNG at `path`.
+/// Draws `trace` into a PNG at `path`: with axes in the task's units, a legend and a title naming the task, the
+/// run, the seed and the outcome; without a system font (DejaVu or Liberation Sans), the same picture bare.
 pub fn write_png(trace: &EpisodeTrace, path: &Path) -> Result<(), RunError> {
+    let font = crate::report::font_ready();
     match arena(&trace.env) {
+        Some((cage, walls)) if font => top_down_chart(trace, cage, &walls)?.png(path),
         Some((cage, walls)) => top_down(trace, cage, &walls).png(path),
+        None if font => traces_chart(trace)?.png(path),
         None => traces(trace).png(path),
     }
+}
+
+fn title(trace: &EpisodeTrace) -> String {
+    let outcome = if trace.success { "end goal reached" } else { "end goal not reached" };
+    let run = Path::new(&trace.run).file_name().map_or(trace.run.clone(), |n| n.to_string_lossy().into_owned());
+    format!("{}: a greedy episode of {run}, seed {}, {} steps, {outcome}", trace.env, trace.seed, trace.achieved.len())
+}
+
+fn chart_err<E: std::error::Error + Send + Sync>(e: plotters::drawing::DrawingAreaErrorKind<E>) -> RunError {
+    RunError::Folder(format!("episode plot: {e}"))
+}
+
+fn rgb(c: [u8; 3]) -> plotters::style::RGBColor {
+    plotters::style::RGBColor(c[0], c[1], c[2])
+}
+
+/// The colour of the path at fraction `t` of the episode (light to dark blue).
+fn path_colour(t: f32) -> [u8; 3] {
+    [(120.0 * (1.0 - t)) as u8 + 20, (160.0 * (1.0 - t)) as u8 + 60, 230]
+}
+
+/// [`top_down`] with axes (m), a legend and a title.
+fn top_down_chart(trace: &EpisodeTrace, cage: f32, walls: &[(f32, f32, f32, f32)]) -> Result<Canvas, RunError> {
+    use plotters::prelude::*;
+    let (w, h) = (760usize, 800usize);
+    let mut buf = vec![255u8; w * h * 3];
+    let half = f64::from(cage) + 0.5;
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w as u32, h as u32)).into_drawing_area();
+        root.fill(&WHITE).map_err(chart_err)?;
+        let root = root.titled(&title(trace), ("sans-serif", 17)).map_err(chart_err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(-half..half, -half..half)
+            .map_err(chart_err)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("x (m)")
+            .y_desc("y (m)")
+            .axis_desc_style(("sans-serif", 15))
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(chart_err)?;
+        let c = f64::from(cage);
+        let wall = rgb(WALL).filled();
+        let mut boxes =
+            vec![(-half, -c, -half, half), (c, half, -half, half), (-half, half, -half, -c), (-half, half, c, half)];
+        boxes
+            .extend(walls.iter().map(|&(x0, x1, y0, y1)| (f64::from(x0), f64::from(x1), f64::from(y0), f64::from(y1))));
+        chart
+            .draw_series(boxes.iter().map(|&(x0, x1, y0, y1)| Rectangle::new([(x0, y0), (x1, y1)], wall)))
+            .map_err(chart_err)?
+            .label("walls")
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], wall));
+        let f = |v: f32| f64::from(v);
+        let (gx, gy, tx, ty) = (f(trace.goal[0]), f(trace.goal[1]), f(trace.thresholds[0]), f(trace.thresholds[1]));
+        chart
+            .draw_series([
+                Rectangle::new([(gx - tx, gy - ty), (gx + tx, gy + ty)], RGBColor(255, 236, 170).filled()),
+                Rectangle::new([(gx - tx, gy - ty), (gx + tx, gy + ty)], rgb(GOLD).stroke_width(2)),
+            ])
+            .map_err(chart_err)?;
+        chart
+            .draw_series(std::iter::once(Circle::new((gx, gy), 6, rgb(GOLD).filled())))
+            .map_err(chart_err)?
+            .label("end goal and its thresholds")
+            .legend(|(x, y)| Circle::new((x + 7, y), 5, rgb(GOLD).filled()));
+        let n = trace.achieved.len().max(2);
+        for (i, seg) in trace.achieved.windows(2).enumerate() {
+            let col = rgb(path_colour(i as f32 / (n - 1) as f32));
+            let pts = [(f(seg[0][0]), f(seg[0][1])), (f(seg[1][0]), f(seg[1][1]))];
+            let s = chart.draw_series(LineSeries::new(pts, col.stroke_width(2))).map_err(chart_err)?;
+            if i == 0 {
+                s.label("path (light to dark as time goes on)").legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 14, y)], rgb(path_colour(0.5)).stroke_width(2))
+                });
+            }
+        }
+        for (l, goals) in trace.subgoals.iter().enumerate() {
+            let col = rgb(LEVEL_COLOURS[l % LEVEL_COLOURS.len()]);
+            let mut set = Vec::new();
+            for (i, g) in goals.iter().enumerate() {
+                if i == 0 || goals[i - 1] != *g {
+                    let from = &trace.achieved[i.saturating_sub(1)];
+                    set.push(((f(from[0]), f(from[1])), (f(g[0]), f(g[1]))));
+                }
+            }
+            for (a, b) in &set {
+                chart.draw_series(LineSeries::new([*a, *b], RGBColor(200, 200, 200))).map_err(chart_err)?;
+            }
+            chart
+                .draw_series(set.iter().map(|(_, b)| Circle::new(*b, 4, col.filled())))
+                .map_err(chart_err)?
+                .label(format!("subgoals of level {} (grey: from where they were set)", l + 1))
+                .legend(move |(x, y)| Circle::new((x + 7, y), 4, col.filled()));
+        }
+        if let Some(start) = trace.achieved.first() {
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    (f(start[0]), f(start[1])),
+                    6,
+                    RGBColor(20, 60, 230).filled(),
+                )))
+                .map_err(chart_err)?
+                .label("start")
+                .legend(|(x, y)| Circle::new((x + 7, y), 5, RGBColor(20, 60, 230).filled()));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .label_font(("sans-serif", 13))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(chart_err)?;
+        root.present().map_err(chart_err)?;
+    }
+    Ok(Canvas::from_rgb(w, h, buf))
+}
+
+/// [`traces`] with axes (steps, the dimension's value), a legend and a title.
+fn traces_chart(trace: &EpisodeTrace) -> Result<Canvas, RunError> {
+    use plotters::prelude::*;
+    let d = trace.goal.len();
+    let (w, ph) = (960usize, 220usize);
+    let h = d * ph + 40;
+    let mut buf = vec![255u8; w * h * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w as u32, h as u32)).into_drawing_area();
+        root.fill(&WHITE).map_err(chart_err)?;
+        let root = root.titled(&title(trace), ("sans-serif", 17)).map_err(chart_err)?;
+        let panels = root.split_evenly((d, 1));
+        let steps = trace.achieved.len().max(2);
+        for (k, panel) in panels.iter().enumerate() {
+            let mut vals: Vec<f32> = trace.achieved.iter().map(|a| a[k]).collect();
+            vals.push(trace.goal[k] - trace.thresholds[k]);
+            vals.push(trace.goal[k] + trace.thresholds[k]);
+            for goals in &trace.subgoals {
+                vals.extend(goals.iter().filter(|g| g.len() > k).map(|g| g[k]));
+            }
+            let lo = f64::from(vals.iter().copied().fold(f32::INFINITY, f32::min));
+            let hi = f64::from(vals.iter().copied().fold(f32::NEG_INFINITY, f32::max));
+            let pad = ((hi - lo) * 0.05).max(1e-3);
+            let mut chart = ChartBuilder::on(panel)
+                .margin(8)
+                .x_label_area_size(if k + 1 == d { 36 } else { 20 })
+                .y_label_area_size(60)
+                .build_cartesian_2d(0.0..(steps - 1) as f64, (lo - pad)..(hi + pad))
+                .map_err(chart_err)?;
+            let xdesc = if k + 1 == d { "primitive steps" } else { "" };
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_desc(xdesc)
+                .y_desc(format!("end-goal dimension {k}"))
+                .axis_desc_style(("sans-serif", 14))
+                .label_style(("sans-serif", 12))
+                .draw()
+                .map_err(chart_err)?;
+            let (g, t) = (f64::from(trace.goal[k]), f64::from(trace.thresholds[k]));
+            let end = (steps - 1) as f64;
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(0.0, g - t), (end, g + t)],
+                    RGBColor(255, 236, 170).filled(),
+                )))
+                .map_err(chart_err)?
+                .label("end goal ± threshold")
+                .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], RGBColor(255, 236, 170).filled()));
+            chart.draw_series(LineSeries::new([(0.0, g), (end, g)], rgb(GOLD))).map_err(chart_err)?;
+            for (l, goals) in trace.subgoals.iter().enumerate() {
+                let col = rgb(LEVEL_COLOURS[l % LEVEL_COLOURS.len()]);
+                let pts: Vec<(f64, f64)> = goals
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, g)| g.len() > k)
+                    .flat_map(|(i, g)| [(i as f64, f64::from(g[k])), ((i + 1) as f64, f64::from(g[k]))])
+                    .collect();
+                chart
+                    .draw_series(LineSeries::new(pts, col))
+                    .map_err(chart_err)?
+                    .label(format!("subgoal of level {}", l + 1))
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], col));
+            }
+            let blue = RGBColor(20, 60, 230);
+            chart
+                .draw_series(LineSeries::new(
+                    trace.achieved.iter().enumerate().map(|(i, a)| (i as f64, f64::from(a[k]))),
+                    blue.stroke_width(2),
+                ))
+                .map_err(chart_err)?
+                .label("achieved")
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], blue.stroke_width(2)));
+            if k == 0 {
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(BLACK.mix(0.3))
+                    .label_font(("sans-serif", 12))
+                    .position(SeriesLabelPosition::UpperRight)
+                    .draw()
+                    .map_err(chart_err)?;
+            }
+        }
+        root.present().map_err(chart_err)?;
+    }
+    Ok(Canvas::from_rgb(w, h, buf))
 }
 
 fn top_down(trace: &EpisodeTrace, cage: f32, walls: &[(f32, f32, f32, f32)]) -> Canvas {
@@ -202,7 +422,7 @@ fn top_down(trace: &EpisodeTrace, cage: f32, walls: &[(f32, f32, f32, f32)]) -> 
     let n = trace.achieved.len().max(2);
     for (i, w) in trace.achieved.windows(2).enumerate() {
         let t = i as f32 / (n - 1) as f32;
-        let col = [(120.0 * (1.0 - t)) as u8 + 20, (160.0 * (1.0 - t)) as u8 + 60, 230];
+        let col = path_colour(t);
         c.line(px(w[0][0]), py(w[0][1]), px(w[1][0]), py(w[1][1]), col, 1);
     }
     // Subgoals, each where it was first set, with a line from the position it was set from.

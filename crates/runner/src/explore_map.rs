@@ -68,14 +68,7 @@ impl VisitMap {
         for r in 0..CELLS {
             for c in 0..CELLS {
                 let n = self.counts[r * CELLS + c];
-                let color = if !Self::free(r, c) {
-                    [60, 60, 60]
-                } else if n == 0 {
-                    [255, 255, 255]
-                } else {
-                    let t = ((n as f64).ln_1p() / max.ln_1p()).clamp(0.0, 1.0);
-                    [(255.0 - 115.0 * t) as u8, (230.0 * (1.0 - t)) as u8, (80.0 * (1.0 - t)) as u8]
-                };
+                let color = if Self::free(r, c) { visit_colour(n, max) } else { [60, 60, 60] };
                 for dy in 0..PX {
                     for dx in 0..PX {
                         px[(r * PX + dy) * side + c * PX + dx] = color;
@@ -107,8 +100,14 @@ pub fn record(cfg: &RunConfig) -> Result<VisitMap, RunError> {
     Ok(Rc::try_unwrap(map).map(RefCell::into_inner).unwrap_or_default())
 }
 
-/// Writes maps side by side (8-pixel grey gaps) as one PNG, atomically.
-pub fn write_png(path: &Path, maps: &[VisitMap]) -> Result<(), RunError> {
+/// Writes maps side by side as one PNG, atomically: each panel with axes in m and its label (the variant and
+/// its coverage) under it, a colour scale of visits, and `title` above. Without a system font (DejaVu or
+/// Liberation Sans) the panels are drawn bare, 8-pixel grey gaps between them.
+pub fn write_png(path: &Path, maps: &[(String, VisitMap)], title: &str) -> Result<(), RunError> {
+    if crate::report::font_ready() {
+        return charts(maps, title)?.png(path);
+    }
+    let maps: Vec<&VisitMap> = maps.iter().map(|m| &m.1).collect();
     let side = CELLS * PX;
     let gap = 8;
     let w = maps.len() * side + (maps.len().saturating_sub(1)) * gap;
@@ -154,4 +153,92 @@ mod tests {
         assert_eq!(m.coverage(), 1.0);
         assert_eq!(m.pixels().len(), (CELLS * PX).pow(2));
     }
+}
+
+/// The colour of a free cell with `n` visits, the most visited cell having `max` (log scale).
+fn visit_colour(n: u64, max: f64) -> [u8; 3] {
+    if n == 0 {
+        return [255, 255, 255];
+    }
+    let t = ((n as f64).ln_1p() / max.ln_1p()).clamp(0.0, 1.0);
+    [(255.0 - 115.0 * t) as u8, (230.0 * (1.0 - t)) as u8, (80.0 * (1.0 - t)) as u8]
+}
+
+fn chart_err<E: std::error::Error + Send + Sync>(e: plotters::drawing::DrawingAreaErrorKind<E>) -> RunError {
+    RunError::Folder(format!("exploration map: {e}"))
+}
+
+/// The labelled panels of [`write_png`].
+fn charts(maps: &[(String, VisitMap)], title: &str) -> Result<crate::episode_plot::Canvas, RunError> {
+    use plotters::prelude::*;
+    let panel = 330usize;
+    let scale_w = 110usize;
+    let (w, h) = (maps.len() * panel + scale_w, panel + 90);
+    let mut buf = vec![255u8; w * h * 3];
+    let max = maps.iter().flat_map(|m| m.1.counts.iter().copied()).max().unwrap_or(0).max(1) as f64;
+    let cell = 2.0 * f64::from(CAGE) / CELLS as f64;
+    let half = f64::from(CAGE);
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w as u32, h as u32)).into_drawing_area();
+        root.fill(&WHITE).map_err(chart_err)?;
+        let root = root.titled(title, ("sans-serif", 17)).map_err(chart_err)?;
+        let (panels, scale) = root.split_horizontally((maps.len() * panel) as u32);
+        for ((label, map), area) in maps.iter().zip(panels.split_evenly((1, maps.len().max(1)))) {
+            let mut chart = ChartBuilder::on(&area)
+                .margin(6)
+                .x_label_area_size(48)
+                .y_label_area_size(if std::ptr::eq(map, &maps[0].1) { 40 } else { 8 })
+                .build_cartesian_2d(-half..half, -half..half)
+                .map_err(chart_err)?;
+            let first = std::ptr::eq(map, &maps[0].1);
+            let mut mesh = chart.configure_mesh();
+            mesh.disable_mesh().x_labels(5).y_labels(5).label_style(("sans-serif", 11)).x_desc(label.as_str());
+            mesh.axis_desc_style(("sans-serif", 14));
+            if first {
+                mesh.y_desc("y (m)");
+            } else {
+                mesh.disable_y_axis();
+            }
+            mesh.draw().map_err(chart_err)?;
+            let cells = (0..CELLS).flat_map(|r| (0..CELLS).map(move |c| (r, c)));
+            chart
+                .draw_series(cells.map(|(r, c)| {
+                    let x0 = -half + c as f64 * cell;
+                    let y1 = half - r as f64 * cell;
+                    let col = if VisitMap::free(r, c) {
+                        let [a, b, d] = visit_colour(map.counts[r * CELLS + c], max);
+                        RGBColor(a, b, d)
+                    } else {
+                        RGBColor(60, 60, 60)
+                    };
+                    Rectangle::new([(x0, y1 - cell), (x0 + cell, y1)], col.filled())
+                }))
+                .map_err(chart_err)?;
+        }
+        // The colour scale: visits per 0.2 m cell, log scale, shared by the panels.
+        let mut cb = ChartBuilder::on(&scale)
+            .margin_top(10)
+            .margin_bottom(48)
+            .margin_right(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..1.0, (1.0..max.max(2.0)).log_scale())
+            .map_err(chart_err)?;
+        cb.configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_desc("visits per cell")
+            .axis_desc_style(("sans-serif", 13))
+            .label_style(("sans-serif", 11))
+            .draw()
+            .map_err(chart_err)?;
+        let steps = 60;
+        cb.draw_series((0..steps).map(|i| {
+            let (a, b) = (max.powf(i as f64 / steps as f64), max.powf((i + 1) as f64 / steps as f64));
+            let [r, g, bl] = visit_colour(a.round() as u64, max);
+            Rectangle::new([(0.0, a), (1.0, b)], RGBColor(r, g, bl).filled())
+        }))
+        .map_err(chart_err)?;
+        root.present().map_err(chart_err)?;
+    }
+    Ok(crate::episode_plot::Canvas::from_rgb(w, h, buf))
 }
