@@ -27,6 +27,62 @@ pub fn derive_seed(seed: u64, stream: u64, index: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The random streams of a run, by name: every draw of a run comes from `make_rng(seed, stream, index)` with one
+/// of these (the mini-agents' streams are [`streams::AGENT`] plus an offset, [`streams::AGENT_EVAL`] for
+/// evaluation coordinators). Their values are part of what a seed means: changing one changes every run.
+pub mod streams {
+    /// Training environments (index: the environment).
+    pub const ENV_TRAIN: u64 = 1;
+    /// Evaluation environments (the same episodes at every evaluation).
+    pub const ENV_EVAL: u64 = 2;
+    /// The held-out samples behind `clark_held_out` (index: the metrics row).
+    pub const HELD_OUT: u64 = 3;
+    /// The mini-agents' exploration and hindsight draws (index: the environment).
+    pub const AGENT: u64 = 11;
+    /// The offset of evaluation coordinators' mini-agent streams (`AGENT + AGENT_EVAL`).
+    pub const AGENT_EVAL: u64 = 100;
+    /// Network initialisation (index: the level).
+    pub const INIT: u64 = 21;
+    /// Minibatch sampling, the actor-critic's and the surprise explorer's (index: the level).
+    pub const SAMPLE: u64 = 22;
+    /// `hacesak bench`'s synthetic inputs.
+    pub const BENCH: u64 = 99;
+    /// `hacesak inspect`'s probe states (index: the probe).
+    pub const INSPECT: u64 = 0x1A5_EC7;
+    /// The report's bootstrap of interquartile means.
+    pub const BOOTSTRAP_IQM: u64 = 77;
+    /// The report's bootstrap of probabilities of improvement.
+    pub const BOOTSTRAP_IMPROVEMENT: u64 = 78;
+
+    /// Every stream a run or a tool draws from, with its name.
+    pub const ALL: [(&str, u64); 12] = [
+        ("ENV_TRAIN", ENV_TRAIN),
+        ("ENV_EVAL", ENV_EVAL),
+        ("HELD_OUT", HELD_OUT),
+        ("AGENT", AGENT),
+        ("AGENT + AGENT_EVAL", AGENT + AGENT_EVAL),
+        ("AGENT_EVAL", AGENT_EVAL),
+        ("INIT", INIT),
+        ("SAMPLE", SAMPLE),
+        ("BENCH", BENCH),
+        ("INSPECT", INSPECT),
+        ("BOOTSTRAP_IQM", BOOTSTRAP_IQM),
+        ("BOOTSTRAP_IMPROVEMENT", BOOTSTRAP_IMPROVEMENT),
+    ];
+
+    #[cfg(test)]
+    mod tests {
+        #[test]
+        fn no_two_streams_share_an_identifier() {
+            for (i, a) in super::ALL.iter().enumerate() {
+                for b in &super::ALL[i + 1..] {
+                    assert_ne!(a.1, b.1, "{} and {} are one stream", a.0, b.0);
+                }
+            }
+        }
+    }
+}
+
 /// Makes an [`Rng`] from a base seed and stream identifiers (see [`derive_seed`]).
 pub fn make_rng(seed: u64, stream: u64, index: u64) -> Rng {
     Rng::seed_from_u64(derive_seed(seed, stream, index))

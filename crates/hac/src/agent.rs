@@ -11,9 +11,9 @@ use crate::replay::{Batch, Dims, ReplayBuffer, hac_capacity};
 use crate::surprise::{LewisCopy, Surprise, SurpriseSpec};
 
 /// Random stream of network initialisation.
-pub const STREAM_INIT: u64 = 21;
+pub const STREAM_INIT: u64 = hacesak_env::streams::INIT;
 /// Random stream of minibatch sampling.
-pub const STREAM_SAMPLE: u64 = 22;
+pub const STREAM_SAMPLE: u64 = hacesak_env::streams::SAMPLE;
 
 /// Per-level horizon: `H` when `k > 1`, else the task's step budget [HAC §1.3].
 pub fn level_horizon(cfg: &HacConfig, task: &TaskSpec) -> usize {

@@ -130,7 +130,7 @@ impl ExploreStats {
 }
 
 /// Random stream identifier of the mini-agents' exploration and hindsight draws.
-pub const STREAM_AGENT: u64 = 11;
+pub const STREAM_AGENT: u64 = hacesak_env::streams::AGENT;
 
 /// Per-environment state of one level.
 struct LevelState {

@@ -19,7 +19,7 @@ pub fn physics_batch(cfg: &RunConfig, steps: usize) -> Result<f64, RunError> {
     for i in 0..n {
         b.reset(i, true);
     }
-    let mut rng = hacesak_env::make_rng(cfg.seed, 99, 0);
+    let mut rng = hacesak_env::make_rng(cfg.seed, hacesak_env::streams::BENCH, 0);
     let actions: Vec<f32> = (0..steps * n * spec.action_dim)
         .map(|k| {
             let j = k % spec.action_dim;

@@ -107,7 +107,7 @@ pub fn level_health(index: usize, level: &Level, horizon: usize, seed: u64) -> L
     let (mut saturated, mut goal_sensitivity, mut mean_q) = (0.0, 0.0, 0.0);
     let mut mean_action = vec![0.0f32; spec.action];
     if n > 0 {
-        let mut rng = make_rng(seed, 0x1A5_EC7, index as u64);
+        let mut rng = make_rng(seed, hacesak_env::streams::INSPECT, index as u64);
         let (sd, gd, ad) = (spec.state, spec.goal, spec.action);
         let mut inputs = Vec::with_capacity(SAMPLE_STATES * SAMPLE_GOALS * (sd + gd));
         for _ in 0..SAMPLE_STATES {

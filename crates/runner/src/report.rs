@@ -160,7 +160,7 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
 /// stratified bootstrap interval.
 pub fn iqm_ci(per_task: &[Vec<f64>], seed: u64) -> (f64, f64, f64) {
     let all: Vec<f64> = per_task.iter().flatten().copied().collect();
-    let mut rng = hacesak_env::make_rng(seed, 77, 0);
+    let mut rng = hacesak_env::make_rng(seed, hacesak_env::streams::BOOTSTRAP_IQM, 0);
     let mut boot: Vec<f64> =
         (0..RESAMPLES).map(|_| iqm(&per_task.iter().flat_map(|t| resample(t, &mut rng)).collect::<Vec<_>>())).collect();
     (iqm(&all), percentile(&mut boot, 0.025), percentile(&mut boot, 0.975))
@@ -177,7 +177,7 @@ pub fn prob_improvement_ci(x: &[Vec<f64>], y: &[Vec<f64>], seed: u64) -> (f64, f
         pairs.iter().map(|(a, b)| f(a, b)).sum::<f64>() / pairs.len() as f64
     };
     let point = mean(&mut |a, b| prob_improvement(a, b));
-    let mut rng = hacesak_env::make_rng(seed, 78, 0);
+    let mut rng = hacesak_env::make_rng(seed, hacesak_env::streams::BOOTSTRAP_IMPROVEMENT, 0);
     let mut boot: Vec<f64> = (0..RESAMPLES)
         .map(|_| mean(&mut |a, b| prob_improvement(&resample(a, &mut rng), &resample(b, &mut rng))))
         .collect();

@@ -24,17 +24,17 @@ use crate::config::{ConfigError, RunConfig, invalid};
 use crate::files::{FileError, FolderLock, MAX_TEXT_BYTES, io_reason, is_empty_dir, read_text};
 
 /// Random stream of training environments.
-pub const STREAM_ENV_TRAIN: u64 = 1;
+pub const STREAM_ENV_TRAIN: u64 = hacesak_env::streams::ENV_TRAIN;
 /// Random stream of evaluation environments (the same episodes at every evaluation).
-pub const STREAM_ENV_EVAL: u64 = 2;
+pub const STREAM_ENV_EVAL: u64 = hacesak_env::streams::ENV_EVAL;
 /// Checkpoint sections per level: actor, critic, their Adam states, replay rows; then Lewis, Clark, their Adam
 /// states and the held-out rows (empty for levels without a surprise explorer).
 const SECTIONS_PER_LEVEL: usize = 10;
 
 /// Random stream of the held-out samples behind `clark_held_out`.
-pub const STREAM_HELD_OUT: u64 = 3;
+pub const STREAM_HELD_OUT: u64 = hacesak_env::streams::HELD_OUT;
 /// Mini-agent stream offset of evaluation coordinators.
-pub const STREAM_AGENT_EVAL: u64 = 100;
+pub const STREAM_AGENT_EVAL: u64 = hacesak_env::streams::AGENT_EVAL;
 
 /// Errors of a run.
 #[derive(Debug, thiserror::Error)]
