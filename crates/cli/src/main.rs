@@ -550,7 +550,7 @@ fn run() -> Result<()> {
         }
         Cmd::Envs => {
             for (name, desc) in hacesak_envs::list() {
-                let t = hacesak_envs::make(name)?;
+                let t = hacesak_envs::make(&name)?;
                 let s = t.spec();
                 println!("{name:<18} {desc}");
                 println!(

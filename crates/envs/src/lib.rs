@@ -12,9 +12,13 @@
 //!
 //! The MuJoCo tasks take an optional model file ([`make_with`]); the native ones have none. The traffic tasks
 //! take their parameters ([`Traffic`]).
+//!
+//! The registry is open: a program that uses the library adds a task of its own with [`register`], and from then
+//! on the runner trains, evaluates, checkpoints and resumes it by name like a built-in one
+//! (`crates/runner/examples/custom_task.rs`).
 
 use std::path::Path;
-use std::sync::Arc;
+use std::sync::{Arc, RwLock};
 
 use hacesak_env::{EnvError, Task};
 use hacesak_mujoco::{MjTask, Robot, ant, ur5};
@@ -22,17 +26,54 @@ use hacesak_mujoco::{MjTask, Robot, ant, ur5};
 pub mod pendulum;
 pub mod point_four_rooms;
 
-/// Names and one-line descriptions of every registered task.
-pub fn list() -> Vec<(&'static str, &'static str)> {
-    vec![
-        (pendulum::NAME, pendulum::DESCRIPTION),
-        (point_four_rooms::NAME, point_four_rooms::DESCRIPTION),
-        (ur5::NAME, ur5::DESCRIPTION),
-        (ant::REACHER, ant::REACHER_DESCRIPTION),
-        (ant::FOUR_ROOMS, ant::FOUR_ROOMS_DESCRIPTION),
-        (hacesak_traffic::task::NAME, hacesak_traffic::task::DESCRIPTION),
-        (hacesak_traffic::highway_task::NAME, hacesak_traffic::highway_task::DESCRIPTION),
-    ]
+/// The built-in tasks' names and one-line descriptions.
+const BUILT_IN: [(&str, &str); 7] = [
+    (pendulum::NAME, pendulum::DESCRIPTION),
+    (point_four_rooms::NAME, point_four_rooms::DESCRIPTION),
+    (ur5::NAME, ur5::DESCRIPTION),
+    (ant::REACHER, ant::REACHER_DESCRIPTION),
+    (ant::FOUR_ROOMS, ant::FOUR_ROOMS_DESCRIPTION),
+    (hacesak_traffic::task::NAME, hacesak_traffic::task::DESCRIPTION),
+    (hacesak_traffic::highway_task::NAME, hacesak_traffic::highway_task::DESCRIPTION),
+];
+
+/// Makes a task a program registered ([`register`]).
+pub type TaskFactory = Arc<dyn Fn() -> Result<Arc<dyn Task>, EnvError> + Send + Sync>;
+
+/// The tasks registered by the program: name, description, factory.
+static REGISTERED: RwLock<Vec<(String, String, TaskFactory)>> = RwLock::new(Vec::new());
+
+/// Names and one-line descriptions of every task: the built-in ones, then those the program registered.
+pub fn list() -> Vec<(String, String)> {
+    let mut v: Vec<(String, String)> = BUILT_IN.iter().map(|(n, d)| (n.to_string(), d.to_string())).collect();
+    if let Ok(r) = REGISTERED.read() {
+        v.extend(r.iter().map(|(n, d, _)| (n.clone(), d.clone())));
+    }
+    v
+}
+
+/// Adds a task of the program's own under `name` (lower-case letters, digits and `-`, not a built-in task's
+/// name, not registered before), made by `factory` each time a run, an evaluation or a resume needs it; the
+/// runner then treats it like a built-in task (presets: HAC's defaults; `--set hac.*` and `train.*` apply). A run
+/// of it resumes only in a program that has registered it again under the same name.
+pub fn register(name: &str, description: &str, factory: TaskFactory) -> Result<(), EnvError> {
+    let bad = |msg: String| EnvError::InvalidParam { key: "env".into(), msg };
+    if name.is_empty() || !name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-') {
+        return Err(bad(format!("task name {name:?}: use lower-case letters, digits and `-`")));
+    }
+    if BUILT_IN.iter().any(|(n, _)| *n == name) {
+        return Err(bad(format!("task name `{name}` is a built-in task's")));
+    }
+    let mut r = REGISTERED.write().map_err(|_| bad("the task registry is poisoned".into()))?;
+    if r.iter().any(|(n, _, _)| n == name) {
+        return Err(bad(format!("task `{name}` is already registered")));
+    }
+    r.push((name.to_string(), description.to_string(), factory));
+    Ok(())
+}
+
+fn registered(name: &str) -> Option<TaskFactory> {
+    REGISTERED.read().ok()?.iter().find(|(n, _, _)| n == name).map(|(_, _, f)| f.clone())
 }
 
 /// Whether a task runs on MuJoCo (and so takes a model file).
@@ -127,13 +168,16 @@ pub fn make_with(name: &str, model: Option<&Path>, traffic: Traffic<'_>) -> Resu
         highway_task::NAME => highway_task::HighwayTask::new(traffic.highway.cloned().unwrap_or_default())
             .map(|t| Arc::new(t) as Arc<dyn Task>)
             .map_err(param_error),
-        other => Err(EnvError::InvalidParam {
-            key: "env".into(),
-            msg: format!(
-                "unknown task `{other}`; known tasks: {}",
-                list().iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
-            ),
-        }),
+        other => match registered(other) {
+            Some(factory) => factory(),
+            None => Err(EnvError::InvalidParam {
+                key: "env".into(),
+                msg: format!(
+                    "unknown task `{other}`; known tasks: {}",
+                    list().iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", ")
+                ),
+            }),
+        },
     }
 }
 
@@ -144,7 +188,7 @@ mod tests {
     #[test]
     fn every_listed_task_builds_with_a_valid_spec() {
         for (name, _) in list() {
-            let t = make(name).unwrap();
+            let t = make(&name).unwrap();
             assert_eq!(t.spec().name, name);
             t.spec().validate().unwrap();
         }

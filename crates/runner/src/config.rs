@@ -582,8 +582,8 @@ impl RunConfig {
                 ),
             ));
         }
-        let names: Vec<_> = hacesak_envs::list().iter().map(|(n, _)| *n).collect();
-        if !names.contains(&env.as_str()) {
+        let names: Vec<String> = hacesak_envs::list().into_iter().map(|(n, _)| n).collect();
+        if !names.contains(&env) {
             return Err(invalid("env", format!("unknown task `{env}`; known: {}", names.join(", "))));
         }
         // The revision of the exploration rule picks the exploration presets (a config.toml without the key was

@@ -132,29 +132,6 @@ pub fn write_png(path: &Path, maps: &[(String, VisitMap)], title: &str) -> Resul
     write_atomic(path, &bytes).map_err(|e: CheckpointError| e.into())
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn coverage_counts_free_cells_and_walls_are_not_free() {
-        let mut m = VisitMap::new();
-        assert_eq!(m.coverage(), 0.0);
-        assert!(!VisitMap::free(CELLS / 2, CELLS / 2), "the centre of the cross is a wall");
-        m.visit(5.0, 5.0);
-        m.visit(5.01, 5.01);
-        let one = m.coverage();
-        assert!(one > 0.0 && one < 0.001);
-        for i in 0..CELLS {
-            for j in 0..CELLS {
-                m.visit(cell_center(j), cell_center(i));
-            }
-        }
-        assert_eq!(m.coverage(), 1.0);
-        assert_eq!(m.pixels().len(), (CELLS * PX).pow(2));
-    }
-}
-
 /// The colour of a free cell with `n` visits, the most visited cell having `max` (log scale).
 fn visit_colour(n: u64, max: f64) -> [u8; 3] {
     if n == 0 {
@@ -241,4 +218,27 @@ fn charts(maps: &[(String, VisitMap)], title: &str) -> Result<crate::episode_plo
         root.present().map_err(chart_err)?;
     }
     Ok(crate::episode_plot::Canvas::from_rgb(w, h, buf))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn coverage_counts_free_cells_and_walls_are_not_free() {
+        let mut m = VisitMap::new();
+        assert_eq!(m.coverage(), 0.0);
+        assert!(!VisitMap::free(CELLS / 2, CELLS / 2), "the centre of the cross is a wall");
+        m.visit(5.0, 5.0);
+        m.visit(5.01, 5.01);
+        let one = m.coverage();
+        assert!(one > 0.0 && one < 0.001);
+        for i in 0..CELLS {
+            for j in 0..CELLS {
+                m.visit(cell_center(j), cell_center(i));
+            }
+        }
+        assert_eq!(m.coverage(), 1.0);
+        assert_eq!(m.pixels().len(), (CELLS * PX).pow(2));
+    }
 }
