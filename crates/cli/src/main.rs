@@ -55,6 +55,7 @@ struct ConfigArgs {
 #[derive(Subcommand)]
 enum Cmd {
     /// Train an agent; writes a run folder with config.toml, metrics.csv, summary.json and checkpoint.bin.
+    /// SIGTERM or SIGINT: a checkpoint at the next episode's end, then exit status 75 (resume with --resume).
     Train {
         #[command(flatten)]
         c: ConfigArgs,
