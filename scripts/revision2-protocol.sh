@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Issue 14's protocol under revision 2, resumable across sessions and machines. Each step skips what is finished:
+# finished runs are kept in the repository (docs/revision2/run-data, scripts/keep-runs.sh) and restored here
+# first, so a fresh clone goes on where the last one stopped.
+#   1. the seven variants x seeds 0-4, then 5-9, on point-four-rooms and pendulum (experiments/revision2/variants.toml)
+#   2. the five Figure-3 methods on ur5-reacher, seeds 0-4, then 5-9
+#   3. the five ablations (experiments/revision2/ablation-*.toml), 5 seeds on the two cheap tasks
+#   4. early coverage, 10 seeds (scripts/coverage.sh)
+# Everything runs at nice 19, JOBS runs at a time (default: 2). After each run, `scripts/keep-runs.sh save`
+# copies what finished into the repository; commit it. `scripts/revision2-report.sh` makes the tables.
+# usage: scripts/revision2-protocol.sh [JOBS]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+jobs=${1:-2}
+cargo build --release -q -p hacesak
+scripts/keep-runs.sh restore
+# A private copy of the binary, so that rebuilding meanwhile cannot mix two builds in one table.
+mkdir -p runs/bin
+cp target/release/hacesak runs/bin/hacesak-protocol
+bin=runs/bin/hacesak-protocol
+sweep() { nice -n 19 "$bin" sweep "$@" --jobs "$jobs" || true; scripts/keep-runs.sh save; }
+for seeds in 0-4 5-9; do
+  sweep experiments/revision2/variants.toml --task point-four-rooms --task pendulum --seed "$seeds"
+done
+for seeds in 0-4 5-9; do
+  sweep experiments/revision2/variants.toml --task ur5-reacher --seed "$seeds"
+done
+for f in experiments/revision2/ablation-*.toml; do
+  sweep "$f"
+done
+[ -f docs/revision2/coverage.tsv ] && [ ! -f runs/revision2-coverage.tsv ] && cp docs/revision2/coverage.tsv runs/revision2-coverage.tsv
+scripts/coverage.sh runs/revision2-coverage.tsv 10 "$jobs"
+cp runs/revision2-coverage.tsv docs/revision2/coverage.tsv
+echo "revision2-protocol: done; scripts/revision2-report.sh makes the tables"
