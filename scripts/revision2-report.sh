@@ -14,3 +14,5 @@ if [ -f docs/revision2/coverage.tsv ]; then
   scripts/coverage-table.py docs/revision2/coverage.tsv > docs/revision2/coverage.md
 fi
 echo "revision2-report: docs/revision2/report/report.md, docs/revision2/coverage.md"
+scripts/revision2-tables.py
+echo "revision2-report: the tables in docs/results.md are up to date"
