@@ -51,7 +51,7 @@ fn hac_e_snn_learns_point_four_rooms() {
 /// HAC-E-SON's bar is lower: of the variants it spreads most across seeds. Measured over seeds 0–4 before this
 /// bar was set, its best greedy success ranged 0.78–0.98 with the burn networks and 0.67–0.96 with the native
 /// ones (seed 0: 0.86 and 0.67), so one seed at 0.8 is a coin toss; 0.6 still separates it from the untrained
-/// 0.0 (docs/results.md, "Native DDPG networks").
+/// 0.0 (docs/results.md, "Native DDPG networks"). Under revision 2 (the default) seed 0 reaches 0.88.
 #[test]
 fn hac_e_son_learns_point_four_rooms() {
     learns_point_four_rooms("hac-e-son", 0.6);
