@@ -11,6 +11,12 @@
 # usage: scripts/revision2-protocol.sh [JOBS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# With the kernel's autogroup scheduling (Debian's default), `nice` ranks processes only within their session:
+# the protocol gets a session of its own, whose group is then niced, so that interactive work keeps the cores.
+if [ -z "${HACESAK_OWN_SESSION:-}" ] && command -v setsid >/dev/null; then
+  HACESAK_OWN_SESSION=1 exec setsid "$0" "$@"
+fi
+if [ -w /proc/self/autogroup ]; then echo 19 > /proc/self/autogroup 2>/dev/null || true; fi
 jobs=${1:-2}
 cargo build --release -q -p hacesak
 scripts/keep-runs.sh restore
