@@ -193,8 +193,9 @@ fn title(trace: &EpisodeTrace) -> String {
     format!("{}: a greedy episode of {run}, seed {}, {} steps, {outcome}", trace.env, trace.seed, trace.achieved.len())
 }
 
-fn chart_err<E: std::error::Error + Send + Sync>(e: plotters::drawing::DrawingAreaErrorKind<E>) -> RunError {
-    RunError::Folder(format!("episode plot: {e}"))
+/// A plotters drawing error of the labelled pictures (episode plots, exploration maps, time-space diagrams).
+pub(crate) fn chart_err<E: std::error::Error + Send + Sync>(e: plotters::drawing::DrawingAreaErrorKind<E>) -> RunError {
+    RunError::Folder(format!("drawing a picture: {e}"))
 }
 
 fn rgb(c: [u8; 3]) -> plotters::style::RGBColor {

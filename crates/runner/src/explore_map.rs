@@ -141,12 +141,9 @@ fn visit_colour(n: u64, max: f64) -> [u8; 3] {
     [(255.0 - 115.0 * t) as u8, (230.0 * (1.0 - t)) as u8, (80.0 * (1.0 - t)) as u8]
 }
 
-fn chart_err<E: std::error::Error + Send + Sync>(e: plotters::drawing::DrawingAreaErrorKind<E>) -> RunError {
-    RunError::Folder(format!("exploration map: {e}"))
-}
-
 /// The labelled panels of [`write_png`].
 fn charts(maps: &[(String, VisitMap)], title: &str) -> Result<crate::episode_plot::Canvas, RunError> {
+    use crate::episode_plot::chart_err;
     use plotters::prelude::*;
     let panel = 330usize;
     let scale_w = 110usize;

@@ -95,10 +95,8 @@ impl FolderLock {
             match file.try_lock() {
                 Ok(()) => break,
                 Err(std::fs::TryLockError::WouldBlock) => {
-                    let mut holder = String::new();
                     let _ = file.seek(std::io::SeekFrom::Start(0));
-                    let _ = (&mut file).take(4096).read_to_string(&mut holder);
-                    let holder = holder.trim().to_string();
+                    let holder = read_holder(&mut file);
                     // A requeued Slurm task may find the lock of its own earlier allocation not yet released (a
                     // cluster file system frees the lock of a dead node's process only when its lease runs out):
                     // it waits for it instead of failing.
@@ -158,12 +156,18 @@ pub fn lock_holder(dir: &Path) -> Option<String> {
     match file.try_lock_shared() {
         Ok(()) => None,
         Err(std::fs::TryLockError::WouldBlock) => {
-            let mut holder = String::new();
-            let _ = (&mut file).take(4096).read_to_string(&mut holder);
-            Some(holder.trim().to_string()).filter(|h| !h.is_empty()).or_else(|| Some("another process".into()))
+            let holder = read_holder(&mut file);
+            Some(if holder.is_empty() { "another process".into() } else { holder })
         }
         Err(std::fs::TryLockError::Error(_)) => None,
     }
+}
+
+/// The holder's record in a lock file (at most 4 KiB, trimmed; empty if unreadable).
+fn read_holder(file: &mut File) -> String {
+    let mut holder = String::new();
+    let _ = file.take(4096).read_to_string(&mut holder);
+    holder.trim().to_string()
 }
 
 /// `pid N on host H` (and the Slurm job, under Slurm).

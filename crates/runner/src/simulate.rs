@@ -377,6 +377,7 @@ fn time_space(frames: &[Frame], length: f64) -> Canvas {
 
 /// The time-space diagram with axes (time in s, position in m), a colour bar of speed (m/s) and a title.
 fn time_space_chart(rec: &Recorder, length: f64, title: &str) -> Result<Canvas, RunError> {
+    use crate::episode_plot::chart_err as err;
     use plotters::prelude::*;
     let frames = &rec.frames;
     let (w, h) = (1200usize, 540usize);
@@ -385,9 +386,6 @@ fn time_space_chart(rec: &Recorder, length: f64, title: &str) -> Result<Canvas, 
     let t_end = frames.len().max(1) as f64 * rec.dt;
     let rgb = |c: [u8; 3]| RGBColor(c[0], c[1], c[2]);
     {
-        fn err<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> RunError {
-            RunError::Folder(format!("time-space diagram: {e}"))
-        }
         let root = BitMapBackend::with_buffer(&mut buf, (w as u32, h as u32)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
         let root = root.titled(title, ("sans-serif", 20)).map_err(err)?;
