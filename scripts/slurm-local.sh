@@ -53,6 +53,9 @@ SchedulerType=sched/backfill
 MpiDefault=none
 ReturnToService=2
 JobRequeue=1
+# A requeued job waits cred_expire seconds before it may start again (its old credential is revoked on the
+# node until then; the default is 120 s). Short here, so that the cluster tests run in minutes.
+AuthInfo=cred_expire=10
 KillWait=30
 StateSaveLocation=$STATE/ctld
 SlurmdSpoolDir=$STATE/d
@@ -90,7 +93,10 @@ down() {
   fi
   if pgrep -x slurmctld >/dev/null; then as_root scancel --full --quiet --user="$(id -un)" 2>/dev/null || true; fi
   for d in slurmd slurmctld munged; do as_root pkill -x "$d" 2>/dev/null || true; done
-  for _ in $(seq 1 30); do pgrep -x 'slurmd|slurmctld|munged' >/dev/null || break; sleep 0.5; done
+  for _ in $(seq 1 30); do
+    pgrep -x slurmd >/dev/null || pgrep -x slurmctld >/dev/null || pgrep -x munged >/dev/null || break
+    sleep 0.5
+  done
   echo "slurm-local: down"
 }
 

@@ -8,8 +8,9 @@
 #  3. the time limit: a run longer than its --time finishes over several allocations (SIGUSR1 before the
 #     limit, checkpoint, the task requeues itself) with the metrics of an uninterrupted run;
 #  4. a run that fails is reported `failed` by --status with the end of its log, and the others finish.
-# Slurm holds a requeued job for a while before it may start again (BeginTime); the test releases its own
-# requeued tasks at once (`scontrol update StartTime=now`) so that it runs in minutes.
+# Slurm holds a requeued job before it may start again (BeginTime, AuthInfo's cred_expire: 120 s by default, 10 s
+# on scripts/slurm-local.sh's cluster). The test leaves that to Slurm: a task released earlier is refused by
+# its node ("Job credential revoked") and fails.
 # usage: scripts/test-slurm.sh [N...]   (the tests to run, default all; prints "slurm tests: passed" and exits 0,
 #        or says what failed and exits 1)
 set -euo pipefail
@@ -21,17 +22,26 @@ fi
 cargo build --release -q -p hacesak
 bin=$PWD/target/release/hacesak
 work=$(mktemp -d "${TMPDIR:-/tmp}/hacesak-slurm-test.XXXXXX")
-fail() { echo "test-slurm: FAILED: $*" >&2; exit 1; }
+out=""
+# On a failure: what failed, the end of the current test's logs and Slurm's accounting of its jobs.
+fail() {
+  echo "test-slurm: FAILED: $*" >&2
+  if [ -n "$out" ] && [ -d "$out/logs" ]; then
+    for f in "$out"/logs/*; do echo "--- ${f#"$work"/}" >&2; tail -n 15 "$f" >&2; done
+  fi
+  [ -n "$out" ] && [ -f "$out/slurm/jobs.tsv" ] && sacct -j "$(cut -f1 "$out/slurm/jobs.tsv" | paste -sd,)" \
+    -o JobID,State,ExitCode,Elapsed,Start,End 2>/dev/null >&2 || true
+  echo "test-slurm: its files are kept in $work" >&2
+  exit 1
+}
 tests=${*:-1 2 3 4}
 want() { [[ " $tests " == *" $1 "* ]]; }
 metrics() { cut -d, -f1,2,4- "$1/metrics.csv"; } # without wall_s, the third column
 
-# Waits until no run of the experiment is pending or running (at most $3 seconds), releasing requeued tasks.
+# Waits until no run of the experiment is pending or running (at most $3 seconds).
 wait_done() {
   local exp=$1 out=$2 limit=$3 t0=$SECONDS line
   while :; do
-    squeue -h -r -t PENDING -o '%i %r' 2>/dev/null | awk '$2 == "BeginTime" {print $1}' \
-      | xargs -r -I{} scontrol update jobid={} StartTime=now 2>/dev/null || true
     line=$("$bin" sweep "$exp" --out "$out" --status | grep "^sweep " | tail -1)
     case $line in *pending*|*running*) ;; *) echo "  $line"; return 0 ;; esac
     [ $((SECONDS - t0)) -lt "$limit" ] || fail "$exp: still not done after $limit s: $line"
@@ -53,6 +63,7 @@ same_runs() {
 
 if want 1; then
 echo "1. smoke experiment: --slurm against the local sweep"
+out=$work/smoke-slurm
 "$bin" sweep experiments/smoke.toml --out "$work/smoke-slurm" --slurm | sed 's/^/  /'
 wait_done experiments/smoke.toml "$work/smoke-slurm" 300
 "$bin" sweep experiments/smoke.toml --out "$work/smoke-local" >/dev/null
@@ -101,7 +112,7 @@ if want 3; then
 echo "3. time limit: --time 1 (minute), SIGUSR1 50 s before it"
 out=$work/timelimit
 "$bin" sweep "$work/long.toml" --out "$out" --slurm --time 1 --lead 50 | sed 's/^/  /'
-wait_done "$work/long.toml" "$out" 600
+wait_done "$work/long.toml" "$out" 900
 requeues=$(grep -c "near the time limit; requeued" "$out"/logs/slurm-*.out || true)
 [ "$requeues" -ge 1 ] || fail "the run never reached its time limit (it should span several allocations)"
 echo "  finished over $((requeues + 1)) allocations"
