@@ -7,6 +7,7 @@
 //! - [`replay`]: per-level preallocated replay buffers;
 //! - [`nets`]: per-level DDPG actor and critic, on [`dense`]'s hand-written networks;
 //! - [`dense`]: small ReLU networks with their backward pass, and Adam;
+//! - [`policy`]: a trained hierarchy acting greedily for environments the caller steps;
 //! - [`agent`]: levels = networks + buffers, and the glue from config to coordinator;
 //! - [`config`]: the typed hyperparameters.
 
@@ -17,9 +18,11 @@ pub mod dense;
 pub mod explore;
 pub mod hindsight;
 pub mod nets;
+pub mod policy;
 pub mod replay;
 pub mod surprise;
 
 pub use agent::{Agent, Level, coord_spec};
 pub use config::{ConfigError, HacConfig};
 pub use coordinator::{CoordSpec, EpisodeResult, IterHac, LevelSpec, Levels, Transition};
+pub use policy::GreedyPolicy;

@@ -1,9 +1,8 @@
 //! Pictures of exploration on `point-four-rooms`: a heat map of the positions visited in training, with the
 //! walls, and the share of free grid cells visited (coverage).
 
-use std::cell::RefCell;
 use std::path::Path;
-use std::rc::Rc;
+use std::sync::{Arc, Mutex};
 
 use hacesak_envs::point_four_rooms::{CAGE, blocked};
 
@@ -91,13 +90,17 @@ pub fn record(cfg: &RunConfig) -> Result<VisitMap, RunError> {
     if cfg.env != "point-four-rooms" {
         return Err(RunError::Folder(format!("exploration maps are drawn for point-four-rooms, not `{}`", cfg.env)));
     }
-    let map = Rc::new(RefCell::new(VisitMap::new()));
+    let map = Arc::new(Mutex::new(VisitMap::new()));
     let mut t = Trainer::detached(cfg.clone())?;
     let m = map.clone();
-    t.set_observer(Box::new(move |s: &[f32]| m.borrow_mut().visit(s[0], s[1])));
+    t.set_observer(Box::new(move |s: &[f32]| {
+        if let Ok(mut m) = m.lock() {
+            m.visit(s[0], s[1]);
+        }
+    }));
     t.run(false, &mut |_| {})?;
     drop(t);
-    Ok(Rc::try_unwrap(map).map(RefCell::into_inner).unwrap_or_default())
+    Ok(Arc::try_unwrap(map).ok().and_then(|m| m.into_inner().ok()).unwrap_or_default())
 }
 
 /// Writes maps side by side as one PNG, atomically: each panel with axes in m and its label (the variant and

@@ -348,7 +348,7 @@ pub struct Trainer {
 }
 
 /// Called after every training step with the state of each active environment.
-pub type StateObserver = Box<dyn FnMut(&[f32])>;
+pub type StateObserver = Box<dyn FnMut(&[f32]) + Send>;
 
 fn folder_err(dir: &Path, what: &str, e: &std::io::Error) -> RunError {
     RunError::Folder(format!("{}: {what}: {}", dir.display(), io_reason(e)))

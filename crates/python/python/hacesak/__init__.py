@@ -1,0 +1,207 @@
+"""hacesak for Python: Hierarchical Actor-Critic (HAC, HAC-E-SAK) in Rust.
+
+- :func:`make_vec` / :func:`make`: hacesak's tasks as Gymnasium vector / single environments (goal
+  dictionaries, HAC's reward, next-step autoreset), stepped in Rust with the GIL released; also registered
+  with Gymnasium as ``hacesak/NAME-v0`` (``gymnasium.make("hacesak/point-four-rooms-v0")``).
+- :func:`train`: a whole training run of the Rust runner (run folder, metrics, checkpoints, resume), with a
+  progress callback; Ctrl-C stops it with a checkpoint.
+- :func:`load`: a trained run's hierarchy as a batched greedy :class:`Policy`, and its metrics.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from . import _core
+from ._envs import HacesakEnv, HacesakVectorEnv
+from ._register import register_all
+
+STREAM_ENV_TRAIN: int = _core.STREAM_ENV_TRAIN
+"""The random-stream family of the runner's training environments (the vector env's default)."""
+STREAM_ENV_EVAL: int = _core.STREAM_ENV_EVAL
+"""The random-stream family of the runner's evaluation episodes."""
+
+__all__ = ["make", "make_vec", "train", "load", "tasks", "variants", "task_spec", "evaluate", "Policy", "Run",
+           "HacesakEnv", "HacesakVectorEnv", "register_all"]
+
+
+def tasks() -> dict[str, str]:
+    """The tasks by name, with their one-line descriptions."""
+    return dict(_core.tasks())
+
+
+def variants() -> dict[str, str]:
+    """The variants (``hac-2l``, ``hac-e-sak``, ...) by name, with their descriptions."""
+    return dict(_core.variants())
+
+
+def task_spec(name: str, **params: Any) -> dict:
+    """A task's spaces, thresholds and budgets."""
+    from ._envs import _nest
+
+    return _core.task_spec(name, _nest(params))
+
+
+def make_vec(name: str, num_envs: int, seed: int | None = None, threads: int = 1, train_goals: bool = True,
+             copy: bool = True, stream: int = STREAM_ENV_TRAIN, **params: Any) -> HacesakVectorEnv:
+    """``num_envs`` instances of task ``name`` as a ``gymnasium.vector.VectorEnv`` (see
+    :class:`HacesakVectorEnv`). ``threads > 1`` steps the MuJoCo and traffic tasks in parallel; ``params``
+    are the task's settings by the keys of ``--set env.*``; bad ones raise ``ValueError`` naming the key."""
+    return HacesakVectorEnv(name, num_envs, seed=seed, threads=threads, train_goals=train_goals, copy=copy,
+                            stream=stream, **params)
+
+
+def make(name: str, seed: int | None = None, train_goals: bool = True, **params: Any) -> HacesakEnv:
+    """One instance of task ``name`` as a goal-conditioned ``gymnasium.Env`` (see :class:`HacesakEnv`)."""
+    return HacesakEnv(name, seed=seed, train_goals=train_goals, **params)
+
+
+def _flatten(prefix: str, d: dict, out: list) -> None:
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and not key.startswith("env"):
+            _flatten(key + ".", v, out)
+        else:
+            out.append((key, v))
+
+
+def train(env: str = "point-four-rooms", variant: str = "hac-2l", seed: int = 0, out: str | os.PathLike | None = None,
+          episodes: int | None = None, overrides: dict | None = None,
+          progress: Callable[[int, int, float], Any] | None = None,
+          resume: str | os.PathLike | None = None) -> dict:
+    """Trains ``variant`` on task ``env`` with the Rust runner, exactly as ``hacesak train --env ENV --variant
+    VARIANT --seed SEED --episodes N --set K=V ...`` would (same run folder, same metrics for the same seed).
+
+    ``overrides`` are settings by their ``--set`` keys (``{"hac.horizon": 10, "train.envs": 4}``; nested dicts
+    work too). ``out`` is the new run folder (default ``runs/ENV__VARIANT__SEED__TIME``); ``resume`` continues
+    an existing one instead (``episodes`` then raises its budget). ``progress(done, total, actions_per_s)``
+    is called at most every 0.2 s; an exception it raises stops the run at the next episode's end, with a
+    checkpoint, and is raised again. Ctrl-C does the same with ``KeyboardInterrupt``. The GIL is released while
+    the run trains. Returns ``summary.json`` as a dict, with ``run_dir`` added."""
+    if resume is not None:
+        if overrides:
+            raise ValueError("resume: a resumed run keeps its config.toml; give no overrides")
+        run_dir, summary = _core.train([], None, os.fspath(resume), episodes, progress)
+    else:
+        if not isinstance(env, str):
+            raise ValueError(f"env: {env!r}, expected a task name (hacesak.tasks())")
+        settings: list = [("env", env), ("variant", variant), ("seed", seed)]
+        _flatten("", overrides or {}, settings)
+        run_dir, summary = _core.train(settings, None if out is None else os.fspath(out), None, episodes, progress)
+    s = json.loads(summary)
+    s["run_dir"] = run_dir
+    return s
+
+
+class Policy:
+    """A trained hierarchy acting greedily (HAC's evaluation) for environments the caller steps.
+
+    :meth:`act` takes a goal-dictionary observation, batched (``(n, dim)`` arrays, as a vector env returns) or
+    single, and returns primitive actions of the same batching. The policy keeps each environment's subgoals
+    between calls; pass ``episode_start`` (a boolean per environment) where an episode starts, or call
+    :meth:`reset`."""
+
+    def __init__(self, run_dir: str | os.PathLike):
+        self._p = _core.Policy(os.fspath(run_dir))
+        self.run_dir = Path(run_dir)
+        self.env = self._p.env
+
+    def reset(self) -> None:
+        """Forgets every environment's episode."""
+        self._p.reset()
+
+    def act(self, obs: dict, episode_start=None) -> np.ndarray:
+        s = np.asarray(obs["observation"], np.float32)
+        g = np.asarray(obs["desired_goal"], np.float32)
+        single = s.ndim == 1
+        if single:
+            s, g = s[None, :], g[None, :]
+        starts = None if episode_start is None else [bool(x) for x in np.atleast_1d(episode_start)]
+        a = np.asarray(self._p.act(np.ascontiguousarray(s), np.ascontiguousarray(g), starts), np.float32)
+        a = a.reshape(s.shape[0], -1)
+        return a[0] if single else a
+
+    @property
+    def config(self) -> str:
+        """The run's ``config.toml``."""
+        return self._p.config
+
+
+class Run:
+    """A run folder: its summary, its metrics, its policy."""
+
+    def __init__(self, run_dir: str | os.PathLike):
+        self.dir = Path(run_dir)
+        if not (self.dir / "config.toml").is_file():
+            raise ValueError(f"{self.dir}: not a run folder (it has no config.toml)")
+
+    def summary(self) -> dict:
+        """``summary.json``."""
+        return json.loads((self.dir / "summary.json").read_text())
+
+    def metrics(self) -> dict[str, np.ndarray]:
+        """``metrics.csv`` by column (one row per evaluation)."""
+        with open(self.dir / "metrics.csv", newline="") as f:
+            rows = list(csv.DictReader(f))
+        cols = rows[0].keys() if rows else []
+        return {c: np.array([float(r[c]) if r[c] != "" else np.nan for r in rows]) for c in cols}
+
+    def policy(self) -> Policy:
+        """The hierarchy of the last checkpoint."""
+        return Policy(self.dir)
+
+
+def evaluate(run_dir: str | os.PathLike, episodes: int | None = None) -> dict[str, float]:
+    """HAC's greedy evaluation of a run's last checkpoint, made from Python: the run's policy over
+    :func:`make_vec` environments on the runner's evaluation streams (test goals), one episode per
+    environment. With ``episodes`` equal to the run's ``train.eval_envs`` (the default) it is the runner's own
+    evaluation, episode for episode. Returns ``success_hac`` (the share of episodes that reached the end goal)
+    and ``mean_return`` (HAC's reward summed)."""
+    policy = Policy(run_dir)
+    cfg = _toml_table(policy.config)
+    n = int(episodes if episodes is not None else cfg["train"]["eval_envs"])
+    env = make_vec(policy.env, n, seed=int(cfg["seed"]), train_goals=False, stream=STREAM_ENV_EVAL,
+                   **_env_params(cfg))
+    obs, _ = env.reset()
+    success = np.zeros(n, np.bool_)
+    ret = np.zeros(n, np.float64)
+    done = np.zeros(n, np.bool_)
+    starts = np.ones(n, np.bool_)
+    while not done.all():
+        a = policy.act(obs, episode_start=starts)
+        starts[:] = False
+        obs, r, term, trunc, info = env.step(a)
+        live = ~done
+        success |= info["is_success"] & live
+        ret += np.where(live, r, 0.0)
+        done |= term | trunc
+    return {"success_hac": float(success.mean()), "mean_return": float(ret.mean()), "episodes": n}
+
+
+def _toml_table(text: str) -> dict:
+    try:
+        import tomllib
+    except ModuleNotFoundError:  # Python 3.10
+        import tomli as tomllib  # type: ignore[no-redef]
+    return tomllib.loads(text)
+
+
+def _env_params(cfg: dict) -> dict:
+    env = cfg.get("env")
+    if not isinstance(env, dict):
+        return {}
+    return {k: v for k, v in env.items() if k != "name" and v != ""}
+
+
+def load(run_dir: str | os.PathLike) -> Policy:
+    """The greedy :class:`Policy` of a run folder's last checkpoint (read-only; a run in training loads)."""
+    return Policy(run_dir)
+
+
+register_all()
