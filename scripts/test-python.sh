@@ -11,6 +11,6 @@ venv=target/py-venv
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
 "$venv/bin/python" -m pip install -q --upgrade pip >/dev/null
 # The README's install command, with the test extras.
-"$venv/bin/python" -m pip install -q --force-reinstall './crates/python[test]'
+"$venv/bin/python" -m pip install -q './crates/python[test]'
 cd crates/python/tests
 exec ../../../"$venv"/bin/python -m pytest -q -p no:cacheprovider "$@"

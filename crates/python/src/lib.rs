@@ -181,9 +181,22 @@ impl Inner {
         }
     }
 
+    /// Takes the actions (`n × action_dim`), clipped to the bounds.
+    fn set_actions(&mut self, a: &[f32]) {
+        let task = self.batch.task().clone();
+        let (lo, hi) = (&task.spec().action_low, &task.spec().action_high);
+        let ad = lo.len();
+        for (row, dst) in a.chunks(ad).zip(self.actions.chunks_mut(ad)) {
+            for (j, (x, d)) in row.iter().zip(dst.iter_mut()).enumerate() {
+                *d = x.clamp(lo[j], hi[j]);
+            }
+        }
+    }
+
     fn step(&mut self, o: Out<'_>) {
         let n = self.batch.len();
-        let spec = self.batch.task().spec().clone();
+        let task = self.batch.task().clone();
+        let spec = task.spec();
         let gd = spec.end_goal_dim;
         for i in 0..n {
             self.active[i] = !(self.autoreset && self.ended[i]);
@@ -309,6 +322,41 @@ impl VecCore {
         })
     }
 
+    /// The same steps as `step` (the given actions, every step) run `steps` times in Rust, into buffers of its
+    /// own, with no Python in between: the seconds taken. Against a Python loop of `step` with the same
+    /// actions, this measures what the Python layer costs (`crates/python/bench/bench_envs.py`).
+    fn bench_rust(&self, py: Python<'_>, actions: PyReadonlyArray2<'_, f32>, steps: usize) -> PyResult<f64> {
+        let (n, ad, sd, gd) = (self.num_envs, self.action_dim, self.state_dim, self.goal_dim);
+        if actions.shape() != [n, ad] {
+            return Err(value_error(format!("actions: shape {:?}, expected [{n}, {ad}]", actions.shape())));
+        }
+        let a = actions.as_slice().map_err(|_| value_error("actions: the array must be C-contiguous"))?.to_vec();
+        let inner = &self.inner;
+        py.detach(|| {
+            let mut g = inner.lock().map_err(|_| "the environment panicked earlier".to_string())?;
+            let (mut obs, mut ach, mut des) = (vec![0.0; n * sd], vec![0.0; n * gd], vec![0.0; n * gd]);
+            let (mut r, mut ret) = (vec![0.0; n], vec![0.0; n]);
+            let (mut te, mut tr, mut su, mut ts) = (vec![false; n], vec![false; n], vec![false; n], vec![false; n]);
+            let t = std::time::Instant::now();
+            for _ in 0..steps {
+                g.set_actions(&a);
+                g.step(Out {
+                    obs: &mut obs,
+                    achieved: &mut ach,
+                    desired: &mut des,
+                    reward: &mut r,
+                    terminated: &mut te,
+                    truncated: &mut tr,
+                    success: &mut su,
+                    task_success: &mut ts,
+                    task_return: &mut ret,
+                });
+            }
+            Ok::<f64, String>(t.elapsed().as_secs_f64())
+        })
+        .map_err(PyRuntimeError::new_err)
+    }
+
     /// The number of instances.
     #[getter]
     fn num_envs(&self) -> usize {
@@ -391,12 +439,7 @@ impl VecCore {
         let inner = &self.inner;
         py.detach(|| {
             let mut g = inner.lock().map_err(|_| "the environment panicked earlier".to_string())?;
-            let spec = g.batch.task().spec().clone();
-            for (row, dst) in a.chunks(ad).zip(g.actions.chunks_mut(ad)) {
-                for (j, (x, d)) in row.iter().zip(dst.iter_mut()).enumerate() {
-                    *d = x.clamp(spec.action_low[j], spec.action_high[j]);
-                }
-            }
+            g.set_actions(a);
             g.step(o);
             Ok::<(), String>(())
         })
