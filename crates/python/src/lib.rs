@@ -24,6 +24,8 @@ use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
+mod pytask;
+
 fn value_error(msg: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(msg.to_string())
 }
@@ -537,6 +539,10 @@ fn train(
     };
     let cancel = Arc::new(AtomicBool::new(false));
     trainer.set_cancel(cancel.clone());
+    if let Ok(mut f) = pytask::FAILURES.lock() {
+        f.error = None;
+        f.cancel = Some(cancel.clone());
+    }
     let dir = trainer.dir().display().to_string();
     // The progress callback's own exception, if it raised one: training stops at the next episode's end and
     // the exception is raised once the checkpoint is written.
@@ -561,6 +567,12 @@ fn train(
         };
         trainer.run(true, &mut on_event).map(|s| serde_json::to_string_pretty(&s).unwrap_or_default())
     });
+    // An exception of a Python task's environment (it stopped the run, with a checkpoint) comes first.
+    let env_error = pytask::FAILURES.lock().ok().and_then(|mut f| {
+        f.cancel = None;
+        f.error.take()
+    });
+    let callback_error = env_error.or(callback_error);
     match (result, callback_error) {
         (Err(RunError::Interrupted { .. }), Some(e)) => Err(e),
         (Ok(_), Some(e)) => Err(e),
@@ -656,6 +668,19 @@ impl Policy {
     }
 }
 
+/// Registers the Python task `name` (its environment factory and facts are in `hacesak._tasks`) with the
+/// runner's task registry, once per process: from then on `train`, `make_vec` and `evaluate` know it by name.
+#[pyfunction]
+fn register_python_task(name: &str, description: &str) -> PyResult<()> {
+    if hacesak_envs::list().iter().any(|(n, _)| n == name) {
+        return Ok(());
+    }
+    let owned = name.to_string();
+    let factory: hacesak_envs::TaskFactory =
+        Arc::new(move || Python::attach(|py| pytask::PyTask::build(py, &owned)).map(|t| Arc::new(t) as Arc<dyn Task>));
+    hacesak_envs::register(name, description, factory).map_err(value_error)
+}
+
 /// The module `hacesak._core`.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -664,6 +689,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(task_spec, m)?)?;
     m.add_function(wrap_pyfunction!(reference_states, m)?)?;
     m.add_function(wrap_pyfunction!(train, m)?)?;
+    m.add_function(wrap_pyfunction!(register_python_task, m)?)?;
     m.add_class::<VecCore>()?;
     m.add_class::<Policy>()?;
     m.add("EXIT_INTERRUPTED", hacesak_runner::run::EXIT_INTERRUPTED)?;

@@ -18,7 +18,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from . import _core
+from . import _core, _tasks
 from ._envs import HacesakEnv, HacesakVectorEnv
 from ._register import register_all
 
@@ -27,7 +27,7 @@ STREAM_ENV_TRAIN: int = _core.STREAM_ENV_TRAIN
 STREAM_ENV_EVAL: int = _core.STREAM_ENV_EVAL
 """The random-stream family of the runner's evaluation episodes."""
 
-__all__ = ["make", "make_vec", "train", "load", "tasks", "variants", "task_spec", "evaluate", "Policy", "Run",
+__all__ = ["make", "make_vec", "train", "load", "tasks", "variants", "task_spec", "evaluate", "register_task", "Policy", "Run",
            "HacesakEnv", "HacesakVectorEnv", "register_all"]
 
 
@@ -69,6 +69,48 @@ def _flatten(prefix: str, d: dict, out: list) -> None:
             _flatten(key + ".", v, out)
         else:
             out.append((key, v))
+
+
+def register_task(name: str, make_env: Callable[[], Any], *, end_goal_thresholds, subgoal_low=None,
+                  subgoal_high=None, max_actions: int | None = None, subgoal_indices=None, subgoal_thresholds=None,
+                  terminate_on_goal: bool = True, description: str = "a task defined in Python") -> None:
+    """Makes a goal-conditioned Gymnasium environment of your own a task the Rust runner trains by ``name``
+    (lower-case letters, digits and ``-``), with :func:`train`, :func:`make_vec` and :func:`evaluate`.
+
+    ``make_env()`` returns a new environment (one per parallel instance) whose observations are goal dicts
+    (``observation``, ``achieved_goal``, ``desired_goal``) and whose action space is a ``Box`` with finite
+    bounds. HAC's state is ``observation`` followed by ``achieved_goal``; the end goal is reached when every
+    entry of ``|desired_goal - achieved_goal|`` is within ``end_goal_thresholds``. Subgoals are the state's
+    entries ``subgoal_indices`` (by default the achieved goal's), bounded by ``subgoal_low``/``subgoal_high``
+    (by default the ``desired_goal`` space's bounds, if finite) and tested with ``subgoal_thresholds`` (by
+    default the end goal's). ``max_actions`` is the episode's step budget (by default the registered
+    ``max_episode_steps``). Your environment's own ``terminated``/``truncated`` also end an episode.
+
+    The environments step with the GIL held, on one thread. Registration holds for this process: to resume or
+    evaluate a run of the task later, register it again under the same name. An exception raised by your
+    environment ends that episode, stops the training at its end with a checkpoint, and is raised by
+    :func:`train`."""
+    if not callable(make_env):
+        raise ValueError(f"make_env: {make_env!r} is not callable (a function returning a new environment)")
+    probe = make_env()
+    try:
+        if max_actions is None:
+            max_actions = getattr(getattr(probe, "spec", None), "max_episode_steps", None)
+        if subgoal_indices is None and (subgoal_low is None or subgoal_high is None):
+            box = probe.observation_space["desired_goal"]
+            if np.all(np.isfinite(box.low)) and np.all(np.isfinite(box.high)):
+                subgoal_low = box.low if subgoal_low is None else subgoal_low
+                subgoal_high = box.high if subgoal_high is None else subgoal_high
+    finally:
+        close = getattr(probe, "close", None)
+        if close is not None:
+            close()
+    facts = dict(end_goal_thresholds=end_goal_thresholds, subgoal_low=subgoal_low, subgoal_high=subgoal_high,
+                 max_actions=max_actions, subgoal_indices=subgoal_indices, subgoal_thresholds=subgoal_thresholds,
+                 terminate_on_goal=terminate_on_goal, description=description)
+    _core.register_python_task(name, description)  # checks the name
+    _tasks._REGISTRY[name] = (make_env, facts)
+    _core.task_spec(name)  # builds it once: a bad fact raises ValueError here, naming it
 
 
 def train(env: str = "point-four-rooms", variant: str = "hac-2l", seed: int = 0, out: str | os.PathLike | None = None,
