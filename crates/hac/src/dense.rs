@@ -78,6 +78,20 @@ impl DenseNet {
     /// Builds the network with HAC's initialisation from `rng`: hidden layers' weights and biases `U(±1/√fan_in)`,
     /// the output layer's `U(±3·10⁻³)`; per layer all weights (row-major `input × output`), then the biases.
     pub fn new(input: usize, hidden: &[usize], output: usize, rng: &mut Rng) -> Self {
+        Self::with_output_bound(input, hidden, output, None, rng)
+    }
+
+    /// [`DenseNet::new`] with the output layer's weights drawn from `U(±out_bound / √fan_in)`, centred over
+    /// the inputs of each output, and its bias zero, instead of HAC's `U(±3·10⁻³)` for both (`None`): a network
+    /// whose outputs must spread over their range from the start (Lewis proposing actions). The draws are the
+    /// burn networks' of older builds, in the same order.
+    pub fn with_output_bound(
+        input: usize,
+        hidden: &[usize],
+        output: usize,
+        out_bound: Option<f32>,
+        rng: &mut Rng,
+    ) -> Self {
         let mut sizes = vec![input];
         sizes.extend_from_slice(hidden);
         sizes.push(output);
@@ -85,8 +99,27 @@ impl DenseNet {
         let mut params = Vec::new();
         for l in 0..n {
             let (i, o) = (sizes[l], sizes[l + 1]);
-            let bound = if l + 1 == n { 3e-3 } else { 1.0 / (i as f32).sqrt() };
-            params.extend((0..i * o + o).map(|_| rng.random_range(-bound..=bound)));
+            let spread = l + 1 == n && out_bound.is_some();
+            let bound = match (l + 1 == n, out_bound) {
+                (true, None) => 3e-3,
+                (true, Some(c)) => c / (i as f32).sqrt(),
+                (false, _) => 1.0 / (i as f32).sqrt(),
+            };
+            let mut w: Vec<f32> = (0..i * o).map(|_| rng.random_range(-bound..=bound)).collect();
+            if spread {
+                // Centred over the inputs of each output: the ReLU features below are all positive, and a
+                // common-mode part of the weights would only shift the output, not spread it over states.
+                for c in 0..o {
+                    let mean = (0..i).map(|r| w[r * o + c]).sum::<f32>() / i as f32;
+                    (0..i).for_each(|r| w[r * o + c] -= mean);
+                }
+            }
+            params.append(&mut w);
+            if spread {
+                params.extend(std::iter::repeat_n(0.0, o));
+            } else {
+                params.extend((0..o).map(|_| rng.random_range(-bound..=bound)));
+            }
         }
         Self { sizes, params }
     }

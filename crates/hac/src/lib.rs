@@ -17,6 +17,7 @@ pub mod coordinator;
 pub mod dense;
 pub mod explore;
 pub mod hindsight;
+pub mod legacy;
 pub mod nets;
 pub mod policy;
 pub mod replay;

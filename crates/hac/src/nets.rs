@@ -1,5 +1,4 @@
-//! One level's DDPG actor and critic [HAC §1.8–1.9], on the hand-written networks of [`crate::dense`]; and the
-//! burn [`Mlp`] that the surprise networks ([`crate::surprise`]) are built from.
+//! One level's DDPG actor and critic [HAC §1.8–1.9], on the hand-written networks of [`crate::dense`].
 //!
 //! - Actor: `[s, g] → hidden ReLU layers → linear → tanh(z)·b + o` (b, o: half-range and offset of the level's
 //!   action space).
@@ -13,101 +12,13 @@
 //! - Up to commit 302c573 these networks ran on burn's autodiff with burn's Adam (ε = 10⁻⁵, placed differently);
 //!   a test keeps that implementation and checks the native one against it.
 
-use burn::module::{Module, Param};
-use burn::nn::{Linear, LinearConfig};
-use burn::optim::{AdamConfig, ModuleOptimizer};
-use burn::prelude::*;
-use burn::store::ModuleRecord;
-use burn::tensor::activation::relu;
-use burn::tensor::{Bytes, TensorData};
-use rand::RngExt;
-
 use hacesak_env::Rng;
 
 use crate::dense::{Adam, DenseNet, Tape};
+#[cfg(any(test, feature = "burn-checkpoints"))]
+pub use crate::legacy::Mlp;
+pub(crate) use crate::legacy::legacy_weights;
 use crate::replay::Batch;
-
-/// A multilayer perceptron with ReLU hidden layers and a linear output.
-#[derive(Module, Debug)]
-pub struct Mlp {
-    layers: Vec<Linear>,
-}
-
-impl Mlp {
-    /// Builds the network with HAC's initialisation drawn from `rng`.
-    pub fn new(input: usize, hidden: &[usize], output: usize, rng: &mut Rng, device: &Device) -> Self {
-        Self::with_output_bound(input, hidden, output, None, rng, device)
-    }
-
-    /// [`Mlp::new`] with the output layer's weights drawn from `U(±out_bound / √fan_in)` and its bias zero,
-    /// instead of HAC's `U(±3·10⁻³)` for both (`None`): a network whose outputs must spread from the start
-    /// (Lewis proposing actions).
-    pub fn with_output_bound(
-        input: usize,
-        hidden: &[usize],
-        output: usize,
-        out_bound: Option<f32>,
-        rng: &mut Rng,
-        device: &Device,
-    ) -> Self {
-        let mut sizes = vec![input];
-        sizes.extend_from_slice(hidden);
-        sizes.push(output);
-        let n = sizes.len() - 1;
-        let layers = (0..n)
-            .map(|l| {
-                let (i, o) = (sizes[l], sizes[l + 1]);
-                let bound = match (l + 1 == n, out_bound) {
-                    (true, None) => 3e-3,
-                    (true, Some(c)) => c / (i as f32).sqrt(),
-                    (false, _) => 1.0 / (i as f32).sqrt(),
-                };
-                let mut draw =
-                    |len: usize| -> Vec<f32> { (0..len).map(|_| rng.random_range(-bound..=bound)).collect() };
-                let mut lin = LinearConfig::new(i, o).init(device);
-                let mut w = draw(i * o);
-                if l + 1 == n && out_bound.is_some() {
-                    // Centred over the inputs of each output: the ReLU features below are all positive, and a
-                    // common-mode part of the weights would only shift the output, not spread it over states.
-                    for c in 0..o {
-                        let mean = (0..i).map(|r| w[r * o + c]).sum::<f32>() / i as f32;
-                        (0..i).for_each(|r| w[r * o + c] -= mean);
-                    }
-                }
-                lin.weight = Param::from_data(TensorData::new(w, [i, o]), device);
-                // A spread-out output layer starts without bias, so that no output starts pinned to one side.
-                let bias = if l + 1 == n && out_bound.is_some() { vec![0.0; o] } else { draw(o) };
-                lin.bias = Some(Param::from_data(TensorData::new(bias, [o]), device));
-                lin
-            })
-            .collect();
-        Self { layers }
-    }
-
-    /// Every weight and bias, layer by layer (for tests and diagnostics).
-    pub fn parameters(&self) -> Vec<f32> {
-        let mut v = Vec::new();
-        for l in &self.layers {
-            v.extend(l.weight.val().into_data().try_into_vec::<f32>().unwrap_or_default());
-            if let Some(b) = &l.bias {
-                v.extend(b.val().into_data().try_into_vec::<f32>().unwrap_or_default());
-            }
-        }
-        v
-    }
-
-    /// Applies the network.
-    pub fn forward(&self, mut x: Tensor<2>) -> Tensor<2> {
-        let last = self.layers.len() - 1;
-        for (l, layer) in self.layers.iter().enumerate() {
-            x = layer.forward(x);
-            if l < last {
-                x = relu(x);
-            }
-        }
-        x
-    }
-}
 
 /// Shapes and constants of one level's networks.
 #[derive(Debug, Clone, PartialEq)]
@@ -405,41 +316,15 @@ pub enum Restored {
     WeightsOnly,
 }
 
-/// The weights of a burn-record network shaped like `like` (checkpoints of commit 302c573 and older).
-fn legacy_weights(like: &DenseNet, bytes: &[u8]) -> Result<Vec<f32>, String> {
-    let s = like.sizes();
-    let hidden = &s[1..s.len() - 1];
-    // The draws only shape the network; the record replaces them.
-    let shape = Mlp::new(like.input(), hidden, like.output(), &mut hacesak_env::make_rng(0, 0, 0), &Device::flex());
-    let rec = ModuleRecord::from_bytes(Bytes::from_bytes_vec(bytes.to_vec()))
-        .map_err(|e| format!("neither this build's format nor a burn record ({e:?})"))?;
-    let m = shape.try_load_record(rec).map_err(|e| format!("burn record does not fit {s:?}: {e:?}"))?;
-    Ok(m.parameters())
-}
-
-fn record_err(e: burn::store::RecordError) -> NetError {
-    NetError::Record(format!("{e:?}"))
-}
-
-/// Encodes two networks and their Adam states as `[net₀, net₁, opt₀, opt₁]` (burnpack bytes).
-pub(crate) fn encode_pair(nets: [(&Mlp, &ModuleOptimizer); 2]) -> Result<[Vec<u8>; 4], NetError> {
-    let net = |m: &Mlp| m.clone().into_record().into_bytes().map(|b| b.to_vec()).map_err(record_err);
-    let opt = |o: &ModuleOptimizer| o.into_bytes().map(|b| b.to_vec()).map_err(record_err);
-    Ok([net(nets[0].0)?, net(nets[1].0)?, opt(nets[0].1)?, opt(nets[1].1)?])
-}
-
-/// Decodes a network (shaped like `like`) and its Adam state.
-pub(crate) fn decode(like: &Mlp, net: &[u8], opt: &[u8]) -> Result<(Mlp, ModuleOptimizer), NetError> {
-    let rec = ModuleRecord::from_bytes(Bytes::from_bytes_vec(net.to_vec())).map_err(record_err)?;
-    let m = like.clone().try_load_record(rec).map_err(record_err)?;
-    let o = AdamConfig::new().init().from_bytes(Bytes::from_bytes_vec(opt.to_vec())).map_err(record_err)?;
-    Ok((m, o))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::legacy::encode_pair;
+    use burn::optim::{AdamConfig, ModuleOptimizer};
+    use burn::prelude::*;
+    use burn::tensor::TensorData;
     use hacesak_env::make_rng;
+    use rand::RngExt;
 
     fn spec(h: f32) -> NetSpec {
         NetSpec {
@@ -606,6 +491,7 @@ mod tests {
         }
     }
 
+    #[cfg(feature = "burn-checkpoints")]
     #[test]
     fn checkpoints_of_the_burn_networks_load_their_weights_only() {
         let reference = BurnDdpg::new(spec(10.0), &mut make_rng(5, 0, 0));

@@ -14,16 +14,15 @@
 //!   step is revision 1's: Clark steps first, then Lewis through the stepped Clark. Unlike the report's public
 //!   code, Lewis's loss is not detached: Lewis learns, and the tests check that its weights move and that its
 //!   proposals surprise Clark more than chance (uniform actions, or random perturbations of the same size).
-
-use burn::module::Module;
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
-use burn::prelude::*;
-use burn::tensor::TensorData;
+//! - Both networks are [`crate::dense`] networks with TensorFlow's Adam, as the DDPG networks are. Up to this
+//!   change they ran on burn's autodiff with burn's Adam (ε = 10⁻⁵, placed differently); a test keeps that
+//!   implementation and checks the native one against it on the same weights and batches.
 
 use hacesak_env::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::nets::{Mlp, NetError, decode, encode_pair};
+use crate::dense::{Adam, DenseNet, Tape};
+use crate::nets::{NetError, Restored};
 use crate::replay::Batch;
 
 /// Shapes and constants of a surprise explorer.
@@ -90,23 +89,32 @@ pub struct SurpriseStats {
 }
 
 /// Lewis and Clark of one level, with their optimisers.
+#[derive(Debug, Clone)]
 pub struct Surprise {
     spec: SurpriseSpec,
-    device: Device,
-    lewis: Mlp,
-    clark: Mlp,
-    lewis_infer: Mlp,
-    clark_infer: Mlp,
-    opt_lewis: ModuleOptimizer,
-    opt_clark: ModuleOptimizer,
+    lewis: DenseNet,
+    clark: DenseNet,
+    opt_lewis: Adam,
+    opt_clark: Adam,
     stats: SurpriseStats,
+    work: Work,
+}
+
+/// Scratch buffers of a training step, kept between steps.
+#[derive(Debug, Clone, Default)]
+struct Work {
+    lewis: Tape,
+    clark: Tape,
+    d_out: Vec<f32>,
+    d_in: Vec<f32>,
+    grads_lewis: Vec<f32>,
+    grads_clark: Vec<f32>,
 }
 
 /// A frozen copy of Lewis (see [`Surprise::lewis_copy`]).
 #[derive(Debug, Clone)]
 pub struct LewisCopy {
-    net: Mlp,
-    input: usize,
+    net: DenseNet,
     /// For proposals of actions: the half-range `b` and the centre `o` of the level's range.
     range: Option<(Vec<f32>, Vec<f32>)>,
 }
@@ -114,24 +122,17 @@ pub struct LewisCopy {
 impl LewisCopy {
     /// Proposals for `n` rows of `[s, a]`, as [`Surprise::propose`].
     pub fn propose(&self, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
-        let dev = Device::flex();
-        let x = rows(inputs.to_vec(), n, self.input, &dev);
-        *out = to_vec(self.net.forward(x).tanh());
-        if let Some((half, centre)) = &self.range {
-            let ad = half.len();
-            for (j, v) in out.iter_mut().enumerate() {
-                *v = half[j % ad] * *v + centre[j % ad];
+        *out = self.net.forward(inputs, n);
+        match &self.range {
+            Some((half, centre)) => {
+                let ad = half.len();
+                for (j, v) in out.iter_mut().enumerate() {
+                    *v = half[j % ad] * v.tanh() + centre[j % ad];
+                }
             }
+            None => out.iter_mut().for_each(|v| *v = v.tanh()),
         }
     }
-}
-
-fn rows(data: Vec<f32>, n: usize, d: usize, device: &Device) -> Tensor<2> {
-    Tensor::from_data(TensorData::new(data, [n, d]), device)
-}
-
-fn to_vec(t: Tensor<2>) -> Vec<f32> {
-    t.into_data().try_into_vec::<f32>().unwrap_or_default()
 }
 
 /// Rows `[s, a]` of a minibatch.
@@ -144,24 +145,34 @@ fn state_action(b: &Batch, sd: usize, ad: usize, actions: &[f32]) -> Vec<f32> {
     v
 }
 
+/// `mean (pred − target)²` over every entry, and its gradient with respect to `pred` into `d` (times `sign`).
+fn mse(pred: &[f32], target: &[f32], sign: f32, d: &mut Vec<f32>) -> f32 {
+    let m = pred.len().max(1) as f32;
+    d.clear();
+    let mut se = 0.0f64;
+    for (p, t) in pred.iter().zip(target) {
+        let e = p - t;
+        se += f64::from(e * e);
+        d.push(sign * 2.0 * e / m);
+    }
+    (se / f64::from(m)) as f32
+}
+
 impl Surprise {
-    /// Builds both networks, initialised from `rng` as HAC initialises its own.
+    /// Builds both networks, initialised from `rng` as HAC initialises its own (Lewis first, then Clark).
     pub fn new(spec: SurpriseSpec, rng: &mut Rng) -> Self {
-        let device = Device::flex().autodiff();
         let (sd, ad) = (spec.state, spec.action);
         let bound = (spec.output == SurpriseOutput::Action).then_some(LEWIS_OUTPUT_BOUND);
-        let lewis = Mlp::with_output_bound(sd + ad, &spec.hidden, ad, bound, rng, &device);
-        let clark = Mlp::new(sd + ad, &spec.hidden, sd, rng, &device);
+        let lewis = DenseNet::with_output_bound(sd + ad, &spec.hidden, ad, bound, rng);
+        let clark = DenseNet::new(sd + ad, &spec.hidden, sd, rng);
         Self {
-            lewis_infer: lewis.valid(),
-            clark_infer: clark.valid(),
+            opt_lewis: Adam::new(lewis.params().len()),
+            opt_clark: Adam::new(clark.params().len()),
             lewis,
             clark,
-            opt_lewis: AdamConfig::new().init(),
-            opt_clark: AdamConfig::new().init(),
-            device,
             spec,
             stats: SurpriseStats::default(),
+            work: Work::default(),
         }
     }
 
@@ -173,7 +184,17 @@ impl Surprise {
     /// Lewis's proposals for `n` rows of `[s, a]`: actions `b ⊙ tanh(z) + o` in the level's range
     /// (`output = action`), or perturbations `δ = tanh(z) ∈ [−1, 1]^d` (`output = perturbation`).
     pub fn propose(&self, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
-        self.lewis_copy().propose(inputs, n, out);
+        *out = self.lewis.forward(inputs, n);
+        match self.spec.output {
+            SurpriseOutput::Action => {
+                let (half, centre) = self.range();
+                let ad = half.len();
+                for (j, v) in out.iter_mut().enumerate() {
+                    *v = half[j % ad] * v.tanh() + centre[j % ad];
+                }
+            }
+            SurpriseOutput::Perturbation => out.iter_mut().for_each(|v| *v = v.tanh()),
+        }
     }
 
     /// The half-range `b` and centre `o` of the level's range, per dimension.
@@ -187,7 +208,7 @@ impl Surprise {
     /// A frozen copy of Lewis as it is now, to propose with while this level learns.
     pub fn lewis_copy(&self) -> LewisCopy {
         let range = (self.spec.output == SurpriseOutput::Action).then(|| self.range());
-        LewisCopy { net: self.lewis_infer.clone(), input: self.spec.state + self.spec.action, range }
+        LewisCopy { net: self.lewis.clone(), range }
     }
 
     /// The exploratory actions for rows of greedy actions and Lewis's proposals: the proposals themselves
@@ -210,9 +231,7 @@ impl Surprise {
     /// Clark's mean squared error predicting `s′ − s` from `(s, actions)` for the rows of `b`.
     pub fn clark_error(&self, b: &Batch, actions: &[f32]) -> f32 {
         let (sd, ad) = (self.spec.state, self.spec.action);
-        let dev = Device::flex();
-        let x = rows(state_action(b, sd, ad, actions), b.len, sd + ad, &dev);
-        let pred = to_vec(self.clark_infer.forward(x));
+        let pred = self.clark.forward(&state_action(b, sd, ad, actions), b.len);
         let se: f32 = (0..b.len * sd).map(|j| (pred[j] - (b.s2[j] - b.s[j])).powi(2)).sum();
         se / (b.len * sd).max(1) as f32
     }
@@ -240,31 +259,79 @@ impl Surprise {
         Ok((clark_loss, objective))
     }
 
-    fn target(&self, b: &Batch, dev: &Device) -> Tensor<2> {
-        let target: Vec<f32> = b.s2.iter().zip(&b.s).map(|(s2, s)| s2 - s).collect();
-        rows(target, b.len, self.spec.state, dev)
+    fn target(b: &Batch) -> Vec<f32> {
+        b.s2.iter().zip(&b.s).map(|(s2, s)| s2 - s).collect()
     }
 
     /// Clark's step: decrease `R` with Lewis's perturbed actions held fixed; returns Clark's loss.
     pub fn clark_step(&mut self, b: &Batch) -> Result<f32, NetError> {
         let (sd, ad, n) = (self.spec.state, self.spec.action, b.len);
-        let dev = self.device.clone();
-        let target = self.target(b, &dev);
+        let target = Self::target(b);
         // A_e held fixed (computed without gradients), or the executed actions.
         let a_e = match self.spec.clark_on {
             ClarkActions::Perturbed => self.perturbed(b),
             ClarkActions::Executed => b.a.clone(),
         };
-        let x = rows(state_action(b, sd, ad, &a_e), n, sd + ad, &dev);
-        let loss_c = (self.clark.forward(x) - target.clone()).powi_scalar(2).mean();
-        let clark_loss: f32 = loss_c.clone().into_scalar();
-        if !clark_loss.is_finite() {
+        let mut w = std::mem::take(&mut self.work);
+        let x = state_action(b, sd, ad, &a_e);
+        let pred = self.clark.forward_train(&x, n, &mut w.clark);
+        let loss = mse(pred, &target, 1.0, &mut w.d_out);
+        if !loss.is_finite() {
+            self.work = w;
             return Err(NetError::NonFinite("clark"));
         }
-        let grads = GradientsParams::from_grads(loss_c.backward(), &self.clark);
-        self.clark = self.opt_clark.step(self.spec.lr, self.clark.clone(), grads);
-        self.clark_infer = self.clark.valid();
-        Ok(clark_loss)
+        w.grads_clark.clear();
+        w.grads_clark.resize(self.clark.params().len(), 0.0);
+        self.clark.backward(&x, &mut w.clark, &w.d_out, Some(&mut w.grads_clark), None);
+        self.opt_clark.step(self.clark.params_mut(), &w.grads_clark, self.spec.lr);
+        self.work = w;
+        Ok(loss)
+    }
+
+    /// Lewis's actions `A_e` for the rows `sa = [S, A]` of a minibatch, through a training pass of Lewis kept
+    /// in `tape`, with `∂A_e/∂z` per entry (`z` Lewis's output) for the backward pass.
+    fn lewis_forward(&self, sa: &[f32], b: &Batch, tape: &mut Tape) -> (Vec<f32>, Vec<f32>) {
+        let ad = self.spec.action;
+        let z = self.lewis.forward_train(sa, b.len, tape);
+        let (mut a_e, mut dz) = (Vec::with_capacity(z.len()), Vec::with_capacity(z.len()));
+        match self.spec.output {
+            SurpriseOutput::Action => {
+                let (half, centre) = self.range();
+                for (j, z) in z.iter().enumerate() {
+                    let t = z.tanh();
+                    a_e.push(half[j % ad] * t + centre[j % ad]);
+                    dz.push(half[j % ad] * (1.0 - t * t));
+                }
+            }
+            SurpriseOutput::Perturbation => {
+                let s = &self.spec;
+                for (j, z) in z.iter().enumerate() {
+                    let (k, t) = (j % ad, z.tanh());
+                    let x = b.a[j] + s.scale[k] * t;
+                    // Clipped to the range: no gradient where the bound holds the action.
+                    let inside = x > s.low[k] && x < s.high[k];
+                    a_e.push(x.clamp(s.low[k], s.high[k]));
+                    dz.push(if inside { s.scale[k] * (1.0 - t * t) } else { 0.0 });
+                }
+            }
+        }
+        (a_e, dz)
+    }
+
+    /// Back-propagates Lewis's objective from Clark's input gradient `d_in` (rows `[dS, dA]`) through
+    /// `∂A_e/∂z` into Lewis's parameter gradients, then takes Lewis's Adam step.
+    fn lewis_backward(&mut self, w: &mut Work, sa: &[f32], dz: &[f32]) {
+        let (sd, ad) = (self.spec.state, self.spec.action);
+        w.d_out.clear();
+        for (r, row) in w.d_in.chunks_exact(sd + ad).enumerate() {
+            for (j, g) in row[sd..].iter().enumerate() {
+                w.d_out.push(g * dz[r * ad + j]);
+            }
+        }
+        w.grads_lewis.clear();
+        w.grads_lewis.resize(self.lewis.params().len(), 0.0);
+        self.lewis.backward(sa, &mut w.lewis, &w.d_out, Some(&mut w.grads_lewis), None);
+        self.opt_lewis.step(self.lewis.params_mut(), &w.grads_lewis, self.spec.lr);
     }
 
     /// Alg. 3's step for `output = action`: one pass of Lewis, `R` through Clark with the weights both had
@@ -272,37 +339,42 @@ impl Surprise {
     /// `clark_on = executed`), Lewis ascends it through Clark; then both Adam steps. Returns `(Clark's loss, R)`.
     pub fn joint_step(&mut self, b: &Batch) -> Result<(f32, f32), NetError> {
         let (sd, ad, n) = (self.spec.state, self.spec.action, b.len);
-        let dev = self.device.clone();
-        let target = self.target(b, &dev);
-        let s = rows(b.s.clone(), n, sd, &dev);
-        let sa = rows(state_action(b, sd, ad, &b.a), n, sd + ad, &dev);
-        let (half, centre) = self.range();
-        let rep = |v: &[f32]| rows(v.iter().copied().cycle().take(n * ad).collect(), n, ad, &dev);
-        let a_e = self.lewis.forward(sa).tanh() * rep(&half) + rep(&centre);
-        let a_c = match self.spec.clark_on {
-            ClarkActions::Perturbed => a_e.clone().detach(),
-            ClarkActions::Executed => rows(b.a.clone(), n, ad, &dev),
+        let target = Self::target(b);
+        let mut w = std::mem::take(&mut self.work);
+        let sa = state_action(b, sd, ad, &b.a);
+        let (a_e, dz) = self.lewis_forward(&sa, b, &mut w.lewis);
+        let x_l = state_action(b, sd, ad, &a_e);
+        // Lewis's objective R through Clark as it is before this step: its input gradient, negated (Lewis
+        // ascends R), for Lewis; with `clark_on = perturbed` the same pass gives Clark's own loss and gradient.
+        let pred = self.clark.forward_train(&x_l, n, &mut w.clark);
+        let objective = mse(pred, &target, 1.0, &mut w.d_out);
+        let shared = self.spec.clark_on == ClarkActions::Perturbed;
+        w.grads_clark.clear();
+        w.grads_clark.resize(self.clark.params().len(), 0.0);
+        let grads_clark = if shared { Some(&mut w.grads_clark[..]) } else { None };
+        self.clark.backward(&x_l, &mut w.clark, &w.d_out, grads_clark, Some(&mut w.d_in));
+        w.d_in.iter_mut().for_each(|g| *g = -*g);
+        let clark_loss = if shared {
+            objective
+        } else {
+            let x_c = state_action(b, sd, ad, &b.a);
+            let pred = self.clark.forward_train(&x_c, n, &mut w.clark);
+            let mut d = Vec::new();
+            let loss = mse(pred, &target, 1.0, &mut d);
+            self.clark.backward(&x_c, &mut w.clark, &d, Some(&mut w.grads_clark), None);
+            loss
         };
-        // Clark's loss reaches Clark's weights only (A_e detached); Lewis's objective reaches Lewis's only
-        // (through a copy of Clark that records no gradient). Both use the weights from before this step.
-        let r_c = (self.clark.forward(Tensor::cat(vec![s.clone(), a_c], 1)) - target.clone()).powi_scalar(2).mean();
-        let frozen = self.clark.clone().no_grad();
-        let r_l = (frozen.forward(Tensor::cat(vec![s, a_e], 1)) - target).powi_scalar(2).mean();
-        let clark_loss: f32 = r_c.clone().into_scalar();
-        let objective: f32 = r_l.clone().into_scalar();
         if !clark_loss.is_finite() {
+            self.work = w;
             return Err(NetError::NonFinite("clark"));
         }
         if !objective.is_finite() {
+            self.work = w;
             return Err(NetError::NonFinite("lewis"));
         }
-        let mut grads = (r_c - r_l).backward();
-        let gc = GradientsParams::from_module(&mut grads, &self.clark);
-        let gl = GradientsParams::from_module(&mut grads, &self.lewis);
-        self.clark = self.opt_clark.step(self.spec.lr, self.clark.clone(), gc);
-        self.lewis = self.opt_lewis.step(self.spec.lr, self.lewis.clone(), gl);
-        self.clark_infer = self.clark.valid();
-        self.lewis_infer = self.lewis.valid();
+        self.lewis_backward(&mut w, &sa, &dz);
+        self.opt_clark.step(self.clark.params_mut(), &w.grads_clark, self.spec.lr);
+        self.work = w;
         Ok((clark_loss, objective))
     }
 
@@ -310,33 +382,20 @@ impl Surprise {
     /// returns `R` before the step (Lewis's objective).
     pub fn lewis_step(&mut self, b: &Batch) -> Result<f32, NetError> {
         let (sd, ad, n) = (self.spec.state, self.spec.action, b.len);
-        let dev = self.device.clone();
-        let target = self.target(b, &dev);
-        // Lewis: maximise Clark's error, the gradient flowing through the (just-updated) Clark; only Lewis's
-        // parameters are stepped.
-        let sa = rows(state_action(b, sd, ad, &b.a), n, sd + ad, &dev);
-        let s = rows(b.s.clone(), n, sd, &dev);
-        let a = rows(b.a.clone(), n, ad, &dev);
-        let rep = |v: &[f32]| rows(v.iter().copied().cycle().take(n * ad).collect(), n, ad, &dev);
-        let a_e = match self.spec.output {
-            SurpriseOutput::Action => {
-                let (half, centre) = self.range();
-                self.lewis.forward(sa).tanh() * rep(&half) + rep(&centre)
-            }
-            SurpriseOutput::Perturbation => {
-                let (scale, low, high) = (rep(&self.spec.scale), rep(&self.spec.low), rep(&self.spec.high));
-                (a + self.lewis.forward(sa).tanh() * scale).max_pair(low).min_pair(high)
-            }
-        };
-        let r = (self.clark.forward(Tensor::cat(vec![s, a_e], 1)) - target).powi_scalar(2).mean();
-        let objective: f32 = r.clone().into_scalar();
+        let target = Self::target(b);
+        let mut w = std::mem::take(&mut self.work);
+        let sa = state_action(b, sd, ad, &b.a);
+        let (a_e, dz) = self.lewis_forward(&sa, b, &mut w.lewis);
+        let x = state_action(b, sd, ad, &a_e);
+        let pred = self.clark.forward_train(&x, n, &mut w.clark);
+        let objective = mse(pred, &target, -1.0, &mut w.d_out);
         if !objective.is_finite() {
+            self.work = w;
             return Err(NetError::NonFinite("lewis"));
         }
-        let mut grads = r.neg().backward();
-        let grads = GradientsParams::from_module(&mut grads, &self.lewis);
-        self.lewis = self.opt_lewis.step(self.spec.lr, self.lewis.clone(), grads);
-        self.lewis_infer = self.lewis.valid();
+        self.clark.backward(&x, &mut w.clark, &w.d_out, None, Some(&mut w.d_in));
+        self.lewis_backward(&mut w, &sa, &dz);
+        self.work = w;
         Ok(objective)
     }
 
@@ -362,21 +421,48 @@ impl Surprise {
 
     /// All of Lewis's parameters, flattened (for tests and diagnostics).
     pub fn lewis_weights(&self) -> Vec<f32> {
-        self.lewis.parameters()
+        self.lewis.params().to_vec()
     }
 
-    /// Encodes both networks and both optimiser states.
+    /// All of Clark's parameters, flattened (for tests and diagnostics).
+    pub fn clark_weights(&self) -> Vec<f32> {
+        self.clark.params().to_vec()
+    }
+
+    /// Encodes both networks and both optimiser states: `[Lewis, Clark, Lewis's Adam, Clark's Adam]`.
     pub fn to_bytes(&self) -> Result<[Vec<u8>; 4], NetError> {
-        encode_pair([(&self.lewis, &self.opt_lewis), (&self.clark, &self.opt_clark)])
+        Ok([self.lewis.to_bytes(), self.clark.to_bytes(), self.opt_lewis.to_bytes(), self.opt_clark.to_bytes()])
     }
 
-    /// Restores what [`Surprise::to_bytes`] wrote.
-    pub fn load_bytes(&mut self, parts: &[Vec<u8>; 4]) -> Result<(), NetError> {
-        (self.lewis, self.opt_lewis) = decode(&self.lewis, &parts[0], &parts[2])?;
-        (self.clark, self.opt_clark) = decode(&self.clark, &parts[1], &parts[3])?;
-        self.lewis_infer = self.lewis.valid();
-        self.clark_infer = self.clark.valid();
-        Ok(())
+    /// Restores what [`Surprise::to_bytes`] wrote; on error nothing is changed. Sections of the burn networks
+    /// of older builds load their weights only ([`Restored::WeightsOnly`]), and only in a build with the
+    /// `burn-checkpoints` feature.
+    pub fn load_bytes(&mut self, parts: &[Vec<u8>; 4]) -> Result<Restored, NetError> {
+        let (mut lewis, mut clark) = (self.lewis.clone(), self.clark.clone());
+        let rec = |what: &str, e: String| NetError::Record(format!("{what} {e}"));
+        if !DenseNet::is_native(&parts[0]) {
+            let wl = crate::nets::legacy_weights(&lewis, &parts[0]).map_err(|e| rec("Lewis network:", e))?;
+            let wc = crate::nets::legacy_weights(&clark, &parts[1]).map_err(|e| rec("Clark network:", e))?;
+            lewis.set_params(wl).map_err(|e| rec("Lewis network:", e))?;
+            clark.set_params(wc).map_err(|e| rec("Clark network:", e))?;
+            self.opt_lewis = Adam::new(lewis.params().len());
+            self.opt_clark = Adam::new(clark.params().len());
+            (self.lewis, self.clark) = (lewis, clark);
+            return Ok(Restored::WeightsOnly);
+        }
+        lewis.load_bytes(&parts[0]).map_err(|e| rec("Lewis", e))?;
+        clark.load_bytes(&parts[1]).map_err(|e| rec("Clark", e))?;
+        let opt_lewis = Adam::from_bytes(&parts[2], lewis.params().len()).map_err(|e| rec("Lewis", e))?;
+        let opt_clark = Adam::from_bytes(&parts[3], clark.params().len()).map_err(|e| rec("Clark", e))?;
+        (self.lewis, self.clark, self.opt_lewis, self.opt_clark) = (lewis, clark, opt_lewis, opt_clark);
+        Ok(Restored::Exact)
+    }
+
+    /// Replaces both Adam states by fresh ones with another ε (for tests against other optimisers).
+    #[cfg(test)]
+    fn reset_adam(&mut self, eps: f32) {
+        self.opt_lewis = Adam::with_epsilon(self.lewis.params().len(), eps);
+        self.opt_clark = Adam::with_epsilon(self.clark.params().len(), eps);
     }
 }
 
@@ -494,7 +580,6 @@ mod tests {
             let m = minibatch(&train, &mut rng, 128);
             // `alone` proposes with `joint`'s Lewis as it is before this step, so both Clarks see the same actions.
             alone.lewis = joint.lewis.clone();
-            alone.lewis_infer = joint.lewis_infer.clone();
             alone.clark_step(&m).unwrap();
             joint.joint_step(&m).unwrap();
         }
@@ -638,6 +723,203 @@ mod tests {
             rand_a.push((a[1] + norm * z[1] / zn).clamp(-1.0, 1.0));
         }
         (x.clark_error(held, &lewis_a), x.clark_error(held, &rand_a))
+    }
+
+    /// The burn implementation of Lewis and Clark that ran up to the native one (burn's autodiff; Adam with
+    /// ε = 10⁻¹² so that its placement of ε, unlike TensorFlow's, does not matter), kept as the reference.
+    struct BurnSurprise {
+        spec: SurpriseSpec,
+        lewis: crate::nets::Mlp,
+        clark: crate::nets::Mlp,
+        opt_lewis: burn::optim::ModuleOptimizer,
+        opt_clark: burn::optim::ModuleOptimizer,
+    }
+
+    impl BurnSurprise {
+        fn new(spec: SurpriseSpec, rng: &mut Rng) -> Self {
+            use burn::optim::AdamConfig;
+            use burn::prelude::*;
+            let dev = Device::flex().autodiff();
+            let (sd, ad) = (spec.state, spec.action);
+            let bound = (spec.output == SurpriseOutput::Action).then_some(LEWIS_OUTPUT_BOUND);
+            let lewis = crate::nets::Mlp::with_output_bound(sd + ad, &spec.hidden, ad, bound, rng, &dev);
+            let clark = crate::nets::Mlp::new(sd + ad, &spec.hidden, sd, rng, &dev);
+            let adam = || AdamConfig::new().with_epsilon(1e-12).init();
+            Self { spec, lewis, clark, opt_lewis: adam(), opt_clark: adam() }
+        }
+
+        fn rows(v: Vec<f32>, n: usize, d: usize) -> burn::prelude::Tensor<2> {
+            use burn::prelude::*;
+            Tensor::from_data(burn::tensor::TensorData::new(v, [n, d]), &Device::flex().autodiff())
+        }
+
+        fn rep(v: &[f32], n: usize) -> burn::prelude::Tensor<2> {
+            Self::rows(v.iter().copied().cycle().take(n * v.len()).collect(), n, v.len())
+        }
+
+        /// Lewis's actions as a differentiable tensor (`output = action`) or its clipped perturbation.
+        fn lewis_actions(&self, b: &Batch) -> burn::prelude::Tensor<2> {
+            let (sd, ad, n) = (self.spec.state, self.spec.action, b.len);
+            let z = self.lewis.forward(Self::rows(state_action(b, sd, ad, &b.a), n, sd + ad)).tanh();
+            match self.spec.output {
+                SurpriseOutput::Action => {
+                    let half: Vec<f32> =
+                        self.spec.low.iter().zip(&self.spec.high).map(|(l, h)| (h - l) / 2.0).collect();
+                    let centre: Vec<f32> =
+                        self.spec.low.iter().zip(&self.spec.high).map(|(l, h)| (h + l) / 2.0).collect();
+                    z * Self::rep(&half, n) + Self::rep(&centre, n)
+                }
+                SurpriseOutput::Perturbation => (Self::rows(b.a.clone(), n, ad) + z * Self::rep(&self.spec.scale, n))
+                    .max_pair(Self::rep(&self.spec.low, n))
+                    .min_pair(Self::rep(&self.spec.high, n)),
+            }
+        }
+
+        fn error(
+            net: &crate::nets::Mlp,
+            s: &[f32],
+            a: burn::prelude::Tensor<2>,
+            b: &Batch,
+            sd: usize,
+        ) -> burn::prelude::Tensor<1> {
+            use burn::prelude::*;
+            let target: Vec<f32> = b.s2.iter().zip(&b.s).map(|(s2, s)| s2 - s).collect();
+            let x = Tensor::cat(vec![Self::rows(s.to_vec(), b.len, sd), a], 1);
+            (net.forward(x) - Self::rows(target, b.len, sd)).powi_scalar(2).mean()
+        }
+
+        fn joint_step(&mut self, b: &Batch) -> (f32, f32) {
+            use burn::module::Module;
+            use burn::optim::GradientsParams;
+            let (sd, ad, n) = (self.spec.state, self.spec.action, b.len);
+            let a_e = self.lewis_actions(b);
+            let a_c = match self.spec.clark_on {
+                ClarkActions::Perturbed => a_e.clone().detach(),
+                ClarkActions::Executed => Self::rows(b.a.clone(), n, ad),
+            };
+            let r_c = Self::error(&self.clark, &b.s, a_c, b, sd);
+            let frozen = self.clark.clone().no_grad();
+            let r_l = Self::error(&frozen, &b.s, a_e, b, sd);
+            let (c, l) = (r_c.clone().into_scalar(), r_l.clone().into_scalar());
+            let mut grads = (r_c - r_l).backward();
+            let gc = GradientsParams::from_module(&mut grads, &self.clark);
+            let gl = GradientsParams::from_module(&mut grads, &self.lewis);
+            self.clark = self.opt_clark.step(self.spec.lr, self.clark.clone(), gc);
+            self.lewis = self.opt_lewis.step(self.spec.lr, self.lewis.clone(), gl);
+            (c, l)
+        }
+
+        fn clark_then_lewis(&mut self, b: &Batch) -> (f32, f32) {
+            use burn::optim::GradientsParams;
+            let (sd, ad, n) = (self.spec.state, self.spec.action, b.len);
+            let a_c = match self.spec.clark_on {
+                ClarkActions::Perturbed => self.lewis_actions(b).detach(),
+                ClarkActions::Executed => Self::rows(b.a.clone(), n, ad),
+            };
+            let r_c = Self::error(&self.clark, &b.s, a_c, b, sd);
+            let c = r_c.clone().into_scalar();
+            let g = GradientsParams::from_grads(r_c.backward(), &self.clark);
+            self.clark = self.opt_clark.step(self.spec.lr, self.clark.clone(), g);
+            let r = Self::error(&self.clark, &b.s, self.lewis_actions(b), b, sd);
+            let l = r.clone().into_scalar();
+            let mut grads = r.neg().backward();
+            let g = GradientsParams::from_module(&mut grads, &self.lewis);
+            self.lewis = self.opt_lewis.step(self.spec.lr, self.lewis.clone(), g);
+            (c, l)
+        }
+    }
+
+    /// The native Lewis and Clark against the burn implementation they replace, from the same initial weights
+    /// on the same batches, in every mode: Alg. 3's joint step (Clark on Lewis's actions or on the executed
+    /// ones) and revision 1's Clark-then-Lewis step. Losses agree to float precision and the weights stay
+    /// together over 30 steps (Adam normalises every gradient, so noise in near-zero gradients moves a few
+    /// parameters by part of a step; a wrong gradient moves many).
+    #[test]
+    fn steps_match_the_burn_autodiff_reference() {
+        for (clark_on, output) in [
+            (ClarkActions::Perturbed, SurpriseOutput::Action),
+            (ClarkActions::Executed, SurpriseOutput::Action),
+            (ClarkActions::Perturbed, SurpriseOutput::Perturbation),
+            (ClarkActions::Executed, SurpriseOutput::Perturbation),
+        ] {
+            let spec = SurpriseSpec {
+                state: 3,
+                action: 2,
+                low: vec![-1.0, -2.0],
+                high: vec![1.0, 0.5],
+                scale: vec![0.3, 0.4],
+                hidden: vec![32, 32],
+                lr: 1e-3,
+                clark_on,
+                output,
+            };
+            let mut ours = Surprise::new(spec.clone(), &mut make_rng(9, 0, 0));
+            ours.reset_adam(1e-12);
+            let mut reference = BurnSurprise::new(spec.clone(), &mut make_rng(9, 0, 0));
+            assert_eq!(ours.lewis_weights(), reference.lewis.parameters(), "same initial Lewis");
+            assert_eq!(ours.clark_weights(), reference.clark.parameters(), "same initial Clark");
+            let mut rng = make_rng(10, 0, 0);
+            for step in 0..30 {
+                let mut b = Batch { len: 128, ..Default::default() };
+                for _ in 0..128 {
+                    b.s.extend((0..3).map(|_| rng.random_range(-1.0..1.0f32)));
+                    b.s2.extend((0..3).map(|_| rng.random_range(-1.0..1.0f32)));
+                    b.a.extend([rng.random_range(-1.0..1.0f32), rng.random_range(-2.0..0.5f32)]);
+                }
+                let (c1, l1) = ours.train_step(&b).unwrap();
+                let (c2, l2) = match output {
+                    SurpriseOutput::Action => reference.joint_step(&b),
+                    SurpriseOutput::Perturbation => reference.clark_then_lewis(&b),
+                };
+                for (x, y, what) in [(c1, c2, "Clark's loss"), (l1, l2, "Lewis's objective")] {
+                    assert!(
+                        (x - y).abs() <= 5e-4 * (1.0 + y.abs()),
+                        "{clark_on:?} {output:?} step {step}: {what} {x} vs {y}"
+                    );
+                }
+            }
+            for (mine, theirs, what) in [
+                (ours.lewis_weights(), reference.lewis.parameters(), "Lewis"),
+                (ours.clark_weights(), reference.clark.parameters(), "Clark"),
+            ] {
+                let diffs: Vec<f32> = mine.iter().zip(&theirs).map(|(a, b)| (a - b).abs()).collect();
+                let max = diffs.iter().copied().fold(0.0f32, f32::max);
+                let mean = diffs.iter().sum::<f32>() / diffs.len() as f32;
+                assert!(
+                    mean < 2e-4 && max < 2e-2,
+                    "{clark_on:?} {output:?}: {what}'s weights differ: mean {mean}, max {max}"
+                );
+            }
+            // Both networks moved: the comparison is of steps taken, not of two untouched networks.
+            let start = Surprise::new(spec.clone(), &mut make_rng(9, 0, 0));
+            for (now, then, what) in [
+                (ours.lewis_weights(), start.lewis_weights(), "Lewis"),
+                (ours.clark_weights(), start.clark_weights(), "Clark"),
+            ] {
+                let moved = now.iter().zip(&then).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+                assert!(moved > 1e-3, "{what} moved by at most {moved}");
+            }
+        }
+    }
+
+    /// Checkpoint sections of the burn Lewis and Clark (older builds) load their weights, with fresh optimiser
+    /// states, in a build with the `burn-checkpoints` feature.
+    #[cfg(feature = "burn-checkpoints")]
+    #[test]
+    fn burn_sections_load_their_weights_only() {
+        let spec = explorer_of(ClarkActions::Perturbed, SurpriseOutput::Action).spec().clone();
+        let reference = BurnSurprise::new(spec.clone(), &mut make_rng(3, 0, 0));
+        let old = crate::legacy::encode_pair([
+            (&reference.lewis, &reference.opt_lewis),
+            (&reference.clark, &reference.opt_clark),
+        ])
+        .unwrap();
+        let mut x = Surprise::new(spec, &mut make_rng(4, 0, 0));
+        assert_ne!(x.lewis_weights(), reference.lewis.parameters());
+        assert_eq!(x.load_bytes(&old).unwrap(), Restored::WeightsOnly);
+        assert_eq!(x.lewis_weights(), reference.lewis.parameters());
+        assert_eq!(x.clark_weights(), reference.clark.parameters());
+        assert_eq!(x.load_bytes(&x.to_bytes().unwrap()).unwrap(), Restored::Exact);
     }
 
     #[test]

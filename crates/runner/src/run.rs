@@ -587,9 +587,10 @@ impl Trainer {
 
     fn weights_only_error(&self) -> RunError {
         RunError::Folder(format!(
-            "{}: this checkpoint holds the networks of an older build (burn, commit 302c573 or older): their \
-             weights load, so `eval`, `inspect` and `plot-episode` work, but their optimiser states do not, so \
-             training cannot resume exactly; resume it with that build",
+            "{}: this checkpoint holds the burn networks of an older build (DDPG up to commit 302c573, the \
+             surprise explorer's up to the native Lewis and Clark): their weights load, so `eval`, `inspect` and \
+             `plot-episode` work, but their optimiser states do not, so training cannot resume exactly; resume it \
+             with that build",
             self.dir.display()
         ))
     }
@@ -624,7 +625,8 @@ impl Trainer {
             level.buffer.read_from(&s[4]).map_err(|e| corrupt(format!("level {i}: {e}")))?;
             if let Some(sp) = &mut level.surprise {
                 let nets = [s[5].clone(), s[6].clone(), s[7].clone(), s[8].clone()];
-                sp.nets.load_bytes(&nets).map_err(|e| corrupt(format!("level {i} surprise: {e}")))?;
+                let restored = sp.nets.load_bytes(&nets).map_err(|e| corrupt(format!("level {i} surprise: {e}")))?;
+                self.weights_only |= restored == Restored::WeightsOnly;
                 sp.held_out.read_from(&s[9]).map_err(|e| corrupt(format!("level {i} held-out: {e}")))?;
                 sp.stored = h.surprise_stored.get(i).copied().unwrap_or(0);
             }
