@@ -487,7 +487,23 @@ fn bench_cmd(c: ConfigArgs, tasks: Vec<String>, ns: Vec<usize>, json: Option<Pat
             println!("{v:<10} {:>11.0} {:>16.2} {:>14.0}", r.actions_per_s, r.us_per_step[1], r.us_per_update);
             rows.push(r);
         }
-        all.insert("explorers".into(), serde_json::json!(rows));
+        // Lewis's proposals against the actor's actions, the same batch, and one Lewis/Clark training step.
+        let mut o = overrides(&c)?;
+        o.flags.retain(|(k, _)| k != "env" && k != "variant" && k != "train.envs");
+        o.flags.push(("env".into(), toml::Value::String("point-four-rooms".into())));
+        o.flags.push(("variant".into(), toml::Value::String("hac-e-sak".into())));
+        let cfg = RunConfig::resolve(&o)?;
+        let mut lewis = Vec::new();
+        for n in [1, 64] {
+            let l = bench::lewis_cost(&cfg, n, 2000)?;
+            println!(
+                "hac-e-sak level 0, {n} rows: actor {:.2} µs, Lewis {:.2} µs ({:.2}x; multiply-adds {:.2}x); one \
+                 Lewis/Clark step on {} transitions {:.0} µs",
+                l.actor_us, l.lewis_us, l.time_ratio, l.macs_ratio, cfg.hac.surprise.batch_size, l.step_us
+            );
+            lewis.push(l);
+        }
+        all.insert("explorers".into(), serde_json::json!({ "variants": rows, "lewis": lewis }));
     }
     if let Some(p) = json {
         std::fs::write(&p, serde_json::to_string_pretty(&all)?)

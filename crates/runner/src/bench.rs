@@ -132,6 +132,83 @@ pub fn policy_cost(cfg: &RunConfig, reps: usize) -> Result<PolicyBench, RunError
     Ok(PolicyBench { batched_64_us: b, single_us: s, ratio_64_vs_8_singles: b / (8.0 * s) })
 }
 
+/// A Lewis call against an actor call of the same batch (level 0 of a surprise variant).
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct LewisBench {
+    /// Rows per call.
+    pub n: usize,
+    /// One actor call, µs (median).
+    pub actor_us: f64,
+    /// One Lewis call, µs (median).
+    pub lewis_us: f64,
+    /// `lewis_us / actor_us`.
+    pub time_ratio: f64,
+    /// Lewis's multiply-adds over the actor's (their inputs differ: `[s, a]` against `[s, g]`).
+    pub macs_ratio: f64,
+    /// One Lewis/Clark training step on a minibatch of `hac.surprise.batch_size`, µs (median).
+    pub step_us: f64,
+}
+
+/// Measures [`LewisBench`] on level 0 of the networks `cfg` builds (a surprise variant) for `n` rows.
+pub fn lewis_cost(cfg: &RunConfig, n: usize, reps: usize) -> Result<LewisBench, RunError> {
+    let mut t = Trainer::detached(cfg.clone())?;
+    let level = &mut t.agent_mut().levels[0];
+    let Some(sp) = level.surprise.as_mut() else {
+        return Err(RunError::Folder(format!("variant `{}` has no surprise explorer", cfg.variant)));
+    };
+    let (ns, ss) = (level.nets.spec().clone(), sp.nets.spec().clone());
+    let macs = |input: usize, hidden: &[usize], out: usize| {
+        let mut sizes = vec![input];
+        sizes.extend_from_slice(hidden);
+        sizes.push(out);
+        sizes.windows(2).map(|w| w[0] * w[1]).sum::<usize>() as f64
+    };
+    let (wa, wl) = (ns.state + ns.goal, ss.state + ss.action);
+    let xa: Vec<f32> = (0..n * wa).map(|i| ((i % 7) as f32) * 0.1).collect();
+    let xl: Vec<f32> = (0..n * wl).map(|i| ((i % 5) as f32) * 0.1).collect();
+    let mut out = Vec::new();
+    let mut time = |f: &mut dyn FnMut(&mut Vec<f32>)| {
+        let t0 = Instant::now();
+        f(&mut out);
+        t0.elapsed().as_secs_f64() * 1e6
+    };
+    let nets = &level.nets;
+    let lewis = &sp.nets;
+    for _ in 0..20 {
+        time(&mut |o| nets.act(&xa, n, o));
+        time(&mut |o| lewis.propose(&xl, n, o));
+    }
+    let actor_us = median((0..reps).map(|_| time(&mut |o| nets.act(&xa, n, o))).collect());
+    let lewis_us = median((0..reps).map(|_| time(&mut |o| lewis.propose(&xl, n, o))).collect());
+    // A minibatch of the explorer's size, of made-up transitions (the step's cost does not depend on them).
+    let bs = cfg.hac.surprise.batch_size.max(1);
+    let mut rng = hacesak_env::make_rng(cfg.seed, hacesak_env::streams::BENCH, 1);
+    let mut b = hacesak_hac::replay::Batch { len: bs, ..Default::default() };
+    use rand::RngExt;
+    for _ in 0..bs {
+        b.s.extend((0..ss.state).map(|_| rng.random_range(-1.0..1.0f32)));
+        b.s2.extend((0..ss.state).map(|_| rng.random_range(-1.0..1.0f32)));
+        b.a.extend(ss.low.iter().zip(&ss.high).map(|(l, h)| rng.random_range(*l..*h)));
+    }
+    let nets = &mut sp.nets;
+    let mut steps = Vec::new();
+    for k in 0..(reps / 4).max(10) {
+        let t0 = Instant::now();
+        nets.train_step(&b)?;
+        if k >= 3 {
+            steps.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    Ok(LewisBench {
+        n,
+        actor_us,
+        lewis_us,
+        time_ratio: lewis_us / actor_us,
+        macs_ratio: macs(wl, &ss.hidden, ss.action) / macs(wa, &ns.hidden, ns.action),
+        step_us: median(steps),
+    })
+}
+
 /// Replay storage per level: `(capacity, bytes per transition, raw payload bytes per transition)`.
 pub fn replay_memory(cfg: &RunConfig) -> Result<Vec<(usize, usize, usize)>, RunError> {
     let mut t = Trainer::detached(cfg.clone())?;
