@@ -268,8 +268,8 @@ impl Agent {
                 }
             })
             .collect();
-        // One single-threaded pool per level: each network's math stays on one thread (see docs/stack.md), and
-        // levels can update in parallel.
+        // One single-threaded pool per level: each network's math stays on one thread (determinism, see
+        // ARCHITECTURE.md), and levels can update in parallel.
         let pools =
             (0..k).map(|_| rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a 1-thread pool")).collect();
         Self { levels, cfg: cfg.clone(), pools: std::sync::Arc::new(pools) }
@@ -415,7 +415,7 @@ impl Levels for Agent {
     }
 
     /// Every transition goes to the level's replay buffer; a surprise explorer's held-out set gets a copy of
-    /// every `held_out_every`-th (`docs/hac-e-sak.md` §4), so surprise variants learn from the same data as the
+    /// every `held_out_every`-th (`docs/algorithm.md` §4), so surprise variants learn from the same data as the
     /// others. Under revision 1 the held-out transitions were taken out of the buffer instead.
     fn store(&mut self, level: usize, t: Transition<'_>) {
         let revision_1 = self.cfg.exploration_revision == 1;

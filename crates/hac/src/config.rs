@@ -38,7 +38,7 @@ pub mod limits {
     pub const UPDATES: usize = 1_000_000;
 }
 
-/// HAC hyperparameters [HAC §1.4–1.11], `hac-e-sak.md` §5. Defaults are HAC's common values; per-task presets
+/// HAC hyperparameters [HAC §1.4–1.11], `docs/algorithm.md` §5. Defaults are HAC's common values; per-task presets
 /// override horizon, noise, ρ, G and `episodes_to_store`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -75,18 +75,18 @@ pub struct HacConfig {
     pub lr_actor: f64,
     /// Critic learning rate.
     pub lr_critic: f64,
-    /// Synchronized exploration (`docs/hac-e-sak.md` §3); `false` is HAC's independent exploration.
+    /// Synchronized exploration (`docs/algorithm.md` §3); `false` is HAC's independent exploration.
     pub sync: bool,
     /// The explorer of every level: `gaussian`, `ou` or `surprise`.
     pub explorer: ExplorerKind,
     /// `γ_i`, the probability that a synchronized `Free` level takes its explorer's action (its child then
     /// explores too): one value for every level, or one per level (bottom first). Default `1 − ρ` of the task's
-    /// preset (`docs/hac-e-sak.md` §3).
+    /// preset (`docs/algorithm.md` §3).
     pub perturb_prob: Vec<f64>,
     /// What a synchronized `Free` level does when it does not explore: `random` (HAC's uniform random action,
     /// the default) or `greedy` (the greedy action, at levels above 0 only; an ablation).
     pub sync_fallback: SyncFallback,
-    /// The reading of the synchronized rule (`docs/hac-e-sak.md` §3): 2, the method; 1, the first reading,
+    /// The reading of the synchronized rule (`docs/algorithm.md` §3): 2, the method; 1, the first reading,
     /// which runs made before it keep (a `config.toml` without this key means 1).
     pub exploration_revision: u8,
     /// Ornstein–Uhlenbeck mean reversion `θ`.

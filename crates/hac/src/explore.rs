@@ -1,9 +1,9 @@
-//! How a level turns its greedy action into the action it takes: exploration modes (`docs/hac-e-sak.md` §3)
+//! How a level turns its greedy action into the action it takes: exploration modes (`docs/algorithm.md` §3)
 //! and explorers (§4).
 //!
 //! Every level has a [`Mode`] for the whole attempt sequence of its current goal, set by its parent when the
 //! goal is emitted (the top level: [`Mode::Free`] in training, [`Mode::Test`] in evaluation). Revision 2 of
-//! `docs/hac-e-sak.md` §3 (the method; a run selects it with `hac.exploration_revision = 2`):
+//! `docs/algorithm.md` §3 (the method; a run selects it with `hac.exploration_revision = 2`):
 //! - `Test`: greedy; the emitted subgoal puts the child in `Test` too.
 //! - `Explore` (synchronized only): every decision is the explorer's action, never a uniform random one; the
 //!   child inherits `Explore` (unless a test is drawn).
@@ -118,7 +118,7 @@ pub struct ExploreParams {
     /// A synchronized `Free` level's fallback is the greedy action (`hac.sync_fallback = greedy`; levels above
     /// 0 only); otherwise HAC's uniform random action.
     pub greedy_fallback: bool,
-    /// The reading of `docs/hac-e-sak.md` §3 the level follows: 2 (the method), or 1 (runs made before it).
+    /// The reading of `docs/algorithm.md` §3 the level follows: 2 (the method), or 1 (runs made before it).
     pub revision: u8,
     /// A surprise explorer's Lewis proposes the action itself (`hac.surprise.output = action`), not a
     /// perturbation of the greedy one.

@@ -1,6 +1,6 @@
 //! IterHAC: Hierarchical Actor-Critic (Levy et al. 2019) as an iterative, batched coordinator.
 //!
-//! - [`coordinator`]: the control flow (`docs/hac-e-sak.md` §2), readable top to bottom;
+//! - [`coordinator`]: the control flow (`docs/algorithm.md` §2), readable top to bottom;
 //! - [`explore`]: exploration modes and how a level perturbs its action (Gaussian, OU, surprise);
 //! - [`surprise`]: the Lewis/Clark adversarial-surprise networks of a level;
 //! - [`hindsight`]: hindsight-goal relabelling;

@@ -52,7 +52,7 @@ pub(crate) fn invalid(key: &str, msg: impl Into<String>) -> ConfigError {
 }
 
 /// The revision of the exploration rule a new run gets (`hac.exploration_revision`): revision 2, the method
-/// (`docs/hac-e-sak.md` §3–5). Revision 1, the first reading, is kept for the runs made under it (a
+/// (`docs/algorithm.md` §3–5). Revision 1, the first reading, is kept for the runs made under it (a
 /// `config.toml` without the key) and selectable with `hac.exploration_revision = 1`.
 pub const DEFAULT_REVISION: u8 = 2;
 
@@ -231,7 +231,7 @@ pub struct RunConfig {
 /// 50 (UR5) or 100 (Ant) training episodes as HAC's schedule, and budgets of 600 (UR5) and 1 500 (Ant)
 /// training episodes. A level count HAC does not define (4 levels) reuses the 3-level horizon.
 ///
-/// The exploration settings follow the revision of the rule (`docs/hac-e-sak.md` §3–5): revision 2 takes
+/// The exploration settings follow the revision of the rule (`docs/algorithm.md` §3–5): revision 2 takes
 /// `γ = 1 − ρ`, the uniform fallback, Lewis proposing actions and each task's update start; revision 1 its own
 /// values (`γ = 0.5`, the greedy fallback, Lewis's perturbations, updates from more than 256 transitions).
 pub fn preset(env: &str, levels: usize, revision: u8) -> (HacConfig, TrainConfig) {
@@ -337,7 +337,7 @@ pub fn preset(env: &str, levels: usize, revision: u8) -> (HacConfig, TrainConfig
         h.min_buffer = 256;
     } else {
         // A synchronized `Free` level explores with probability `1 − ρ`, so that it makes HAC's per-decision
-        // choice (`docs/hac-e-sak.md` §3).
+        // choice (`docs/algorithm.md` §3).
         h.perturb_prob = vec![1.0 - h.random_action];
         h.sync_fallback = hacesak_hac::explore::SyncFallback::Random;
         h.surprise.output = hacesak_hac::surprise::SurpriseOutput::Action;
@@ -468,7 +468,7 @@ where
 }
 
 /// A resolved configuration written before `hac.exploration_revision` existed ran under revision 1 of the
-/// synchronized rule (`docs/hac-e-sak.md` §5): it says so now, so that it repeats and resumes as it ran.
+/// synchronized rule (`docs/algorithm.md` §5): it says so now, so that it repeats and resumes as it ran.
 /// Only a whole resolved configuration (a `config.toml`: every top-level key present) is taken to be one.
 fn mark_revision_1(t: &mut Table) {
     let whole = ["env", "variant", "seed", "levels", "train", "hac"].iter().all(|k| t.contains_key(*k));

@@ -203,7 +203,7 @@ const PALETTE: [RGBColor; 8] = [
 ];
 
 /// A run's variant as the report names it: runs of the other revision of the exploration rule than the
-/// default ([`crate::config::DEFAULT_REVISION`]) are kept apart as `NAME (rev R)` (`docs/hac-e-sak.md` §5).
+/// default ([`crate::config::DEFAULT_REVISION`]) are kept apart as `NAME (rev R)` (`docs/algorithm.md` §5).
 ///
 /// A run whose exploration settings depart from its task's preset for that revision (the ablations of
 /// [`exploration_departures`]) is labelled with them too, `NAME [key=value, …]`, so that an ablation is never
@@ -221,7 +221,7 @@ pub fn variant_label(cfg: &RunConfig) -> String {
 
 /// The exploration settings (`hac.perturb_prob`, `hac.sync_fallback`, `hac.surprise.output`,
 /// `hac.surprise.clark_on`) in which `cfg` departs from the preset of its task, levels and revision, as
-/// `key=value`: the settings that make a run of a variant a different method (`docs/hac-e-sak.md` §3–4).
+/// `key=value`: the settings that make a run of a variant a different method (`docs/algorithm.md` §3–4).
 pub fn exploration_departures(cfg: &RunConfig) -> Vec<String> {
     fn text<T: serde::Serialize>(v: &T) -> String {
         toml::Value::try_from(v).map(|v| v.to_string().trim_matches('"').to_string()).unwrap_or_default()

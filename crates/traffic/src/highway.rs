@@ -1,4 +1,4 @@
-//! The Highway (`docs/traffic-reference.md` §2, this project's version §6), many roads at once.
+//! The Highway (`docs/traffic.md` §2, this project's version §6), many roads at once.
 //!
 //! One lane: `length` metres of road at `speed_limit` followed by a *ghost edge* of `ghost_length` metres at
 //! `end_speed`, the downstream bottleneck that makes the stop-and-go waves. Vehicles (5 m) enter at the start
@@ -135,7 +135,7 @@ pub struct HighwayParams {
 }
 
 impl Default for HighwayParams {
-    /// The canonical highway of `traffic-reference.md` §6: a862042 (p = 1/22, 5 slots, one simulation step per
+    /// The canonical highway of `docs/traffic.md` §6: a862042 (p = 1/22, 5 slots, one simulation step per
     /// environment step) with the report's warm-up and horizon, dt 0.4.
     fn default() -> Self {
         Self {

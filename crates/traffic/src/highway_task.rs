@@ -1,4 +1,4 @@
-//! The Highway as a goal-conditioned task for HAC (`traffic-reference.md` §6).
+//! The Highway as a goal-conditioned task for HAC (`docs/traffic.md` §6).
 //!
 //! - State: the control slots' observations (`num_rl × frames × 3`, see [`crate::highway`]) followed by the
 //!   mean and the standard deviation of the speeds in the control range (m/s).

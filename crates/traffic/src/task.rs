@@ -1,4 +1,4 @@
-//! The Ring Road as a goal-conditioned task for HAC (`traffic-reference.md` §6).
+//! The Ring Road as a goal-conditioned task for HAC (`docs/traffic.md` §6).
 //!
 //! - State: the AVs' observations (`n_av × frames × 3`, see [`crate::ring`]) followed by the mean and the
 //!   standard deviation of all vehicles' speeds (m/s).
