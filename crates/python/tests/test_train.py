@@ -91,3 +91,30 @@ def test_training_errors_are_python_exceptions(tmp_path):
     (tmp_path / "e" / "config.toml").write_text("this is = not [toml")
     with pytest.raises((ValueError, RuntimeError)):
         hacesak.load(tmp_path / "e")
+
+
+def test_ctrl_c_stops_training_with_a_checkpoint_and_it_resumes(tmp_path):
+    import os
+    import signal
+    import threading
+
+    over = dict(SMALL, **{"train.checkpoint_every": 5})
+    started = threading.Event()
+
+    def progress(done, total, aps):
+        if done >= 5:
+            started.set()
+
+    def interrupt():
+        started.wait(120)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    t = threading.Thread(target=interrupt)
+    t.start()
+    with pytest.raises(KeyboardInterrupt):
+        hacesak.train(env="pendulum", seed=4, episodes=400, out=tmp_path / "c", overrides=over, progress=progress)
+    t.join()
+    s = hacesak.Run(tmp_path / "c").summary()
+    assert 5 <= s["train_episodes"] < 400 and not s["finished"]
+    assert (tmp_path / "c" / "checkpoint.bin").exists()
+    assert hacesak.train(resume=tmp_path / "c", episodes=s["train_episodes"] + 5)["finished"]
