@@ -24,6 +24,14 @@ def best_of(f, rounds=3):
     return min(f() for _ in range(rounds))
 
 
+def loop(env, batches, steps):
+    """Seconds for `steps` vector steps of `env`, cycling through the action `batches`."""
+    t = time.perf_counter()
+    for k in range(steps):
+        env.step(batches[k % len(batches)])
+    return time.perf_counter() - t
+
+
 def bench_hacesak(n, steps, threads, rounds=5):
     import hacesak
 
@@ -35,20 +43,14 @@ def bench_hacesak(n, steps, threads, rounds=5):
     acts = [env.action_space.sample().astype(np.float32) for _ in range(16)]
     fixed = np.ascontiguousarray(acts[0])
 
-    def loop(e, batches):
-        t = time.perf_counter()
-        for k in range(steps):
-            e.step(batches[k % len(batches)])
-        return time.perf_counter() - t
-
     # Interleaved rounds, the best of each kind: the Python layer's cost is measured against the same steps
     # (one fixed action batch) in Rust alone, moments apart.
     py, py_raw, py_fixed, rust = [], [], [], []
-    loop(env, acts)
+    loop(env, acts, steps)
     for _ in range(rounds):
-        py.append(loop(env, acts))
-        py_raw.append(loop(raw, acts))
-        py_fixed.append(loop(env, [fixed]))
+        py.append(loop(env, acts, steps))
+        py_raw.append(loop(raw, acts, steps))
+        py_fixed.append(loop(env, [fixed], steps))
         rust.append(env._core.bench_rust(fixed, steps))
     return {
         "steps_per_s": n * steps / min(py),
@@ -69,14 +71,7 @@ def bench_gymnasium(n, steps, mode):
         return {"error": f"{type(e).__name__}: {e}"}
     env.reset(seed=0)
     acts = [env.action_space.sample() for _ in range(16)]
-
-    def loop():
-        t = time.perf_counter()
-        for k in range(steps):
-            env.step(acts[k % 16])
-        return time.perf_counter() - t
-
-    dt = best_of(loop)
+    dt = best_of(lambda: loop(env, acts, steps))
     env.close()
     return {"steps_per_s": n * steps / dt, "sim_s_per_step": 0.05, "mode": mode}
 
@@ -91,14 +86,7 @@ def bench_envpool(n, steps, threads):
     env.reset()
     rng = np.random.default_rng(0)
     acts = [rng.uniform(-1, 1, size=(n, 8)).astype(np.float32) for _ in range(16)]
-
-    def loop():
-        t = time.perf_counter()
-        for k in range(steps):
-            env.step(acts[k % 16])
-        return time.perf_counter() - t
-
-    dt = best_of(loop)
+    dt = best_of(lambda: loop(env, acts, steps))
     return {"steps_per_s": n * steps / dt, "sim_s_per_step": 0.05, "threads": threads}
 
 
