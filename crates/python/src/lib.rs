@@ -467,11 +467,17 @@ fn reference_states(
     actions: PyReadonlyArray2<'_, f32>,
     params: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<Vec<Vec<f32>>> {
+    if num_envs == 0 || num_envs > MAX_ENVS {
+        return Err(value_error(format!("num_envs: {num_envs}, expected 1 to {MAX_ENVS}")));
+    }
     let task = make_task(name, params)?;
     let spec = task.spec().clone();
+    let ad = spec.action_dim;
+    if actions.shape()[1] != ad || actions.shape()[0] % num_envs != 0 {
+        return Err(value_error(format!("actions: shape {:?}, expected [steps × {num_envs}, {ad}]", actions.shape())));
+    }
     let mut b = BatchEnv::new(task.clone(), num_envs, seed, hacesak_env::streams::ENV_TRAIN, 1).map_err(value_error)?;
     let a = actions.as_slice().map_err(|_| value_error("actions: the array must be C-contiguous"))?;
-    let ad = spec.action_dim;
     let mut states = Vec::new();
     let mut steps = vec![0usize; num_envs];
     let mut ended = vec![false; num_envs];

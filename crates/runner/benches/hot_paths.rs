@@ -30,6 +30,12 @@ fn benches(c: &mut Criterion) {
     let row = [0.5f32; 2];
     c.bench_function("replay_push", |b| b.iter(|| buf.push(&row, &row, -1.0, &row, &row, false)));
     let mut rng = make_rng(0, 0, 0);
+    // Rows of their own, so that the benches below sample a full buffer of varied transitions even when a
+    // filter skips `replay_push` (which alone would leave it empty: an update on an empty minibatch).
+    for k in 0..20_000 {
+        let x = [(k % 97) as f32 / 50.0 - 1.0, (k % 89) as f32 / 45.0 - 1.0];
+        buf.push(&x, &[x[1], -x[0]], -1.0, &[x[0] + 0.01, x[1] - 0.01], &row, k % 10 == 0);
+    }
     let mut batch = Batch::default();
     c.bench_function("replay_sample_1024", |b| b.iter(|| buf.sample(&mut rng, 1024, &mut batch)));
 
