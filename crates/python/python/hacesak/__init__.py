@@ -201,29 +201,47 @@ class Run:
 
 def evaluate(run_dir: str | os.PathLike, episodes: int | None = None) -> dict[str, float]:
     """HAC's greedy evaluation of a run's last checkpoint, made from Python: the run's policy over
-    :func:`make_vec` environments on the runner's evaluation streams (test goals), one episode per
-    environment. With ``episodes`` equal to the run's ``train.eval_envs`` (the default) it is the runner's own
-    evaluation, episode for episode. Returns ``success_hac`` (the share of episodes that reached the end goal)
-    and ``mean_return`` (HAC's reward summed)."""
+    :func:`make_vec` environments on the runner's evaluation streams (test goals), ``train.eval_envs`` at a
+    time, each starting its next episode until ``episodes`` (default ``train.eval_episodes``) have started, as
+    the runner assigns them. It is the runner's own evaluation, episode for episode: for the default count, the
+    last row of ``metrics.csv``. Returns ``success_hac`` (the share of episodes that reached the end goal),
+    ``mean_return`` (HAC's reward summed) and ``episodes``."""
     policy = Policy(run_dir)
     cfg = _toml_table(policy.config)
-    n = int(episodes if episodes is not None else cfg["train"]["eval_envs"])
-    env = make_vec(policy.env, n, seed=int(cfg["seed"]), train_goals=False, stream=STREAM_ENV_EVAL,
+    total = int(episodes if episodes is not None else cfg["train"]["eval_episodes"])
+    if total < 1:
+        raise ValueError(f"episodes: {total}, expected at least 1")
+    m = max(1, min(int(cfg["train"]["eval_envs"]), total))
+    env = make_vec(policy.env, m, seed=int(cfg["seed"]), train_goals=False, stream=STREAM_ENV_EVAL,
                    **_env_params(cfg))
     obs, _ = env.reset()
-    success = np.zeros(n, np.bool_)
-    ret = np.zeros(n, np.float64)
-    done = np.zeros(n, np.bool_)
-    starts = np.ones(n, np.bool_)
-    while not done.all():
+    started = m
+    active = np.ones(m, np.bool_)  # still counted: its episode is one of the first `total`
+    resetting = np.zeros(m, np.bool_)  # its next step is Gymnasium's autoreset step
+    starts = np.ones(m, np.bool_)
+    success = np.zeros(m, np.bool_)
+    ret = np.zeros(m, np.float64)
+    results: list[tuple[bool, float]] = []
+    while len(results) < total:
         a = policy.act(obs, episode_start=starts)
-        starts[:] = False
+        was_resetting = resetting.copy()
         obs, r, term, trunc, info = env.step(a)
-        live = ~done
+        starts = was_resetting & active
+        resetting[:] = False
+        live = active & ~was_resetting
         success |= info["is_success"] & live
         ret += np.where(live, r, 0.0)
-        done |= term | trunc
-    return {"success_hac": float(success.mean()), "mean_return": float(ret.mean()), "episodes": n}
+        for e in np.flatnonzero((term | trunc) & live):
+            results.append((bool(success[e]), float(ret[e])))
+            success[e], ret[e] = False, 0.0
+            resetting[e] = True
+            if started < total:
+                started += 1
+            else:
+                active[e] = False
+    ok = [s for s, _ in results]
+    return {"success_hac": float(np.mean(ok)), "mean_return": float(np.mean([r for _, r in results])),
+            "episodes": len(results)}
 
 
 def _toml_table(text: str) -> dict:
