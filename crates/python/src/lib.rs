@@ -67,7 +67,10 @@ fn to_toml(key: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
         let items: Vec<Bound<'_, PyAny>> = v.try_iter()?.collect::<PyResult<_>>()?;
         return Ok(toml::Value::Array(items.iter().map(|x| to_toml(key, x)).collect::<PyResult<_>>()?));
     }
-    // NumPy scalars and anything else that converts to a number.
+    // NumPy scalars: integers through `__index__`, the rest as floats.
+    if let Ok(i) = v.call_method0("__index__").and_then(|i| i.extract::<i64>()) {
+        return Ok(toml::Value::Integer(i));
+    }
     if let Ok(f) = v.extract::<f64>() {
         return Ok(toml::Value::Float(f));
     }

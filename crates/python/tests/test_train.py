@@ -73,6 +73,16 @@ def test_resume_from_python_continues_to_the_same_metrics(tmp_path):
     assert metrics_without_wall(tmp_path / "cut" / "metrics.csv") == metrics_without_wall(tmp_path / "ref" / "metrics.csv")
 
 
+def test_numpy_scalars_are_settings(tmp_path):
+    import numpy as np
+
+    s = hacesak.train(env="pendulum", episodes=2, out=tmp_path / "n",
+                      overrides={"hac.horizon": np.int64(7), "hac.lr_actor": np.float32(1e-3),
+                                 "train.eval_every": 2, "train.eval_episodes": 2, "train.eval_envs": 2})
+    assert s["finished"]
+    assert "horizon = 7" in (tmp_path / "n" / "config.toml").read_text()
+
+
 def test_training_errors_are_python_exceptions(tmp_path):
     with pytest.raises(ValueError, match="unknown variant"):
         hacesak.train(variant="nope", out=tmp_path / "a")

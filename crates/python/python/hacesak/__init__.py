@@ -147,7 +147,7 @@ class Policy:
     :meth:`act` takes a goal-dictionary observation, batched (``(n, dim)`` arrays, as a vector env returns) or
     single, and returns primitive actions of the same batching. The policy keeps each environment's subgoals
     between calls; pass ``episode_start`` (a boolean per environment) where an episode starts, or call
-    :meth:`reset`."""
+    :meth:`reset`. A policy belongs to the thread that loaded it."""
 
     def __init__(self, run_dir: str | os.PathLike):
         self._p = _core.Policy(os.fspath(run_dir))
