@@ -74,6 +74,16 @@ def test_an_exception_in_a_python_env_stops_the_run_with_a_checkpoint(tmp_path):
     assert hacesak.train(resume=tmp_path / "f")["finished"]
 
 
+def test_train_takes_an_environment_factory_and_its_facts(tmp_path):
+    s = hacesak.train(env=Dot, task={"end_goal_thresholds": [0.1, 0.1], "max_actions": 25}, seed=2, episodes=4,
+                      out=tmp_path / "d", overrides=SETTINGS)
+    assert s["finished"] and "env = \"py-dot\"" in (tmp_path / "d" / "config.toml").read_text()
+    with pytest.raises(ValueError, match="function"):
+        hacesak.train(env=Dot(), task={"end_goal_thresholds": [0.1, 0.1], "max_actions": 25}, out=tmp_path / "e")
+    with pytest.raises(ValueError, match="facts"):
+        hacesak.train(env=Dot, out=tmp_path / "f")
+
+
 def test_bad_python_tasks_are_refused_naming_the_fact():
     with pytest.raises(ValueError, match="not callable"):
         hacesak.register_task("dot-x", 3, end_goal_thresholds=[0.1, 0.1], max_actions=5)

@@ -116,7 +116,7 @@ def register_task(name: str, make_env: Callable[[], Any], *, end_goal_thresholds
 def train(env: str = "point-four-rooms", variant: str = "hac-2l", seed: int = 0, out: str | os.PathLike | None = None,
           episodes: int | None = None, overrides: dict | None = None,
           progress: Callable[[int, int, float], Any] | None = None,
-          resume: str | os.PathLike | None = None) -> dict:
+          resume: str | os.PathLike | None = None, task: dict | None = None) -> dict:
     """Trains ``variant`` on task ``env`` with the Rust runner, exactly as ``hacesak train --env ENV --variant
     VARIANT --seed SEED --episodes N --set K=V ...`` would (same run folder, same metrics for the same seed).
 
@@ -125,20 +125,40 @@ def train(env: str = "point-four-rooms", variant: str = "hac-2l", seed: int = 0,
     an existing one instead (``episodes`` then raises its budget). ``progress(done, total, actions_per_s)``
     is called at most every 0.2 s; an exception it raises stops the run at the next episode's end, with a
     checkpoint, and is raised again. Ctrl-C does the same with ``KeyboardInterrupt``. The GIL is released while
-    the run trains. Returns ``summary.json`` as a dict, with ``run_dir`` added."""
+    the run trains. Returns ``summary.json`` as a dict, with ``run_dir`` added.
+
+    ``env`` may also be a function (or class) making a goal-conditioned Gymnasium environment of your own, with
+    ``task`` the facts :func:`register_task` takes (``end_goal_thresholds``, ...; ``name`` optional, by default
+    ``py-`` and the factory's name): it is registered, then trained."""
     if resume is not None:
         if overrides:
             raise ValueError("resume: a resumed run keeps its config.toml; give no overrides")
         run_dir, summary = _core.train([], None, os.fspath(resume), episodes, progress)
     else:
         if not isinstance(env, str):
-            raise ValueError(f"env: {env!r}, expected a task name (hacesak.tasks())")
+            env = _register_from_train(env, task)
         settings: list = [("env", env), ("variant", variant), ("seed", seed)]
         _flatten("", overrides or {}, settings)
         run_dir, summary = _core.train(settings, None if out is None else os.fspath(out), None, episodes, progress)
     s = json.loads(summary)
     s["run_dir"] = run_dir
     return s
+
+
+def _register_from_train(env: Any, task: dict | None) -> str:
+    import re
+
+    if not callable(env) or (hasattr(env, "step") and hasattr(env, "reset") and not isinstance(env, type)):
+        raise ValueError(f"env: {env!r}: give a task name, or a function (or class) that makes a new environment "
+                         "(one per parallel instance), with task={...} facts")
+    if not task:
+        raise ValueError("task: the facts HAC needs for an environment of your own are missing "
+                         "(at least end_goal_thresholds and max_actions; see hacesak.register_task)")
+    facts = dict(task)
+    default = "py-" + re.sub(r"[^a-z0-9-]+", "-", getattr(env, "__name__", "task").lower()).strip("-")
+    name = facts.pop("name", default)
+    register_task(name, env, **facts)
+    return name
 
 
 class Policy:
