@@ -71,10 +71,10 @@ fn hac_e_on_learns_point_four_rooms() {
     learns_point_four_rooms("hac-e-on", 0.8);
 }
 
-/// Ignored under revision 2 (the default), as `hac_e_sak_learns_point_four_rooms`: seed 0 reached 0.36 on the
-/// burn Lewis/Clark networks; not yet re-measured on the native ones.
+/// Ignored under revision 2 (the default), as `hac_e_sak_learns_point_four_rooms`: seed 0 reaches 0.35 in 300
+/// episodes on the native networks (0.36 on the burn networks before them).
 #[test]
-#[ignore = "revision 2: seed 0 reached 0.36 in 300 episodes (burn Lewis/Clark, not re-measured); docs/results.md"]
+#[ignore = "revision 2: seed 0 reaches 0.35 in 300 episodes (native Lewis/Clark); docs/results.md"]
 fn hac_e_ak_learns_point_four_rooms() {
     learns_point_four_rooms("hac-e-ak", 0.8);
 }
