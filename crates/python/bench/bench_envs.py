@@ -5,7 +5,7 @@ usage: python bench_envs.py [--n 16] [--steps 2000] [--json OUT.json]
 
 Each figure is the best of several timed rounds (after a warm-up), so a neighbour's burst does not count. Rates
 are given per environment step and per simulated second: hacesak's Ant Reacher advances 0.3 s per step (15
-RK4 steps of 0.02 s, HAC's model), Gymnasium's Ant-v5 0.05 s (5 Euler steps of 0.01 s) and EnvPool's Ant-v4 the
+RK4 steps of 0.02 s, HAC's model), Gymnasium's Ant-v5 0.05 s (5 RK4 steps of 0.01 s) and EnvPool's Ant-v4 the
 same as Gymnasium's. A library that is not installed is reported as such and skipped.
 """
 
