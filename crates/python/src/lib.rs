@@ -400,7 +400,8 @@ impl VecCore {
             g.reset_all(seed, obs, ach, des);
             Ok::<(), String>(())
         })
-        .map_err(PyRuntimeError::new_err)
+        .map_err(PyRuntimeError::new_err)?;
+        pytask::take_error().map_or(Ok(()), Err)
     }
 
     /// Steps every instance with its row of `actions` (`num_envs × action_dim`, float32; clipped to the
@@ -448,7 +449,9 @@ impl VecCore {
             g.step(o);
             Ok::<(), String>(())
         })
-        .map_err(PyRuntimeError::new_err)
+        .map_err(PyRuntimeError::new_err)?;
+        // An exception of a Python task's environment: that instance's episode ended; raise it here.
+        pytask::take_error().map_or(Ok(()), Err)
     }
 }
 

@@ -28,6 +28,13 @@ pub struct Failures {
 /// See [`Failures`].
 pub static FAILURES: Mutex<Failures> = Mutex::new(Failures { error: None, cancel: None });
 
+/// Takes the exception an environment of a Python task raised outside a training (a vector env stepped from
+/// Python), if any.
+pub fn take_error() -> Option<PyErr> {
+    let mut f = FAILURES.lock().ok()?;
+    if f.cancel.is_some() { None } else { f.error.take() }
+}
+
 fn record_failure(e: PyErr) {
     if let Ok(mut f) = FAILURES.lock() {
         if f.error.is_none() {

@@ -84,6 +84,16 @@ def test_train_takes_an_environment_factory_and_its_facts(tmp_path):
         hacesak.train(env=Dot, out=tmp_path / "f")
 
 
+def test_an_exception_in_a_python_env_stepped_from_python_is_raised():
+    hacesak.register_task("dot-fails-soon", lambda: Dot(fail_after=3), end_goal_thresholds=[0.1, 0.1],
+                          max_actions=25)
+    env = hacesak.make_vec("dot-fails-soon", 2, seed=0)
+    env.reset()
+    with pytest.raises(RuntimeError, match="fell off the table"):
+        for _ in range(10):
+            env.step(np.zeros((2, 2), np.float32))
+
+
 def test_bad_python_tasks_are_refused_naming_the_fact():
     with pytest.raises(ValueError, match="not callable"):
         hacesak.register_task("dot-x", 3, end_goal_thresholds=[0.1, 0.1], max_actions=5)
