@@ -359,9 +359,9 @@ impl Surprise {
         } else {
             let x_c = state_action(b, sd, ad, &b.a);
             let pred = self.clark.forward_train(&x_c, n, &mut w.clark);
-            let mut d = Vec::new();
-            let loss = mse(pred, &target, 1.0, &mut d);
-            self.clark.backward(&x_c, &mut w.clark, &d, Some(&mut w.grads_clark), None);
+            // `d_out` is free again: Lewis's gradient now lives in `d_in`.
+            let loss = mse(pred, &target, 1.0, &mut w.d_out);
+            self.clark.backward(&x_c, &mut w.clark, &w.d_out, Some(&mut w.grads_clark), None);
             loss
         };
         if !clark_loss.is_finite() {
