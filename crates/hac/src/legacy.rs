@@ -20,7 +20,7 @@ mod burn_nets {
 
     #[cfg(feature = "burn-checkpoints")]
     use crate::dense::DenseNet;
-    #[cfg(test)]
+    #[cfg(all(test, feature = "burn-checkpoints"))]
     use crate::nets::NetError;
 
     /// A multilayer perceptron with ReLU hidden layers and a linear output.
@@ -118,13 +118,13 @@ mod burn_nets {
         Ok(m.parameters())
     }
 
-    #[cfg(test)]
+    #[cfg(all(test, feature = "burn-checkpoints"))]
     fn record_err(e: burn::store::RecordError) -> NetError {
         NetError::Record(format!("{e:?}"))
     }
 
     /// Encodes two networks and their Adam states as `[net₀, net₁, opt₀, opt₁]` (burnpack bytes).
-    #[cfg(test)]
+    #[cfg(all(test, feature = "burn-checkpoints"))]
     pub(crate) fn encode_pair(nets: [(&Mlp, &burn::optim::ModuleOptimizer); 2]) -> Result<[Vec<u8>; 4], NetError> {
         let net = |m: &Mlp| m.clone().into_record().into_bytes().map(|b| b.to_vec()).map_err(record_err);
         let opt = |o: &burn::optim::ModuleOptimizer| o.into_bytes().map(|b| b.to_vec()).map_err(record_err);
@@ -134,7 +134,7 @@ mod burn_nets {
 
 #[cfg(any(test, feature = "burn-checkpoints"))]
 pub use burn_nets::Mlp;
-#[cfg(test)]
+#[cfg(all(test, feature = "burn-checkpoints"))]
 pub(crate) use burn_nets::encode_pair;
 #[cfg(feature = "burn-checkpoints")]
 pub use burn_nets::legacy_weights;

@@ -319,6 +319,7 @@ pub enum Restored {
 #[cfg(test)]
 mod tests {
     use super::*;
+    #[cfg(feature = "burn-checkpoints")]
     use crate::legacy::encode_pair;
     use burn::optim::{AdamConfig, ModuleOptimizer};
     use burn::prelude::*;
