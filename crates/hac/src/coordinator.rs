@@ -30,6 +30,7 @@ use hacesak_env::{BatchEnv, Rng, goal_reached, make_rng};
 
 use crate::explore::{ActionSpace, ExploreParams, ExplorerKind, Mode, Noise, decide};
 use crate::hindsight::HerSequence;
+use crate::rows::{row, row_mut};
 
 pub use crate::replay::Transition;
 
@@ -39,7 +40,7 @@ pub trait Levels {
     fn act(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>);
     /// Stores a transition in `level`'s replay buffer.
     fn store(&mut self, level: usize, t: Transition<'_>);
-    /// Lewis's perturbation proposals `δ ∈ [−1, 1]^d` of `level` for `n` rows of `[s, a]` (surprise explorers
+    /// Lewis's proposals of `level` for `n` rows of `[s, a]`: actions, or perturbations `δ ∈ [−1, 1]^d` (surprise explorers
     /// only; the default proposes nothing).
     fn lewis(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
         let _ = (level, inputs, n);
@@ -230,8 +231,7 @@ impl IterHac {
     /// The goal level `level` of environment `e` pursues now: the end goal for the top level, otherwise the
     /// subgoal the level above set (what [`IterHac::step`] left after its last step).
     pub fn goal(&self, level: usize, e: usize) -> &[f32] {
-        let g = self.spec.levels[level].goal_dim;
-        &self.lv[level].goal[e * g..(e + 1) * g]
+        row(&self.lv[level].goal, e, self.spec.levels[level].goal_dim)
     }
 
     /// Primitive steps of environment `e`'s current episode so far.
@@ -312,119 +312,14 @@ impl IterHac {
     }
 
     /// Advances every active environment by one primitive step; finished episodes are appended to `done`.
+    /// The four phases of the module documentation, in order.
     pub fn step(&mut self, env: &mut BatchEnv, levels: &mut dyn Levels, done: &mut Vec<EpisodeResult>) {
         let t_start = Instant::now();
-        let k = self.spec.levels.len();
-        let sd = self.state_dim;
-        let train = self.spec.train;
-        // 1. Resets.
-        let t0 = Instant::now();
-        for e in 0..self.n {
-            if self.active[e] && self.needs_reset[e] {
-                env.reset(e, train);
-                let gd = self.spec.levels[k - 1].goal_dim;
-                self.lv[k - 1].goal[e * gd..(e + 1) * gd].copy_from_slice(env.goal(e));
-                // A new episode: the top level is Free in training and greedy in evaluation; OU processes restart.
-                self.open_sequence(k - 1, e, if train { Mode::Free } else { Mode::Test });
-                for l in &mut self.lv {
-                    let ad = l.ou.len() / self.n;
-                    l.ou[e * ad..(e + 1) * ad].iter_mut().for_each(|x| *x = 0.0);
-                }
-                self.need_from[e] = k - 1;
-                self.steps[e] = 0;
-                self.ret[e] = 0.0;
-                self.success[e] = false;
-                self.needs_reset[e] = false;
-            }
+        self.reset_ended(env);
+        for i in (0..self.spec.levels.len()).rev() {
+            self.act_level(i, env, levels);
         }
-        self.timing.env += t0.elapsed().as_secs_f64();
-        // 2. Act, top-down, one batched policy call per level.
-        for i in (0..k).rev() {
-            let gd = self.spec.levels[i].goal_dim;
-            self.idx.clear();
-            self.rows.clear();
-            for e in 0..self.n {
-                if self.active[e] && self.need_from[e] >= i {
-                    self.idx.push(e);
-                    self.rows.extend_from_slice(env.state(e));
-                    self.rows.extend_from_slice(&self.lv[i].goal[e * gd..(e + 1) * gd]);
-                }
-            }
-            if self.idx.is_empty() {
-                continue;
-            }
-            let t1 = Instant::now();
-            levels.act(i, &self.rows, self.idx.len(), &mut self.out);
-            self.timing.policy += t1.elapsed().as_secs_f64();
-            let ad = self.spec.levels[i].space.dim();
-            let surprise = train && self.spec.levels[i].explore.kind == ExplorerKind::Surprise;
-            if surprise {
-                self.lewis_rows.clear();
-                for (row, &e) in self.idx.iter().enumerate() {
-                    self.lewis_rows.extend_from_slice(env.state(e));
-                    self.lewis_rows.extend_from_slice(&self.out[row * ad..(row + 1) * ad]);
-                }
-                let t = Instant::now();
-                levels.lewis(i, &self.lewis_rows, self.idx.len(), &mut self.lewis_out);
-                self.timing.policy += t.elapsed().as_secs_f64();
-                // Rows Lewis did not fill (a `Levels` without a surprise explorer) get no proposal of it: a
-                // perturbation of zero, or, where Lewis proposes actions, the greedy action itself.
-                let filled = self.lewis_out.len().min(self.idx.len() * ad);
-                self.lewis_out.resize(self.idx.len() * ad, 0.0);
-                if self.spec.levels[i].explore.lewis_action {
-                    self.lewis_out[filled..].copy_from_slice(&self.out[filled..self.idx.len() * ad]);
-                }
-            }
-            for (row, &e) in self.idx.iter().enumerate() {
-                let mode = self.lv[i].mode[e];
-                let spec_i = &self.spec.levels[i];
-                let greedy = &self.out[row * ad..(row + 1) * ad];
-                let l = &mut self.lv[i];
-                let a = &mut l.action[e * ad..(e + 1) * ad];
-                a.copy_from_slice(greedy);
-                let noise = match spec_i.explore.kind {
-                    ExplorerKind::Gaussian => Noise::Gaussian,
-                    ExplorerKind::Ou => Noise::Ou(&mut l.ou[e * ad..(e + 1) * ad]),
-                    ExplorerKind::Surprise if surprise && spec_i.explore.lewis_action => {
-                        Noise::Action(&self.lewis_out[row * ad..(row + 1) * ad])
-                    }
-                    ExplorerKind::Surprise if surprise => Noise::Surprise(&self.lewis_out[row * ad..(row + 1) * ad]),
-                    ExplorerKind::Surprise => Noise::Gaussian,
-                };
-                let d = decide(a, &spec_i.space, mode, &spec_i.explore, noise, &mut self.rngs[e]);
-                let st = &mut self.stats[i];
-                st.decisions[mode.index()] += 1;
-                if d.perturbed {
-                    st.perturbed += 1;
-                    let norm2: f32 =
-                        a.iter().zip(greedy).zip(&spec_i.space.half).map(|((x, g), b)| ((x - g) / b).powi(2)).sum();
-                    st.perturbation_norm += f64::from(norm2.sqrt());
-                }
-                l.next_test[e] = d.child == Mode::Test;
-                l.s_start[e * sd..(e + 1) * sd].copy_from_slice(env.state(e));
-                if i > 0 {
-                    let (lo, hi) = self.lv.split_at_mut(i);
-                    let cd = self.spec.levels[i - 1].goal_dim;
-                    lo[i - 1].goal[e * cd..(e + 1) * cd].copy_from_slice(&hi[0].action[e * ad..(e + 1) * ad]);
-                    let c = &mut lo[i - 1];
-                    c.attempts[e] = 0;
-                    c.maxed_out[e] = false;
-                    c.mode[e] = d.child;
-                    c.her[e].clear();
-                }
-            }
-        }
-        // 3. Step.
-        let ad0 = self.spec.levels[0].space.dim();
-        for e in 0..self.n {
-            if self.active[e] {
-                self.prims[e * ad0..(e + 1) * ad0].copy_from_slice(&self.lv[0].action[e * ad0..(e + 1) * ad0]);
-            }
-        }
-        let t2 = Instant::now();
-        env.step_where(&self.prims, &self.active);
-        self.timing.env += t2.elapsed().as_secs_f64();
-        // 4. Record, bottom-up.
+        self.step_envs(env);
         for e in 0..self.n {
             if self.active[e] {
                 self.record(e, env, levels, done);
@@ -433,76 +328,165 @@ impl IterHac {
         self.timing.total += t_start.elapsed().as_secs_f64();
     }
 
-    fn record(&mut self, e: usize, env: &BatchEnv, levels: &mut dyn Levels, done: &mut Vec<EpisodeResult>) {
-        let k = self.spec.levels.len();
-        let sd = self.state_dim;
+    /// Phase 1: a new episode for every active environment whose episode ended. The top level pursues the end
+    /// goal, `Free` in training and greedy (`Test`) in evaluation; OU processes restart.
+    fn reset_ended(&mut self, env: &mut BatchEnv) {
+        let t = Instant::now();
+        let top = self.spec.levels.len() - 1;
+        let gd = self.spec.levels[top].goal_dim;
         let train = self.spec.train;
-        let task = env.task();
-        let s2 = env.state(e);
-        // Goal tests of every level against the new state.
-        let mut maxlay: Option<usize> = None;
-        for i in 0..k {
-            let l = &self.spec.levels[i];
-            if i == k - 1 {
-                task.project_end(s2, &mut self.proj[i]);
-            } else {
-                task.project_sub(s2, &mut self.proj[i]);
+        for e in 0..self.n {
+            if !(self.active[e] && self.needs_reset[e]) {
+                continue;
             }
-            let g = &self.lv[i].goal[e * l.goal_dim..(e + 1) * l.goal_dim];
-            self.reached[i] = goal_reached(g, &self.proj[i], &l.thresholds);
-            let counts = i < k - 1 || self.terminate_on_goal;
-            if self.reached[i] && counts {
-                maxlay = Some(i);
+            env.reset(e, train);
+            row_mut(&mut self.lv[top].goal, e, gd).copy_from_slice(env.goal(e));
+            self.open_sequence(top, e, if train { Mode::Free } else { Mode::Test });
+            for l in &mut self.lv {
+                let ad = l.ou.len() / self.n;
+                row_mut(&mut l.ou, e, ad).fill(0.0);
+            }
+            self.need_from[e] = top;
+            self.steps[e] = 0;
+            self.ret[e] = 0.0;
+            self.success[e] = false;
+            self.needs_reset[e] = false;
+        }
+        self.timing.env += t.elapsed().as_secs_f64();
+    }
+
+    /// Phase 2, at level `i`: one batched policy call for the environments whose level `i` must choose, then
+    /// each row explored with its environment's own random stream, and handed to level `i − 1` as its new goal.
+    fn act_level(&mut self, i: usize, env: &BatchEnv, levels: &mut dyn Levels) {
+        let gd = self.spec.levels[i].goal_dim;
+        self.idx.clear();
+        self.rows.clear();
+        for e in 0..self.n {
+            if self.active[e] && self.need_from[e] >= i {
+                self.idx.push(e);
+                self.rows.extend_from_slice(env.state(e));
+                self.rows.extend_from_slice(row(&self.lv[i].goal, e, gd));
             }
         }
+        if self.idx.is_empty() {
+            return;
+        }
+        let t = Instant::now();
+        levels.act(i, &self.rows, self.idx.len(), &mut self.out);
+        self.timing.policy += t.elapsed().as_secs_f64();
+        let surprise = self.spec.train && self.spec.levels[i].explore.kind == ExplorerKind::Surprise;
+        if surprise {
+            self.propose_lewis(i, env, levels);
+        }
+        for r in 0..self.idx.len() {
+            self.explore_row(i, r, surprise, env);
+        }
+    }
+
+    /// Lewis's proposals for the rows of [`Self::act_level`]'s batch, from `[s, greedy action]`. Rows Lewis did
+    /// not fill (a `Levels` without a surprise explorer) get no proposal of it: a perturbation of zero, or,
+    /// where Lewis proposes actions, the greedy action itself.
+    fn propose_lewis(&mut self, i: usize, env: &BatchEnv, levels: &mut dyn Levels) {
+        let ad = self.spec.levels[i].space.dim();
+        let n = self.idx.len();
+        self.lewis_rows.clear();
+        for (r, &e) in self.idx.iter().enumerate() {
+            self.lewis_rows.extend_from_slice(env.state(e));
+            self.lewis_rows.extend_from_slice(row(&self.out, r, ad));
+        }
+        let t = Instant::now();
+        levels.lewis(i, &self.lewis_rows, n, &mut self.lewis_out);
+        self.timing.policy += t.elapsed().as_secs_f64();
+        let filled = self.lewis_out.len().min(n * ad);
+        self.lewis_out.resize(n * ad, 0.0);
+        if self.spec.levels[i].explore.lewis_action {
+            self.lewis_out[filled..].copy_from_slice(&self.out[filled..n * ad]);
+        }
+    }
+
+    /// Row `r` of level `i`'s batch: the greedy action explored under the environment's mode at level `i`
+    /// ([`decide`]), counted in the level's statistics, and, above level 0, set as the child's new goal with the
+    /// mode [`decide`] gave the child (a new attempt sequence there).
+    fn explore_row(&mut self, i: usize, r: usize, surprise: bool, env: &BatchEnv) {
+        let e = self.idx[r];
+        let spec = &self.spec.levels[i];
+        let ad = spec.space.dim();
+        let greedy = row(&self.out, r, ad);
+        let l = &mut self.lv[i];
+        let mode = l.mode[e];
+        let a = row_mut(&mut l.action, e, ad);
+        a.copy_from_slice(greedy);
+        let noise = match spec.explore.kind {
+            ExplorerKind::Gaussian => Noise::Gaussian,
+            ExplorerKind::Ou => Noise::Ou(row_mut(&mut l.ou, e, ad)),
+            ExplorerKind::Surprise if surprise && spec.explore.lewis_action => {
+                Noise::Action(row(&self.lewis_out, r, ad))
+            }
+            ExplorerKind::Surprise if surprise => Noise::Surprise(row(&self.lewis_out, r, ad)),
+            ExplorerKind::Surprise => Noise::Gaussian,
+        };
+        let d = decide(a, &spec.space, mode, &spec.explore, noise, &mut self.rngs[e]);
+        let st = &mut self.stats[i];
+        st.decisions[mode.index()] += 1;
+        if d.perturbed {
+            st.perturbed += 1;
+            let norm2: f32 = a.iter().zip(greedy).zip(&spec.space.half).map(|((x, g), b)| ((x - g) / b).powi(2)).sum();
+            st.perturbation_norm += f64::from(norm2.sqrt());
+        }
+        l.next_test[e] = d.child == Mode::Test;
+        row_mut(&mut l.s_start, e, self.state_dim).copy_from_slice(env.state(e));
+        if i > 0 {
+            let (lo, hi) = self.lv.split_at_mut(i);
+            row_mut(&mut lo[i - 1].goal, e, ad).copy_from_slice(row(&hi[0].action, e, ad));
+            self.open_sequence(i - 1, e, d.child);
+        }
+    }
+
+    /// Phase 3: every active environment takes level 0's action.
+    fn step_envs(&mut self, env: &mut BatchEnv) {
+        let ad = self.spec.levels[0].space.dim();
+        for e in 0..self.n {
+            if self.active[e] {
+                row_mut(&mut self.prims, e, ad).copy_from_slice(row(&self.lv[0].action, e, ad));
+            }
+        }
+        let t = Instant::now();
+        env.step_where(&self.prims, &self.active);
+        self.timing.env += t.elapsed().as_secs_f64();
+    }
+
+    /// Phase 4 for environment `e`, bottom-up: the goal tests against the new state, then for each level whose
+    /// attempt ended its transitions and whether its sequence ended; if the top level's did, the episode is over.
+    fn record(&mut self, e: usize, env: &BatchEnv, levels: &mut dyn Levels, done: &mut Vec<EpisodeResult>) {
+        let k = self.spec.levels.len();
+        let highest_reached = self.test_goals(e, env);
         self.steps[e] += 1;
         let end_reached = self.reached[k - 1];
         self.ret[e] += if end_reached { 0.0 } else { -1.0 };
         self.success[e] |= end_reached;
         let out_of_steps = self.steps[e] >= self.max_actions || env.terminated(e);
         for i in 0..k {
-            let spec_i = &self.spec.levels[i];
-            let (ad, gd, h) = (spec_i.space.dim(), spec_i.goal_dim, spec_i.horizon);
             self.lv[i].attempts[e] += 1;
-            // Hindsight action: the subgoal if the child reached it, else where the child ended up.
-            let mut ha = [0f32; 64];
-            let ha = &mut ha[..ad];
-            if i == 0 || self.reached[i - 1] {
-                ha.copy_from_slice(&self.lv[i].action[e * ad..(e + 1) * ad]);
-            } else {
-                ha.copy_from_slice(&self.proj[i - 1]);
+            if self.spec.train {
+                self.store_attempt(i, e, env.state(e), levels);
             }
-            if train {
-                let (lo, hi) = self.lv.split_at_mut(i);
-                let l = &mut hi[0];
-                let s = &l.s_start[e * sd..(e + 1) * sd];
-                let g = &l.goal[e * gd..(e + 1) * gd];
-                let r = if self.reached[i] { 0.0 } else { -1.0 };
-                levels.store(i, Transition { s, a: ha, r, s2, g, terminal: self.reached[i] });
-                if i > 0 && l.next_test[e] && lo[i - 1].maxed_out[e] {
-                    let a = &l.action[e * ad..(e + 1) * ad];
-                    levels.store(i, Transition { s, a, r: -(h as f32), s2, g, terminal: true });
-                }
-                l.her[e].push(s, ha, s2, &self.proj[i]);
-            }
+            let h = self.spec.levels[i].horizon;
             let attempts = self.lv[i].attempts[e];
-            let higher_reached = maxlay.is_some_and(|m| m >= i);
-            let mut seq_end = higher_reached || out_of_steps || attempts >= h;
-            if !train && i == k - 1 {
-                // In evaluation the top level keeps proposing subgoals until the end goal or the budget.
-                seq_end = higher_reached || out_of_steps;
-            }
-            if !seq_end {
+            let higher_reached = highest_reached.is_some_and(|m| m >= i);
+            // In evaluation the top level keeps proposing subgoals until the end goal or the budget.
+            let used_up = attempts >= h && (self.spec.train || i < k - 1);
+            if !(higher_reached || out_of_steps || used_up) {
                 self.need_from[e] = i;
                 return;
             }
             if attempts >= h && !self.reached[i] {
                 self.lv[i].maxed_out[e] = true;
             }
-            if train {
-                self.lv[i].her[e].finalize(i, self.spec.her_goals, &spec_i.thresholds, &mut self.rngs[e], levels);
+            if self.spec.train {
+                let (g, thresholds) = (self.spec.her_goals, &self.spec.levels[i].thresholds);
+                self.lv[i].her[e].finalize(i, g, thresholds, &mut self.rngs[e], levels);
             }
-            if train && i == k - 1 && !self.terminate_on_goal && !out_of_steps {
+            if self.spec.train && i == k - 1 && !self.terminate_on_goal && !out_of_steps {
                 // A task that runs its whole horizon (traffic): the top level's used-up sequence of H attempts
                 // is followed by a new one from the current state; only the budget ends the episode.
                 self.open_sequence(i, e, Mode::Free);
@@ -510,10 +494,59 @@ impl IterHac {
                 return;
             }
         }
-        // The top level's sequence ended: the episode is over.
-        let gd = self.spec.levels[k - 1].goal_dim;
-        let g = &self.lv[k - 1].goal[e * gd..(e + 1) * gd];
-        let dist = g.iter().zip(&self.proj[k - 1]).map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt();
+        self.finish_episode(e, env, done);
+    }
+
+    /// Every level's goal test against environment `e`'s new state (into `reached`, the projections into
+    /// `proj`). Returns the highest level whose reached goal ends sequences: every level but the top, and the top
+    /// only on a task that ends on its goal.
+    fn test_goals(&mut self, e: usize, env: &BatchEnv) -> Option<usize> {
+        let k = self.spec.levels.len();
+        let task = env.task();
+        let s2 = env.state(e);
+        let mut highest = None;
+        for (i, l) in self.spec.levels.iter().enumerate() {
+            if i == k - 1 {
+                task.project_end(s2, &mut self.proj[i]);
+            } else {
+                task.project_sub(s2, &mut self.proj[i]);
+            }
+            self.reached[i] = goal_reached(row(&self.lv[i].goal, e, l.goal_dim), &self.proj[i], &l.thresholds);
+            if self.reached[i] && (i < k - 1 || self.terminate_on_goal) {
+                highest = Some(i);
+            }
+        }
+        highest
+    }
+
+    /// The transitions of level `i`'s ended attempt in environment `e`, which led to `s2`: the action-replay
+    /// transition with the hindsight action (the subgoal if the child reached it, else where the child ended
+    /// up), the subgoal-testing penalty if the subgoal was tested and the child maxed out, and the attempt kept
+    /// for hindsight-goal relabelling.
+    fn store_attempt(&mut self, i: usize, e: usize, s2: &[f32], levels: &mut dyn Levels) {
+        let spec = &self.spec.levels[i];
+        let (ad, gd, sd) = (spec.space.dim(), spec.goal_dim, self.state_dim);
+        let (lo, hi) = self.lv.split_at_mut(i);
+        let l = &mut hi[0];
+        let mut ha = [0f32; 64];
+        let ha = &mut ha[..ad];
+        ha.copy_from_slice(if i == 0 || self.reached[i - 1] { row(&l.action, e, ad) } else { &self.proj[i - 1] });
+        let s = row(&l.s_start, e, sd);
+        let g = row(&l.goal, e, gd);
+        let reached = self.reached[i];
+        levels.store(i, Transition { s, a: ha, r: if reached { 0.0 } else { -1.0 }, s2, g, terminal: reached });
+        if i > 0 && l.next_test[e] && lo[i - 1].maxed_out[e] {
+            let a = row(&l.action, e, ad);
+            levels.store(i, Transition { s, a, r: -(spec.horizon as f32), s2, g, terminal: true });
+        }
+        l.her[e].push(s, ha, s2, &self.proj[i]);
+    }
+
+    /// The top level's sequence ended: environment `e`'s episode is over and reported.
+    fn finish_episode(&mut self, e: usize, env: &BatchEnv, done: &mut Vec<EpisodeResult>) {
+        let top = self.spec.levels.len() - 1;
+        let g = row(&self.lv[top].goal, e, self.spec.levels[top].goal_dim);
+        let dist = g.iter().zip(&self.proj[top]).map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt();
         let own = env.episode_metrics(e);
         done.push(EpisodeResult {
             env: e,

@@ -21,6 +21,7 @@ pub mod legacy;
 pub mod nets;
 pub mod policy;
 pub mod replay;
+mod rows;
 pub mod surprise;
 
 pub use agent::{Agent, Level, coord_spec};

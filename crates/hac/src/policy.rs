@@ -13,6 +13,7 @@ use std::sync::Arc;
 use hacesak_env::{Task, goal_reached};
 
 use crate::coordinator::{CoordSpec, Levels};
+use crate::rows::{row, row_mut};
 
 /// Greedy hierarchical control of `n` environments stepped by the caller.
 pub struct GreedyPolicy {
@@ -77,7 +78,7 @@ impl GreedyPolicy {
     /// The goal level `level` of environment `e` pursues now (the end goal at the top).
     pub fn goal(&self, level: usize, e: usize) -> &[f32] {
         let gd = self.spec.levels[level].goal_dim;
-        &self.goals[level][e * gd..(e + 1) * gd]
+        row(&self.goals[level], e, gd)
     }
 
     /// Primitive actions (`n × action_dim`, into `actions`) for the environments' current states (`n ×
@@ -91,13 +92,13 @@ impl GreedyPolicy {
         assert_eq!(end_goals.len(), self.n * top_gd, "one end goal per environment");
         assert_eq!(actions.len(), self.n * self.action_dim(), "one action per environment");
         for e in 0..self.n {
-            self.goals[k - 1][e * top_gd..(e + 1) * top_gd].copy_from_slice(&end_goals[e * top_gd..(e + 1) * top_gd]);
+            row_mut(&mut self.goals[k - 1], e, top_gd).copy_from_slice(row(end_goals, e, top_gd));
             if self.fresh[e] {
                 self.fresh[e] = false;
                 self.attempts[k - 1][e] = 0;
                 self.need_from[e] = k - 1;
             } else {
-                self.record(e, &states[e * sd..(e + 1) * sd]);
+                self.record(e, row(states, e, sd));
             }
         }
         // Top-down, one batched policy call per level, as the coordinator's evaluation.
@@ -108,8 +109,8 @@ impl GreedyPolicy {
             for e in 0..self.n {
                 if self.need_from[e] >= i {
                     self.idx.push(e);
-                    self.rows.extend_from_slice(&states[e * sd..(e + 1) * sd]);
-                    self.rows.extend_from_slice(&self.goals[i][e * gd..(e + 1) * gd]);
+                    self.rows.extend_from_slice(row(states, e, sd));
+                    self.rows.extend_from_slice(row(&self.goals[i], e, gd));
                 }
             }
             if self.idx.is_empty() {
@@ -117,13 +118,13 @@ impl GreedyPolicy {
             }
             levels.act(i, &self.rows, self.idx.len(), &mut self.out);
             let ad = self.spec.levels[i].space.dim();
-            for (row, &e) in self.idx.iter().enumerate() {
-                let a = &self.out[row * ad..(row + 1) * ad];
+            for (r, &e) in self.idx.iter().enumerate() {
+                let a = row(&self.out, r, ad);
                 if i > 0 {
-                    self.goals[i - 1][e * ad..(e + 1) * ad].copy_from_slice(a);
+                    row_mut(&mut self.goals[i - 1], e, ad).copy_from_slice(a);
                     self.attempts[i - 1][e] = 0;
                 } else {
-                    actions[e * ad..(e + 1) * ad].copy_from_slice(a);
+                    row_mut(actions, e, ad).copy_from_slice(a);
                 }
             }
         }
@@ -133,7 +134,7 @@ impl GreedyPolicy {
     fn record(&mut self, e: usize, s2: &[f32]) {
         let k = self.spec.levels.len();
         let terminate_on_goal = self.task.spec().terminate_on_goal;
-        let mut maxlay: Option<usize> = None;
+        let mut highest_reached: Option<usize> = None;
         for i in 0..k {
             let l = &self.spec.levels[i];
             self.proj.resize(l.goal_dim, 0.0);
@@ -142,14 +143,14 @@ impl GreedyPolicy {
             } else {
                 self.task.project_sub(s2, &mut self.proj);
             }
-            let reached = goal_reached(&self.goals[i][e * l.goal_dim..(e + 1) * l.goal_dim], &self.proj, &l.thresholds);
+            let reached = goal_reached(row(&self.goals[i], e, l.goal_dim), &self.proj, &l.thresholds);
             if reached && (i < k - 1 || terminate_on_goal) {
-                maxlay = Some(i);
+                highest_reached = Some(i);
             }
         }
         for i in 0..k {
             self.attempts[i][e] += 1;
-            let higher_reached = maxlay.is_some_and(|m| m >= i);
+            let higher_reached = highest_reached.is_some_and(|m| m >= i);
             let seq_end = if i == k - 1 {
                 higher_reached
             } else {

@@ -1,0 +1,45 @@
+#!/usr/bin/env bash
+# Checks that the current build repeats kept runs exactly: each run of docs/revision2/run-data named below is
+# trained again from its own config.toml for its first EPISODES episodes, and every metrics.csv row up to
+# there must equal the kept one in every column but the wall-clock one. For refactors that must not change
+# behaviour (issue 18).
+#   scripts/repeat-check.sh [EPISODES] [SWEEP/RUN ...]   (default: 100 episodes, four runs covering Gaussian,
+#                                                          OU and surprise exploration, 2 and 3 levels)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+episodes=${1:-100}
+shift || true
+runs=("$@")
+if [ ${#runs[@]} -eq 0 ]; then
+  runs=(revision2-variants/pendulum__hac-e-sak__0 revision2-variants/pendulum__hac-3l__0
+        revision2-variants/point-four-rooms__hac-e-son__0 revision2-variants/point-four-rooms__hac-e-snn__1)
+fi
+cargo build --release -q -p hacesak
+out=$(mktemp -d "${TMPDIR:-/tmp}/repeat-check.XXXXXX")
+fail=0
+for r in "${runs[@]}"; do
+  kept=docs/revision2/run-data/$r
+  [ -f "$kept/config.toml" ] || { echo "repeat-check: no kept run $kept" >&2; exit 2; }
+  dir=$out/$(basename "$r")
+  ./target/release/hacesak train --config "$kept/config.toml" --episodes "$episodes" --out "$dir" >/dev/null 2>&1
+  # Drop the wall-clock column (the third) and keep the rows the shorter run has.
+  if python3 - "$kept/metrics.csv" "$dir/metrics.csv" <<'PY'
+import csv, sys
+kept, new = (list(csv.reader(open(p))) for p in sys.argv[1:3])
+strip = lambda rows: [[c for i, c in enumerate(row) if rows[0][i] != "wall_s"] for row in rows]
+kept, new = strip(kept), strip(new)
+if kept[0] != new[0]:
+    sys.exit(f"header differs:\n  {kept[0]}\n  {new[0]}")
+for row in new[1:]:
+    match = [k for k in kept[1:] if k[0] == row[0]]
+    if not match:
+        sys.exit(f"kept run has no row at {row[0]} episodes")
+    if match[0] != row:
+        diff = [(h, a, b) for h, a, b in zip(new[0], match[0], row) if a != b]
+        sys.exit(f"row {row[0]} differs: {diff}")
+print(f"{len(new) - 1} rows equal")
+PY
+  then echo "repeat-check: $r: same"; else echo "repeat-check: $r: DIFFERS" >&2; fail=1; fi
+done
+rm -rf "$out"
+exit $fail
