@@ -8,6 +8,7 @@ pub mod episode_plot;
 pub mod explore_map;
 pub mod files;
 pub mod inspect;
+pub mod metrics;
 pub mod plot;
 pub mod report;
 pub mod run;

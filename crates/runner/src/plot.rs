@@ -1,6 +1,6 @@
 //! A dependency-free SVG picture of a run's learning curve (`curve.svg` in the run folder).
 
-use crate::run::MetricsRow;
+use crate::metrics::{MetricsRow, SUCCESS_FINAL_L2, SUCCESS_HAC};
 
 const W: f64 = 640.0;
 const H: f64 = 400.0;
@@ -41,14 +41,10 @@ pub fn curve_svg(rows: &[MetricsRow], title: &str) -> String {
         H / 2.0,
         H / 2.0
     );
-    type Series = (&'static str, &'static str, fn(&MetricsRow) -> f64);
-    let series: [Series; 2] = [
-        ("success_hac", "#1f77b4", |r| r.eval.success_hac),
-        ("success_final_l2", "#ff7f0e", |r| r.eval.success_final_l2),
-    ];
-    for (i, (name, color, f)) in series.iter().enumerate() {
+    for (i, (column, color)) in [(SUCCESS_HAC, "#1f77b4"), (SUCCESS_FINAL_L2, "#ff7f0e")].into_iter().enumerate() {
+        let name = column.name;
         let pts: Vec<String> =
-            rows.iter().map(|r| format!("{:.1},{:.1}", px(r.train_episodes as f64), py(f(r)))).collect();
+            rows.iter().map(|r| format!("{:.1},{:.1}", px(r.train_episodes as f64), py((column.get)(r)))).collect();
         s += &format!("<polyline fill=\"none\" stroke=\"{color}\" stroke-width=\"2\" points=\"{}\"/>\n", pts.join(" "));
         let ly = T + 14.0 + 16.0 * i as f64;
         s += &format!(
@@ -71,7 +67,7 @@ fn escape(t: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::run::EvalResult;
+    use crate::metrics::EvalResult;
 
     #[test]
     fn draws_one_point_per_row_for_each_series() {

@@ -31,7 +31,7 @@ use rand::RngExt;
 
 use crate::checkpoint::write_atomic;
 use crate::config::RunConfig;
-use crate::run::{MetricsRow, parse_metrics};
+use crate::metrics::{MetricsRow, RUN_COLUMNS, SUCCESS_FINAL_L2, SUCCESS_HAC, SUCCESS_TASK, parse_metrics};
 
 /// The variant the report compares every other with.
 pub const REFERENCE: &str = "hac-e-sak";
@@ -432,31 +432,15 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
     let mut files = Vec::new();
 
     // Every evaluation row.
-    let mut csv = String::from(
-        "env,variant,seed,finished,train_episodes,env_steps,wall_s,success_hac,success_final_l2,mean_return,mean_steps,train_success,success_task,task_return,task_measure\n",
-    );
+    let mut csv = String::from("env,variant,seed,finished");
+    for c in &RUN_COLUMNS {
+        csv.push(',');
+        csv.push_str(c.name);
+    }
+    csv.push('\n');
     for r in &runs {
         for row in &r.rows {
-            let e = &row.eval;
-            let _ = writeln!(
-                csv,
-                "{},{},{},{},{},{},{:.3},{:.4},{:.4},{:.3},{:.3},{:.4},{:.4},{:.4},{:.4}",
-                r.env,
-                r.variant,
-                r.seed,
-                r.finished,
-                row.train_episodes,
-                row.env_steps,
-                row.wall_s,
-                e.success_hac,
-                e.success_final_l2,
-                e.mean_return,
-                e.mean_steps,
-                row.train_success,
-                e.success_task,
-                e.task_return,
-                e.task_measure
-            );
+            let _ = writeln!(csv, "{},{},{},{},{}", r.env, r.variant, r.seed, r.finished, row.csv_run_fields());
         }
     }
     let p = out.join("evaluations.csv");
@@ -471,9 +455,9 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
     };
     let png = font_ready();
     let metrics: [(&str, &str, Metric); 3] = [
-        ("success_hac", "success (HAC: end goal reached)", |r| r.eval.success_hac),
-        ("success_final_l2", "success (final L2 ≤ 0.5)", |r| r.eval.success_final_l2),
-        ("success_task", "success (the task's own: reward threshold)", |r| r.eval.success_task),
+        (SUCCESS_HAC.name, "success (HAC: end goal reached)", SUCCESS_HAC.get),
+        (SUCCESS_FINAL_L2.name, "success (final L2 ≤ 0.5)", SUCCESS_FINAL_L2.get),
+        (SUCCESS_TASK.name, "success (the task's own: reward threshold)", SUCCESS_TASK.get),
     ];
     // The task's own success is shown only for tasks that have one (the traffic tasks, whose runs report a
     // finite task measure); elsewhere it repeats success_hac.
@@ -481,7 +465,7 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
         .iter()
         .filter(|t| runs.iter().any(|r| &r.env == *t && r.rows.iter().any(|row| row.eval.task_measure.is_finite())))
         .collect();
-    let applies = |name: &str, task: &String| name != "success_task" || own.contains(&task);
+    let applies = |name: &str, task: &String| name != SUCCESS_TASK.name || own.contains(&task);
     for task in &tasks {
         let task_runs: Vec<&RunData> = runs.iter().filter(|r| &r.env == task).collect();
         for (name, label, metric) in metrics {
@@ -908,7 +892,7 @@ mod tests {
                 train_episodes: 50 * i,
                 env_steps: 1000 * i as u64,
                 wall_s: i as f64,
-                eval: crate::run::EvalResult { success_hac: s, ..Default::default() },
+                eval: crate::metrics::EvalResult { success_hac: s, ..Default::default() },
                 train_success: 0.0,
                 levels: Vec::new(),
             })

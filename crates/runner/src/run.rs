@@ -22,6 +22,7 @@ use hacesak_hac::{Agent, EpisodeResult, IterHac, coord_spec};
 use crate::checkpoint::{self, CheckpointError, Header, write_atomic};
 use crate::config::{ConfigError, RunConfig, invalid};
 use crate::files::{FileError, FolderLock, MAX_TEXT_BYTES, io_reason, is_empty_dir, read_text};
+pub use crate::metrics::{EvalResult, LevelRow, MetricsRow, parse_metrics};
 
 /// Random stream of training environments.
 pub const STREAM_ENV_TRAIN: u64 = hacesak_env::streams::ENV_TRAIN;
@@ -76,121 +77,6 @@ pub enum RunError {
 /// checkpoint: "interrupted, resumable" (`EX_TEMPFAIL` of `sysexits.h`). A second signal ends the process at
 /// once, with status 130 (SIGINT) or 143 (SIGTERM), losing at most what the last checkpoint did not hold.
 pub const EXIT_INTERRUPTED: u8 = 75;
-
-/// Results of one greedy evaluation.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct EvalResult {
-    /// Share of episodes reaching the end goal at some step (HAC's test).
-    pub success_hac: f64,
-    /// Share of episodes ending within L2 distance 0.5 of the goal (the report's test).
-    pub success_final_l2: f64,
-    /// Mean return (primitive steps at −1 until the end goal is reached).
-    pub mean_return: f64,
-    /// Mean episode length.
-    pub mean_steps: f64,
-    /// Share of episodes meeting the task's own success definition (HAC's test for the goal-reaching tasks,
-    /// the reward-threshold success for traffic).
-    pub success_task: f64,
-    /// Mean of the task's own return (the end-goal return for the goal-reaching tasks, the native reward
-    /// summed for traffic).
-    pub task_return: f64,
-    /// Mean of the task's own headline measure (traffic: the mean speed over the steps its success judges,
-    /// m/s); NaN for tasks without one.
-    pub task_measure: f64,
-}
-
-/// Per-level statistics in a metrics row.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct LevelRow {
-    /// Mean critic loss of the updates since the last row.
-    pub critic_loss: f32,
-    /// Mean actor loss (−mean Q of the policy's actions).
-    pub actor_loss: f32,
-    /// Mean Q of the sampled transitions.
-    pub mean_q: f32,
-    /// Transitions stored.
-    pub buffer: usize,
-    /// Share of this level's training decisions taken in `Test`, `Explore` and `Free` mode.
-    pub mode_shares: [f64; 3],
-    /// Mean `‖(a_taken − a_greedy)/b‖₂` over perturbed training decisions.
-    pub perturbation: f64,
-    /// Surprise explorers: Clark's training loss, its held-out error, and Lewis's objective (0 otherwise).
-    pub surprise: [f64; 3],
-}
-
-/// Per-level CSV columns, in order (suffixed with the level index).
-pub const LEVEL_COLUMNS: [&str; 11] = [
-    "critic_loss",
-    "actor_loss",
-    "mean_q",
-    "buffer",
-    "mode_test",
-    "mode_explore",
-    "mode_free",
-    "perturbation",
-    "clark_loss",
-    "clark_held_out",
-    "lewis_objective",
-];
-
-/// One row of `metrics.csv`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MetricsRow {
-    /// Training episodes finished.
-    pub train_episodes: usize,
-    /// Primitive environment steps in training.
-    pub env_steps: u64,
-    /// Seconds of training so far (evaluation excluded).
-    pub wall_s: f64,
-    /// The evaluation.
-    pub eval: EvalResult,
-    /// Success rate of the training episodes since the last row.
-    pub train_success: f64,
-    /// Per-level statistics, bottom first.
-    pub levels: Vec<LevelRow>,
-}
-
-impl MetricsRow {
-    /// The CSV header for `k` levels.
-    pub fn csv_header(k: usize) -> String {
-        let mut h = String::from(
-            "train_episodes,env_steps,wall_s,success_hac,success_final_l2,mean_return,mean_steps,train_success,success_task,task_return,task_measure",
-        );
-        for i in 0..k {
-            for c in LEVEL_COLUMNS {
-                h.push_str(&format!(",{c}_{i}"));
-            }
-        }
-        h
-    }
-
-    /// The row as CSV.
-    pub fn csv(&self) -> String {
-        let e = &self.eval;
-        let mut s = format!(
-            "{},{},{:.3},{:.4},{:.4},{:.3},{:.3},{:.4},{:.4},{:.4},{:.4}",
-            self.train_episodes,
-            self.env_steps,
-            self.wall_s,
-            e.success_hac,
-            e.success_final_l2,
-            e.mean_return,
-            e.mean_steps,
-            self.train_success,
-            e.success_task,
-            e.task_return,
-            e.task_measure
-        );
-        for l in &self.levels {
-            s.push_str(&format!(",{:.6},{:.6},{:.6},{}", l.critic_loss, l.actor_loss, l.mean_q, l.buffer));
-            let [t, e, f] = l.mode_shares;
-            s.push_str(&format!(",{t:.4},{e:.4},{f:.4},{:.5}", l.perturbation));
-            let [c, h, o] = l.surprise;
-            s.push_str(&format!(",{c:.6},{h:.6},{o:.6}"));
-        }
-        s
-    }
-}
 
 /// `summary.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -1039,79 +925,6 @@ fn next_checkpoint(episodes: usize, every: usize) -> usize {
     episodes.checked_div(every).map_or(usize::MAX, |q| (q + 1) * every)
 }
 
-/// Reads the rows of a `metrics.csv` written for `k` levels, by its header's column names (malformed lines are
-/// skipped). Files from before a column existed are read too: `success_task` and `task_return` then repeat
-/// `success_hac` and `mean_return`, `task_measure` is NaN, and a level's missing exploration columns are 0.
-pub fn parse_metrics(text: &str, k: usize) -> Vec<MetricsRow> {
-    let mut lines = text.lines();
-    let Some(header) = lines.next() else { return Vec::new() };
-    let names: Vec<&str> = header.split(',').collect();
-    let col = |name: &str| names.iter().position(|n| *n == name);
-    let fixed: Option<Vec<usize>> = [
-        "train_episodes",
-        "env_steps",
-        "wall_s",
-        "success_hac",
-        "success_final_l2",
-        "mean_return",
-        "mean_steps",
-        "train_success",
-    ]
-    .iter()
-    .map(|n| col(n))
-    .collect();
-    let Some(fixed) = fixed else { return Vec::new() };
-    let (task_s, task_r, task_m) = (col("success_task"), col("task_return"), col("task_measure"));
-    let level_cols: Vec<Vec<Option<usize>>> =
-        (0..k).map(|i| LEVEL_COLUMNS.iter().map(|c| col(&format!("{c}_{i}"))).collect()).collect();
-    if level_cols.iter().any(|l| l[..4].iter().any(Option::is_none)) {
-        return Vec::new();
-    }
-    lines
-        .filter_map(|line| {
-            let f: Vec<&str> = line.split(',').collect();
-            if f.len() != names.len() {
-                return None;
-            }
-            let p = |i: usize| f[i].parse::<f64>().ok();
-            let opt = |c: Option<usize>, default: f64| c.map_or(Some(default), p);
-            let levels = level_cols
-                .iter()
-                .map(|c| {
-                    let q = |j: usize| opt(c[j], 0.0);
-                    Some(LevelRow {
-                        critic_loss: q(0)? as f32,
-                        actor_loss: q(1)? as f32,
-                        mean_q: q(2)? as f32,
-                        buffer: f[c[3]?].parse().ok()?,
-                        mode_shares: [q(4)?, q(5)?, q(6)?],
-                        perturbation: q(7)?,
-                        surprise: [q(8)?, q(9)?, q(10)?],
-                    })
-                })
-                .collect::<Option<Vec<_>>>()?;
-            let success_hac = p(fixed[3])?;
-            let mean_return = p(fixed[5])?;
-            Some(MetricsRow {
-                train_episodes: f[fixed[0]].parse().ok()?,
-                env_steps: f[fixed[1]].parse().ok()?,
-                wall_s: p(fixed[2])?,
-                eval: EvalResult {
-                    success_hac,
-                    success_final_l2: p(fixed[4])?,
-                    mean_return,
-                    mean_steps: p(fixed[6])?,
-                    success_task: opt(task_s, success_hac)?,
-                    task_return: opt(task_r, mean_return)?,
-                    task_measure: opt(task_m, f64::NAN)?,
-                },
-                train_success: p(fixed[7])?,
-                levels,
-            })
-        })
-        .collect()
-}
-
 /// Evaluates a saved run from its checkpoint: `episodes` greedy episodes.
 pub fn eval_run(dir: &Path, episodes: usize) -> Result<(RunConfig, EvalResult), RunError> {
     if episodes > crate::config::MAX_EVAL_EPISODES {
@@ -1137,31 +950,6 @@ mod tests {
         assert_eq!(next_checkpoint(25, 25), 50);
         assert_eq!(next_checkpoint(37, 25), 50);
         assert_eq!(next_checkpoint(37, 0), usize::MAX, "0: only at the end of the run");
-    }
-
-    #[test]
-    fn metrics_rows_round_trip_and_older_files_without_task_measure_are_read() {
-        let level = LevelRow { critic_loss: 0.5, buffer: 7, mode_shares: [0.25, 0.5, 0.25], ..Default::default() };
-        let eval = EvalResult { success_hac: 0.5, task_return: 12.5, task_measure: 3.25, ..Default::default() };
-        let row = MetricsRow {
-            train_episodes: 20,
-            env_steps: 400,
-            wall_s: 1.5,
-            eval,
-            train_success: 0.1,
-            levels: vec![level; 2],
-        };
-        let text = format!("{}\n{}\n", MetricsRow::csv_header(2), row.csv());
-        let back = parse_metrics(&text, 2);
-        assert_eq!(back.len(), 1);
-        assert_eq!((back[0].eval.task_measure, back[0].levels[1].buffer), (3.25, 7));
-        // The same row as written before the column existed.
-        let old = text.replace(",task_measure", "").replace(",3.2500", "");
-        let back = parse_metrics(&old, 2);
-        assert_eq!(back.len(), 1, "{old}");
-        assert!(
-            back[0].eval.task_measure.is_nan() && back[0].eval.task_return == 12.5 && back[0].levels[1].buffer == 7
-        );
     }
 
     #[test]

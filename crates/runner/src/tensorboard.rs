@@ -16,7 +16,7 @@
 //! each data an `Event` protocol buffer (`wall_time`, `step`, and a `Summary` of `simple_value`s); the first
 //! event names the file version `brain.Event:2`.
 
-use crate::run::{LEVEL_COLUMNS, MetricsRow};
+use crate::metrics::MetricsRow;
 
 /// The event file's name inside a run's `tb/` folder.
 pub const FILE_NAME: &str = "events.out.tfevents.hacesak";
@@ -73,48 +73,12 @@ fn scalars(wall_time: f64, step: i64, scalars: &[(String, f32)]) -> Vec<u8> {
     })
 }
 
-/// The scalars of one metrics row, with their fixed names.
-pub fn row_scalars(r: &MetricsRow) -> Vec<(String, f32)> {
-    let e = &r.eval;
-    let mut s: Vec<(String, f64)> = vec![
-        ("eval/success_hac".into(), e.success_hac),
-        ("eval/success_final_l2".into(), e.success_final_l2),
-        ("eval/success_task".into(), e.success_task),
-        ("eval/mean_return".into(), e.mean_return),
-        ("eval/mean_steps".into(), e.mean_steps),
-        ("eval/task_return".into(), e.task_return),
-        ("eval/task_measure".into(), e.task_measure),
-        ("train/success".into(), r.train_success),
-        ("train/env_steps".into(), r.env_steps as f64),
-        ("train/wall_s".into(), r.wall_s),
-    ];
-    for (i, l) in r.levels.iter().enumerate() {
-        let vals = [
-            f64::from(l.critic_loss),
-            f64::from(l.actor_loss),
-            f64::from(l.mean_q),
-            l.buffer as f64,
-            l.mode_shares[0],
-            l.mode_shares[1],
-            l.mode_shares[2],
-            l.perturbation,
-            l.surprise[0],
-            l.surprise[1],
-            l.surprise[2],
-        ];
-        for (c, v) in LEVEL_COLUMNS.iter().zip(vals) {
-            s.push((format!("level{i}/{c}"), v));
-        }
-    }
-    s.into_iter().filter(|(_, v)| v.is_finite()).map(|(k, v)| (k, v as f32)).collect()
-}
-
 /// The whole event file for `rows`; `start` is the Unix time at which the run's clock (`wall_s`) was 0.
 pub fn event_file(rows: &[MetricsRow], start: f64) -> Vec<u8> {
     let mut out = Vec::new();
     record(&mut out, &event(start, 0, |e| bytes_field(e, 3, b"brain.Event:2")));
     for r in rows {
-        record(&mut out, &scalars(start + r.wall_s, r.train_episodes as i64, &row_scalars(r)));
+        record(&mut out, &scalars(start + r.wall_s, r.train_episodes as i64, &r.scalars()));
     }
     out
 }
@@ -122,7 +86,7 @@ pub fn event_file(rows: &[MetricsRow], start: f64) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::run::{EvalResult, LevelRow};
+    use crate::metrics::{EvalResult, LevelRow};
 
     /// A minimal reader: records (checking both CRCs), then each event's step and its (tag, value) pairs.
     fn read(bytes: &[u8]) -> Vec<(i64, Vec<(String, f32)>)> {

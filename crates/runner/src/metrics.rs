@@ -1,0 +1,393 @@
+//! The rows of a run's `metrics.csv`, and the one table of their columns ([`RUN_COLUMNS`], [`LEVEL_COLUMNS`])
+//! that every writer and reader goes through: the CSV header and rows, the parser, TensorBoard's scalars and
+//! the report's `evaluations.csv` and curves.
+
+use serde::{Deserialize, Serialize};
+
+/// Results of one greedy evaluation.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct EvalResult {
+    /// Share of episodes reaching the end goal at some step (HAC's test).
+    pub success_hac: f64,
+    /// Share of episodes ending within L2 distance 0.5 of the goal (the report's test).
+    pub success_final_l2: f64,
+    /// Mean return (primitive steps at −1 until the end goal is reached).
+    pub mean_return: f64,
+    /// Mean episode length.
+    pub mean_steps: f64,
+    /// Share of episodes meeting the task's own success definition (HAC's test for the goal-reaching tasks,
+    /// the reward-threshold success for traffic).
+    pub success_task: f64,
+    /// Mean of the task's own return (the end-goal return for the goal-reaching tasks, the native reward
+    /// summed for traffic).
+    pub task_return: f64,
+    /// Mean of the task's own headline measure (traffic: the mean speed over the steps its success judges,
+    /// m/s); NaN for tasks without one.
+    pub task_measure: f64,
+}
+
+/// Per-level statistics in a metrics row.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct LevelRow {
+    /// Mean critic loss of the updates since the last row.
+    pub critic_loss: f32,
+    /// Mean actor loss (−mean Q of the policy's actions).
+    pub actor_loss: f32,
+    /// Mean Q of the sampled transitions.
+    pub mean_q: f32,
+    /// Transitions stored.
+    pub buffer: usize,
+    /// Share of this level's training decisions taken in `Test`, `Explore` and `Free` mode.
+    pub mode_shares: [f64; 3],
+    /// Mean `‖(a_taken − a_greedy)/b‖₂` over perturbed training decisions.
+    pub perturbation: f64,
+    /// Surprise explorers: Clark's training loss, its held-out error, and Lewis's objective (0 otherwise).
+    pub surprise: [f64; 3],
+}
+
+/// One row of `metrics.csv`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MetricsRow {
+    /// Training episodes finished.
+    pub train_episodes: usize,
+    /// Primitive environment steps in training.
+    pub env_steps: u64,
+    /// Seconds of training so far (evaluation excluded).
+    pub wall_s: f64,
+    /// The evaluation.
+    pub eval: EvalResult,
+    /// Success rate of the training episodes since the last row.
+    pub train_success: f64,
+    /// Per-level statistics, bottom first.
+    pub levels: Vec<LevelRow>,
+}
+
+/// How a column's value is written: an integer, or a number with this many decimals.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// Written and read as a whole number.
+    Integer,
+    /// Written with this many decimals.
+    Decimals(usize),
+}
+
+impl Format {
+    fn write(self, out: &mut String, v: f64) {
+        use std::fmt::Write;
+        let _ = match self {
+            Format::Integer => write!(out, "{}", v as u64),
+            Format::Decimals(d) => write!(out, "{v:.d$}"),
+        };
+    }
+
+    fn read(self, s: &str) -> Option<f64> {
+        match self {
+            Format::Integer => s.parse::<u64>().ok().map(|v| v as f64),
+            Format::Decimals(_) => s.parse::<f64>().ok(),
+        }
+    }
+}
+
+/// What a file written before a column existed reads in its place.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Missing {
+    /// The column must be there: a file without it has no rows.
+    Required,
+    /// This value.
+    Value(f64),
+    /// The value of another column of the same table (by name).
+    Repeat(&'static str),
+}
+
+/// A column of `metrics.csv` over the whole run (`R = MetricsRow`) or one level (`R = LevelRow`).
+#[derive(Debug)]
+pub struct Column<R> {
+    /// The CSV name (suffixed `_{level}` for level columns).
+    pub name: &'static str,
+    /// The TensorBoard tag (`None`: not a scalar; level columns are tagged `level{i}/{name}`).
+    pub tag: Option<&'static str>,
+    /// How it is written and read.
+    pub format: Format,
+    /// What older files read in its place.
+    pub missing: Missing,
+    /// The value in a row.
+    pub get: fn(&R) -> f64,
+    /// Sets the value in a row.
+    pub set: fn(&mut R, f64),
+}
+
+macro_rules! column {
+    ($name:literal, $tag:expr, $format:expr, $missing:expr, |$r:ident| $field:expr, $ty:ty) => {
+        Column {
+            name: $name,
+            tag: $tag,
+            format: $format,
+            missing: $missing,
+            get: |$r| $field as f64,
+            set: |$r, v| $field = v as $ty,
+        }
+    };
+}
+
+use Format::{Decimals, Integer};
+use Missing::{Repeat, Required, Value};
+
+/// The run-wide columns, in the file's order.
+pub const RUN_COLUMNS: [Column<MetricsRow>; 11] = [
+    column!("train_episodes", None, Integer, Required, |r| r.train_episodes, usize),
+    column!("env_steps", Some("train/env_steps"), Integer, Required, |r| r.env_steps, u64),
+    column!("wall_s", Some("train/wall_s"), Decimals(3), Required, |r| r.wall_s, f64),
+    column!("success_hac", Some("eval/success_hac"), Decimals(4), Required, |r| r.eval.success_hac, f64),
+    column!("success_final_l2", Some("eval/success_final_l2"), Decimals(4), Required, |r| r.eval.success_final_l2, f64),
+    column!("mean_return", Some("eval/mean_return"), Decimals(3), Required, |r| r.eval.mean_return, f64),
+    column!("mean_steps", Some("eval/mean_steps"), Decimals(3), Required, |r| r.eval.mean_steps, f64),
+    column!("train_success", Some("train/success"), Decimals(4), Required, |r| r.train_success, f64),
+    column!(
+        "success_task",
+        Some("eval/success_task"),
+        Decimals(4),
+        Repeat("success_hac"),
+        |r| r.eval.success_task,
+        f64
+    ),
+    column!("task_return", Some("eval/task_return"), Decimals(4), Repeat("mean_return"), |r| r.eval.task_return, f64),
+    column!("task_measure", Some("eval/task_measure"), Decimals(4), Value(f64::NAN), |r| r.eval.task_measure, f64),
+];
+
+/// The columns of each level, in the file's order (suffixed with the level index, bottom first).
+pub const LEVEL_COLUMNS: [Column<LevelRow>; 11] = [
+    column!("critic_loss", None, Decimals(6), Required, |l| l.critic_loss, f32),
+    column!("actor_loss", None, Decimals(6), Required, |l| l.actor_loss, f32),
+    column!("mean_q", None, Decimals(6), Required, |l| l.mean_q, f32),
+    column!("buffer", None, Integer, Required, |l| l.buffer, usize),
+    column!("mode_test", None, Decimals(4), Value(0.0), |l| l.mode_shares[0], f64),
+    column!("mode_explore", None, Decimals(4), Value(0.0), |l| l.mode_shares[1], f64),
+    column!("mode_free", None, Decimals(4), Value(0.0), |l| l.mode_shares[2], f64),
+    column!("perturbation", None, Decimals(5), Value(0.0), |l| l.perturbation, f64),
+    column!("clark_loss", None, Decimals(6), Value(0.0), |l| l.surprise[0], f64),
+    column!("clark_held_out", None, Decimals(6), Value(0.0), |l| l.surprise[1], f64),
+    column!("lewis_objective", None, Decimals(6), Value(0.0), |l| l.surprise[2], f64),
+];
+
+/// HAC's greedy success (`success_hac`).
+pub const SUCCESS_HAC: &Column<MetricsRow> = &RUN_COLUMNS[3];
+/// The report's greedy success (`success_final_l2`).
+pub const SUCCESS_FINAL_L2: &Column<MetricsRow> = &RUN_COLUMNS[4];
+/// The task's own greedy success (`success_task`).
+pub const SUCCESS_TASK: &Column<MetricsRow> = &RUN_COLUMNS[8];
+
+/// The run-wide column named `name`.
+pub fn run_column(name: &str) -> Option<&'static Column<MetricsRow>> {
+    RUN_COLUMNS.iter().find(|c| c.name == name)
+}
+
+impl MetricsRow {
+    /// The CSV header for `k` levels.
+    pub fn csv_header(k: usize) -> String {
+        let mut names: Vec<String> = RUN_COLUMNS.iter().map(|c| c.name.to_string()).collect();
+        for i in 0..k {
+            names.extend(LEVEL_COLUMNS.iter().map(|c| format!("{}_{i}", c.name)));
+        }
+        names.join(",")
+    }
+
+    /// The run-wide values as CSV fields (no trailing comma).
+    pub fn csv_run_fields(&self) -> String {
+        let mut s = String::new();
+        for (j, c) in RUN_COLUMNS.iter().enumerate() {
+            if j > 0 {
+                s.push(',');
+            }
+            c.format.write(&mut s, (c.get)(self));
+        }
+        s
+    }
+
+    /// The row as CSV.
+    pub fn csv(&self) -> String {
+        let mut s = self.csv_run_fields();
+        for l in &self.levels {
+            for c in &LEVEL_COLUMNS {
+                s.push(',');
+                c.format.write(&mut s, (c.get)(l));
+            }
+        }
+        s
+    }
+
+    /// TensorBoard's scalars of this row (tag, value), finite values only.
+    pub fn scalars(&self) -> Vec<(String, f32)> {
+        let mut s: Vec<(String, f64)> =
+            RUN_COLUMNS.iter().filter_map(|c| c.tag.map(|t| (t.to_string(), (c.get)(self)))).collect();
+        for (i, l) in self.levels.iter().enumerate() {
+            s.extend(LEVEL_COLUMNS.iter().map(|c| (format!("level{i}/{}", c.name), (c.get)(l))));
+        }
+        s.into_iter().filter(|(_, v)| v.is_finite()).map(|(k, v)| (k, v as f32)).collect()
+    }
+}
+
+/// Where each column of a table sits in a file's header (`None`: absent), or `None` if a required one is absent.
+fn locate<R>(columns: &[Column<R>], names: &[&str], suffix: &str) -> Option<Vec<Option<usize>>> {
+    let at: Vec<Option<usize>> =
+        columns.iter().map(|c| names.iter().position(|n| *n == format!("{}{suffix}", c.name))).collect();
+    let complete = columns.iter().zip(&at).all(|(c, a)| a.is_some() || c.missing != Required);
+    complete.then_some(at)
+}
+
+/// Reads one row of a table from the fields `f` (`at`: the columns' positions from [`locate`]).
+fn read_into<R>(columns: &[Column<R>], at: &[Option<usize>], f: &[&str], row: &mut R) -> Option<()> {
+    // Columns present first, so that a missing one can repeat another's value.
+    for (c, a) in columns.iter().zip(at) {
+        if let Some(a) = a {
+            (c.set)(row, c.format.read(f[*a])?);
+        }
+    }
+    for (c, a) in columns.iter().zip(at) {
+        if a.is_none() {
+            let v = match c.missing {
+                Required => return None,
+                Value(v) => v,
+                Repeat(other) => (columns.iter().find(|o| o.name == other)?.get)(row),
+            };
+            (c.set)(row, v);
+        }
+    }
+    Some(())
+}
+
+/// Reads the rows of a `metrics.csv` written for `k` levels, by its header's column names (malformed lines are
+/// skipped). Files from before a column existed are read too, with the column's [`Missing`] value:
+/// `success_task` and `task_return` then repeat `success_hac` and `mean_return`, `task_measure` is NaN, and a
+/// level's missing exploration columns are 0.
+pub fn parse_metrics(text: &str, k: usize) -> Vec<MetricsRow> {
+    let mut lines = text.lines();
+    let Some(header) = lines.next() else { return Vec::new() };
+    let names: Vec<&str> = header.split(',').collect();
+    let Some(run_at) = locate(&RUN_COLUMNS, &names, "") else { return Vec::new() };
+    let Some(level_at) = (0..k).map(|i| locate(&LEVEL_COLUMNS, &names, &format!("_{i}"))).collect::<Option<Vec<_>>>()
+    else {
+        return Vec::new();
+    };
+    lines
+        .filter_map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            if f.len() != names.len() {
+                return None;
+            }
+            let mut row = MetricsRow {
+                train_episodes: 0,
+                env_steps: 0,
+                wall_s: 0.0,
+                eval: EvalResult::default(),
+                train_success: 0.0,
+                levels: vec![LevelRow::default(); k],
+            };
+            read_into(&RUN_COLUMNS, &run_at, &f, &mut row)?;
+            for (l, at) in row.levels.iter_mut().zip(&level_at) {
+                read_into(&LEVEL_COLUMNS, at, &f, l)?;
+            }
+            Some(row)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn example() -> MetricsRow {
+        let level = LevelRow {
+            critic_loss: 0.5,
+            actor_loss: -1.25,
+            mean_q: -3.5,
+            buffer: 7,
+            mode_shares: [0.25, 0.5, 0.25],
+            perturbation: 0.125,
+            surprise: [0.5, 0.25, 0.0625],
+        };
+        let eval = EvalResult {
+            success_hac: 0.5,
+            success_final_l2: 0.25,
+            mean_return: -20.5,
+            mean_steps: 30.25,
+            success_task: 0.75,
+            task_return: 12.5,
+            task_measure: 3.25,
+        };
+        MetricsRow { train_episodes: 20, env_steps: 400, wall_s: 1.5, eval, train_success: 0.1, levels: vec![level; 2] }
+    }
+
+    #[test]
+    fn the_csv_has_the_historical_header_and_formats() {
+        // The file format of every run folder written so far: it must not change.
+        assert_eq!(
+            MetricsRow::csv_header(1),
+            "train_episodes,env_steps,wall_s,success_hac,success_final_l2,mean_return,mean_steps,train_success,\
+             success_task,task_return,task_measure,critic_loss_0,actor_loss_0,mean_q_0,buffer_0,mode_test_0,\
+             mode_explore_0,mode_free_0,perturbation_0,clark_loss_0,clark_held_out_0,lewis_objective_0"
+        );
+        let mut r = example();
+        r.levels.truncate(1);
+        assert_eq!(
+            r.csv(),
+            "20,400,1.500,0.5000,0.2500,-20.500,30.250,0.1000,0.7500,12.5000,3.2500,0.500000,-1.250000,-3.500000,7,\
+             0.2500,0.5000,0.2500,0.12500,0.500000,0.250000,0.062500"
+        );
+    }
+
+    #[test]
+    fn rows_round_trip_and_every_column_is_read_back() {
+        let r = example();
+        let text = format!("{}\n{}\n", MetricsRow::csv_header(2), r.csv());
+        assert_eq!(parse_metrics(&text, 2), vec![r]);
+    }
+
+    #[test]
+    fn older_files_read_each_missing_column_as_declared() {
+        let r = example();
+        let text = format!("{}\n{}\n", MetricsRow::csv_header(2), r.csv());
+        // Without task_measure.
+        let old = text.replace(",task_measure", "").replace(",3.2500", "");
+        let back = parse_metrics(&old, 2);
+        assert_eq!(back.len(), 1, "{old}");
+        assert!(
+            back[0].eval.task_measure.is_nan() && back[0].eval.task_return == 12.5 && back[0].levels[1].buffer == 7
+        );
+        // Without any of the task columns: they repeat HAC's.
+        let old = text.replace(",success_task,task_return,task_measure", "").replace(",0.7500,12.5000,3.2500", "");
+        let back = parse_metrics(&old, 2);
+        assert_eq!((back[0].eval.success_task, back[0].eval.task_return), (0.5, -20.5), "{old}");
+        // A required column missing: no rows.
+        assert!(parse_metrics(&text.replace("mean_steps", "other"), 2).is_empty());
+        assert!(parse_metrics(&text.replace("buffer_1", "other"), 2).is_empty());
+        // A malformed line is skipped.
+        assert!(parse_metrics(&text.replace(",400,", ",4x0,"), 2).is_empty());
+    }
+
+    #[test]
+    fn named_columns_are_the_ones_they_name() {
+        assert_eq!(
+            [SUCCESS_HAC.name, SUCCESS_FINAL_L2.name, SUCCESS_TASK.name],
+            ["success_hac", "success_final_l2", "success_task"]
+        );
+        let r = example();
+        assert_eq!([(SUCCESS_HAC.get)(&r), (SUCCESS_FINAL_L2.get)(&r), (SUCCESS_TASK.get)(&r)], [0.5, 0.25, 0.75]);
+    }
+
+    #[test]
+    fn names_and_tags_are_unique() {
+        let mut names: Vec<&str> =
+            RUN_COLUMNS.iter().map(|c| c.name).chain(LEVEL_COLUMNS.iter().map(|c| c.name)).collect();
+        let mut tags: Vec<&str> = RUN_COLUMNS.iter().filter_map(|c| c.tag).collect();
+        let (n, t) = (names.len(), tags.len());
+        names.sort_unstable();
+        names.dedup();
+        tags.sort_unstable();
+        tags.dedup();
+        assert_eq!((names.len(), tags.len()), (n, t));
+        assert!(RUN_COLUMNS.iter().all(|c| match c.missing {
+            Repeat(o) => run_column(o).is_some_and(|o| o.missing == Required),
+            _ => true,
+        }));
+    }
+}
