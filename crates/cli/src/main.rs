@@ -124,7 +124,10 @@ enum Cmd {
         /// A trained run on the ring or the highway: its greedy policy drives the AVs.
         #[arg(long)]
         policy: Option<PathBuf>,
-        /// `human` (all-human driving), `hold`, `follower-stopper[=U]`, or `all` (each into its own folder).
+        /// `human` (all-human driving), `hold`, `follower-stopper[=U]`, `pi-saturation`, `proportional[=U[,K[,T]]]`,
+        /// `idm[=T]`, each but human and hold with an optional `@av` (through the road's own ±max_accel, the
+        /// learned AV's interface) or `@A` (±A m/s²); U in m/s or `0.9x` (× v_eq); or `all` (human, hold and
+        /// follower-stopper, each into its own folder). See `docs/traffic-bar.md`.
         #[arg(long, default_value = "human")]
         controller: String,
         /// Seed of the episode (the first evaluation episode of a run with this seed).
@@ -680,15 +683,13 @@ fn run() -> Result<()> {
                 }
                 hacesak_runner::files::claim_output_dir(&out, &["human", "hold", "follower-stopper"])?;
                 for c in ["human", "hold", "follower-stopper"] {
-                    let d = hacesak_traffic::control::Controller::parse(c).expect("a known controller");
+                    let d = hacesak_traffic::control::Controller::parse(c).map_err(anyhow::Error::msg)?;
                     runs.push((Driver::Controller(d), out.join(c)));
                 }
             } else {
-                let d = hacesak_traffic::control::Controller::parse(&controller).with_context(|| {
-                    format!(
-                        "--controller: unknown `{controller}` (human, hold, follower-stopper[=U] with U a finite \
-                         speed ≥ 0 in m/s, all)"
-                    )
+                use hacesak_traffic::control::Controller;
+                let d = Controller::parse(&controller).map_err(|e| {
+                    anyhow::anyhow!("--controller `{controller}`: {e} (one of {}; or all)", Controller::SYNTAX)
                 })?;
                 runs.push((Driver::Controller(d), out.clone()));
             }

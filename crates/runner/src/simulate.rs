@@ -21,7 +21,7 @@ use serde::Serialize;
 use hacesak_env::{BatchEnv, Env, make_rng};
 use hacesak_hac::coord_spec;
 use hacesak_hac::coordinator::IterHac;
-use hacesak_traffic::control::Controller;
+use hacesak_traffic::control::{ControlState, Controller, Rule, Speed};
 use hacesak_traffic::highway_task::{HighwayEnv, HighwayTask, HighwayTaskParams};
 use hacesak_traffic::ring::gap;
 use hacesak_traffic::task::{RingEnv, RingTask, RingTaskParams, mean_std};
@@ -157,14 +157,16 @@ fn ring_with_controller(
     env.reset(&mut make_rng(seed, STREAM_ENV_EVAL, 0), false, &mut state, &mut goal);
     let p = &params.ring;
     let idx = p.av_indices();
+    let mut states = vec![ControlState::default(); idx.len()];
     for _ in 0..steps {
         let r = env.rings();
         let (x, v, l) = (r.positions(0), r.speeds(0), r.length(0));
         let acts: Option<Vec<f64>> = idx
             .iter()
-            .map(|&i| {
+            .zip(states.iter_mut())
+            .map(|(&i, st)| {
                 let gap = gap(x, i, l, p.vehicle_length);
-                c.action(p.dt, p.max_accel, v[i], v[(i + 1) % v.len()], gap, env.v_eq())
+                c.action(st, p.dt, p.max_accel, v[i], v[(i + 1) % v.len()], gap, env.v_eq())
             })
             .collect();
         env.step_with(acts.as_deref(), &mut state);
@@ -193,13 +195,22 @@ fn highway_with_controller(
     let (mut state, mut goal) = (vec![0.0; sd], vec![0.0; 2]);
     env.reset(&mut make_rng(seed, STREAM_ENV_EVAL, 0), false, &mut state, &mut goal);
     let p = &params.highway;
+    // Each controlled AV's memory, by vehicle id (an AV keeps it while it moves between slots).
+    let mut states: std::collections::HashMap<u64, ControlState> = std::collections::HashMap::new();
     for _ in 0..steps {
         let h = env.roads();
+        let ids = h.controlled(0);
+        states.retain(|id, _| ids.contains(id));
         let acts: Option<Vec<f64>> = (0..p.num_rl)
-            .map(|k| match h.slot(0, k) {
-                Some(s) => c.action(p.dt, p.max_accel, s.v, s.v_lead, s.gap, f64::from(params.target_speed)),
+            .map(|k| match (h.slot(0, k), ids.get(k)) {
+                (Some(s), Some(id)) => {
+                    let st = states.entry(*id).or_default();
+                    c.action(st, p.dt, p.max_accel, s.v, s.v_lead, s.gap, f64::from(params.target_speed))
+                }
                 // An empty slot's action is ignored; `None` only says the controller drives as a human.
-                None => c.action(p.dt, p.max_accel, 0.0, 0.0, f64::INFINITY, 0.0).map(|_| 0.0),
+                _ => {
+                    c.action(&mut ControlState::default(), p.dt, p.max_accel, 0.0, 0.0, f64::INFINITY, 0.0).map(|_| 0.0)
+                }
             })
             .collect();
         env.step_with(acts.as_deref(), &mut state);
@@ -299,11 +310,9 @@ pub fn simulate(
     crate::files::check_output_dir(out, &FILES)?;
     let mut rec = Recorder::new();
     let (label, o) = match (driver, road) {
-        (Driver::Controller(c), Road::Ring(p)) => {
-            (format!("{c:?}"), ring_with_controller(*c, p, seed, steps, &mut rec)?)
-        }
+        (Driver::Controller(c), Road::Ring(p)) => (c.label(), ring_with_controller(*c, p, seed, steps, &mut rec)?),
         (Driver::Controller(c), Road::Highway(p)) => {
-            (format!("{c:?}"), highway_with_controller(*c, p, seed, steps, &mut rec)?)
+            (c.label(), highway_with_controller(*c, p, seed, steps, &mut rec)?)
         }
         (Driver::Policy(dir), _) => (format!("policy {}", dir.display()), with_policy(dir, seed, steps, &mut rec)?),
     };
@@ -336,10 +345,7 @@ pub fn simulate(
         Road::Highway(_) => "Highway",
     };
     let who = match driver {
-        Driver::Controller(Controller::Human) => "AVs driven as humans (all-human)".to_string(),
-        Driver::Controller(Controller::Hold) => "AVs holding their speed".to_string(),
-        Driver::Controller(Controller::FollowerStopper(None)) => "AVs: FollowerStopper".to_string(),
-        Driver::Controller(Controller::FollowerStopper(Some(u))) => format!("AVs: FollowerStopper, U = {u} m/s"),
+        Driver::Controller(c) => controller_title(c),
         Driver::Policy(dir) => format!("AVs: the policy of {}", dir.display()),
     };
     let title = format!("{road_name} ({length:.0} m), {who}, seed {seed}");
@@ -350,6 +356,29 @@ pub fn simulate(
         time_space(&rec.frames, length).png(&png)?;
     }
     Ok(summary)
+}
+
+/// Who drove, for the diagram's title.
+fn controller_title(c: &Controller) -> String {
+    let bound = match c.max_accel() {
+        None => ", through the AV's own bound".to_string(),
+        Some(a) => format!(", ±{a} m/s²"),
+    };
+    let speed = |u: Speed| match u {
+        Speed::ROAD => String::new(),
+        Speed::Mps(u) => format!(", U = {u} m/s"),
+        Speed::Fraction(f) => format!(", U = {f} × the goal speed"),
+    };
+    match c.rule {
+        Rule::Human => "AVs driven as humans (all-human)".to_string(),
+        Rule::Hold => "AVs holding their speed".to_string(),
+        Rule::FollowerStopper(u) => format!("AVs: FollowerStopper{}{bound}", speed(u)),
+        Rule::PiSaturation => format!("AVs: PI with saturation{bound}"),
+        Rule::Proportional { target, gain, headway } => {
+            format!("AVs: proportional{}, K = {gain}/s, T = {headway} s{bound}", speed(target))
+        }
+        Rule::Idm { headway } => format!("AVs: noise-free IDM, T = {headway} s{bound}"),
+    }
 }
 
 /// Red (0) → yellow → green (`top`).

@@ -1,0 +1,87 @@
+#!/usr/bin/env python3
+"""What hand-designed AV controllers reach on a traffic task, over seeds, as a markdown table
+(docs/traffic-bar.md).
+
+usage: scripts/traffic-bar.py ENV SEEDS CONTROLLER... [--set KEY=VALUE]... [--csv FILE]
+  ENV          ring or highway
+  SEEDS        e.g. 100-109 (screening) or 0-9 (reporting), or a comma list
+  CONTROLLER   any `hacesak simulate --controller` string, e.g. human, follower-stopper (its own ±3 m/s²),
+               follower-stopper=0.8x@av (U = 0.8 v_eq through the AV's own ±0.5 m/s²), pi-saturation,
+               proportional=0.9x,0.5,2, idm=2
+  --set        a road parameter passed on to simulate (repeatable)
+  --csv FILE   also write one row per controller and seed
+
+Each (controller, seed) is `hacesak simulate --env ENV --controller C --seed S --out
+runs/traffic-bar/ENV/C/S` (needs target/release/hacesak): the first evaluation episode of that seed. Per
+controller, over the seeds: mean ± std of the mean speed of the final 100 steps (all vehicles on the ring, the
+control range on the highway), of its ratio to the end goal's speed (v_eq(L) on the ring, the target speed on
+the highway), the ratio that 80 % of the seeds reach (the 20th-percentile seed: 8 of 10 are at or above it), of
+the speed spread over the final 100 steps; the task's own success count under its current bar; collisions."""
+import csv, json, math, statistics, subprocess, sys
+
+
+def seeds_of(spec):
+    out = []
+    for part in spec.split(","):
+        if "-" in part:
+            a, b = part.split("-", 1)
+            out += range(int(a), int(b) + 1)
+        else:
+            out.append(int(part))
+    return out
+
+
+def ms(xs):
+    return f"{statistics.mean(xs):.2f} ± {statistics.stdev(xs):.2f}" if len(xs) > 1 else f"{xs[0]:.2f}"
+
+
+def reached_by(xs, share=0.8):
+    """The largest value that at least `share` of xs reach."""
+    s = sorted(xs)
+    return s[len(s) - math.ceil(share * len(s))]
+
+
+def main(argv):
+    sets, csv_path, pos = [], None, []
+    it = iter(argv)
+    for a in it:
+        if a == "--set":
+            sets += ["--set", next(it)]
+        elif a == "--csv":
+            csv_path = next(it)
+        else:
+            pos.append(a)
+    if len(pos) < 3 or pos[0] not in ("ring", "highway"):
+        sys.exit(__doc__)
+    env, seeds, ctrls = pos[0], seeds_of(pos[1]), pos[2:]
+    rows = []
+    for c in ctrls:
+        for s in seeds:
+            out = f"runs/traffic-bar/{env}/{c}/{s}"
+            subprocess.run(["./target/release/hacesak", "simulate", "--env", env, "--controller", c, "--seed", str(s),
+                            "--out", out, *sets], check=True, stdout=subprocess.DEVNULL)
+            r = json.load(open(f"{out}/summary.json"))
+            r.update(controller=c, seed=s, ratio=r["mean_speed_last_100"] / r["goal_speed"])
+            rows.append(r)
+    if csv_path:
+        keys = ["controller", "seed", "length", "goal_speed", "mean_speed_last_100", "ratio", "speed_spread_last_100",
+                "success", "collision"]
+        with open(csv_path, "w", newline="") as f:
+            w = csv.DictWriter(f, keys, extrasaction="ignore")
+            w.writeheader()
+            w.writerows(rows)
+    goal = "v_eq" if env == "ring" else "target speed"
+    print(f"seeds {pos[1]} ({len(seeds)} episodes each)\n")
+    print(f"| AV controller | final 100 steps (m/s) | final / {goal} | reached by 80 % of seeds | final 100 spread (m/s) "
+          "| success (current bar) | collisions |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for c in ctrls:
+        rs = [r for r in rows if r["controller"] == c]
+        ratios = [r["ratio"] for r in rs]
+        print(f"| `{c}` | {ms([r['mean_speed_last_100'] for r in rs])} | {ms(ratios)} | {reached_by(ratios):.3f} | "
+              f"{ms([r['speed_spread_last_100'] for r in rs])} | {sum(r['success'] for r in rs)}/{len(rs)} | "
+              f"{sum(r['collision'] for r in rs)}/{len(rs)} |")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
