@@ -12,7 +12,7 @@ usage: scripts/traffic-bar.py ENV SEEDS CONTROLLER... [--set KEY=VALUE]... [--cs
   --csv FILE   also write one row per controller and seed
 
 Each (controller, seed) is `hacesak simulate --env ENV --controller C --seed S --out
-runs/traffic-bar/ENV/C/S` (needs target/release/hacesak): the first evaluation episode of that seed. Per
+runs/traffic-bar/ENV/C/S` (with `--set K=V`: runs/traffic-bar/ENV+K=V/C/S; needs target/release/hacesak): the first evaluation episode of that seed. Per
 controller, over the seeds: mean ± std of the mean speed of the final 100 steps (all vehicles on the ring, the
 control range on the highway), of its ratio to the end goal's speed (v_eq(L) on the ring, the target speed on
 the highway), the ratio that 80 % of the seeds reach (the 20th-percentile seed: 8 of 10 are at or above it), of
@@ -55,9 +55,11 @@ def main(argv):
         sys.exit(__doc__)
     env, seeds, ctrls = pos[0], seeds_of(pos[1]), pos[2:]
     rows = []
+    # Runs with road settings go to their own folders (runs/traffic-bar/ring+env.ring.noise=0.3/...).
+    road = env + "".join("+" + kv for kv in sets[1::2])
     for c in ctrls:
         for s in seeds:
-            out = f"runs/traffic-bar/{env}/{c}/{s}"
+            out = f"runs/traffic-bar/{road}/{c}/{s}"
             subprocess.run(["./target/release/hacesak", "simulate", "--env", env, "--controller", c, "--seed", str(s),
                             "--out", out, *sets], check=True, stdout=subprocess.DEVNULL)
             r = json.load(open(f"{out}/summary.json"))
@@ -71,7 +73,7 @@ def main(argv):
             w.writeheader()
             w.writerows(rows)
     goal = "v_eq" if env == "ring" else "target speed"
-    print(f"seeds {pos[1]} ({len(seeds)} episodes each)\n")
+    print(f"{road}, seeds {pos[1]} ({len(seeds)} episodes each)\n")
     print(f"| AV controller | final 100 steps (m/s) | final / {goal} | reached by 80 % of seeds | final 100 spread (m/s) "
           "| success (current bar) | collisions |")
     print("|---|---:|---:|---:|---:|---:|---:|")

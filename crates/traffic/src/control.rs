@@ -20,7 +20,9 @@
 //!   command speed is the filter `v_cmd ← β (α v_target + (1 − α) v_lead) + (1 − β) v_cmd` with
 //!   `α = clip((Δx − max(2 Δv, 4)) / γ, 0, 1)`, `γ = 2` m, `β = 1 − α/2`, `Δv = v_lead − v`; the action steers
 //!   towards `v_cmd` in one step. It follows the average speed of the traffic it sees and needs no speed of the
-//!   road's. Stateful ([`ControlState`]).
+//!   road's. Stateful ([`ControlState`]); the filter starts from the AV's speed when the controller takes over
+//!   (Flow's starts from 0, with every car at a standstill; here the AV takes over a moving car after the
+//!   warm-up, and a start from 0 would brake it for nothing).
 //! - [`Rule::Proportional`]: a proportional speed controller towards a target speed `U` with a gap guard:
 //!   `a = K · (v_cmd − v)`, `v_cmd = min(U, v_safe)`, where `v_safe` is the largest speed from which the AV, with
 //!   a reaction time `T` and braking at its own bound, stops behind a leader braking as hard
@@ -338,6 +340,10 @@ pub fn follower_stopper(u: f64, v: f64, v_lead: f64, gap: f64) -> f64 {
 /// AV's speed history first, as Flow does.
 pub fn pi_saturation(state: &mut ControlState, dt: f64, v: f64, v_lead: f64, gap: f64) -> f64 {
     let window = ((PI_WINDOW_S / dt).round() as usize).max(1);
+    if state.history.is_empty() {
+        // Taking over a moving car: the filter starts from its speed (Flow's starts from 0 at a standstill).
+        state.v_cmd = v;
+    }
     state.history.push_back(v);
     state.sum += v;
     while state.history.len() > window {
@@ -401,6 +407,10 @@ mod tests {
         // Close (gap under max(2 Δv, 4) m): α = 0, β = 1, the command is the leader's speed.
         let mut st = ControlState::default();
         assert_eq!(pi_saturation(&mut st, dt, 4.0, 2.5, 3.0), 2.5);
+        // Taking over a car at 4 m/s far behind its leader: the filter starts from 4, not from 0
+        // (α = 1, β = 1/2: halfway between 4 and the target 4 + 1).
+        let mut st = ControlState::default();
+        assert_eq!(pi_saturation(&mut st, dt, 4.0, 4.0, 50.0), 4.5);
         // The average forgets speeds older than 38 s.
         let mut st = ControlState::default();
         for _ in 0..190 {

@@ -7,7 +7,8 @@
 //!
 //! - [`highway`]: the Highway: one lane with an inflow and a downstream bottleneck (the ghost edge), AVs
 //!   controlled in a control range, many roads advanced in one call, in parallel across cores.
-//! - [`control`]: hand-designed AV controllers (FollowerStopper, hold, human) for comparison.
+//! - [`control`]: hand-designed AV controllers (FollowerStopper, PI with saturation, proportional, IDM, hold,
+//!   human) for comparison, with their own or the learned AV's acceleration bound.
 //! - [`task`]: the ring as a goal-conditioned task for HAC (`ring`).
 //! - [`highway_task`]: the highway as a goal-conditioned task for HAC (`highway`).
 
