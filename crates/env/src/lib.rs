@@ -88,6 +88,29 @@ pub fn make_rng(seed: u64, stream: u64, index: u64) -> Rng {
     Rng::seed_from_u64(derive_seed(seed, stream, index))
 }
 
+/// A setting with a value that is not allowed: the one shape of every "bad key" error of the workspace (task
+/// parameters, the algorithm's hyperparameters, a run's configuration), naming the key.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("invalid value for `{key}`: {msg}")]
+pub struct InvalidValue {
+    /// The dotted key, e.g. `hac.horizon` or `env.ring.noise`.
+    pub key: String,
+    /// What is wrong.
+    pub msg: String,
+}
+
+impl InvalidValue {
+    /// An error for `key`.
+    pub fn new(key: impl Into<String>, msg: impl Into<String>) -> Self {
+        Self { key: key.into(), msg: msg.into() }
+    }
+
+    /// The same error with its key under `prefix` (`prefix.key`).
+    pub fn under(self, prefix: &str) -> Self {
+        Self { key: format!("{prefix}.{}", self.key), msg: self.msg }
+    }
+}
+
 /// Errors of the environment API.
 #[derive(Debug, thiserror::Error)]
 pub enum EnvError {
@@ -95,13 +118,8 @@ pub enum EnvError {
     #[error("the number of environments must be at least 1 (got {0})")]
     ZeroEnvs(usize),
     /// A task parameter is invalid.
-    #[error("invalid parameter `{key}`: {msg}")]
-    InvalidParam {
-        /// The offending key.
-        key: String,
-        /// What is wrong with it.
-        msg: String,
-    },
+    #[error(transparent)]
+    Invalid(#[from] InvalidValue),
     /// The thread pool could not be built.
     #[error("could not build a thread pool: {0}")]
     ThreadPool(String),
@@ -143,7 +161,7 @@ pub struct TaskSpec {
 impl TaskSpec {
     /// Checks the internal consistency of the spec (lengths and bound order).
     pub fn validate(&self) -> Result<(), EnvError> {
-        let bad = |key: &str, msg: String| Err(EnvError::InvalidParam { key: format!("{}.{key}", self.name), msg });
+        let bad = |key: &str, msg: String| Err(InvalidValue::new(format!("{}.{key}", self.name), msg).into());
         let lens = [
             ("action_low", self.action_low.len(), self.action_dim),
             ("action_high", self.action_high.len(), self.action_dim),

@@ -20,7 +20,7 @@
 use std::path::Path;
 use std::sync::{Arc, RwLock};
 
-use hacesak_env::{EnvError, Task};
+use hacesak_env::{EnvError, InvalidValue, Task};
 use hacesak_mujoco::{MjTask, Robot, ant, ur5};
 
 pub mod pendulum;
@@ -57,7 +57,7 @@ pub fn list() -> Vec<(String, String)> {
 /// runner then treats it like a built-in task (presets: HAC's defaults; `--set hac.*` and `train.*` apply). A run
 /// of it resumes only in a program that has registered it again under the same name.
 pub fn register(name: &str, description: &str, factory: TaskFactory) -> Result<(), EnvError> {
-    let bad = |msg: String| EnvError::InvalidParam { key: "env".into(), msg };
+    let bad = |msg: String| EnvError::from(InvalidValue::new("env", msg));
     if name.is_empty() || !name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-') {
         return Err(bad(format!("task name {name:?}: use lower-case letters, digits and `-`")));
     }
@@ -102,7 +102,7 @@ fn mujoco<R: Robot>(robot: R, model: Option<&Path>) -> Result<Arc<dyn Task>, Env
     };
     match task {
         Ok(t) => Ok(Arc::new(t)),
-        Err(e) => Err(EnvError::InvalidParam { key: "env.model".into(), msg: e.to_string() }),
+        Err(e) => Err(EnvError::from(InvalidValue::new("env.model", e.to_string()))),
     }
 }
 
@@ -123,7 +123,7 @@ pub fn physics_bench(
             None => MjTask::new(robot),
             Some(p) => MjTask::from_file(robot, p),
         }
-        .map_err(|e| EnvError::InvalidParam { key: "env.model".into(), msg: e.to_string() })?;
+        .map_err(|e| EnvError::from(InvalidValue::new("env.model", e.to_string())))?;
         Ok(Some(hacesak_mujoco::physics_bench(&task, actions, rounds)))
     }
     match name {
@@ -142,19 +142,18 @@ pub fn make_with(name: &str, model: Option<&Path>, traffic: Traffic<'_>) -> Resu
         [(traffic.ring.is_some(), "ring", ring::NAME), (traffic.highway.is_some(), "highway", highway_task::NAME)]
     {
         if given && name != owner {
-            return Err(EnvError::InvalidParam {
-                key: format!("env.{key}"),
-                msg: format!("{key} parameters given for task `{name}`"),
-            });
+            return Err(EnvError::from(InvalidValue::new(
+                format!("env.{key}"),
+                format!("{key} parameters given for task `{name}`"),
+            )));
         }
     }
-    let param_error =
-        |e: hacesak_traffic::ParamError| EnvError::InvalidParam { key: format!("env.{}", e.key), msg: e.msg };
+    let param_error = |e: InvalidValue| EnvError::from(e.under("env"));
     if model.is_some() && !is_mujoco(name) {
-        return Err(EnvError::InvalidParam {
-            key: "env.model".into(),
-            msg: format!("task `{name}` is simulated natively and takes no model file"),
-        });
+        return Err(EnvError::from(InvalidValue::new(
+            "env.model",
+            format!("task `{name}` is simulated natively and takes no model file"),
+        )));
     }
     match name {
         pendulum::NAME => Ok(Arc::new(pendulum::Pendulum::new())),
@@ -170,13 +169,13 @@ pub fn make_with(name: &str, model: Option<&Path>, traffic: Traffic<'_>) -> Resu
             .map_err(param_error),
         other => match registered(other) {
             Some(factory) => factory(),
-            None => Err(EnvError::InvalidParam {
-                key: "env".into(),
-                msg: format!(
+            None => Err(EnvError::from(InvalidValue::new(
+                "env",
+                format!(
                     "unknown task `{other}`; known tasks: {}",
                     list().iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", ")
                 ),
-            }),
+            ))),
         },
     }
 }

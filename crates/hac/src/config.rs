@@ -4,22 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::explore::{ExplorerKind, SyncFallback};
 
-/// Errors of configuration validation.
-#[derive(Debug, thiserror::Error)]
-#[error("invalid value for `{key}`: {msg}")]
-pub struct ConfigError {
-    /// Dotted key, e.g. `hac.horizon`.
-    pub key: String,
-    /// What is wrong.
-    pub msg: String,
-}
-
-impl ConfigError {
-    /// Makes an error for `key`.
-    pub fn new(key: impl Into<String>, msg: impl Into<String>) -> Self {
-        Self { key: key.into(), msg: msg.into() }
-    }
-}
+pub use hacesak_env::InvalidValue;
 
 /// Upper bounds of the sizes a configuration gives, checked before anything is allocated. They are far above
 /// any setting of HAC or of the report, and keep a typo from asking for the whole machine.
@@ -164,23 +149,23 @@ impl Default for HacConfig {
 
 impl HacConfig {
     /// Checks every value's range; the error names the key under `prefix` (e.g. `hac`).
-    pub fn validate(&self, prefix: &str) -> Result<(), ConfigError> {
+    pub fn validate(&self, prefix: &str) -> Result<(), InvalidValue> {
         let key = |k: &str| format!("{prefix}.{k}");
         let prob = |k: &str, v: f64| {
             if (0.0..=1.0).contains(&v) {
                 Ok(())
             } else {
-                Err(ConfigError::new(key(k), format!("{v} is not a probability in [0, 1]")))
+                Err(InvalidValue::new(key(k), format!("{v} is not a probability in [0, 1]")))
             }
         };
         if !(1..=4).contains(&self.levels) {
-            return Err(ConfigError::new(key("levels"), format!("{} is not in 1..=4", self.levels)));
+            return Err(InvalidValue::new(key("levels"), format!("{} is not in 1..=4", self.levels)));
         }
         if self.horizon == 0 {
-            return Err(ConfigError::new(key("horizon"), "H must be at least 1"));
+            return Err(InvalidValue::new(key("horizon"), "H must be at least 1"));
         }
         let at_most = |k: &str, v: usize, max: usize| {
-            if v > max { Err(ConfigError::new(key(k), format!("{v} is more than the limit {max}"))) } else { Ok(()) }
+            if v > max { Err(InvalidValue::new(key(k), format!("{v} is more than the limit {max}"))) } else { Ok(()) }
         };
         at_most("horizon", self.horizon, limits::HORIZON)?;
         at_most("her_goals", self.her_goals, limits::HER_GOALS)?;
@@ -190,13 +175,13 @@ impl HacConfig {
         at_most("surprise.steps_per_update", self.surprise.steps_per_update, limits::UPDATES)?;
         for (k, widths) in [("hidden", &self.hidden), ("surprise.hidden", &self.surprise.hidden)] {
             if widths.len() > limits::LAYERS {
-                return Err(ConfigError::new(
+                return Err(InvalidValue::new(
                     key(k),
                     format!("{} hidden layers is more than the limit {}", widths.len(), limits::LAYERS),
                 ));
             }
             if let Some(w) = widths.iter().find(|&&w| w > limits::WIDTH) {
-                return Err(ConfigError::new(
+                return Err(InvalidValue::new(
                     key(k),
                     format!("a width of {w} is more than the limit {}", limits::WIDTH),
                 ));
@@ -206,28 +191,28 @@ impl HacConfig {
         prob("random_action", self.random_action)?;
         for (k, v) in [("atomic_noise", self.atomic_noise), ("subgoal_noise", self.subgoal_noise)] {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(ConfigError::new(key(k), format!("{v} must be a finite non-negative fraction")));
+                return Err(InvalidValue::new(key(k), format!("{v} must be a finite non-negative fraction")));
             }
         }
         if !(self.gamma > 0.0 && self.gamma <= 1.0) {
-            return Err(ConfigError::new(key("gamma"), format!("{} is not in (0, 1]", self.gamma)));
+            return Err(InvalidValue::new(key("gamma"), format!("{} is not in (0, 1]", self.gamma)));
         }
         if self.batch_size == 0 {
-            return Err(ConfigError::new(key("batch_size"), "must be at least 1"));
+            return Err(InvalidValue::new(key("batch_size"), "must be at least 1"));
         }
         if self.episodes_to_store == 0 {
-            return Err(ConfigError::new(key("episodes_to_store"), "must be at least 1"));
+            return Err(InvalidValue::new(key("episodes_to_store"), "must be at least 1"));
         }
         if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return Err(ConfigError::new(key("hidden"), "needs at least one layer, each of width ≥ 1"));
+            return Err(InvalidValue::new(key("hidden"), "needs at least one layer, each of width ≥ 1"));
         }
         for (k, v) in [("lr_actor", self.lr_actor), ("lr_critic", self.lr_critic)] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(ConfigError::new(key(k), format!("{v} must be a positive learning rate")));
+                return Err(InvalidValue::new(key(k), format!("{v} must be a positive learning rate")));
             }
         }
         if self.perturb_prob.len() != 1 && self.perturb_prob.len() != self.levels {
-            return Err(ConfigError::new(
+            return Err(InvalidValue::new(
                 key("perturb_prob"),
                 format!("give one value or one per level ({}), not {}", self.levels, self.perturb_prob.len()),
             ));
@@ -238,34 +223,34 @@ impl HacConfig {
         match (self.exploration_revision, self.sync_fallback, self.surprise.output) {
             (2, _, _) | (1, SyncFallback::Greedy, crate::surprise::SurpriseOutput::Perturbation) => {}
             (1, SyncFallback::Random, _) => {
-                return Err(ConfigError::new(
+                return Err(InvalidValue::new(
                     key("sync_fallback"),
                     "revision 1 of the rule (hac.exploration_revision = 1) has only the greedy fallback",
                 ));
             }
             (1, _, _) => {
-                return Err(ConfigError::new(
+                return Err(InvalidValue::new(
                     key("surprise.output"),
                     "revision 1 (hac.exploration_revision = 1) has only Lewis's perturbations",
                 ));
             }
             (r, _, _) => {
-                return Err(ConfigError::new(key("exploration_revision"), format!("{r}: the revisions are 1 and 2")));
+                return Err(InvalidValue::new(key("exploration_revision"), format!("{r}: the revisions are 1 and 2")));
             }
         }
         if !(self.ou_theta.is_finite() && self.ou_theta > 0.0 && self.ou_theta <= 1.0) {
-            return Err(ConfigError::new(key("ou_theta"), format!("{} is not in (0, 1]", self.ou_theta)));
+            return Err(InvalidValue::new(key("ou_theta"), format!("{} is not in (0, 1]", self.ou_theta)));
         }
         let sc = &self.surprise;
         if sc.hidden.is_empty() || sc.hidden.contains(&0) {
-            return Err(ConfigError::new(key("surprise.hidden"), "needs at least one layer, each of width ≥ 1"));
+            return Err(InvalidValue::new(key("surprise.hidden"), "needs at least one layer, each of width ≥ 1"));
         }
         if !(sc.lr.is_finite() && sc.lr > 0.0) {
-            return Err(ConfigError::new(key("surprise.lr"), format!("{} must be a positive learning rate", sc.lr)));
+            return Err(InvalidValue::new(key("surprise.lr"), format!("{} must be a positive learning rate", sc.lr)));
         }
         for (k, v) in [("surprise.batch_size", sc.batch_size), ("surprise.held_out_every", sc.held_out_every)] {
             if v == 0 {
-                return Err(ConfigError::new(key(k), "must be at least 1"));
+                return Err(InvalidValue::new(key(k), "must be at least 1"));
             }
         }
         Ok(())

@@ -155,12 +155,12 @@ impl DenseNet {
     }
 
     /// Replaces every parameter; `params` must have [`DenseNet::param_count`] values.
-    pub fn set_params(&mut self, params: Vec<f32>) -> Result<(), String> {
+    pub fn set_params(&mut self, params: Vec<f32>) -> Result<(), RecordError> {
         if params.len() != self.params.len() {
-            return Err(format!("expected {} parameters, found {}", self.params.len(), params.len()));
+            return Err(RecordError::Count { what: NETWORK, want: self.params.len(), found: params.len() });
         }
-        if let Some(i) = params.iter().position(|v| !v.is_finite()) {
-            return Err(format!("parameter {i} is not finite"));
+        if let Some(index) = params.iter().position(|v| !v.is_finite()) {
+            return Err(RecordError::NotFinite { what: NETWORK, index });
         }
         self.params = params;
         Ok(())
@@ -332,17 +332,15 @@ impl Adam {
     }
 
     /// Decodes what [`Adam::to_bytes`] wrote, for `len` parameters.
-    pub fn from_bytes(bytes: &[u8], len: usize) -> Result<Self, String> {
-        let body = bytes.strip_prefix(ADAM_MAGIC.as_slice()).ok_or_else(|| not_ours(bytes, "optimiser state"))?;
-        if body.len() < 16 {
-            return Err("optimiser state: truncated".into());
-        }
-        let t = u64::from_le_bytes(body[..8].try_into().map_err(|_| "optimiser state: truncated")?);
-        let n = u64::from_le_bytes(body[8..16].try_into().map_err(|_| "optimiser state: truncated")?) as usize;
+    pub fn from_bytes(bytes: &[u8], len: usize) -> Result<Self, RecordError> {
+        let body = bytes.strip_prefix(ADAM_MAGIC.as_slice()).ok_or_else(|| not_ours(bytes, OPTIMISER))?;
+        let word = |i: usize| word(body, i).ok_or(RecordError::Truncated(OPTIMISER));
+        let t = word(0)?;
+        let n = word(1)? as usize;
         if n != len {
-            return Err(format!("optimiser state: expected {len} parameters, found {n}"));
+            return Err(RecordError::Count { what: OPTIMISER, want: len, found: n });
         }
-        let vals = floats(&body[16..], 2 * len).map_err(|e| format!("optimiser state: {e}"))?;
+        let vals = floats(OPTIMISER, &body[16..], 2 * len)?;
         let (m, v) = vals.split_at(len);
         Ok(Self { m: m.to_vec(), v: v.to_vec(), t, eps: EPSILON })
     }
@@ -351,17 +349,74 @@ impl Adam {
 const NET_MAGIC: &[u8; 8] = b"HSKNET\x00\x01";
 const ADAM_MAGIC: &[u8; 8] = b"HSKADM\x00\x01";
 
-fn not_ours(bytes: &[u8], what: &str) -> String {
-    if !DenseNet::is_native(bytes) {
-        format!("{what}: not in this build's format")
-    } else {
-        format!("{what}: unknown format version")
-    }
+/// What [`RecordError`]s name: a network, or an optimiser state.
+const NETWORK: &str = "network";
+const OPTIMISER: &str = "optimiser state";
+
+/// Why stored network or optimiser bytes could not be loaded (each names what it was reading).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum RecordError {
+    /// Not bytes this build writes (an older build's burn record, or something else).
+    #[error("{0}: not in this build's format")]
+    Foreign(&'static str),
+    /// This build's magic with a format version it does not know.
+    #[error("{0}: unknown format version")]
+    Version(&'static str),
+    /// The bytes end before their header does.
+    #[error("{0}: truncated")]
+    Truncated(&'static str),
+    /// A different number of parameters than the network has.
+    #[error("{what}: expected {want} parameters, found {found}")]
+    Count {
+        /// Network or optimiser state.
+        what: &'static str,
+        /// The network's.
+        want: usize,
+        /// The bytes'.
+        found: usize,
+    },
+    /// Layer widths other than the network's.
+    #[error("{what}: widths {found:?}, expected {want:?}")]
+    Widths {
+        /// Network.
+        what: &'static str,
+        /// The network's.
+        want: Vec<usize>,
+        /// The bytes'.
+        found: Vec<usize>,
+    },
+    /// A value section of the wrong length.
+    #[error("{what}: expected {want} bytes of values, found {found}")]
+    Length {
+        /// Network or optimiser state.
+        what: &'static str,
+        /// Bytes expected.
+        want: usize,
+        /// Bytes found.
+        found: usize,
+    },
+    /// A NaN or infinite parameter.
+    #[error("{what}: parameter {index} is not finite")]
+    NotFinite {
+        /// Network.
+        what: &'static str,
+        /// Its index.
+        index: usize,
+    },
 }
 
-fn floats(bytes: &[u8], count: usize) -> Result<Vec<f32>, String> {
+fn not_ours(bytes: &[u8], what: &'static str) -> RecordError {
+    if !DenseNet::is_native(bytes) { RecordError::Foreign(what) } else { RecordError::Version(what) }
+}
+
+/// The `i`-th little-endian `u64` of `body`, if it is there.
+fn word(body: &[u8], i: usize) -> Option<u64> {
+    body.get(8 * i..8 * i + 8).and_then(|b| b.try_into().ok()).map(u64::from_le_bytes)
+}
+
+fn floats(what: &'static str, bytes: &[u8], count: usize) -> Result<Vec<f32>, RecordError> {
     if bytes.len() != 4 * count {
-        return Err(format!("expected {} bytes of values, found {}", 4 * count, bytes.len()));
+        return Err(RecordError::Length { what, want: 4 * count, found: bytes.len() });
     }
     Ok(bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
 }
@@ -387,24 +442,21 @@ impl DenseNet {
     }
 
     /// Loads what [`DenseNet::to_bytes`] wrote into this network; the widths must be this network's.
-    pub fn load_bytes(&mut self, bytes: &[u8]) -> Result<(), String> {
-        let body = bytes.strip_prefix(NET_MAGIC.as_slice()).ok_or_else(|| not_ours(bytes, "network"))?;
-        let word = |i: usize| -> Result<u64, String> {
-            body.get(8 * i..8 * i + 8)
-                .and_then(|b| b.try_into().ok())
-                .map(u64::from_le_bytes)
-                .ok_or_else(|| "network: truncated".to_string())
-        };
+    pub fn load_bytes(&mut self, bytes: &[u8]) -> Result<(), RecordError> {
+        let body = bytes.strip_prefix(NET_MAGIC.as_slice()).ok_or_else(|| not_ours(bytes, NETWORK))?;
+        let word = |i: usize| word(body, i).ok_or(RecordError::Truncated(NETWORK));
         let k = word(0)? as usize;
+        // The count is checked before the widths are read, so that a corrupt count allocates nothing.
         if k != self.sizes.len() {
-            return Err(format!("network: {} layer widths, expected {} ({:?})", k, self.sizes.len(), self.sizes));
+            let found = (1..=k.min(self.sizes.len() + 1)).filter_map(|i| word(i).ok()).map(|v| v as usize).collect();
+            return Err(RecordError::Widths { what: NETWORK, want: self.sizes.clone(), found });
         }
         let sizes = (1..=k).map(|i| word(i).map(|v| v as usize)).collect::<Result<Vec<_>, _>>()?;
         if sizes != self.sizes {
-            return Err(format!("network: widths {sizes:?}, expected {:?}", self.sizes));
+            return Err(RecordError::Widths { what: NETWORK, want: self.sizes.clone(), found: sizes });
         }
-        let vals = floats(&body[8 * (k + 1)..], self.params.len()).map_err(|e| format!("network: {e}"))?;
-        self.set_params(vals).map_err(|e| format!("network: {e}"))
+        let vals = floats(NETWORK, &body[8 * (k + 1)..], self.params.len())?;
+        self.set_params(vals)
     }
 }
 
@@ -543,14 +595,28 @@ mod tests {
         assert_eq!(a, b);
         assert_eq!(Adam::from_bytes(&adam.to_bytes(), a.params().len()).unwrap(), adam);
         let bytes = a.to_bytes();
-        assert!(b.load_bytes(&bytes[..bytes.len() - 1]).unwrap_err().contains("bytes"));
+        let n = a.params().len();
+        let short = b.load_bytes(&bytes[..bytes.len() - 1]).unwrap_err();
+        assert_eq!(short, RecordError::Length { what: NETWORK, want: 4 * n, found: 4 * n - 1 });
         let mut other = DenseNet::new(5, &[7, 7], 3, &mut make_rng(9, 0, 0));
-        assert!(other.load_bytes(&bytes).unwrap_err().contains("widths"));
-        assert!(b.load_bytes(b"BURNPACK....").unwrap_err().contains("format"));
+        let widths = RecordError::Widths { what: NETWORK, want: vec![5, 7, 7, 3], found: vec![5, 7, 6, 3] };
+        assert_eq!(other.load_bytes(&bytes).unwrap_err(), widths);
+        assert_eq!(b.load_bytes(b"BURNPACK....").unwrap_err(), RecordError::Foreign(NETWORK));
+        assert_eq!(b.load_bytes(b"HSKNET\x00\x02....").unwrap_err(), RecordError::Version(NETWORK));
+        assert_eq!(b.load_bytes(b"HSKNET\x00\x01\x03").unwrap_err(), RecordError::Truncated(NETWORK));
+        let mut deeper = bytes.clone();
+        deeper[8..16].copy_from_slice(&u64::MAX.to_le_bytes());
+        assert!(
+            matches!(b.load_bytes(&deeper).unwrap_err(), RecordError::Widths { .. }),
+            "a huge count allocates nothing"
+        );
         let mut nan = bytes.clone();
         let at = nan.len() - 4;
         nan[at..].copy_from_slice(&f32::NAN.to_le_bytes());
-        assert!(b.load_bytes(&nan).unwrap_err().contains("not finite"));
-        assert!(Adam::from_bytes(&adam.to_bytes(), 3).unwrap_err().contains("expected 3"));
+        assert_eq!(b.load_bytes(&nan).unwrap_err(), RecordError::NotFinite { what: NETWORK, index: n - 1 });
+        let count = RecordError::Count { what: OPTIMISER, want: 3, found: n };
+        assert_eq!(Adam::from_bytes(&adam.to_bytes(), 3).unwrap_err(), count);
+        assert_eq!(Adam::from_bytes(&adam.to_bytes()[..12], n).unwrap_err(), RecordError::Truncated(OPTIMISER));
+        assert_eq!(count.to_string(), format!("optimiser state: expected 3 parameters, found {n}"));
     }
 }

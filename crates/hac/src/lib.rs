@@ -25,6 +25,6 @@ mod rows;
 pub mod surprise;
 
 pub use agent::{Agent, Level, coord_spec};
-pub use config::{ConfigError, HacConfig};
+pub use config::{HacConfig, InvalidValue};
 pub use coordinator::{CoordSpec, EpisodeResult, IterHac, LevelSpec, Levels, Transition};
 pub use policy::GreedyPolicy;

@@ -289,8 +289,8 @@ impl Ddpg {
                 legacy_weights(like, bytes).map_err(|e| NetError::Record(format!("{what} network: {e}")))
             };
             let (wa, wc) = (w(&actor, &parts[0], "actor")?, w(&critic, &parts[1], "critic")?);
-            actor.set_params(wa).map_err(|e| NetError::Record(format!("actor network: {e}")))?;
-            critic.set_params(wc).map_err(|e| NetError::Record(format!("critic network: {e}")))?;
+            actor.set_params(wa).map_err(|e| NetError::Record(format!("actor {e}")))?;
+            critic.set_params(wc).map_err(|e| NetError::Record(format!("critic {e}")))?;
             self.opt_actor = Adam::new(actor.params().len());
             self.opt_critic = Adam::new(critic.params().len());
             (self.actor, self.critic) = (actor, critic);

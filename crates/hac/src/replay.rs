@@ -215,15 +215,15 @@ impl ReplayBuffer {
     }
 
     /// Refills the buffer from rows written by [`ReplayBuffer::write_to`]; `bytes` must hold whole rows.
-    pub fn read_from(&mut self, bytes: &[u8]) -> Result<(), String> {
+    pub fn read_from(&mut self, bytes: &[u8]) -> Result<(), ReplayError> {
         let d = self.dims;
         let row = 2 * d.state + d.action + d.goal + 2;
         if !bytes.len().is_multiple_of(row * 4) {
-            return Err(format!("replay data of {} bytes is not a whole number of {}-byte rows", bytes.len(), row * 4));
+            return Err(ReplayError::PartRow { bytes: bytes.len(), row: row * 4 });
         }
         let n = bytes.len() / (row * 4);
         if n > self.cap {
-            return Err(format!("replay data holds {n} transitions, more than the capacity {}", self.cap));
+            return Err(ReplayError::OverCapacity { rows: n, capacity: self.cap });
         }
         self.head = 0;
         self.len = 0;
@@ -241,6 +241,27 @@ impl ReplayBuffer {
         }
         Ok(())
     }
+}
+
+/// Why stored replay rows could not be read back.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ReplayError {
+    /// The bytes do not hold a whole number of rows.
+    #[error("replay data of {bytes} bytes is not a whole number of {row}-byte rows")]
+    PartRow {
+        /// Bytes given.
+        bytes: usize,
+        /// Bytes per row.
+        row: usize,
+    },
+    /// More rows than the buffer holds.
+    #[error("replay data holds {rows} transitions, more than the capacity {capacity}")]
+    OverCapacity {
+        /// Rows given.
+        rows: usize,
+        /// The buffer's capacity.
+        capacity: usize,
+    },
 }
 
 #[cfg(test)]
@@ -326,6 +347,8 @@ mod tests {
         for k in 0..50 {
             assert_eq!(b.get(k), c.get(k));
         }
-        assert!(c.read_from(&bytes[..7]).is_err());
+        assert_eq!(c.read_from(&bytes[..7]), Err(ReplayError::PartRow { bytes: 7, row: 32 }));
+        let mut small = ReplayBuffer::new(D, 10);
+        assert_eq!(small.read_from(&bytes), Err(ReplayError::OverCapacity { rows: 50, capacity: 10 }));
     }
 }

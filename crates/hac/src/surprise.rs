@@ -439,21 +439,21 @@ impl Surprise {
     /// `burn-checkpoints` feature.
     pub fn load_bytes(&mut self, parts: &[Vec<u8>; 4]) -> Result<Restored, NetError> {
         let (mut lewis, mut clark) = (self.lewis.clone(), self.clark.clone());
-        let rec = |what: &str, e: String| NetError::Record(format!("{what} {e}"));
+        let rec = |what: &str, e: &dyn std::fmt::Display| NetError::Record(format!("{what} {e}"));
         if !DenseNet::is_native(&parts[0]) {
-            let wl = crate::nets::legacy_weights(&lewis, &parts[0]).map_err(|e| rec("Lewis network:", e))?;
-            let wc = crate::nets::legacy_weights(&clark, &parts[1]).map_err(|e| rec("Clark network:", e))?;
-            lewis.set_params(wl).map_err(|e| rec("Lewis network:", e))?;
-            clark.set_params(wc).map_err(|e| rec("Clark network:", e))?;
+            let wl = crate::nets::legacy_weights(&lewis, &parts[0]).map_err(|e| rec("Lewis network:", &e))?;
+            let wc = crate::nets::legacy_weights(&clark, &parts[1]).map_err(|e| rec("Clark network:", &e))?;
+            lewis.set_params(wl).map_err(|e| rec("Lewis", &e))?;
+            clark.set_params(wc).map_err(|e| rec("Clark", &e))?;
             self.opt_lewis = Adam::new(lewis.params().len());
             self.opt_clark = Adam::new(clark.params().len());
             (self.lewis, self.clark) = (lewis, clark);
             return Ok(Restored::WeightsOnly);
         }
-        lewis.load_bytes(&parts[0]).map_err(|e| rec("Lewis", e))?;
-        clark.load_bytes(&parts[1]).map_err(|e| rec("Clark", e))?;
-        let opt_lewis = Adam::from_bytes(&parts[2], lewis.params().len()).map_err(|e| rec("Lewis", e))?;
-        let opt_clark = Adam::from_bytes(&parts[3], clark.params().len()).map_err(|e| rec("Clark", e))?;
+        lewis.load_bytes(&parts[0]).map_err(|e| rec("Lewis", &e))?;
+        clark.load_bytes(&parts[1]).map_err(|e| rec("Clark", &e))?;
+        let opt_lewis = Adam::from_bytes(&parts[2], lewis.params().len()).map_err(|e| rec("Lewis", &e))?;
+        let opt_clark = Adam::from_bytes(&parts[3], clark.params().len()).map_err(|e| rec("Clark", &e))?;
         (self.lewis, self.clark, self.opt_lewis, self.opt_clark) = (lewis, clark, opt_lewis, opt_clark);
         Ok(Restored::Exact)
     }

@@ -47,7 +47,7 @@ fn record_failure(e: PyErr) {
 }
 
 fn bad(msg: String) -> EnvError {
-    EnvError::InvalidParam { key: "env".into(), msg }
+    EnvError::from(hacesak_env::InvalidValue::new("env", msg))
 }
 
 /// A task whose environments are Python objects (see the module's documentation).

@@ -12,7 +12,7 @@ use std::sync::Arc;
 use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use toml::{Table, Value};
 
-use hacesak_env::{EnvError, Task};
+use hacesak_env::{EnvError, InvalidValue, Task};
 use hacesak_traffic::highway_task::HighwayTaskParams;
 use hacesak_traffic::task::RingTaskParams;
 
@@ -27,13 +27,8 @@ pub enum ConfigError {
     #[error("unknown config key `{0}`")]
     UnknownKey(String),
     /// A value of the wrong type or outside its range.
-    #[error("invalid value for `{key}`: {msg}")]
-    Invalid {
-        /// Dotted key.
-        key: String,
-        /// What is wrong.
-        msg: String,
-    },
+    #[error(transparent)]
+    Invalid(#[from] InvalidValue),
     /// A `--set` that is not `key=value`.
     #[error("`--set {0}`: expected key=value")]
     BadSet(String),
@@ -48,7 +43,7 @@ pub enum ConfigError {
 }
 
 pub(crate) fn invalid(key: &str, msg: impl Into<String>) -> ConfigError {
-    ConfigError::Invalid { key: key.into(), msg: msg.into() }
+    ConfigError::Invalid(InvalidValue::new(key, msg))
 }
 
 /// The revision of the exploration rule a new run gets (`hac.exploration_revision`): revision 2, the method
@@ -436,7 +431,7 @@ where
         Ok(t) => return Ok(t),
         Err(e) => e,
     };
-    let ConfigError::Invalid { key, msg } = e else { return Err(e) };
+    let ConfigError::Invalid(InvalidValue { key, msg }) = e else { return Err(e) };
     let ok = |t: &Table| Value::Table(t.clone()).try_into::<T>().is_ok();
     if key == prefix
         && let (Value::Table(t), Ok(Value::Table(d))) = (&v, Value::try_from(T::default()))
@@ -665,11 +660,11 @@ impl RunConfig {
                 return Err(invalid(k, format!("{v} is more than the limit {max}")));
             }
         }
-        self.hac.validate("hac").map_err(|e| invalid(&e.key, e.msg))?;
+        self.hac.validate("hac")?;
         let traffic = [hacesak_traffic::task::NAME, hacesak_traffic::highway_task::NAME];
         if self.env.ring.is_some() || self.env.highway.is_some() || traffic.contains(&self.env.name.as_str()) {
             self.env.make().map_err(|e| match e {
-                EnvError::InvalidParam { key, msg } => invalid(&key, msg),
+                EnvError::Invalid(e) => ConfigError::Invalid(e),
                 e => invalid("env", e.to_string()),
             })?;
         }
@@ -680,7 +675,7 @@ impl RunConfig {
             // Loads and checks the model now, so a bad file is reported before a run folder exists.
             self.env.make().map_err(|e| {
                 let msg = match e {
-                    EnvError::InvalidParam { msg, .. } => msg,
+                    EnvError::Invalid(e) => e.msg,
                     e => e.to_string(),
                 };
                 invalid("env.model", msg)
@@ -704,7 +699,7 @@ impl RunConfig {
             .map_err(|e| ConfigError::Parse { origin: origin.into(), msg: e.message().to_string() })?;
         mark_revision_1(&mut table);
         let cfg: RunConfig = deserialize(Value::Table(table), "").map_err(|e| match e {
-            ConfigError::Invalid { key, msg } => {
+            ConfigError::Invalid(InvalidValue { key, msg }) => {
                 ConfigError::Parse { origin: origin.into(), msg: format!("`{key}`: {msg}") }
             }
             e => e,

@@ -52,7 +52,7 @@ use hacesak_env::{Rng, make_rng};
 
 use crate::idm::Idm;
 use crate::ring::{NoiseScaling, SUMO_IDM, StepInfo, av_accel};
-use crate::{ParamError, bad};
+use crate::{InvalidValue, bad};
 
 /// Parameters of a highway. (The struct accepts unknown keys so that [`crate::highway_task::HighwayTaskParams`]
 /// can flatten it; the run configuration rejects unknown keys.)
@@ -179,7 +179,7 @@ impl Default for HighwayParams {
 
 impl HighwayParams {
     /// Range checks, naming the parameter (`highway.KEY`).
-    pub fn validate(&self) -> Result<(), ParamError> {
+    pub fn validate(&self) -> Result<(), InvalidValue> {
         for (k, v) in [
             ("length", self.length),
             ("speed_limit", self.speed_limit),
@@ -610,7 +610,7 @@ pub struct Highways {
 impl Highways {
     /// `roads` highways; road `r` draws from `make_rng(seed, stream, r)`. `threads > 1` steps them in parallel.
     /// Call [`Highways::reset`] before stepping.
-    pub fn new(p: HighwayParams, roads: usize, seed: u64, stream: u64, threads: usize) -> Result<Self, ParamError> {
+    pub fn new(p: HighwayParams, roads: usize, seed: u64, stream: u64, threads: usize) -> Result<Self, InvalidValue> {
         p.validate()?;
         if roads == 0 {
             return Err(bad("roads", "at least one road"));
@@ -772,7 +772,7 @@ impl Highways {
 
 /// Highway-steps per second: `roads` default highways (all-human, noise on) advanced `steps` times on `threads`
 /// threads after a shortened warm-up of 500 steps (not timed), with the vehicles present then.
-pub fn bench_steps_per_s(roads: usize, threads: usize, steps: usize) -> Result<(f64, f64), ParamError> {
+pub fn bench_steps_per_s(roads: usize, threads: usize, steps: usize) -> Result<(f64, f64), InvalidValue> {
     let p = HighwayParams { warmup: 500, horizon: steps.max(1), ..HighwayParams::default() };
     let mut h = Highways::new(p, roads, 0, 0, threads)?;
     for i in 0..roads {

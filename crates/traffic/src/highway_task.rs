@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 use hacesak_env::{Env, Rng, Task, TaskMetrics, TaskSpec};
 
 use crate::highway::{HighwayParams, Highways};
-use crate::{ParamError, bad};
+use crate::{InvalidValue, bad};
 
 /// Registry name.
 pub const NAME: &str = "highway";
@@ -70,7 +70,7 @@ impl Default for HighwayTaskParams {
 
 impl HighwayTaskParams {
     /// Range checks.
-    pub fn validate(&self) -> Result<(), ParamError> {
+    pub fn validate(&self) -> Result<(), InvalidValue> {
         self.highway.validate()?;
         if self.highway.num_rl == 0 {
             return Err(bad("highway.num_rl", "the task needs at least one control slot"));
@@ -101,7 +101,7 @@ pub struct HighwayTask {
 
 impl HighwayTask {
     /// The task with `p`.
-    pub fn new(p: HighwayTaskParams) -> Result<Self, ParamError> {
+    pub fn new(p: HighwayTaskParams) -> Result<Self, InvalidValue> {
         p.validate()?;
         let spec = crate::task::traffic_spec(
             NAME,

@@ -5,7 +5,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{ParamError, bad};
+use crate::{InvalidValue, bad};
 
 /// IDM parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -64,7 +64,7 @@ impl Idm {
     }
 
     /// Range checks, naming the parameter under `prefix`.
-    pub fn validate(&self, prefix: &str) -> Result<(), ParamError> {
+    pub fn validate(&self, prefix: &str) -> Result<(), InvalidValue> {
         for (k, v) in [
             ("accel", self.accel),
             ("decel", self.decel),

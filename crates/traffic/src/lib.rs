@@ -34,7 +34,7 @@ pub(crate) fn check_steps(
     warmup: usize,
     frames: usize,
     frame_every: usize,
-) -> Result<(), ParamError> {
+) -> Result<(), InvalidValue> {
     for (k, v, max) in [
         ("horizon", horizon, MAX_STEPS),
         ("warmup", warmup, MAX_STEPS),
@@ -51,16 +51,9 @@ pub(crate) fn check_steps(
     Ok(())
 }
 
-/// A parameter outside its range.
-#[derive(Debug, thiserror::Error)]
-#[error("invalid traffic parameter `{key}`: {msg}")]
-pub struct ParamError {
-    /// The parameter's name.
-    pub key: String,
-    /// What is wrong.
-    pub msg: String,
-}
+pub use hacesak_env::InvalidValue;
 
-pub(crate) fn bad(key: &str, msg: impl Into<String>) -> ParamError {
-    ParamError { key: key.into(), msg: msg.into() }
+/// A parameter outside its range (its key relative to the road's parameters, e.g. `noise`).
+pub(crate) fn bad(key: &str, msg: impl Into<String>) -> InvalidValue {
+    InvalidValue::new(key, msg)
 }

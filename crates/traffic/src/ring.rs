@@ -35,7 +35,7 @@ use serde::{Deserialize, Serialize};
 use hacesak_env::{Rng, make_rng};
 
 use crate::idm::Idm;
-use crate::{ParamError, bad};
+use crate::{InvalidValue, bad};
 
 /// How the humans' acceleration noise scales with the time step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -148,7 +148,7 @@ impl Default for RingParams {
 
 impl RingParams {
     /// Range checks, naming the parameter (`ring.KEY`).
-    pub fn validate(&self) -> Result<(), ParamError> {
+    pub fn validate(&self) -> Result<(), InvalidValue> {
         if self.length_min == 0 || self.length_min > self.length_max {
             return Err(bad(
                 "ring.length_min",
@@ -299,7 +299,7 @@ pub struct Rings {
 impl Rings {
     /// `rings` rings; ring `r` draws from `make_rng(seed, stream, r)`. `threads > 1` steps them in parallel.
     /// Call [`Rings::reset`] before stepping.
-    pub fn new(p: RingParams, rings: usize, seed: u64, stream: u64, threads: usize) -> Result<Self, ParamError> {
+    pub fn new(p: RingParams, rings: usize, seed: u64, stream: u64, threads: usize) -> Result<Self, InvalidValue> {
         p.validate()?;
         if rings == 0 {
             return Err(bad("rings", "at least one ring"));
@@ -494,7 +494,7 @@ impl Rings {
 
     /// Sets ring `r` to a given circumference, positions (increasing, within one lap) and speeds, and starts
     /// its episode there without a warm-up (for comparisons with another simulator).
-    pub fn set_state(&mut self, r: usize, circumference: f64, x: &[f64], v: &[f64]) -> Result<(), ParamError> {
+    pub fn set_state(&mut self, r: usize, circumference: f64, x: &[f64], v: &[f64]) -> Result<(), InvalidValue> {
         let n = self.n;
         if x.len() != n || v.len() != n {
             return Err(bad("state", format!("{} positions and {} speeds for {n} vehicles", x.len(), v.len())));
@@ -627,7 +627,7 @@ fn ring_step(
 
 /// Ring-steps per second: `rings` default rings (all-human, noise on) advanced `steps` times on `threads`
 /// threads, after their warm-up (not timed).
-pub fn bench_steps_per_s(rings: usize, threads: usize, steps: usize) -> Result<f64, ParamError> {
+pub fn bench_steps_per_s(rings: usize, threads: usize, steps: usize) -> Result<f64, InvalidValue> {
     let p = RingParams { warmup: 100, horizon: steps.max(1), ..RingParams::default() };
     let mut r = Rings::new(p, rings, 0, 0, threads)?;
     for i in 0..rings {

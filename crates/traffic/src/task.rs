@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use hacesak_env::{Env, Rng, Task, TaskMetrics, TaskSpec};
 
 use crate::ring::{RingParams, Rings};
-use crate::{ParamError, bad};
+use crate::{InvalidValue, bad};
 
 /// Registry name.
 pub const NAME: &str = "ring";
@@ -59,7 +59,7 @@ impl Default for RingTaskParams {
 
 impl RingTaskParams {
     /// Range checks.
-    pub fn validate(&self) -> Result<(), ParamError> {
+    pub fn validate(&self) -> Result<(), InvalidValue> {
         self.ring.validate()?;
         if self.ring.avs == 0 {
             return Err(bad("ring.avs", "the task needs at least one AV to act"));
@@ -85,7 +85,7 @@ pub struct RingTask {
 
 impl RingTask {
     /// The task with `p`.
-    pub fn new(p: RingTaskParams) -> Result<Self, ParamError> {
+    pub fn new(p: RingTaskParams) -> Result<Self, InvalidValue> {
         p.validate()?;
         let spec = traffic_spec(
             NAME,
