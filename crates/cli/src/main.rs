@@ -354,165 +354,116 @@ pub(crate) fn train_with(mut t: Trainer, cancel: Arc<AtomicBool>) -> Result<()> 
 
 fn bench_cmd(c: ConfigArgs, tasks: Vec<String>, ns: Vec<usize>, json: Option<PathBuf>) -> Result<()> {
     let tasks = if tasks.is_empty() { vec!["pendulum".to_string(), "point-four-rooms".to_string()] } else { tasks };
-    if ns.contains(&0) {
-        bail!("--n: the number of environments must be at least 1");
+    let plan = bench::Plan { tasks, ns, episodes: c.episodes, threads: c.threads.unwrap_or(1) };
+    let sections = bench::run(&overrides(&c)?, &plan, &mut print_bench_section)?;
+    if let Some(p) = json {
+        std::fs::write(&p, serde_json::to_string_pretty(&sections)?)
+            .with_context(|| format!("cannot write {}", p.display()))?;
     }
-    if let Some(n) = ns.iter().find(|&&n| n > hacesak_runner::config::MAX_ENVS) {
-        bail!("--n {n}: more than the limit of {} environments", hacesak_runner::config::MAX_ENVS);
-    }
-    let mut all = serde_json::Map::new();
-    let threads = c.threads.unwrap_or(1).max(1);
-    if tasks.iter().any(|t| t == "ring") {
-        // The ring's simulation alone, against SUMO + TraCI where SUMO is installed.
-        let steps = 2000;
-        let one = hacesak_traffic::ring::bench_steps_per_s(1, 1, steps)?;
-        let many1 = hacesak_traffic::ring::bench_steps_per_s(1024, 1, 200)?;
-        let many = hacesak_traffic::ring::bench_steps_per_s(1024, threads, 200)?;
-        println!("== ring simulation (22 vehicles, all-human, noise on)");
-        println!("native, 1 ring, 1 core: {one:.0} ring-steps/s");
-        println!("native, 1024 rings, 1 core: {many1:.0} ring-steps/s; on {threads} threads: {many:.0}");
-        let sumo = bench::sumo_ring_steps_per_s(1000);
-        match sumo {
-            Some(s) => println!(
-                "SUMO + TraCI, 1 ring: {s:.0} ring-steps/s; native / SUMO per core = {:.0}x (1 ring), {:.0}x (1024 rings)",
-                one / s,
-                many1 / s
-            ),
-            None => println!("SUMO + TraCI: not measured (SUMO or python3 missing; scripts/setup-sumo.sh installs it)"),
+    Ok(())
+}
+
+/// Prints one section of `hacesak bench`'s results.
+fn print_bench_section(s: &bench::Section) {
+    match s {
+        bench::Section::RingSimulation(r) => {
+            println!("== ring simulation (22 vehicles, all-human, noise on)");
+            println!("native, 1 ring, 1 core: {:.0} ring-steps/s", r.native_1);
+            println!(
+                "native, 1024 rings, 1 core: {:.0} ring-steps/s; on {} threads: {:.0}",
+                r.native_1024_1core, r.threads, r.native_1024
+            );
+            match r.sumo_traci {
+                Some(s) => println!(
+                    "SUMO + TraCI, 1 ring: {s:.0} ring-steps/s; native / SUMO per core = {:.0}x (1 ring), {:.0}x (1024 rings)",
+                    r.native_1 / s,
+                    r.native_1024_1core / s
+                ),
+                None => {
+                    println!("SUMO + TraCI: not measured (SUMO or python3 missing; scripts/setup-sumo.sh installs it)")
+                }
+            }
         }
-        all.insert(
-            "ring/simulation".into(),
-            serde_json::json!({ "native_1": one, "native_1024_1core": many1, "native_1024": many, "threads": threads, "sumo_traci": sumo }),
-        );
-    }
-    if tasks.iter().any(|t| t == "highway") {
-        // The highway's simulation alone (about 130-190 vehicles once the warm-up has filled the road).
-        let (one, n1) = hacesak_traffic::highway::bench_steps_per_s(1, 1, 2000)?;
-        let (many1, _) = hacesak_traffic::highway::bench_steps_per_s(64, 1, 200)?;
-        let (many, _) = hacesak_traffic::highway::bench_steps_per_s(64, threads, 200)?;
-        println!("== highway simulation (all-human, noise on, {n1:.0} vehicles on the road)");
-        println!("native, 1 road, 1 core: {one:.0} highway-steps/s ({:.1} M vehicle-steps/s)", one * n1 / 1e6);
-        println!("native, 64 roads, 1 core: {many1:.0} highway-steps/s; on {threads} threads: {many:.0}");
-        all.insert(
-            "highway/simulation".into(),
-            serde_json::json!({ "native_1": one, "vehicles": n1, "native_64_1core": many1, "native_64": many, "threads": threads }),
-        );
-    }
-    for task in tasks.iter().filter(|t| *t != "ring" && *t != "highway") {
-        let mut o = overrides(&c)?;
-        o.flags.retain(|(k, _)| k != "env" && k != "train.envs");
-        o.flags.push(("env".into(), toml::Value::String(task.clone())));
-        let mut base = RunConfig::resolve(&o)?;
-        let episodes = c.episodes.unwrap_or(20);
-        let mujoco = hacesak_envs::is_mujoco(task);
-        println!(
-            "== {task}: {} levels, H = {}, batch {}, {} updates/episode, hidden {:?}",
-            base.levels, base.hac.horizon, base.hac.batch_size, base.hac.updates_per_episode, base.hac.hidden
-        );
-        if mujoco {
-            // Warm-up episodes would leave a short benchmark without updates.
-            base.hac.pretrain_episodes = 0;
-            let model = base.env.model.as_deref().map(std::path::Path::new);
-            if let Some(p) = hacesak_envs::physics_bench(task, model, 2000, 3)? {
+        bench::Section::HighwaySimulation(h) => {
+            println!("== highway simulation (all-human, noise on, {:.0} vehicles on the road)", h.vehicles);
+            println!(
+                "native, 1 road, 1 core: {:.0} highway-steps/s ({:.1} M vehicle-steps/s)",
+                h.native_1,
+                h.native_1 * h.vehicles / 1e6
+            );
+            println!(
+                "native, 64 roads, 1 core: {:.0} highway-steps/s; on {} threads: {:.0}",
+                h.native_64_1core, h.threads, h.native_64
+            );
+        }
+        bench::Section::Task(t) => {
+            println!(
+                "== {}: {} levels, H = {}, batch {}, {} updates/episode, hidden {:?}",
+                t.task, t.levels, t.horizon, t.batch_size, t.updates_per_episode, t.hidden
+            );
+            if let Some(p) = &t.physics {
                 println!(
                     "physics, one core: raw mj_step {:.0} actions/s, environment step {:.0} actions/s: overhead {:+.1}%",
                     p.raw_actions_per_s,
                     p.env_actions_per_s,
                     100.0 * p.overhead
                 );
-                all.insert(format!("{task}/physics"), serde_json::json!(p));
             }
-        }
-        println!(
-            "{:>5} {:>9} {:>11} {:>7} {:>7} {:>8} {:>7} {:>12}   µs per step: env policy other updates",
-            "n", "episodes", "actions/s", "env", "policy", "updates", "other", "other/no-upd",
-        );
-        let mut rows = Vec::new();
-        let mut physics = Vec::new();
-        for &n in &ns {
-            let mut cfg = base.clone();
-            cfg.train.envs = n;
-            let r = bench::train_throughput(&cfg, episodes.max(n))?;
-            if mujoco {
-                let phys = bench::physics_batch(&cfg, 2000usize.div_ceil(n).max(50))?;
+            println!(
+                "{:>5} {:>9} {:>11} {:>7} {:>7} {:>8} {:>7} {:>12}   µs per step: env policy other updates",
+                "n", "episodes", "actions/s", "env", "policy", "updates", "other", "other/no-upd",
+            );
+            for r in &t.training {
+                if let Some(p) = t.physics_batch.iter().find(|p| p.n == r.envs) {
+                    println!(
+                        "      physics only, {} envs on {} threads: {:.0} actions/s; training / physics = {:.2}",
+                        p.n, p.threads, p.physics_actions_per_s, p.training_over_physics
+                    );
+                }
+                let u = r.us_per_step;
                 println!(
-                    "      physics only, {n} envs on {} threads: {phys:.0} actions/s; training / physics = {:.2}",
-                    cfg.train.threads,
-                    r.actions_per_s / phys
+                    "{:>5} {:>9} {:>11.0} {:>6.1}% {:>6.1}% {:>7.1}% {:>6.1}% {:>11.1}%   {:>7.2} {:>6.2} {:>5.2} {:>7.1}",
+                    r.envs,
+                    r.episodes,
+                    r.actions_per_s,
+                    100.0 * r.env_share,
+                    100.0 * r.policy_share,
+                    100.0 * r.update_share,
+                    100.0 * r.bookkeeping_share,
+                    100.0 * r.bookkeeping_share_of_step,
+                    u[0],
+                    u[1],
+                    u[2],
+                    u[3]
                 );
-                physics.push(serde_json::json!({ "n": n, "threads": cfg.train.threads, "physics_actions_per_s": phys,
-                    "training_over_physics": r.actions_per_s / phys }));
             }
-            let u = r.us_per_step;
+            let p = &t.policy;
             println!(
-                "{:>5} {:>9} {:>11.0} {:>6.1}% {:>6.1}% {:>7.1}% {:>6.1}% {:>11.1}%   {:>7.2} {:>6.2} {:>5.2} {:>7.1}",
-                n,
-                r.episodes,
-                r.actions_per_s,
-                100.0 * r.env_share,
-                100.0 * r.policy_share,
-                100.0 * r.update_share,
-                100.0 * r.bookkeeping_share,
-                100.0 * r.bookkeeping_share_of_step,
-                u[0],
-                u[1],
-                u[2],
-                u[3]
+                "policy: one batched call for 64 envs {:.1} µs, one single call {:.1} µs; 64-batch / 8 singles = {:.2}",
+                p.batched_64_us, p.single_us, p.ratio_64_vs_8_singles
             );
-            rows.push(r);
+            for (i, m) in t.replay.iter().enumerate() {
+                println!(
+                    "replay level {i}: capacity {}, {} bytes/transition stored, {} bytes raw f32 payload",
+                    m.capacity, m.bytes_per_transition, m.raw_bytes
+                );
+            }
         }
-        let p = bench::policy_cost(&base, 200)?;
-        println!(
-            "policy: one batched call for 64 envs {:.1} µs, one single call {:.1} µs; 64-batch / 8 singles = {:.2}",
-            p.batched_64_us, p.single_us, p.ratio_64_vs_8_singles
-        );
-        let mem = bench::replay_memory(&base)?;
-        for (i, (cap, bytes, raw)) in mem.iter().enumerate() {
-            println!("replay level {i}: capacity {cap}, {bytes} bytes/transition stored, {raw} bytes raw f32 payload");
+        bench::Section::Explorers(x) => {
+            println!("== explorers on point-four-rooms (synchronized variants, n = 1)");
+            println!("{:<10} {:>11} {:>16} {:>14}", "variant", "actions/s", "policy µs/step", "µs/update");
+            for (v, r) in &x.variants {
+                println!("{v:<10} {:>11.0} {:>16.2} {:>14.0}", r.actions_per_s, r.us_per_step[1], r.us_per_update);
+            }
+            for l in &x.lewis {
+                println!(
+                    "hac-e-sak level 0, {} rows: actor {:.2} µs, Lewis {:.2} µs ({:.2}x; multiply-adds {:.2}x); one \
+                     Lewis/Clark step on {} transitions {:.0} µs",
+                    l.n, l.actor_us, l.lewis_us, l.time_ratio, l.macs_ratio, x.surprise_batch, l.step_us
+                );
+            }
         }
-        all.insert(
-            task.clone(),
-            serde_json::json!({ "training": rows, "physics_batch": physics, "policy": p, "replay": mem }),
-        );
     }
-    if tasks.iter().any(|t| t == "point-four-rooms") {
-        // The cost of each explorer: the synchronized variants on point-four-rooms, one environment.
-        println!("== explorers on point-four-rooms (synchronized variants, n = 1)");
-        println!("{:<10} {:>11} {:>16} {:>14}", "variant", "actions/s", "policy µs/step", "µs/update");
-        let mut rows = Vec::new();
-        for v in ["hac-e-snn", "hac-e-son", "hac-e-sak"] {
-            let mut o = overrides(&c)?;
-            o.flags.retain(|(k, _)| k != "env" && k != "variant" && k != "train.envs");
-            o.flags.push(("env".into(), toml::Value::String("point-four-rooms".into())));
-            o.flags.push(("variant".into(), toml::Value::String(v.into())));
-            let cfg = RunConfig::resolve(&o)?;
-            let r = bench::train_throughput(&cfg, c.episodes.unwrap_or(20))?;
-            println!("{v:<10} {:>11.0} {:>16.2} {:>14.0}", r.actions_per_s, r.us_per_step[1], r.us_per_update);
-            rows.push(r);
-        }
-        // Lewis's proposals against the actor's actions, the same batch, and one Lewis/Clark training step.
-        let mut o = overrides(&c)?;
-        o.flags.retain(|(k, _)| k != "env" && k != "variant" && k != "train.envs");
-        o.flags.push(("env".into(), toml::Value::String("point-four-rooms".into())));
-        o.flags.push(("variant".into(), toml::Value::String("hac-e-sak".into())));
-        let cfg = RunConfig::resolve(&o)?;
-        let mut lewis = Vec::new();
-        for n in [1, 64] {
-            let l = bench::lewis_cost(&cfg, n, 2000)?;
-            println!(
-                "hac-e-sak level 0, {n} rows: actor {:.2} µs, Lewis {:.2} µs ({:.2}x; multiply-adds {:.2}x); one \
-                 Lewis/Clark step on {} transitions {:.0} µs",
-                l.actor_us, l.lewis_us, l.time_ratio, l.macs_ratio, cfg.hac.surprise.batch_size, l.step_us
-            );
-            lewis.push(l);
-        }
-        all.insert("explorers".into(), serde_json::json!({ "variants": rows, "lewis": lewis }));
-    }
-    if let Some(p) = json {
-        std::fs::write(&p, serde_json::to_string_pretty(&all)?)
-            .with_context(|| format!("cannot write {}", p.display()))?;
-    }
-    Ok(())
 }
 
 fn explore_cmd(mut c: ConfigArgs, out: PathBuf) -> Result<()> {

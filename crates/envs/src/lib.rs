@@ -21,6 +21,7 @@ use std::path::Path;
 use std::sync::{Arc, RwLock};
 
 use hacesak_env::{EnvError, InvalidValue, Task};
+pub use hacesak_mujoco::PhysicsBench;
 use hacesak_mujoco::{MjTask, Robot, ant, ur5};
 
 pub mod pendulum;
@@ -112,13 +113,13 @@ pub fn physics_bench(
     model: Option<&Path>,
     actions: usize,
     rounds: usize,
-) -> Result<Option<hacesak_mujoco::PhysicsBench>, EnvError> {
+) -> Result<Option<PhysicsBench>, EnvError> {
     fn run<R: Robot>(
         robot: R,
         model: Option<&Path>,
         actions: usize,
         rounds: usize,
-    ) -> Result<Option<hacesak_mujoco::PhysicsBench>, EnvError> {
+    ) -> Result<Option<PhysicsBench>, EnvError> {
         let task = match model {
             None => MjTask::new(robot),
             Some(p) => MjTask::from_file(robot, p),

@@ -1,12 +1,235 @@
 //! Throughput benchmarks behind `hacesak bench`: training actions per second with its breakdown, the cost of
-//! a batched policy call, and replay memory per transition.
+//! a batched policy call, replay memory per transition, the traffic simulators alone and the explorers' costs.
+//! [`run`] measures a [`Plan`] section by section; the command line only displays the [`Section`]s.
 
 use std::time::Instant;
 
 use serde::Serialize;
+use toml::Value;
 
-use crate::config::RunConfig;
+use crate::config::{MAX_ENVS, Overrides, RunConfig, invalid};
 use crate::run::{RunError, Trainer};
+
+/// What to measure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// Tasks (`ring` and `highway` measure their simulators alone; `point-four-rooms` adds the explorers).
+    pub tasks: Vec<String>,
+    /// Environment counts of the training measurements.
+    pub ns: Vec<usize>,
+    /// Training episodes per measurement (default 20).
+    pub episodes: Option<usize>,
+    /// Threads of the batched simulations.
+    pub threads: usize,
+}
+
+/// The ring's simulation alone (22 vehicles, all-human, noise on), ring-steps per second.
+#[derive(Debug, Clone, Serialize)]
+pub struct RingSimulation {
+    /// One ring on one core.
+    pub native_1: f64,
+    /// 1 024 rings on one core.
+    pub native_1024_1core: f64,
+    /// 1 024 rings on `threads` threads.
+    pub native_1024: f64,
+    /// Threads.
+    pub threads: usize,
+    /// SUMO + TraCI, one ring (`None`: SUMO or python3 missing).
+    pub sumo_traci: Option<f64>,
+}
+
+/// The highway's simulation alone (all-human, noise on), highway-steps per second.
+#[derive(Debug, Clone, Serialize)]
+pub struct HighwaySimulation {
+    /// One road on one core.
+    pub native_1: f64,
+    /// Vehicles on the road (mean over the measurement).
+    pub vehicles: f64,
+    /// 64 roads on one core.
+    pub native_64_1core: f64,
+    /// 64 roads on `threads` threads.
+    pub native_64: f64,
+    /// Threads.
+    pub threads: usize,
+}
+
+/// Physics alone against training, for one environment count of a MuJoCo task.
+#[derive(Debug, Clone, Serialize)]
+pub struct PhysicsBatch {
+    /// Environments.
+    pub n: usize,
+    /// Threads.
+    pub threads: usize,
+    /// Random actions stepped per second, no learning or policy ([`physics_batch`]).
+    pub physics_actions_per_s: f64,
+    /// Training's actions per second over physics alone.
+    pub training_over_physics: f64,
+}
+
+/// Replay storage of one level.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ReplayMemory {
+    /// Transitions it holds.
+    pub capacity: usize,
+    /// Bytes stored per transition.
+    pub bytes_per_transition: usize,
+    /// Bytes of the raw `f32` payload per transition.
+    pub raw_bytes: usize,
+}
+
+/// One task's training measurements.
+#[derive(Debug, Clone, Serialize)]
+pub struct TaskBench {
+    /// Task.
+    pub task: String,
+    /// The configuration measured: levels, `H`, batch size, updates per episode, hidden widths.
+    pub levels: usize,
+    /// `H`.
+    pub horizon: usize,
+    /// Minibatch size.
+    pub batch_size: usize,
+    /// Updates per level per episode.
+    pub updates_per_episode: usize,
+    /// Hidden widths.
+    pub hidden: Vec<usize>,
+    /// MuJoCo tasks: raw `mj_step` against the environment's step, one core.
+    pub physics: Option<hacesak_envs::PhysicsBench>,
+    /// Training throughput per environment count.
+    pub training: Vec<TrainBench>,
+    /// MuJoCo tasks: physics alone per environment count.
+    pub physics_batch: Vec<PhysicsBatch>,
+    /// Level 0's batched policy call.
+    pub policy: PolicyBench,
+    /// Replay storage per level.
+    pub replay: Vec<ReplayMemory>,
+}
+
+/// The synchronized variants' training on point-four-rooms (one environment) and Lewis's cost.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExplorerBench {
+    /// `(variant, throughput)` for hac-e-snn, hac-e-son and hac-e-sak.
+    pub variants: Vec<(String, TrainBench)>,
+    /// Lewis against the actor, 1 and 64 rows.
+    pub lewis: Vec<LewisBench>,
+    /// The Lewis/Clark minibatch of [`LewisBench::step_us`].
+    pub surprise_batch: usize,
+}
+
+/// One section of the results, in the order measured.
+#[derive(Debug, Clone, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Section {
+    /// `ring` in the plan.
+    RingSimulation(RingSimulation),
+    /// `highway` in the plan.
+    HighwaySimulation(HighwaySimulation),
+    /// Each other task.
+    Task(TaskBench),
+    /// `point-four-rooms` in the plan.
+    Explorers(ExplorerBench),
+}
+
+/// `o` with `env` (and `variant`) set and any environment count dropped.
+fn with_task(o: &Overrides, env: &str, variant: Option<&str>) -> Overrides {
+    let mut o = o.clone();
+    o.flags.retain(|(k, _)| k != "env" && k != "train.envs" && (variant.is_none() || k != "variant"));
+    o.flags.push(("env".into(), Value::String(env.into())));
+    if let Some(v) = variant {
+        o.flags.push(("variant".into(), Value::String(v.into())));
+    }
+    o
+}
+
+/// Measures `plan` on the configuration `o` resolves to (per task), handing each section to `on` as soon as
+/// it is measured; returns them all.
+pub fn run(o: &Overrides, plan: &Plan, on: &mut dyn FnMut(&Section)) -> Result<Vec<Section>, RunError> {
+    if plan.ns.contains(&0) {
+        return Err(invalid("--n", "the number of environments must be at least 1").into());
+    }
+    if let Some(n) = plan.ns.iter().find(|&&n| n > MAX_ENVS) {
+        return Err(invalid("--n", format!("{n} is more than the limit of {MAX_ENVS} environments")).into());
+    }
+    let threads = plan.threads.max(1);
+    let episodes = plan.episodes.unwrap_or(20);
+    let mut out = Vec::new();
+    let mut emit = |s: Section, out: &mut Vec<Section>| {
+        on(&s);
+        out.push(s);
+    };
+    let road = |e: hacesak_traffic::InvalidValue| RunError::from(hacesak_env::EnvError::from(e));
+    if plan.tasks.iter().any(|t| t == "ring") {
+        use hacesak_traffic::ring::bench_steps_per_s;
+        let s = RingSimulation {
+            native_1: bench_steps_per_s(1, 1, 2000).map_err(road)?,
+            native_1024_1core: bench_steps_per_s(1024, 1, 200).map_err(road)?,
+            native_1024: bench_steps_per_s(1024, threads, 200).map_err(road)?,
+            threads,
+            sumo_traci: sumo_ring_steps_per_s(1000),
+        };
+        emit(Section::RingSimulation(s), &mut out);
+    }
+    if plan.tasks.iter().any(|t| t == "highway") {
+        use hacesak_traffic::highway::bench_steps_per_s;
+        let (native_1, vehicles) = bench_steps_per_s(1, 1, 2000).map_err(road)?;
+        let (native_64_1core, _) = bench_steps_per_s(64, 1, 200).map_err(road)?;
+        let (native_64, _) = bench_steps_per_s(64, threads, 200).map_err(road)?;
+        let s = HighwaySimulation { native_1, vehicles, native_64_1core, native_64, threads };
+        emit(Section::HighwaySimulation(s), &mut out);
+    }
+    for task in plan.tasks.iter().filter(|t| *t != "ring" && *t != "highway") {
+        let mut base = RunConfig::resolve(&with_task(o, task, None))?;
+        let mujoco = hacesak_envs::is_mujoco(task);
+        let mut physics = None;
+        if mujoco {
+            // Warm-up episodes would leave a short benchmark without updates.
+            base.hac.pretrain_episodes = 0;
+            let model = base.env.model.as_deref().map(std::path::Path::new);
+            physics = hacesak_envs::physics_bench(task, model, 2000, 3)?;
+        }
+        let (mut training, mut physics_batch) = (Vec::new(), Vec::new());
+        for &n in &plan.ns {
+            let mut cfg = base.clone();
+            cfg.train.envs = n;
+            let r = train_throughput(&cfg, episodes.max(n))?;
+            if mujoco {
+                let phys = self::physics_batch(&cfg, 2000usize.div_ceil(n).max(50))?;
+                physics_batch.push(PhysicsBatch {
+                    n,
+                    threads: cfg.train.threads,
+                    physics_actions_per_s: phys,
+                    training_over_physics: r.actions_per_s / phys,
+                });
+            }
+            training.push(r);
+        }
+        let s = TaskBench {
+            task: task.clone(),
+            levels: base.levels,
+            horizon: base.hac.horizon,
+            batch_size: base.hac.batch_size,
+            updates_per_episode: base.hac.updates_per_episode,
+            hidden: base.hac.hidden.clone(),
+            physics,
+            training,
+            physics_batch,
+            policy: policy_cost(&base, 200)?,
+            replay: replay_memory(&base)?,
+        };
+        emit(Section::Task(s), &mut out);
+    }
+    if plan.tasks.iter().any(|t| t == "point-four-rooms") {
+        let mut variants = Vec::new();
+        for v in ["hac-e-snn", "hac-e-son", "hac-e-sak"] {
+            let cfg = RunConfig::resolve(&with_task(o, "point-four-rooms", Some(v)))?;
+            variants.push((v.to_string(), train_throughput(&cfg, episodes)?));
+        }
+        let cfg = RunConfig::resolve(&with_task(o, "point-four-rooms", Some("hac-e-sak")))?;
+        let lewis = [1, 64].into_iter().map(|n| lewis_cost(&cfg, n, 2000)).collect::<Result<Vec<_>, _>>()?;
+        let s = ExplorerBench { variants, lewis, surprise_batch: cfg.hac.surprise.batch_size };
+        emit(Section::Explorers(s), &mut out);
+    }
+    Ok(out)
+}
 
 /// Primitive actions per second of `cfg.train.envs` instances of the task stepped with random actions in a
 /// [`hacesak_env::BatchEnv`] on `cfg.train.threads` threads, for `steps` batch steps: physics alone, no learning or policy.
@@ -209,8 +432,8 @@ pub fn lewis_cost(cfg: &RunConfig, n: usize, reps: usize) -> Result<LewisBench, 
     })
 }
 
-/// Replay storage per level: `(capacity, bytes per transition, raw payload bytes per transition)`.
-pub fn replay_memory(cfg: &RunConfig) -> Result<Vec<(usize, usize, usize)>, RunError> {
+/// Replay storage per level.
+pub fn replay_memory(cfg: &RunConfig) -> Result<Vec<ReplayMemory>, RunError> {
     let mut t = Trainer::detached(cfg.clone())?;
     Ok(t.agent_mut()
         .levels
@@ -218,7 +441,8 @@ pub fn replay_memory(cfg: &RunConfig) -> Result<Vec<(usize, usize, usize)>, RunE
         .map(|l| {
             let d = l.buffer.dims();
             let raw = (2 * d.state + d.action + d.goal + 2) * 4;
-            (l.buffer.capacity(), l.buffer.storage_bytes() / l.buffer.capacity(), raw)
+            let capacity = l.buffer.capacity();
+            ReplayMemory { capacity, bytes_per_transition: l.buffer.storage_bytes() / capacity, raw_bytes: raw }
         })
         .collect())
 }

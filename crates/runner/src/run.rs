@@ -28,9 +28,39 @@ pub use crate::metrics::{EvalResult, LevelRow, MetricsRow, parse_metrics};
 pub const STREAM_ENV_TRAIN: u64 = hacesak_env::streams::ENV_TRAIN;
 /// Random stream of evaluation environments (the same episodes at every evaluation).
 pub const STREAM_ENV_EVAL: u64 = hacesak_env::streams::ENV_EVAL;
-/// Checkpoint sections per level: actor, critic, their Adam states, replay rows; then Lewis, Clark, their Adam
-/// states and the held-out rows (empty for levels without a surprise explorer).
-const SECTIONS_PER_LEVEL: usize = 10;
+/// One level's sections of `checkpoint.bin`, in the file's order.
+#[derive(Default)]
+struct LevelSections {
+    /// DDPG's actor, critic and their Adam states.
+    ddpg: [Vec<u8>; 4],
+    /// The replay buffer's rows.
+    replay: Vec<u8>,
+    /// Lewis, Clark and their Adam states (empty for a level without a surprise explorer).
+    surprise: [Vec<u8>; 4],
+    /// Clark's held-out rows (empty without a surprise explorer).
+    held_out: Vec<u8>,
+}
+
+impl LevelSections {
+    /// Sections per level.
+    const COUNT: usize = 10;
+
+    /// In the file's order.
+    fn into_sections(self) -> impl Iterator<Item = Vec<u8>> {
+        let [a, b, c, d] = self.ddpg;
+        let [e, f, g, h] = self.surprise;
+        [a, b, c, d, self.replay, e, f, g, h, self.held_out].into_iter()
+    }
+
+    /// One level's worth from the file's sections (`COUNT` of them; checked by the caller).
+    fn take(s: &mut impl Iterator<Item = Vec<u8>>) -> Self {
+        let mut next = || s.next().unwrap_or_default();
+        let ddpg = [next(), next(), next(), next()];
+        let replay = next();
+        let surprise = [next(), next(), next(), next()];
+        Self { ddpg, replay, surprise, held_out: next() }
+    }
+}
 
 /// Random stream of the held-out samples behind `clark_held_out`.
 pub const STREAM_HELD_OUT: u64 = hacesak_env::streams::HELD_OUT;
@@ -143,20 +173,26 @@ pub fn evaluate(
     let (mut started, mut results) = (0usize, Vec::new());
     let mut done = Vec::new();
     while results.len() < episodes {
-        for e in 0..m {
-            if coord.is_active(e) && coord.needs_reset(e) {
-                if started < episodes {
-                    started += 1;
-                } else {
-                    coord.set_active(e, false);
-                }
-            }
-        }
+        admit_episodes(&mut coord, &mut started, episodes);
         done.clear();
         coord.step(&mut batch, agent, &mut done);
         results.extend(done.iter().copied());
     }
     Ok(summarise(&results))
+}
+
+/// Before a step: each environment about to start an episode starts one if fewer than `budget` have been
+/// `started`, and is stopped otherwise (so that exactly `budget` episodes run, whatever the batch size).
+fn admit_episodes(coord: &mut IterHac, started: &mut usize, budget: usize) {
+    for e in 0..coord.len() {
+        if coord.is_active(e) && coord.needs_reset(e) {
+            if *started < budget {
+                *started += 1;
+            } else {
+                coord.set_active(e, false);
+            }
+        }
+    }
 }
 
 fn summarise(r: &[EpisodeResult]) -> EvalResult {
@@ -484,36 +520,37 @@ impl Trainer {
     fn restore(&mut self, path: &Path, h: Header, sections: Vec<Vec<u8>>) -> Result<(), RunError> {
         let k = self.agent.levels.len();
         let corrupt = |msg: String| CheckpointError::Corrupt { path: path.display().to_string(), msg };
-        if sections.len() != SECTIONS_PER_LEVEL * k
+        if sections.len() != LevelSections::COUNT * k
             || h.level_rngs.len() != k
             || h.agent_rngs.len() != self.coord.len()
             || h.env_rngs.len() != self.batch.len()
         {
             return Err(corrupt(format!(
                 "it does not match this run: it holds {} sections, {} level, {} agent and {} environment streams; \
-                 this run needs {} sections ({SECTIONS_PER_LEVEL} per level), {k}, {} and {} (written by another \
+                 this run needs {} sections ({} per level), {k}, {} and {} (written by another \
                  version of hacesak, or for another configuration?)",
                 sections.len(),
                 h.level_rngs.len(),
                 h.agent_rngs.len(),
                 h.env_rngs.len(),
-                SECTIONS_PER_LEVEL * k,
+                LevelSections::COUNT * k,
+                LevelSections::COUNT,
                 self.coord.len(),
                 self.batch.len()
             ))
             .into());
         }
+        let mut sections = sections.into_iter();
         for (i, level) in self.agent.levels.iter_mut().enumerate() {
-            let s = &sections[SECTIONS_PER_LEVEL * i..SECTIONS_PER_LEVEL * (i + 1)];
-            let nets = [s[0].clone(), s[1].clone(), s[2].clone(), s[3].clone()];
-            let restored = level.nets.load_bytes(&nets).map_err(|e| corrupt(format!("level {i}: {e}")))?;
+            let s = LevelSections::take(&mut sections);
+            let restored = level.nets.load_bytes(&s.ddpg).map_err(|e| corrupt(format!("level {i}: {e}")))?;
             self.weights_only |= restored == Restored::WeightsOnly;
-            level.buffer.read_from(&s[4]).map_err(|e| corrupt(format!("level {i}: {e}")))?;
+            level.buffer.read_from(&s.replay).map_err(|e| corrupt(format!("level {i}: {e}")))?;
             if let Some(sp) = &mut level.surprise {
-                let nets = [s[5].clone(), s[6].clone(), s[7].clone(), s[8].clone()];
-                let restored = sp.nets.load_bytes(&nets).map_err(|e| corrupt(format!("level {i} surprise: {e}")))?;
+                let restored =
+                    sp.nets.load_bytes(&s.surprise).map_err(|e| corrupt(format!("level {i} surprise: {e}")))?;
                 self.weights_only |= restored == Restored::WeightsOnly;
-                sp.held_out.read_from(&s[9]).map_err(|e| corrupt(format!("level {i} held-out: {e}")))?;
+                sp.held_out.read_from(&s.held_out).map_err(|e| corrupt(format!("level {i} held-out: {e}")))?;
                 sp.stored = h.surprise_stored.get(i).copied().unwrap_or(0);
             }
             level.rng = h.level_rngs[i].clone();
@@ -654,6 +691,17 @@ impl Trainer {
         Ok(())
     }
 
+    /// An evaluation on schedule: its row, the next one's date, the results written, and the row announced.
+    fn evaluate_and_write(&mut self, finished: bool, on_event: &mut dyn FnMut(Event<'_>)) -> Result<(), RunError> {
+        self.eval_row()?;
+        self.next_eval = self.train_episodes + self.cfg.train.eval_every;
+        self.write_results(finished)?;
+        if let Some(r) = self.rows.last() {
+            on_event(Event::Eval(r));
+        }
+        Ok(())
+    }
+
     fn write_results(&self, finished: bool) -> Result<(), RunError> {
         if self.dir.as_os_str().is_empty() {
             return Ok(());
@@ -691,15 +739,12 @@ impl Trainer {
             Ok(v)
         };
         for l in &self.agent.levels {
-            sections.extend(l.nets.to_bytes()?);
-            sections.push(rows(&l.buffer)?);
-            match &l.surprise {
-                Some(sp) => {
-                    sections.extend(sp.nets.to_bytes()?);
-                    sections.push(rows(&sp.held_out)?);
-                }
-                None => sections.extend(std::iter::repeat_n(Vec::new(), SECTIONS_PER_LEVEL - 5)),
+            let mut level = LevelSections { ddpg: l.nets.to_bytes()?, replay: rows(&l.buffer)?, ..Default::default() };
+            if let Some(sp) = &l.surprise {
+                level.surprise = sp.nets.to_bytes()?;
+                level.held_out = rows(&sp.held_out)?;
             }
+            sections.extend(level.into_sections());
         }
         let header = Header {
             train_episodes: self.train_episodes,
@@ -759,12 +804,7 @@ impl Trainer {
         let mut t_mark = Instant::now();
         let mut last_report = Instant::now();
         if evals && self.next_eval <= self.train_episodes && self.train_episodes < total {
-            self.eval_row()?;
-            self.next_eval = self.train_episodes + self.cfg.train.eval_every;
-            self.write_results(false)?;
-            if let Some(r) = self.rows.last() {
-                on_event(Event::Eval(r));
-            }
+            self.evaluate_and_write(false, on_event)?;
             t_mark = Instant::now();
         }
         // Updates a checkpoint left due (overlap mode: the round that was to start right after it).
@@ -777,15 +817,7 @@ impl Trainer {
             }
         }
         while self.train_episodes < total {
-            for e in 0..n {
-                if self.coord.is_active(e) && self.coord.needs_reset(e) {
-                    if self.started < total {
-                        self.started += 1;
-                    } else {
-                        self.coord.set_active(e, false);
-                    }
-                }
-            }
+            admit_episodes(&mut self.coord, &mut self.started, total);
             let active = (0..n).filter(|&e| self.coord.is_active(e)).count() as u64;
             done.clear();
             let levels: &mut dyn Levels = match &mut self.job {
@@ -829,12 +861,7 @@ impl Trainer {
             }
             let mut wrote = false;
             if evals && (self.train_episodes >= self.next_eval || self.train_episodes == total) {
-                self.eval_row()?;
-                self.next_eval = self.train_episodes + self.cfg.train.eval_every;
-                self.write_results(self.train_episodes == total)?;
-                if let Some(r) = self.rows.last() {
-                    on_event(Event::Eval(r));
-                }
+                self.evaluate_and_write(self.train_episodes == total, on_event)?;
                 wrote = true;
             }
             let stop = self.cancelled() && self.train_episodes < total;
