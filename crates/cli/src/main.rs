@@ -142,58 +142,7 @@ enum Cmd {
         out: PathBuf,
     },
     /// Run an experiment: tasks × variants × seeds, several runs at once, resumable (see experiments/).
-    Sweep {
-        /// The experiment file (TOML).
-        experiment: PathBuf,
-        /// Runs at once (default: one per core).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Output folder (default: runs/NAME).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// List the runs and their state without running anything.
-        #[arg(long)]
-        dry_run: bool,
-        /// Run only this task (repeat for several; default: all).
-        #[arg(long = "task", value_name = "ENV")]
-        tasks: Vec<String>,
-        /// Run only this variant (repeat for several; default: all).
-        #[arg(long = "variant", value_name = "VARIANT")]
-        variants: Vec<String>,
-        /// Run only these seeds: `3`, `0-4` or `1,5,7` (repeat for several; default: all).
-        #[arg(long = "seed", value_name = "SEEDS")]
-        seeds: Vec<String>,
-        /// Submit the unfinished runs to Slurm as job arrays (one task per run) and return; with --dry-run, only
-        /// write the batch scripts (into OUT/slurm/).
-        #[arg(long, conflicts_with_all = ["status", "cancel", "jobs"])]
-        slurm: bool,
-        /// Slurm partition (with --slurm).
-        #[arg(long, requires = "slurm")]
-        partition: Option<String>,
-        /// Slurm time limit of each task, e.g. 04:00:00 (with --slurm; a task's `slurm_time` overrides it). A run
-        /// near the limit checkpoints and its task requeues itself.
-        #[arg(long, requires = "slurm")]
-        time: Option<String>,
-        /// At most this many array tasks at once (with --slurm).
-        #[arg(long, requires = "slurm")]
-        max_running: Option<usize>,
-        /// One more `sbatch` argument, e.g. --sbatch-arg=--mem=4G (with --slurm; repeatable).
-        #[arg(long = "sbatch-arg", requires = "slurm", allow_hyphen_values = true)]
-        sbatch_args: Vec<String>,
-        /// Seconds before the time limit at which a run is told to checkpoint (with --slurm).
-        #[arg(long, requires = "slurm", default_value_t = 300)]
-        lead: u32,
-        /// Print where every run stands (finished, running, pending, interrupted, failed, not started), from the
-        /// run folders and Slurm's queue.
-        #[arg(long, conflicts_with_all = ["cancel", "dry_run", "jobs"])]
-        status: bool,
-        /// Cancel the experiment's Slurm jobs (runs keep their last checkpoints).
-        #[arg(long, conflicts_with_all = ["dry_run", "jobs"])]
-        cancel: bool,
-        /// Run one run of the experiment in this process, by the sweep's rules (what an array task runs).
-        #[arg(long, hide = true, conflicts_with_all = ["slurm", "status", "cancel", "dry_run", "jobs"])]
-        run_one: Option<String>,
-    },
+    Sweep(SweepArgs),
     /// Aggregate the runs under a folder: Figure-3 plots (SVG and PNG), final-success tables with IQM, bootstrap
     /// intervals and the probability that HAC-E-SAK beats each variant, and one CSV of every evaluation.
     Report {
@@ -217,6 +166,61 @@ enum Cmd {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+}
+
+/// `hacesak sweep`'s arguments.
+#[derive(clap::Args)]
+struct SweepArgs {
+    /// The experiment file (TOML).
+    experiment: PathBuf,
+    /// Runs at once (default: one per core).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Output folder (default: runs/NAME).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// List the runs and their state without running anything.
+    #[arg(long)]
+    dry_run: bool,
+    /// Run only this task (repeat for several; default: all).
+    #[arg(long = "task", value_name = "ENV")]
+    tasks: Vec<String>,
+    /// Run only this variant (repeat for several; default: all).
+    #[arg(long = "variant", value_name = "VARIANT")]
+    variants: Vec<String>,
+    /// Run only these seeds: `3`, `0-4` or `1,5,7` (repeat for several; default: all).
+    #[arg(long = "seed", value_name = "SEEDS")]
+    seeds: Vec<String>,
+    /// Submit the unfinished runs to Slurm as job arrays (one task per run) and return; with --dry-run, only
+    /// write the batch scripts (into OUT/slurm/).
+    #[arg(long, conflicts_with_all = ["status", "cancel", "jobs"])]
+    slurm: bool,
+    /// Slurm partition (with --slurm).
+    #[arg(long, requires = "slurm")]
+    partition: Option<String>,
+    /// Slurm time limit of each task, e.g. 04:00:00 (with --slurm; a task's `slurm_time` overrides it). A run
+    /// near the limit checkpoints and its task requeues itself.
+    #[arg(long, requires = "slurm")]
+    time: Option<String>,
+    /// At most this many array tasks at once (with --slurm).
+    #[arg(long, requires = "slurm")]
+    max_running: Option<usize>,
+    /// One more `sbatch` argument, e.g. --sbatch-arg=--mem=4G (with --slurm; repeatable).
+    #[arg(long = "sbatch-arg", requires = "slurm", allow_hyphen_values = true)]
+    sbatch_args: Vec<String>,
+    /// Seconds before the time limit at which a run is told to checkpoint (with --slurm).
+    #[arg(long, requires = "slurm", default_value_t = 300)]
+    lead: u32,
+    /// Print where every run stands (finished, running, pending, interrupted, failed, not started), from the
+    /// run folders and Slurm's queue.
+    #[arg(long, conflicts_with_all = ["cancel", "dry_run", "jobs"])]
+    status: bool,
+    /// Cancel the experiment's Slurm jobs (runs keep their last checkpoints).
+    #[arg(long, conflicts_with_all = ["dry_run", "jobs"])]
+    cancel: bool,
+    /// Run one run of the experiment in this process, by the sweep's rules (what an array task runs).
+    #[arg(long, hide = true, conflicts_with_all = ["slurm", "status", "cancel", "dry_run", "jobs"])]
+    run_one: Option<String>,
 }
 
 fn overrides(c: &ConfigArgs) -> Result<Overrides> {
@@ -501,45 +505,8 @@ fn explore_cmd(mut c: ConfigArgs, out: PathBuf) -> Result<()> {
 fn run() -> Result<()> {
     match Cli::parse().cmd {
         Cmd::Train { c, out, resume } => train(c, out, resume),
-        Cmd::Eval { run_dir, episodes } => {
-            if episodes == 0 {
-                bail!("--episodes must be at least 1");
-            }
-            let (cfg, r) = hacesak_runner::eval_run(&run_dir, episodes)?;
-            println!(
-                "{} / {} / seed {}: {} greedy episodes: success_hac {:.3}, success_final_l2 {:.3}, mean return {:.1}, mean steps {:.1}",
-                cfg.env,
-                cfg.variant,
-                cfg.seed,
-                episodes,
-                r.success_hac,
-                r.success_final_l2,
-                r.mean_return,
-                r.mean_steps
-            );
-            Ok(())
-        }
-        Cmd::Envs => {
-            for (name, desc) in hacesak_envs::list() {
-                let t = hacesak_envs::make(&name)?;
-                let s = t.spec();
-                println!("{name:<18} {desc}");
-                println!(
-                    "{:<18} state {}, action {} in [{:?}, {:?}], end goal {} (thr {:?}), subgoal {} (thr {:?}), budget {} actions",
-                    "",
-                    s.state_dim,
-                    s.action_dim,
-                    s.action_low,
-                    s.action_high,
-                    s.end_goal_dim,
-                    s.end_goal_thresholds,
-                    s.subgoal_dim,
-                    s.subgoal_thresholds,
-                    s.max_actions
-                );
-            }
-            Ok(())
-        }
+        Cmd::Eval { run_dir, episodes } => eval_cmd(run_dir, episodes),
+        Cmd::Envs => envs_cmd(),
         Cmd::Variants => {
             for v in variants::VARIANTS {
                 println!("{:<10} {}", v.name, v.description);
@@ -548,183 +515,193 @@ fn run() -> Result<()> {
             Ok(())
         }
         Cmd::Bench { c, tasks, ns, json } => bench_cmd(c, tasks, ns, json),
-        Cmd::Sweep {
-            experiment,
-            jobs,
-            out,
-            dry_run,
-            tasks,
-            variants,
-            seeds,
-            slurm,
-            partition,
-            time,
-            max_running,
-            sbatch_args,
-            lead,
-            status,
-            cancel,
-            run_one,
-        } => {
-            let seeds = seeds.iter().map(|s| sweep_cmd::parse_seeds(s)).collect::<Result<Vec<_>>>()?.concat();
-            let subset = (&tasks[..], &variants[..], &seeds[..]);
-            if let Some(name) = run_one {
-                sweep_cmd::run_one(&experiment, out, &name)
-            } else if status {
-                sweep_cmd::status_cmd(&experiment, out, subset)
-            } else if cancel {
-                sweep_cmd::cancel_cmd(&experiment, out)
-            } else if slurm {
-                let opts =
-                    hacesak_runner::slurm::SlurmOptions { partition, time, max_running, sbatch_args, lead_s: lead };
-                sweep_cmd::slurm_submit(&experiment, out, subset, &opts, dry_run)
-            } else {
-                sweep_cmd::sweep_cmd(&experiment, jobs, out, dry_run, subset)
-            }
-        }
-        Cmd::Report { runs_dir, out } => {
-            let r = hacesak_runner::report::report(&runs_dir, out.as_deref())?;
-            println!("report: {} runs, tasks {}; {} files:", r.runs, r.tasks.join(", "), r.files.len());
-            for f in &r.files {
-                println!("  {}", f.display());
-            }
-            if r.png_skipped {
-                println!(
-                    "(PNG plots skipped: no DejaVu or Liberation Sans font found; `apt-get install fonts-dejavu-core`)"
-                );
-            }
-            Ok(())
-        }
+        Cmd::Sweep(a) => sweep(a),
+        Cmd::Report { runs_dir, out } => report_cmd(runs_dir, out),
         Cmd::Explore { c, out } => explore_cmd(c, out),
         Cmd::Simulate { env, steps, policy, controller, seed, sets, out } => {
-            use hacesak_runner::simulate::{Driver, Road, simulate};
-            if env != "ring" && env != "highway" {
-                bail!("--env: `ring` or `highway` (got `{env}`)");
-            }
-            if steps == Some(0) {
-                bail!("--steps must be at least 1");
-            }
-            let prefix = format!("env.{env}.");
-            if let Some(bad) = sets.iter().find(|s| !s.starts_with(&prefix)) {
-                bail!("--set {bad}: simulate takes only {env} parameters ({prefix}KEY=VALUE)");
-            }
-            let o = Overrides {
-                flags: vec![("env".into(), toml::Value::String(env.clone()))],
-                sets: sets.clone(),
-                ..Default::default()
-            };
-            let sel = RunConfig::resolve(&o)?.env;
-            let road = if env == "ring" {
-                Road::Ring(sel.ring.unwrap_or_default())
-            } else {
-                Road::Highway(sel.highway.unwrap_or_default())
-            };
-            let mut runs: Vec<(Driver, PathBuf)> = Vec::new();
-            if let Some(p) = policy {
-                runs.push((Driver::Policy(p), out.clone()));
-            } else if controller == "all" {
-                let horizon = match &road {
-                    Road::Ring(p) => p.ring.horizon,
-                    Road::Highway(p) => p.highway.horizon,
-                };
-                if let Some(s) = steps.filter(|&s| s > horizon) {
-                    bail!(
-                        "--steps {s} is more than the episode's horizon of {horizon} steps (`--set env.{env}.horizon={s}`)"
-                    );
-                }
-                hacesak_runner::files::claim_output_dir(&out, &["human", "hold", "follower-stopper"])?;
-                for c in ["human", "hold", "follower-stopper"] {
-                    let d = hacesak_traffic::control::Controller::parse(c).map_err(anyhow::Error::msg)?;
-                    runs.push((Driver::Controller(d), out.join(c)));
-                }
-            } else {
-                use hacesak_traffic::control::Controller;
-                let d = Controller::parse(&controller).map_err(|e| {
-                    anyhow::anyhow!("--controller `{controller}`: {e} (one of {}; or all)", Controller::SYNTAX)
-                })?;
-                runs.push((Driver::Controller(d), out.clone()));
-            }
-            println!(
-                "{:<40} {:>7} {:>6} {:>6} {:>11} {:>9} {:>8} {:>9}",
-                "driver", "length", "goal v", "steps", "mean speed", "last 100", "spread", "success"
-            );
-            for (d, dir) in runs {
-                let s = simulate(&d, &road, seed, steps, &dir)?;
-                println!(
-                    "{:<40} {:>7.0} {:>6.2} {:>6} {:>11.3} {:>9.3} {:>8.3} {:>9}{}",
-                    s.driver,
-                    s.length,
-                    s.goal_speed,
-                    s.steps,
-                    s.mean_speed,
-                    s.mean_speed_last_100,
-                    s.speed_spread,
-                    s.success,
-                    if s.collision { "  (collision)" } else { "" }
-                );
-                println!("{:<40} -> {}", "", dir.display());
-            }
-            Ok(())
+            simulate_cmd(env, steps, policy, controller, seed, sets, out)
         }
-        Cmd::Inspect { run_dir, json } => {
-            let (episodes, health) = hacesak_runner::inspect::inspect(&run_dir)?;
-            if json {
-                let v = serde_json::json!({ "train_episodes": episodes, "levels": health });
-                println!("{}", serde_json::to_string_pretty(&v)?);
-                return Ok(());
-            }
-            println!("{}: checkpoint at {episodes} training episodes", run_dir.display());
-            println!(
-                "{:>5} {:>9} {:>8} {:>8} {:>9} {:>16} {:>8}",
-                "level", "buffer", "reward0", "penalty", "saturated", "goal_sensitivity", "mean_q"
-            );
-            for h in &health {
-                println!(
-                    "{:>5} {:>9} {:>8.3} {:>8.3} {:>9.3} {:>16.4} {:>8.2}{}",
-                    h.level,
-                    h.buffer,
-                    h.reward0,
-                    h.penalty,
-                    h.saturated,
-                    h.goal_sensitivity,
-                    h.mean_q,
-                    if h.dead_actor() {
-                        format!(
-                            "  dead actor: saturated and blind to its goal, always about {:?}",
-                            h.mean_action.iter().map(|a| (a * 100.0).round() / 100.0).collect::<Vec<_>>()
-                        )
-                    } else {
-                        String::new()
-                    }
-                );
-            }
-            Ok(())
-        }
-        Cmd::PlotEpisode { run_dir, out, seed } => {
-            let trace = hacesak_runner::episode_plot::record(&run_dir, seed)?;
-            let out = out.unwrap_or_else(|| run_dir.join("episode.png"));
-            hacesak_runner::episode_plot::write_png(&trace, &out)?;
-            println!(
-                "{}: one greedy episode, {} steps, {}; subgoals set: {}; picture: {}",
-                trace.env,
-                trace.achieved.len(),
-                if trace.success { "reached the end goal" } else { "did not reach the end goal" },
-                trace
-                    .subgoals
-                    .iter()
-                    .enumerate()
-                    .map(|(l, g)| format!(
-                        "level {} {}",
-                        l + 1,
-                        1 + g.windows(2).filter(|w| w[0] != w[1]).count().min(g.len())
-                    ))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                out.display()
-            );
-            Ok(())
-        }
+        Cmd::Inspect { run_dir, json } => inspect_cmd(run_dir, json),
+        Cmd::PlotEpisode { run_dir, out, seed } => plot_episode_cmd(run_dir, out, seed),
     }
+}
+
+/// `hacesak eval`: greedy episodes of a saved run.
+fn eval_cmd(run_dir: PathBuf, episodes: usize) -> Result<()> {
+    if episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let (cfg, r) = hacesak_runner::eval_run(&run_dir, episodes)?;
+    println!(
+        "{} / {} / seed {}: {} greedy episodes: success_hac {:.3}, success_final_l2 {:.3}, mean return {:.1}, mean steps {:.1}",
+        cfg.env, cfg.variant, cfg.seed, episodes, r.success_hac, r.success_final_l2, r.mean_return, r.mean_steps
+    );
+    Ok(())
+}
+
+/// `hacesak envs`: the tasks and their dimensions.
+fn envs_cmd() -> Result<()> {
+    for (name, desc) in hacesak_envs::list() {
+        let t = hacesak_envs::make(&name)?;
+        let s = t.spec();
+        println!("{name:<18} {desc}");
+        println!(
+            "{:<18} state {}, action {} in [{:?}, {:?}], end goal {} (thr {:?}), subgoal {} (thr {:?}), budget {} actions",
+            "",
+            s.state_dim,
+            s.action_dim,
+            s.action_low,
+            s.action_high,
+            s.end_goal_dim,
+            s.end_goal_thresholds,
+            s.subgoal_dim,
+            s.subgoal_thresholds,
+            s.max_actions
+        );
+    }
+    Ok(())
+}
+
+/// `hacesak sweep`: run, resume, submit, inspect or cancel an experiment's sweep.
+fn sweep(a: SweepArgs) -> Result<()> {
+    let SweepArgs {
+        experiment,
+        jobs,
+        out,
+        dry_run,
+        tasks,
+        variants,
+        seeds,
+        slurm,
+        partition,
+        time,
+        max_running,
+        sbatch_args,
+        lead,
+        status,
+        cancel,
+        run_one,
+    } = a;
+    let seeds = seeds.iter().map(|s| sweep_cmd::parse_seeds(s)).collect::<Result<Vec<_>>>()?.concat();
+    let subset = (&tasks[..], &variants[..], &seeds[..]);
+    if let Some(name) = run_one {
+        sweep_cmd::run_one(&experiment, out, &name)
+    } else if status {
+        sweep_cmd::status_cmd(&experiment, out, subset)
+    } else if cancel {
+        sweep_cmd::cancel_cmd(&experiment, out)
+    } else if slurm {
+        let opts = hacesak_runner::slurm::SlurmOptions { partition, time, max_running, sbatch_args, lead_s: lead };
+        sweep_cmd::slurm_submit(&experiment, out, subset, &opts, dry_run)
+    } else {
+        sweep_cmd::sweep_cmd(&experiment, jobs, out, dry_run, subset)
+    }
+}
+
+/// `hacesak report`: the tables and plots of a folder of runs.
+fn report_cmd(runs_dir: PathBuf, out: Option<PathBuf>) -> Result<()> {
+    let r = hacesak_runner::report::report(&runs_dir, out.as_deref())?;
+    println!("report: {} runs, tasks {}; {} files:", r.runs, r.tasks.join(", "), r.files.len());
+    for f in &r.files {
+        println!("  {}", f.display());
+    }
+    if r.png_skipped {
+        println!("(PNG plots skipped: no DejaVu or Liberation Sans font found; `apt-get install fonts-dejavu-core`)");
+    }
+    Ok(())
+}
+
+/// `hacesak simulate`: traffic episodes driven by controllers or a trained policy.
+fn simulate_cmd(
+    env: String,
+    steps: Option<usize>,
+    policy: Option<PathBuf>,
+    controller: String,
+    seed: u64,
+    sets: Vec<String>,
+    out: PathBuf,
+) -> Result<()> {
+    use hacesak_runner::simulate::{plan, simulate};
+    let (road, runs) = plan(&env, &sets, policy, &controller, steps, &out)?;
+    println!(
+        "{:<40} {:>7} {:>6} {:>6} {:>11} {:>9} {:>8} {:>9}",
+        "driver", "length", "goal v", "steps", "mean speed", "last 100", "spread", "success"
+    );
+    for (d, dir) in runs {
+        let s = simulate(&d, &road, seed, steps, &dir)?;
+        println!(
+            "{:<40} {:>7.0} {:>6.2} {:>6} {:>11.3} {:>9.3} {:>8.3} {:>9}{}",
+            s.driver,
+            s.length,
+            s.goal_speed,
+            s.steps,
+            s.mean_speed,
+            s.mean_speed_last_100,
+            s.speed_spread,
+            s.success,
+            if s.collision { "  (collision)" } else { "" }
+        );
+        println!("{:<40} -> {}", "", dir.display());
+    }
+    Ok(())
+}
+
+/// `hacesak inspect`: a run's last checkpoint, level by level.
+fn inspect_cmd(run_dir: PathBuf, json: bool) -> Result<()> {
+    let (episodes, health) = hacesak_runner::inspect::inspect(&run_dir)?;
+    if json {
+        let v = serde_json::json!({ "train_episodes": episodes, "levels": health });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(());
+    }
+    println!("{}: checkpoint at {episodes} training episodes", run_dir.display());
+    println!(
+        "{:>5} {:>9} {:>8} {:>8} {:>9} {:>16} {:>8}",
+        "level", "buffer", "reward0", "penalty", "saturated", "goal_sensitivity", "mean_q"
+    );
+    for h in &health {
+        println!(
+            "{:>5} {:>9} {:>8.3} {:>8.3} {:>9.3} {:>16.4} {:>8.2}{}",
+            h.level,
+            h.buffer,
+            h.reward0,
+            h.penalty,
+            h.saturated,
+            h.goal_sensitivity,
+            h.mean_q,
+            if h.dead_actor() {
+                format!(
+                    "  dead actor: saturated and blind to its goal, always about {:?}",
+                    h.mean_action.iter().map(|a| (a * 100.0).round() / 100.0).collect::<Vec<_>>()
+                )
+            } else {
+                String::new()
+            }
+        );
+    }
+    Ok(())
+}
+
+/// `hacesak plot-episode`: one greedy episode's picture.
+fn plot_episode_cmd(run_dir: PathBuf, out: Option<PathBuf>, seed: Option<u64>) -> Result<()> {
+    let trace = hacesak_runner::episode_plot::record(&run_dir, seed)?;
+    let out = out.unwrap_or_else(|| run_dir.join("episode.png"));
+    hacesak_runner::episode_plot::write_png(&trace, &out)?;
+    println!(
+        "{}: one greedy episode, {} steps, {}; subgoals set: {}; picture: {}",
+        trace.env,
+        trace.achieved.len(),
+        if trace.success { "reached the end goal" } else { "did not reach the end goal" },
+        trace
+            .subgoals
+            .iter()
+            .enumerate()
+            .map(|(l, g)| format!("level {} {}", l + 1, 1 + g.windows(2).filter(|w| w[0] != w[1]).count().min(g.len())))
+            .collect::<Vec<_>>()
+            .join(", "),
+        out.display()
+    );
+    Ok(())
 }
 
 fn main() -> ExitCode {

@@ -267,6 +267,74 @@ pub enum Road {
 /// The files [`simulate`] writes into its folder.
 pub const FILES: [&str; 3] = ["trajectory.csv", "time-space.png", "summary.json"];
 
+/// The hand-designed drivers `--controller all` runs, each into its own sub-folder.
+pub const BASELINES: [&str; 3] = ["human", "hold", "follower-stopper"];
+
+/// What `hacesak simulate` runs: the road `env` (`ring` or `highway`) with its `sets` (`env.ENV.KEY=VALUE`
+/// only), and the drivers with their output folders: a trained `policy`, or one `controller` ([`Controller`]'s
+/// syntax), into `out`; or `all` of [`BASELINES`], into sub-folders of `out` (claimed here, so that a folder
+/// this command did not write is refused before anything runs). `steps` must fit the episode's horizon.
+pub fn plan(
+    env: &str,
+    sets: &[String],
+    policy: Option<PathBuf>,
+    controller: &str,
+    steps: Option<usize>,
+    out: &Path,
+) -> Result<(Road, Vec<(Driver, PathBuf)>), RunError> {
+    use crate::config::{Overrides, RunConfig, invalid};
+    if env != "ring" && env != "highway" {
+        return Err(invalid("--env", format!("`ring` or `highway` (got `{env}`)")).into());
+    }
+    if steps == Some(0) {
+        return Err(invalid("--steps", "must be at least 1").into());
+    }
+    let prefix = format!("env.{env}.");
+    if let Some(bad) = sets.iter().find(|s| !s.starts_with(&prefix)) {
+        return Err(invalid("--set", format!("{bad}: simulate takes only {env} parameters ({prefix}KEY=VALUE)")).into());
+    }
+    let o = Overrides {
+        flags: vec![("env".into(), toml::Value::String(env.into()))],
+        sets: sets.to_vec(),
+        ..Default::default()
+    };
+    let sel = RunConfig::resolve(&o)?.env;
+    let road = if env == "ring" {
+        Road::Ring(sel.ring.unwrap_or_default())
+    } else {
+        Road::Highway(sel.highway.unwrap_or_default())
+    };
+    let mut runs = Vec::new();
+    if let Some(p) = policy {
+        runs.push((Driver::Policy(p), out.to_path_buf()));
+    } else if controller == "all" {
+        let horizon = match &road {
+            Road::Ring(p) => p.ring.horizon,
+            Road::Highway(p) => p.highway.horizon,
+        };
+        if let Some(s) = steps.filter(|&s| s > horizon) {
+            return Err(invalid(
+                "--steps",
+                format!(
+                    "--steps {s} is more than the episode's horizon of {horizon} steps (`--set env.{env}.horizon={s}`)"
+                ),
+            )
+            .into());
+        }
+        crate::files::claim_output_dir(out, &BASELINES)?;
+        for c in BASELINES {
+            let d = Controller::parse(c).map_err(|e| invalid("--controller", e))?;
+            runs.push((Driver::Controller(d), out.join(c)));
+        }
+    } else {
+        let d = Controller::parse(controller).map_err(|e| {
+            invalid("--controller", format!("`{controller}`: {e} (one of {}; or all)", Controller::SYNTAX))
+        })?;
+        runs.push((Driver::Controller(d), out.to_path_buf()));
+    }
+    Ok((road, runs))
+}
+
 /// Runs one episode and writes `trajectory.csv`, `time-space.png` and `summary.json` into `out`, which must be
 /// new, empty, or a folder `simulate` wrote before (nothing else is overwritten). `steps` beyond the road's
 /// horizon are refused.
