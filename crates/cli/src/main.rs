@@ -12,7 +12,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 mod sweep_cmd;
 
-use hacesak_runner::bench;
+use hacesak_analysis::bench;
 use hacesak_runner::config::Overrides;
 use hacesak_runner::run::{EXIT_INTERRUPTED, Event, RunError, default_run_dir};
 use hacesak_runner::{RunConfig, Trainer, variants};
@@ -488,7 +488,7 @@ fn explore_cmd(mut c: ConfigArgs, out: PathBuf) -> Result<()> {
             cv.env = Some("point-four-rooms".into());
         }
         let cfg = RunConfig::resolve(&overrides(&cv)?)?;
-        let map = hacesak_runner::explore_map::record(&cfg)?;
+        let map = hacesak_analysis::explore_map::record(&cfg)?;
         println!("{v:<10} {} training episodes, seed {}: coverage {:.3}", cfg.train.episodes, cfg.seed, map.coverage());
         episodes = cfg.train.episodes;
         seed = cfg.seed;
@@ -497,7 +497,7 @@ fn explore_cmd(mut c: ConfigArgs, out: PathBuf) -> Result<()> {
     let title = format!(
         "point-four-rooms: positions visited in the first {episodes} training episodes, seed {seed} (axes in m)"
     );
-    hacesak_runner::explore_map::write_png(&out, &maps, &title)?;
+    hacesak_analysis::explore_map::write_png(&out, &maps, &title)?;
     println!("map: {} (panels left to right: {})", out.display(), names.join(", "));
     Ok(())
 }
@@ -600,7 +600,7 @@ fn sweep(a: SweepArgs) -> Result<()> {
 
 /// `hacesak report`: the tables and plots of a folder of runs.
 fn report_cmd(runs_dir: PathBuf, out: Option<PathBuf>) -> Result<()> {
-    let r = hacesak_runner::report::report(&runs_dir, out.as_deref())?;
+    let r = hacesak_analysis::report::report(&runs_dir, out.as_deref())?;
     println!("report: {} runs, tasks {}; {} files:", r.runs, r.tasks.join(", "), r.files.len());
     for f in &r.files {
         println!("  {}", f.display());
@@ -621,7 +621,7 @@ fn simulate_cmd(
     sets: Vec<String>,
     out: PathBuf,
 ) -> Result<()> {
-    use hacesak_runner::simulate::{plan, simulate};
+    use hacesak_analysis::simulate::{plan, simulate};
     let (road, runs) = plan(&env, &sets, policy, &controller, steps, &out)?;
     println!(
         "{:<40} {:>7} {:>6} {:>6} {:>11} {:>9} {:>8} {:>9}",
@@ -648,7 +648,7 @@ fn simulate_cmd(
 
 /// `hacesak inspect`: a run's last checkpoint, level by level.
 fn inspect_cmd(run_dir: PathBuf, json: bool) -> Result<()> {
-    let (episodes, health) = hacesak_runner::inspect::inspect(&run_dir)?;
+    let (episodes, health) = hacesak_analysis::inspect::inspect(&run_dir)?;
     if json {
         let v = serde_json::json!({ "train_episodes": episodes, "levels": health });
         println!("{}", serde_json::to_string_pretty(&v)?);
@@ -684,9 +684,9 @@ fn inspect_cmd(run_dir: PathBuf, json: bool) -> Result<()> {
 
 /// `hacesak plot-episode`: one greedy episode's picture.
 fn plot_episode_cmd(run_dir: PathBuf, out: Option<PathBuf>, seed: Option<u64>) -> Result<()> {
-    let trace = hacesak_runner::episode_plot::record(&run_dir, seed)?;
+    let trace = hacesak_analysis::episode_plot::record(&run_dir, seed)?;
     let out = out.unwrap_or_else(|| run_dir.join("episode.png"));
-    hacesak_runner::episode_plot::write_png(&trace, &out)?;
+    hacesak_analysis::episode_plot::write_png(&trace, &out)?;
     println!(
         "{}: one greedy episode, {} steps, {}; subgoals set: {}; picture: {}",
         trace.env,

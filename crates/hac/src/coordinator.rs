@@ -32,21 +32,8 @@ use crate::explore::{ActionSpace, ExploreParams, ExplorerKind, Mode, Noise, deci
 use crate::hindsight::HerSequence;
 use crate::rows::{row, row_mut};
 
+pub use crate::levels::Levels;
 pub use crate::replay::Transition;
-
-/// What the coordinator needs from the levels: batched greedy actions and a transition store.
-pub trait Levels {
-    /// Greedy actions of `level` for `n` rows of `[s, g]`, written to `out` (`n × action_dim`).
-    fn act(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>);
-    /// Stores a transition in `level`'s replay buffer.
-    fn store(&mut self, level: usize, t: Transition<'_>);
-    /// Lewis's proposals of `level` for `n` rows of `[s, a]`: actions, or perturbations `δ ∈ [−1, 1]^d` (surprise explorers
-    /// only; the default proposes nothing).
-    fn lewis(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
-        let _ = (level, inputs, n);
-        out.clear();
-    }
-}
 
 /// The per-level constants the coordinator uses.
 #[derive(Debug, Clone, PartialEq)]

@@ -10,7 +10,8 @@ use rand::RngExt;
 
 use hacesak_env::{Rng, goal_reached};
 
-use crate::coordinator::{Levels, Transition};
+use crate::levels::Levels;
+use crate::replay::Transition;
 
 /// A level's pending attempts, stored contiguously with capacity for `H` attempts (no allocation per push once
 /// warmed up).

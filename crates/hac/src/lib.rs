@@ -3,6 +3,7 @@
 //! - [`coordinator`]: the control flow (`docs/algorithm.md` §2), readable top to bottom;
 //! - [`explore`]: exploration modes and how a level perturbs its action (Gaussian, OU, surprise);
 //! - [`surprise`]: the Lewis/Clark adversarial-surprise networks of a level;
+//! - [`levels`]: what the coordinator asks of the levels (batched actions, a transition store);
 //! - [`hindsight`]: hindsight-goal relabelling;
 //! - [`replay`]: per-level preallocated replay buffers;
 //! - [`nets`]: per-level DDPG actor and critic, on [`dense`]'s hand-written networks;
@@ -18,6 +19,7 @@ pub mod dense;
 pub mod explore;
 pub mod hindsight;
 pub mod legacy;
+pub mod levels;
 pub mod nets;
 pub mod policy;
 pub mod replay;

@@ -42,7 +42,8 @@ pub enum ConfigError {
     },
 }
 
-pub(crate) fn invalid(key: &str, msg: impl Into<String>) -> ConfigError {
+/// A [`ConfigError::Invalid`] naming `key`.
+pub fn invalid(key: &str, msg: impl Into<String>) -> ConfigError {
     ConfigError::Invalid(InvalidValue::new(key, msg))
 }
 

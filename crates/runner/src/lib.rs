@@ -1,18 +1,13 @@
-//! hacesak runs: the typed configuration, the train/evaluate loop, checkpoints, metrics and benchmarks. The
-//! `hacesak` binary is a thin layer over this crate.
+//! hacesak runs: the typed configuration, the train/evaluate loop, checkpoints, metrics, sweeps and their
+//! Slurm submission. The tools that read run folders (reports, plots, simulation, inspection, benchmarks) are
+//! `hacesak_analysis`; the `hacesak` binary is a thin layer over both.
 
-pub mod bench;
 pub mod checkpoint;
 pub mod config;
-pub mod episode_plot;
-pub mod explore_map;
 pub mod files;
-pub mod inspect;
 pub mod metrics;
 pub mod plot;
-pub mod report;
 pub mod run;
-pub mod simulate;
 pub mod slurm;
 pub mod sweep;
 pub mod tensorboard;

@@ -54,7 +54,7 @@ fn a_registered_task_trains_resumes_and_reports_like_a_built_in_one() {
     let (cfg, e) = hacesak_runner::run::eval_run(&dir, 100).unwrap();
     assert_eq!(cfg.env.name, "point-reach");
     assert!(e.success_hac >= 0.8, "the trained policy evaluated from its folder: {e:?}");
-    let r = hacesak_runner::report::report(&dir, Some(&dir.join("report"))).unwrap();
+    let r = hacesak_analysis::report::report(&dir, Some(&dir.join("report"))).unwrap();
     assert_eq!((r.runs, r.tasks.clone()), (1, vec!["point-reach".to_string()]));
     // Resumes exactly.
     let small = ["hac.batch_size=64", "hac.min_buffer=32", "hac.updates_per_episode=5", "train.eval_every=3"];

@@ -6,9 +6,9 @@ use std::sync::{Arc, Mutex};
 
 use hacesak_envs::point_four_rooms::{CAGE, blocked};
 
-use crate::checkpoint::{CheckpointError, write_atomic};
-use crate::config::RunConfig;
-use crate::run::{RunError, Trainer};
+use hacesak_runner::checkpoint::{CheckpointError, write_atomic};
+use hacesak_runner::config::RunConfig;
+use hacesak_runner::run::{RunError, Trainer};
 
 /// Grid cells per side over `[−8, 8]²` (0.2 units each).
 pub const CELLS: usize = 80;

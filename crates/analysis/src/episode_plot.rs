@@ -17,8 +17,8 @@ use hacesak_env::BatchEnv;
 use hacesak_hac::coord_spec;
 use hacesak_hac::coordinator::IterHac;
 
-use crate::checkpoint::{CheckpointError, write_atomic};
-use crate::run::{RunError, STREAM_AGENT_EVAL, STREAM_ENV_EVAL, Trainer};
+use hacesak_runner::checkpoint::{CheckpointError, write_atomic};
+use hacesak_runner::run::{RunError, STREAM_AGENT_EVAL, STREAM_ENV_EVAL, Trainer};
 
 /// What one greedy episode did, step by step.
 #[derive(Debug, Clone, PartialEq)]

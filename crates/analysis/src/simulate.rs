@@ -26,9 +26,9 @@ use hacesak_traffic::highway_task::{HighwayEnv, HighwayTask, HighwayTaskParams};
 use hacesak_traffic::ring::gap;
 use hacesak_traffic::task::{RingEnv, RingTask, RingTaskParams, mean_std};
 
-use crate::checkpoint::{CheckpointError, write_atomic};
 use crate::episode_plot::Canvas;
-use crate::run::{RunError, STREAM_AGENT_EVAL, STREAM_ENV_EVAL, Trainer};
+use hacesak_runner::checkpoint::{CheckpointError, write_atomic};
+use hacesak_runner::run::{RunError, STREAM_AGENT_EVAL, STREAM_ENV_EVAL, Trainer};
 
 /// Who drives the AV.
 #[derive(Debug, Clone)]
@@ -282,7 +282,7 @@ pub fn plan(
     steps: Option<usize>,
     out: &Path,
 ) -> Result<(Road, Vec<(Driver, PathBuf)>), RunError> {
-    use crate::config::{Overrides, RunConfig, invalid};
+    use hacesak_runner::config::{Overrides, RunConfig, invalid};
     if env != "ring" && env != "highway" {
         return Err(invalid("--env", format!("`ring` or `highway` (got `{env}`)")).into());
     }
@@ -321,7 +321,7 @@ pub fn plan(
             )
             .into());
         }
-        crate::files::claim_output_dir(out, &BASELINES)?;
+        hacesak_runner::files::claim_output_dir(out, &BASELINES)?;
         for c in BASELINES {
             let d = Controller::parse(c).map_err(|e| invalid("--controller", e))?;
             runs.push((Driver::Controller(d), out.join(c)));
@@ -352,8 +352,8 @@ pub fn simulate(
         },
         Driver::Policy(dir) => {
             let path = dir.join("config.toml");
-            let text = crate::files::read_text(&path, crate::files::MAX_TEXT_BYTES)?;
-            let cfg = crate::config::RunConfig::from_toml(&path.display().to_string(), &text)?;
+            let text = hacesak_runner::files::read_text(&path, hacesak_runner::files::MAX_TEXT_BYTES)?;
+            let cfg = hacesak_runner::config::RunConfig::from_toml(&path.display().to_string(), &text)?;
             match cfg.env.name.as_str() {
                 hacesak_traffic::highway_task::NAME => {
                     (cfg.env.highway.unwrap_or_default().highway.horizon, "env.highway.horizon")
@@ -364,7 +364,7 @@ pub fn simulate(
     };
     let steps = match steps {
         None => horizon,
-        Some(0) => return Err(crate::config::invalid("--steps", "must be at least 1").into()),
+        Some(0) => return Err(hacesak_runner::config::invalid("--steps", "must be at least 1").into()),
         Some(s) if s > horizon => {
             return Err(RunError::Folder(format!(
                 "--steps {s} is more than the episode's horizon of {horizon} steps (an episode ends there; a \
@@ -375,7 +375,7 @@ pub fn simulate(
         Some(s) => s,
     };
     // Refused before anything runs; made and marked only once there is something to write.
-    crate::files::check_output_dir(out, &FILES)?;
+    hacesak_runner::files::check_output_dir(out, &FILES)?;
     let mut rec = Recorder::new();
     let (label, o) = match (driver, road) {
         (Driver::Controller(c), Road::Ring(p)) => (c.label(), ring_with_controller(*c, p, seed, steps, &mut rec)?),
@@ -403,7 +403,7 @@ pub fn simulate(
         task_return,
         collision,
     };
-    crate::files::claim_output_dir(out, &FILES)?;
+    hacesak_runner::files::claim_output_dir(out, &FILES)?;
     let w =
         |name: &str, bytes: &[u8]| write_atomic(&out.join(name), bytes).map_err(|e: CheckpointError| RunError::from(e));
     w("trajectory.csv", rec.rows.as_bytes())?;

@@ -29,9 +29,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use rand::RngExt;
 
-use crate::checkpoint::write_atomic;
-use crate::config::RunConfig;
-use crate::metrics::{MetricsRow, RUN_COLUMNS, SUCCESS_FINAL_L2, SUCCESS_HAC, SUCCESS_TASK, parse_metrics};
+use hacesak_runner::checkpoint::write_atomic;
+use hacesak_runner::config::RunConfig;
+use hacesak_runner::metrics::{MetricsRow, RUN_COLUMNS, SUCCESS_FINAL_L2, SUCCESS_HAC, SUCCESS_TASK, parse_metrics};
 
 /// The variant the report compares every other with.
 pub const REFERENCE: &str = "hac-e-sak";
@@ -97,7 +97,7 @@ pub fn collect(root: &Path) -> Result<Vec<RunData>, ReportError> {
         };
         let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap_or_default();
         let rows = parse_metrics(&metrics, cfg.levels);
-        let finished = crate::run::summary_finished(&dir);
+        let finished = hacesak_runner::run::summary_finished(&dir);
         runs.push(RunData {
             dir,
             env: cfg.env.name.clone(),
@@ -203,15 +203,18 @@ const PALETTE: [RGBColor; 8] = [
 ];
 
 /// A run's variant as the report names it: runs of the other revision of the exploration rule than the
-/// default ([`crate::config::DEFAULT_REVISION`]) are kept apart as `NAME (rev R)` (`docs/algorithm.md` §5).
+/// default ([`hacesak_runner::config::DEFAULT_REVISION`]) are kept apart as `NAME (rev R)` (`docs/algorithm.md` §5).
 ///
 /// A run whose exploration settings depart from its task's preset for that revision (the ablations of
 /// [`exploration_departures`]) is labelled with them too, `NAME [key=value, …]`, so that an ablation is never
 /// pooled with the variant it changes.
 pub fn variant_label(cfg: &RunConfig) -> String {
     let r = cfg.hac.exploration_revision;
-    let mut label =
-        if r == crate::config::DEFAULT_REVISION { cfg.variant.clone() } else { format!("{} (rev {r})", cfg.variant) };
+    let mut label = if r == hacesak_runner::config::DEFAULT_REVISION {
+        cfg.variant.clone()
+    } else {
+        format!("{} (rev {r})", cfg.variant)
+    };
     let departures = exploration_departures(cfg);
     if !departures.is_empty() {
         let _ = write!(label, " [{}]", departures.join(", "));
@@ -226,7 +229,7 @@ pub fn exploration_departures(cfg: &RunConfig) -> Vec<String> {
     fn text<T: serde::Serialize>(v: &T) -> String {
         toml::Value::try_from(v).map(|v| v.to_string().trim_matches('"').to_string()).unwrap_or_default()
     }
-    let (p, _) = crate::config::preset(&cfg.env.name, cfg.levels, cfg.hac.exploration_revision);
+    let (p, _) = hacesak_runner::config::preset(&cfg.env.name, cfg.levels, cfg.hac.exploration_revision);
     let h = &cfg.hac;
     let mut out = Vec::new();
     if h.perturb_prob != p.perturb_prob {
@@ -428,7 +431,7 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
     let runs = collect(root)?;
     let out = out.map(Path::to_path_buf).unwrap_or_else(|| root.join("report"));
     std::fs::create_dir_all(&out).map_err(|e| ReportError::Io(format!("{}: cannot create: {e}", out.display())))?;
-    let io = |e: crate::checkpoint::CheckpointError| ReportError::Io(e.to_string());
+    let io = |e: hacesak_runner::checkpoint::CheckpointError| ReportError::Io(e.to_string());
     let mut files = Vec::new();
 
     // Every evaluation row.
@@ -841,10 +844,10 @@ mod tests {
 
     #[test]
     fn runs_of_revision_1_are_kept_apart() {
-        let resolve = |sets: Vec<String>| RunConfig::resolve(&crate::Overrides { sets, ..Default::default() });
+        let resolve = |sets: Vec<String>| RunConfig::resolve(&hacesak_runner::Overrides { sets, ..Default::default() });
         let cfg = resolve(vec!["variant=hac-e-sak".into()]).unwrap();
         assert_eq!(variant_label(&cfg), "hac-e-sak", "the default revision");
-        let other = 3 - crate::config::DEFAULT_REVISION;
+        let other = 3 - hacesak_runner::config::DEFAULT_REVISION;
         let cfg = resolve(vec!["variant=hac-e-sak".into(), format!("hac.exploration_revision={other}")]).unwrap();
         assert_eq!(variant_label(&cfg), format!("hac-e-sak (rev {other})"));
     }
@@ -854,7 +857,7 @@ mod tests {
         let cfg = |sets: &[&str]| {
             let mut all = vec!["variant=hac-e-snn".to_string(), "env=point-four-rooms".to_string()];
             all.extend(sets.iter().map(|s| s.to_string()));
-            RunConfig::resolve(&crate::Overrides { sets: all, ..Default::default() }).unwrap()
+            RunConfig::resolve(&hacesak_runner::Overrides { sets: all, ..Default::default() }).unwrap()
         };
         let rev = |r: u8| format!("hac.exploration_revision={r}");
         for r in [1, 2] {
@@ -892,7 +895,7 @@ mod tests {
                 train_episodes: 50 * i,
                 env_steps: 1000 * i as u64,
                 wall_s: i as f64,
-                eval: crate::metrics::EvalResult { success_hac: s, ..Default::default() },
+                eval: hacesak_runner::metrics::EvalResult { success_hac: s, ..Default::default() },
                 train_success: 0.0,
                 levels: Vec::new(),
             })

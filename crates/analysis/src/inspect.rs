@@ -23,7 +23,7 @@ use hacesak_env::make_rng;
 use hacesak_hac::agent::Level;
 use rand::RngExt;
 
-use crate::run::{RunError, Trainer};
+use hacesak_runner::run::{RunError, Trainer};
 
 /// Stored states sampled per level.
 pub const SAMPLE_STATES: usize = 256;

@@ -7,8 +7,8 @@ use std::time::Instant;
 use serde::Serialize;
 use toml::Value;
 
-use crate::config::{MAX_ENVS, Overrides, RunConfig, invalid};
-use crate::run::{RunError, Trainer};
+use hacesak_runner::config::{MAX_ENVS, Overrides, RunConfig, invalid};
+use hacesak_runner::run::{RunError, Trainer};
 
 /// What to measure.
 #[derive(Debug, Clone, PartialEq)]
