@@ -5,8 +5,10 @@
 //! - Action: one value in `[−1, 1]` per slot (ignored for an empty slot).
 //! - End goal: `(mean speed, speed std)` in the control range; the target is `(target_speed, 0)` with
 //!   thresholds [`HighwayTaskParams::end_thresholds`], so with the defaults it is reached when the mean speed is
-//!   within 7–9 m/s and the spread at most 2.5 m/s. Subgoal: each slot's AV speed in `[0, 20]` m/s (0 for an
-//!   empty slot), threshold [`HighwayTaskParams::sub_threshold`].
+//!   within 7–9 m/s and the spread at most 2.5 m/s. Subgoal: each slot's AV speed (0 for an empty slot) in
+//!   `[0, sub_max]` m/s ([`HighwayTaskParams::sub_max`], 20 by default), threshold
+//!   [`HighwayTaskParams::sub_threshold`]. With [`HighwayTaskParams::end_goal`] =
+//!   [`EndGoal::Mean`] the end goal is the mean speed alone (threshold `end_thresholds[0]`).
 //! - Reaching the end goal does not end an episode (`terminate_on_goal = false`); a collision does.
 //! - The task's own success (the report's "reward threshold"): over the final `success_window` steps the mean
 //!   speed in the control range is at least `success_min_speed` and its standard deviation, averaged over those
@@ -24,6 +26,7 @@ use serde::{Deserialize, Serialize};
 use hacesak_env::{Env, Rng, Task, TaskMetrics, TaskSpec};
 
 use crate::highway::{HighwayParams, Highways};
+use crate::task::EndGoal;
 use crate::{ParamError, bad};
 
 /// Registry name.
@@ -42,10 +45,14 @@ pub struct HighwayTaskParams {
     pub highway: HighwayParams,
     /// The end goal's mean speed (m/s); its speed std is 0.
     pub target_speed: f32,
-    /// End-goal thresholds on (mean speed, speed std), m/s.
+    /// What the end goal holds: (mean speed, speed std) (the default) or the mean speed alone.
+    pub end_goal: EndGoal,
+    /// End-goal thresholds on (mean speed, speed std), m/s (with [`EndGoal::Mean`] only the first is used).
     pub end_thresholds: [f32; 2],
     /// Subgoal threshold on a slot's speed, m/s.
     pub sub_threshold: f32,
+    /// The largest subgoal speed, m/s: subgoals (a slot's speed) lie in `[0, sub_max]`.
+    pub sub_max: f32,
     /// Steps at the end of an episode over which success is judged.
     pub success_window: usize,
     /// Success: mean speed over the window at least this (m/s).
@@ -59,8 +66,10 @@ impl Default for HighwayTaskParams {
         Self {
             highway: HighwayParams::default(),
             target_speed: 8.0,
+            end_goal: EndGoal::MeanStd,
             end_thresholds: [1.0, 2.5],
             sub_threshold: 1.0,
+            sub_max: 20.0,
             success_window: 100,
             success_min_speed: 7.0,
             success_max_std: 2.5,
@@ -80,6 +89,9 @@ impl HighwayTaskParams {
         }
         if self.end_thresholds.iter().chain([&self.sub_threshold]).any(|t| !(t.is_finite() && *t > 0.0)) {
             return Err(bad("highway.end_thresholds", "thresholds must be positive"));
+        }
+        if !(self.sub_max.is_finite() && self.sub_max > 0.0) {
+            return Err(bad("highway.sub_max", "the largest subgoal speed must be positive"));
         }
         if self.success_window == 0 || self.success_window > self.highway.horizon {
             return Err(bad("highway.success_window", format!("must be in 1..={}", self.highway.horizon)));
@@ -108,7 +120,7 @@ impl HighwayTask {
             DESCRIPTION,
             p.highway.num_rl,
             p.highway.obs_per_slot(),
-            (p.end_thresholds, p.sub_threshold, 20.0),
+            (p.end_goal, p.end_thresholds, p.sub_threshold, p.sub_max),
             p.highway.horizon,
         );
         Ok(Self { p, spec })
@@ -207,8 +219,7 @@ impl Env for HighwayEnv {
         use rand::RngExt;
         self.roads.reseed(0, rng.random());
         self.roads.reset(0);
-        goal[0] = self.p.target_speed;
-        goal[1] = 0.0;
+        self.p.end_goal.write_target(self.p.target_speed, goal);
         self.window.clear();
         self.ret = 0.0;
         self.write_state(state);
@@ -269,6 +280,24 @@ mod tests {
                 None => 0.0,
             })
             .collect()
+    }
+
+    #[test]
+    fn a_mean_speed_end_goal_projects_the_control_range_mean() {
+        let p = HighwayTaskParams { end_goal: EndGoal::Mean, ..short() };
+        let t = HighwayTask::new(p).unwrap();
+        assert_eq!((t.spec().end_goal_dim, t.spec().end_goal_thresholds.clone()), (1, vec![1.0]));
+        let mut e = t.new_env();
+        let (mut s, mut g) = (vec![0.0; 77], vec![0.0; 1]);
+        e.reset(&mut make_rng(1, 0, 0), true, &mut s, &mut g);
+        assert_eq!(g, vec![8.0]);
+        assert_eq!(t.spec().subgoal_high, vec![20.0; 5]);
+        let bad = HighwayTaskParams { sub_max: 0.0, ..short() };
+        assert!(HighwayTask::new(bad).err().unwrap().to_string().contains("highway.sub_max"));
+        e.step(&[0.0; 5], &mut s);
+        let mut end = [0.0; 1];
+        t.project_end(&s, &mut end);
+        assert_eq!(end[0], s[75]);
     }
 
     #[test]

@@ -4,7 +4,8 @@
 //!   standard deviation of all vehicles' speeds (m/s).
 //! - Action: one value in `[−1, 1]` per AV.
 //! - End goal: `(mean speed, speed std)`, the target `(v_eq(L), 0)` for the drawn circumference `L`,
-//!   thresholds [`RingTaskParams::end_thresholds`]. Subgoal: each AV's own speed in `[0, 10]` m/s, thresholds
+//!   thresholds [`RingTaskParams::end_thresholds`]; or, with [`RingTaskParams::end_goal`] =
+//!   [`EndGoal::Mean`], the mean speed alone, target `v_eq(L)`, threshold `end_thresholds[0]`. Subgoal: each AV's own speed in `[0, sub_max]` m/s ([`RingTaskParams::sub_max`], 10 by default), thresholds
 //!   [`RingTaskParams::sub_threshold`].
 //! - Reaching the end goal does not end an episode: it runs the whole horizon (`terminate_on_goal = false`),
 //!   unless a collision ends it early.
@@ -35,22 +36,66 @@ pub struct RingTaskParams {
     /// The road.
     #[serde(flatten)]
     pub ring: RingParams,
-    /// End-goal thresholds on (mean speed, speed std), m/s.
+    /// What the end goal holds: (mean speed, speed std) (the default) or the mean speed alone.
+    pub end_goal: EndGoal,
+    /// End-goal thresholds on (mean speed, speed std), m/s (with [`EndGoal::Mean`] only the first is used).
     pub end_thresholds: [f32; 2],
     /// Subgoal threshold on an AV's speed, m/s.
     pub sub_threshold: f32,
+    /// The largest subgoal speed, m/s: subgoals (an AV's speed) lie in `[0, sub_max]`.
+    pub sub_max: f32,
     /// Steps at the end of an episode over which success is judged.
     pub success_window: usize,
     /// Success: mean speed over the window at least this share of `v_eq(L)`.
     pub success_fraction: f64,
 }
 
+/// Which statistics of the speeds a traffic task's end goal holds (`env.ring.end_goal`,
+/// `env.highway.end_goal`). The state always carries both (its last two values); this only chooses what the
+/// end-goal projection keeps, and so what the top level is asked for and relabels in hindsight.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EndGoal {
+    /// `(mean speed, speed std)`, target `(goal speed, 0)`, thresholds `end_thresholds` (`"mean-std"`).
+    #[default]
+    MeanStd,
+    /// The mean speed alone, target the goal speed, threshold `end_thresholds[0]` (`"mean"`). A stopped road
+    /// (every speed 0, spread 0) is then as far from the goal as its mean speed says, not half-way there.
+    Mean,
+}
+
+impl EndGoal {
+    /// The end goal's dimension.
+    pub fn dim(self) -> usize {
+        match self {
+            EndGoal::MeanStd => 2,
+            EndGoal::Mean => 1,
+        }
+    }
+
+    /// The end-goal thresholds this choice keeps from `(mean, std)` thresholds.
+    pub fn thresholds(self, t: [f32; 2]) -> Vec<f32> {
+        t[..self.dim()].to_vec()
+    }
+
+    /// Writes the target `(goal speed, 0)`, or the goal speed alone, into `goal` (its first `dim()` values;
+    /// a longer buffer keeps 0 after them).
+    pub fn write_target(self, speed: f32, goal: &mut [f32]) {
+        goal[0] = speed;
+        if let Some(g) = goal.get_mut(1) {
+            *g = 0.0;
+        }
+    }
+}
+
 impl Default for RingTaskParams {
     fn default() -> Self {
         Self {
             ring: RingParams::default(),
+            end_goal: EndGoal::MeanStd,
             end_thresholds: [0.5, 0.5],
             sub_threshold: 0.5,
+            sub_max: 10.0,
             success_window: 100,
             success_fraction: 0.9,
         }
@@ -66,6 +111,9 @@ impl RingTaskParams {
         }
         if self.end_thresholds.iter().chain([&self.sub_threshold]).any(|t| !(t.is_finite() && *t > 0.0)) {
             return Err(bad("ring.end_thresholds", "thresholds must be positive"));
+        }
+        if !(self.sub_max.is_finite() && self.sub_max > 0.0) {
+            return Err(bad("ring.sub_max", "the largest subgoal speed must be positive"));
         }
         if self.success_window == 0 || self.success_window > self.ring.horizon {
             return Err(bad("ring.success_window", format!("must be in 1..={}", self.ring.horizon)));
@@ -92,7 +140,7 @@ impl RingTask {
             DESCRIPTION,
             p.ring.avs,
             p.ring.obs_per_av(),
-            (p.end_thresholds, p.sub_threshold, 10.0),
+            (p.end_goal, p.end_thresholds, p.sub_threshold, p.sub_max),
             p.ring.horizon,
         );
         Ok(Self { p, spec })
@@ -195,18 +243,18 @@ impl RingEnv {
 }
 
 /// The spec both traffic tasks share: `avs` actions in `[−1, 1]`; the state is `avs × obs_per_av` observation
-/// values then (mean speed, speed std); the end goal is that pair with `thresholds.0`; the subgoal is each AV's
-/// speed in `[0, thresholds.2]` with threshold `thresholds.1`; the episode runs `horizon` steps whatever the
-/// goal.
+/// values then (mean speed, speed std); the end goal is that pair, or the mean alone (`thresholds.0`), with
+/// thresholds `thresholds.1`; the subgoal is each AV's speed in `[0, thresholds.3]` with threshold
+/// `thresholds.2`; the episode runs `horizon` steps whatever the goal.
 pub(crate) fn traffic_spec(
     name: &str,
     description: &str,
     avs: usize,
     obs_per_av: usize,
-    thresholds: ([f32; 2], f32, f32),
+    thresholds: (EndGoal, [f32; 2], f32, f32),
     horizon: usize,
 ) -> TaskSpec {
-    let (end, sub, sub_high) = thresholds;
+    let (end_goal, end, sub, sub_high) = thresholds;
     TaskSpec {
         name: name.into(),
         description: description.into(),
@@ -214,8 +262,8 @@ pub(crate) fn traffic_spec(
         action_dim: avs,
         action_low: vec![-1.0; avs],
         action_high: vec![1.0; avs],
-        end_goal_dim: 2,
-        end_goal_thresholds: end.to_vec(),
+        end_goal_dim: end_goal.dim(),
+        end_goal_thresholds: end_goal.thresholds(end),
         subgoal_dim: avs,
         subgoal_thresholds: vec![sub; avs],
         subgoal_low: vec![0.0; avs],
@@ -225,9 +273,11 @@ pub(crate) fn traffic_spec(
     }
 }
 
-/// The end-goal projection of a traffic state: its last two values (mean speed, speed std).
+/// The end-goal projection of a traffic state: its last two values (mean speed, speed std), or, for a
+/// one-value `out` ([`EndGoal::Mean`]), the mean speed alone.
 pub(crate) fn project_speed_stats(state: &[f32], out: &mut [f32]) {
-    out.copy_from_slice(&state[state.len() - 2..]);
+    let from = state.len() - 2;
+    out.copy_from_slice(&state[from..from + out.len()]);
 }
 
 /// The subgoal projection of a traffic state: each AV's own speed (the first value of its observation block).
@@ -250,8 +300,7 @@ impl Env for RingEnv {
         self.rings.reseed(0, rng.random());
         self.rings.reset(0);
         self.v_eq = self.p.ring.v_eq(self.rings.length(0));
-        goal[0] = self.v_eq as f32;
-        goal[1] = 0.0;
+        self.p.end_goal.write_target(self.v_eq as f32, goal);
         self.window.clear();
         self.ret = 0.0;
         self.write_state(state, mean_std(self.rings.speeds(0)));
@@ -358,11 +407,45 @@ mod tests {
     }
 
     #[test]
+    fn a_mean_speed_end_goal_keeps_the_mean_alone_and_its_first_threshold() {
+        let p = RingTaskParams { end_goal: EndGoal::Mean, end_thresholds: [0.4, 9.0], ..short() };
+        let t = RingTask::new(p).unwrap();
+        let spec = t.spec();
+        assert_eq!((spec.end_goal_dim, spec.end_goal_thresholds.clone()), (1, vec![0.4]));
+        // The state is the same as with the default end goal: both statistics stay in it.
+        let d = RingTask::new(short()).unwrap();
+        assert_eq!(spec.state_dim, d.spec().state_dim);
+        assert_eq!(d.spec().end_goal_dim, 2);
+        assert_eq!(d.spec().subgoal_high, vec![10.0]);
+        let narrow = RingTask::new(RingTaskParams { sub_max: 6.0, ..short() }).unwrap();
+        assert_eq!((narrow.spec().subgoal_low.clone(), narrow.spec().subgoal_high.clone()), (vec![0.0], vec![6.0]));
+        let mut e = t.new_env();
+        let (mut s, mut g) = (vec![0.0; spec.state_dim], vec![0.0; 1]);
+        e.reset(&mut make_rng(1, 0, 0), true, &mut s, &mut g);
+        // The same ring and target as the default task's reset on the same stream.
+        let (mut s2, mut g2) = (vec![0.0; spec.state_dim], vec![0.0; 2]);
+        d.new_env().reset(&mut make_rng(1, 0, 0), true, &mut s2, &mut g2);
+        assert_eq!((s.clone(), g[0], g2[1]), (s2, g2[0], 0.0));
+        e.step(&[0.3], &mut s);
+        let mut end = [0.0; 1];
+        t.project_end(&s, &mut end);
+        assert_eq!(end[0], s[s.len() - 2], "the mean speed");
+        // A two-value goal buffer (as `hacesak simulate` passes) gets the target and a 0.
+        let mut g3 = [7.0; 2];
+        EndGoal::Mean.write_target(4.0, &mut g3);
+        assert_eq!(g3, [4.0, 0.0]);
+    }
+
+    #[test]
     fn bad_task_parameters_are_rejected() {
         let mut p = RingTaskParams::default();
         p.ring.avs = 0;
         assert!(RingTask::new(p).err().unwrap().to_string().contains("ring.avs"));
         let p = RingTaskParams { success_window: 5000, ..Default::default() };
         assert!(RingTask::new(p).err().unwrap().to_string().contains("success_window"));
+        for m in [0.0, -1.0, f32::NAN] {
+            let p = RingTaskParams { sub_max: m, ..Default::default() };
+            assert!(RingTask::new(p).err().unwrap().to_string().contains("ring.sub_max"), "{m}");
+        }
     }
 }
