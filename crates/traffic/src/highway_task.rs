@@ -93,6 +93,9 @@ impl HighwayTaskParams {
         if !(self.sub_max.is_finite() && self.sub_max > 0.0) {
             return Err(bad("highway.sub_max", "the largest subgoal speed must be positive"));
         }
+        if self.end_goal == EndGoal::WindowMean {
+            return Err(bad("highway.end_goal", "\"window-mean\" is a ring option; use \"mean-std\" or \"mean\""));
+        }
         if self.success_window == 0 || self.success_window > self.highway.horizon {
             return Err(bad("highway.success_window", format!("must be in 1..={}", self.highway.horizon)));
         }
@@ -138,7 +141,7 @@ impl Task for HighwayTask {
     }
 
     fn project_end(&self, state: &[f32], out: &mut [f32]) {
-        crate::task::project_speed_stats(state, out);
+        self.p.end_goal.project(state, out);
     }
 
     fn project_sub(&self, state: &[f32], out: &mut [f32]) {
@@ -294,6 +297,8 @@ mod tests {
         assert_eq!(t.spec().subgoal_high, vec![20.0; 5]);
         let bad = HighwayTaskParams { sub_max: 0.0, ..short() };
         assert!(HighwayTask::new(bad).err().unwrap().to_string().contains("highway.sub_max"));
+        let ring_only = HighwayTaskParams { end_goal: EndGoal::WindowMean, ..short() };
+        assert!(HighwayTask::new(ring_only).err().unwrap().to_string().contains("highway.end_goal"));
         e.step(&[0.0; 5], &mut s);
         let mut end = [0.0; 1];
         t.project_end(&s, &mut end);

@@ -62,6 +62,11 @@ pub enum EndGoal {
     /// The mean speed alone, target the goal speed, threshold `end_thresholds[0]` (`"mean"`). A stopped road
     /// (every speed 0, spread 0) is then as far from the goal as its mean speed says, not half-way there.
     Mean,
+    /// The ring only (`"window-mean"`): the mean speed of all vehicles averaged over the last
+    /// `success_window` steps (over the steps since the reset while fewer have passed), the running value of
+    /// the task's own success measure; target `v_eq(L)`, threshold `end_thresholds[0]`. The state gets this
+    /// average as one more value, after (mean speed, speed std).
+    WindowMean,
 }
 
 impl EndGoal {
@@ -69,7 +74,23 @@ impl EndGoal {
     pub fn dim(self) -> usize {
         match self {
             EndGoal::MeanStd => 2,
-            EndGoal::Mean => 1,
+            EndGoal::Mean | EndGoal::WindowMean => 1,
+        }
+    }
+
+    /// State values this choice adds after (mean speed, speed std): 1 for [`EndGoal::WindowMean`], else 0.
+    pub fn extra_state(self) -> usize {
+        usize::from(self == EndGoal::WindowMean)
+    }
+
+    /// The end-goal projection of a traffic state laid out as [`traffic_spec`] says, into `out` (`dim()`
+    /// values).
+    pub fn project(self, state: &[f32], out: &mut [f32]) {
+        let stats = state.len() - 2 - self.extra_state();
+        match self {
+            EndGoal::MeanStd => out.copy_from_slice(&state[stats..stats + 2]),
+            EndGoal::Mean => out[0] = state[stats],
+            EndGoal::WindowMean => out[0] = state[stats + 2],
         }
     }
 
@@ -158,7 +179,7 @@ impl Task for RingTask {
     }
 
     fn project_end(&self, state: &[f32], out: &mut [f32]) {
-        project_speed_stats(state, out);
+        self.p.end_goal.project(state, out);
     }
 
     fn project_sub(&self, state: &[f32], out: &mut [f32]) {
@@ -230,20 +251,30 @@ impl RingEnv {
         self.write_state(state, stats);
     }
 
-    /// The AVs' observations, then `(mean, sd)` of all speeds.
+    /// The AVs' observations, then `(mean, sd)` of all speeds, then (with [`EndGoal::WindowMean`]) the mean
+    /// speed averaged over the success window so far (the current mean right after a reset).
     fn write_state(&self, state: &mut [f32], (m, sd): (f64, f64)) {
         let obs = self.rings.observation(0);
         for (s, o) in state.iter_mut().zip(obs) {
             *s = *o as f32;
         }
-        let n = state.len();
-        state[n - 2] = m as f32;
-        state[n - 1] = sd as f32;
+        let at = state.len() - 2 - self.p.end_goal.extra_state();
+        state[at] = m as f32;
+        state[at + 1] = sd as f32;
+        if self.p.end_goal == EndGoal::WindowMean {
+            state[at + 2] = self.window_mean().unwrap_or(m) as f32;
+        }
+    }
+
+    /// The mean speed averaged over the success window so far (`None` before the first step).
+    fn window_mean(&self) -> Option<f64> {
+        (!self.window.is_empty()).then(|| self.window.iter().sum::<f64>() / self.window.len() as f64)
     }
 }
 
 /// The spec both traffic tasks share: `avs` actions in `[−1, 1]`; the state is `avs × obs_per_av` observation
-/// values then (mean speed, speed std); the end goal is that pair, or the mean alone (`thresholds.0`), with
+/// values then (mean speed, speed std), then [`EndGoal::extra_state`] more values (the window mean of
+/// [`EndGoal::WindowMean`]); the end goal is that pair, or one mean (`thresholds.0`, [`EndGoal::project`]), with
 /// thresholds `thresholds.1`; the subgoal is each AV's speed in `[0, thresholds.3]` with threshold
 /// `thresholds.2`; the episode runs `horizon` steps whatever the goal.
 pub(crate) fn traffic_spec(
@@ -258,7 +289,7 @@ pub(crate) fn traffic_spec(
     TaskSpec {
         name: name.into(),
         description: description.into(),
-        state_dim: avs * obs_per_av + 2,
+        state_dim: avs * obs_per_av + 2 + end_goal.extra_state(),
         action_dim: avs,
         action_low: vec![-1.0; avs],
         action_high: vec![1.0; avs],
@@ -271,13 +302,6 @@ pub(crate) fn traffic_spec(
         max_actions: horizon,
         terminate_on_goal: false,
     }
-}
-
-/// The end-goal projection of a traffic state: its last two values (mean speed, speed std), or, for a
-/// one-value `out` ([`EndGoal::Mean`]), the mean speed alone.
-pub(crate) fn project_speed_stats(state: &[f32], out: &mut [f32]) {
-    let from = state.len() - 2;
-    out.copy_from_slice(&state[from..from + out.len()]);
 }
 
 /// The subgoal projection of a traffic state: each AV's own speed (the first value of its observation block).
@@ -325,7 +349,7 @@ impl Env for RingEnv {
 
     fn episode_metrics(&self) -> Option<TaskMetrics> {
         let full = self.window.len() == self.p.success_window && !self.rings.info(0).collision;
-        let mean = self.window.iter().sum::<f64>() / self.window.len().max(1) as f64;
+        let mean = self.window_mean().unwrap_or(0.0);
         Some(TaskMetrics { success: full && mean >= self.p.success_fraction * self.v_eq, ret: self.ret, measure: mean })
     }
 }
@@ -434,6 +458,34 @@ mod tests {
         let mut g3 = [7.0; 2];
         EndGoal::Mean.write_target(4.0, &mut g3);
         assert_eq!(g3, [4.0, 0.0]);
+    }
+
+    #[test]
+    fn a_window_mean_end_goal_is_the_running_success_measure() {
+        let p = RingTaskParams { end_goal: EndGoal::WindowMean, success_window: 50, ..short() };
+        let t = RingTask::new(p).unwrap();
+        let d = RingTask::new(short()).unwrap();
+        let spec = t.spec();
+        assert_eq!((spec.state_dim, spec.end_goal_dim), (d.spec().state_dim + 1, 1));
+        let mut e = t.new_env();
+        let (mut s, mut g) = (vec![0.0; spec.state_dim], vec![0.0; 1]);
+        e.reset(&mut make_rng(3, 0, 0), true, &mut s, &mut g);
+        let n = s.len();
+        let mut end = [0.0; 1];
+        t.project_end(&s, &mut end);
+        assert_eq!(end[0], s[n - 3], "right after a reset: the current mean");
+        let mut means = Vec::new();
+        for k in 0..80 {
+            e.step(&[if k < 40 { -1.0 } else { 1.0 }], &mut s);
+            means.push(f64::from(s[n - 3]));
+            let tail = &means[means.len().saturating_sub(50)..];
+            let want = tail.iter().sum::<f64>() / tail.len() as f64;
+            t.project_end(&s, &mut end);
+            assert!((f64::from(end[0]) - want).abs() < 1e-4, "step {k}: {} vs {want}", end[0]);
+        }
+        // The projection is the measure the episode's success is judged on.
+        let m = e.episode_metrics().unwrap();
+        assert!((m.measure - f64::from(end[0])).abs() < 1e-4, "{m:?} vs {}", end[0]);
     }
 
     #[test]
