@@ -123,7 +123,7 @@ impl HighwayTask {
             DESCRIPTION,
             p.highway.num_rl,
             p.highway.obs_per_slot(),
-            (p.end_goal, p.end_thresholds, p.sub_threshold, p.sub_max),
+            (p.end_goal, p.end_thresholds, p.sub_threshold, [0.0, p.sub_max]),
             p.highway.horizon,
         );
         Ok(Self { p, spec })

@@ -1,12 +1,15 @@
 //! The Ring Road as a goal-conditioned task for HAC (`docs/traffic.md` §6).
 //!
 //! - State: the AVs' observations (`n_av × frames × 3`, see [`crate::ring`]) followed by the mean and the
-//!   standard deviation of all vehicles' speeds (m/s).
+//!   standard deviation of all vehicles' speeds (m/s), then, with [`EndGoal::WindowMean`] only, the mean speed
+//!   averaged over the success window.
 //! - Action: one value in `[−1, 1]` per AV.
-//! - End goal: `(mean speed, speed std)`, the target `(v_eq(L), 0)` for the drawn circumference `L`,
-//!   thresholds [`RingTaskParams::end_thresholds`]; or, with [`RingTaskParams::end_goal`] =
-//!   [`EndGoal::Mean`], the mean speed alone, target `v_eq(L)`, threshold `end_thresholds[0]`. Subgoal: each AV's own speed in `[0, sub_max]` m/s ([`RingTaskParams::sub_max`], 10 by default), thresholds
-//!   [`RingTaskParams::sub_threshold`].
+//! - End goal ([`RingTaskParams::end_goal`]): by default `(mean speed, speed std)`, the target `(v_eq(L), 0)`
+//!   for the drawn circumference `L`, thresholds [`RingTaskParams::end_thresholds`]; or one value, target
+//!   `v_eq(L)`, threshold `end_thresholds[0]`: the mean speed ([`EndGoal::Mean`]) or the mean speed averaged
+//!   over the success window ([`EndGoal::WindowMean`]).
+//! - Subgoal: each AV's own speed in `[sub_min, sub_max]` m/s ([`RingTaskParams::sub_min`],
+//!   [`RingTaskParams::sub_max`]; `[0, 10]` by default), threshold [`RingTaskParams::sub_threshold`].
 //! - Reaching the end goal does not end an episode: it runs the whole horizon (`terminate_on_goal = false`),
 //!   unless a collision ends it early.
 //! - The task's own success (the report's "reward threshold"): the mean speed of all vehicles over the final
@@ -42,7 +45,10 @@ pub struct RingTaskParams {
     pub end_thresholds: [f32; 2],
     /// Subgoal threshold on an AV's speed, m/s.
     pub sub_threshold: f32,
-    /// The largest subgoal speed, m/s: subgoals (an AV's speed) lie in `[0, sub_max]`.
+    /// The smallest subgoal speed, m/s: subgoals (an AV's speed) lie in `[sub_min, sub_max]`. Above 0 the top
+    /// level cannot ask its AV to stop (the AV still brakes as the safe-speed cap and its leader require).
+    pub sub_min: f32,
+    /// The largest subgoal speed, m/s.
     pub sub_max: f32,
     /// Steps at the end of an episode over which success is judged.
     pub success_window: usize,
@@ -116,6 +122,7 @@ impl Default for RingTaskParams {
             end_goal: EndGoal::MeanStd,
             end_thresholds: [0.5, 0.5],
             sub_threshold: 0.5,
+            sub_min: 0.0,
             sub_max: 10.0,
             success_window: 100,
             success_fraction: 0.9,
@@ -135,6 +142,9 @@ impl RingTaskParams {
         }
         if !(self.sub_max.is_finite() && self.sub_max > 0.0) {
             return Err(bad("ring.sub_max", "the largest subgoal speed must be positive"));
+        }
+        if !(self.sub_min.is_finite() && self.sub_min >= 0.0 && self.sub_min < self.sub_max) {
+            return Err(bad("ring.sub_min", format!("must be in [0, sub_max = {})", self.sub_max)));
         }
         if self.success_window == 0 || self.success_window > self.ring.horizon {
             return Err(bad("ring.success_window", format!("must be in 1..={}", self.ring.horizon)));
@@ -161,7 +171,7 @@ impl RingTask {
             DESCRIPTION,
             p.ring.avs,
             p.ring.obs_per_av(),
-            (p.end_goal, p.end_thresholds, p.sub_threshold, p.sub_max),
+            (p.end_goal, p.end_thresholds, p.sub_threshold, [p.sub_min, p.sub_max]),
             p.ring.horizon,
         );
         Ok(Self { p, spec })
@@ -275,17 +285,17 @@ impl RingEnv {
 /// The spec both traffic tasks share: `avs` actions in `[−1, 1]`; the state is `avs × obs_per_av` observation
 /// values then (mean speed, speed std), then [`EndGoal::extra_state`] more values (the window mean of
 /// [`EndGoal::WindowMean`]); the end goal is that pair, or one mean (`thresholds.0`, [`EndGoal::project`]), with
-/// thresholds `thresholds.1`; the subgoal is each AV's speed in `[0, thresholds.3]` with threshold
+/// thresholds `thresholds.1`; the subgoal is each AV's speed in the range `thresholds.3` with threshold
 /// `thresholds.2`; the episode runs `horizon` steps whatever the goal.
 pub(crate) fn traffic_spec(
     name: &str,
     description: &str,
     avs: usize,
     obs_per_av: usize,
-    thresholds: (EndGoal, [f32; 2], f32, f32),
+    thresholds: (EndGoal, [f32; 2], f32, [f32; 2]),
     horizon: usize,
 ) -> TaskSpec {
-    let (end_goal, end, sub, sub_high) = thresholds;
+    let (end_goal, end, sub, [sub_low, sub_high]) = thresholds;
     TaskSpec {
         name: name.into(),
         description: description.into(),
@@ -297,7 +307,7 @@ pub(crate) fn traffic_spec(
         end_goal_thresholds: end_goal.thresholds(end),
         subgoal_dim: avs,
         subgoal_thresholds: vec![sub; avs],
-        subgoal_low: vec![0.0; avs],
+        subgoal_low: vec![sub_low; avs],
         subgoal_high: vec![sub_high; avs],
         max_actions: horizon,
         terminate_on_goal: false,
@@ -443,6 +453,8 @@ mod tests {
         assert_eq!(d.spec().subgoal_high, vec![10.0]);
         let narrow = RingTask::new(RingTaskParams { sub_max: 6.0, ..short() }).unwrap();
         assert_eq!((narrow.spec().subgoal_low.clone(), narrow.spec().subgoal_high.clone()), (vec![0.0], vec![6.0]));
+        let above = RingTask::new(RingTaskParams { sub_min: 2.0, sub_max: 6.0, ..short() }).unwrap();
+        assert_eq!((above.spec().subgoal_low.clone(), above.spec().subgoal_high.clone()), (vec![2.0], vec![6.0]));
         let mut e = t.new_env();
         let (mut s, mut g) = (vec![0.0; spec.state_dim], vec![0.0; 1]);
         e.reset(&mut make_rng(1, 0, 0), true, &mut s, &mut g);
@@ -498,6 +510,10 @@ mod tests {
         for m in [0.0, -1.0, f32::NAN] {
             let p = RingTaskParams { sub_max: m, ..Default::default() };
             assert!(RingTask::new(p).err().unwrap().to_string().contains("ring.sub_max"), "{m}");
+        }
+        for m in [-0.5, 10.0, 12.0, f32::NAN] {
+            let p = RingTaskParams { sub_min: m, ..Default::default() };
+            assert!(RingTask::new(p).err().unwrap().to_string().contains("ring.sub_min"), "{m}");
         }
     }
 }
