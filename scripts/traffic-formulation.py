@@ -112,7 +112,7 @@ def table(folder, inspect, binary):
             if not done:
                 notes.append(f"{env}/{variant} seed {seed}: unfinished, at {last['train_episodes']} of {target} "
                              f"episodes (last evaluation success {float(last['success_task']):.1f})")
-                per_seed.append(f"{seed}: running/stopped at {last['train_episodes']}")
+                per_seed.append(f"{seed}: unfinished at {last['train_episodes']}{tag}")
                 continue
             f = float(last["success_task"])
             finals.append(f)
