@@ -89,8 +89,8 @@ impl EndGoal {
         usize::from(self == EndGoal::WindowMean)
     }
 
-    /// The end-goal projection of a traffic state laid out as [`traffic_spec`] says, into `out` (`dim()`
-    /// values).
+    /// The end-goal projection of a traffic state (the observations, the mean speed, the speed std, then
+    /// [`EndGoal::extra_state`] values) into `out` (`dim()` values).
     pub fn project(self, state: &[f32], out: &mut [f32]) {
         let stats = state.len() - 2 - self.extra_state();
         match self {
