@@ -1,11 +1,15 @@
 //! The Ring Road as a goal-conditioned task for HAC (`docs/traffic.md` §6).
 //!
 //! - State: the AVs' observations (`n_av × frames × 3`, see [`crate::ring`]) followed by the mean and the
-//!   standard deviation of all vehicles' speeds (m/s).
+//!   standard deviation of all vehicles' speeds (m/s), then, with [`EndGoal::WindowMean`] only, the mean speed
+//!   averaged over the success window.
 //! - Action: one value in `[−1, 1]` per AV.
-//! - End goal: `(mean speed, speed std)`, the target `(v_eq(L), 0)` for the drawn circumference `L`,
-//!   thresholds [`RingTaskParams::end_thresholds`]. Subgoal: each AV's own speed in `[0, 10]` m/s, thresholds
-//!   [`RingTaskParams::sub_threshold`].
+//! - End goal ([`RingTaskParams::end_goal`]): by default `(mean speed, speed std)`, the target `(v_eq(L), 0)`
+//!   for the drawn circumference `L`, thresholds [`RingTaskParams::end_thresholds`]; or one value, target
+//!   `v_eq(L)`, threshold `end_thresholds[0]`: the mean speed ([`EndGoal::Mean`]) or the mean speed averaged
+//!   over the success window ([`EndGoal::WindowMean`]).
+//! - Subgoal: each AV's own speed in `[sub_min, sub_max]` m/s ([`RingTaskParams::sub_min`],
+//!   [`RingTaskParams::sub_max`]; `[0, 10]` by default), threshold [`RingTaskParams::sub_threshold`].
 //! - Reaching the end goal does not end an episode: it runs the whole horizon (`terminate_on_goal = false`),
 //!   unless a collision ends it early.
 //! - The task's own success (the report's "reward threshold"): the mean speed of all vehicles over the final
@@ -35,22 +39,91 @@ pub struct RingTaskParams {
     /// The road.
     #[serde(flatten)]
     pub ring: RingParams,
-    /// End-goal thresholds on (mean speed, speed std), m/s.
+    /// What the end goal holds: (mean speed, speed std) (the default) or the mean speed alone.
+    pub end_goal: EndGoal,
+    /// End-goal thresholds on (mean speed, speed std), m/s (with [`EndGoal::Mean`] only the first is used).
     pub end_thresholds: [f32; 2],
     /// Subgoal threshold on an AV's speed, m/s.
     pub sub_threshold: f32,
+    /// The smallest subgoal speed, m/s: subgoals (an AV's speed) lie in `[sub_min, sub_max]`. Above 0 the top
+    /// level cannot ask its AV to stop (the AV still brakes as the safe-speed cap and its leader require).
+    pub sub_min: f32,
+    /// The largest subgoal speed, m/s.
+    pub sub_max: f32,
     /// Steps at the end of an episode over which success is judged.
     pub success_window: usize,
     /// Success: mean speed over the window at least this share of `v_eq(L)`.
     pub success_fraction: f64,
 }
 
+/// Which statistics of the speeds a traffic task's end goal holds (`env.ring.end_goal`,
+/// `env.highway.end_goal`). The state always carries both (its last two values); this only chooses what the
+/// end-goal projection keeps, and so what the top level is asked for and relabels in hindsight.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EndGoal {
+    /// `(mean speed, speed std)`, target `(goal speed, 0)`, thresholds `end_thresholds` (`"mean-std"`).
+    #[default]
+    MeanStd,
+    /// The mean speed alone, target the goal speed, threshold `end_thresholds[0]` (`"mean"`). A stopped road
+    /// (every speed 0, spread 0) is then as far from the goal as its mean speed says, not half-way there.
+    Mean,
+    /// The ring only (`"window-mean"`): the mean speed of all vehicles averaged over the last
+    /// `success_window` steps (over the steps since the reset while fewer have passed), the running value of
+    /// the task's own success measure; target `v_eq(L)`, threshold `end_thresholds[0]`. The state gets this
+    /// average as one more value, after (mean speed, speed std).
+    WindowMean,
+}
+
+impl EndGoal {
+    /// The end goal's dimension.
+    pub fn dim(self) -> usize {
+        match self {
+            EndGoal::MeanStd => 2,
+            EndGoal::Mean | EndGoal::WindowMean => 1,
+        }
+    }
+
+    /// State values this choice adds after (mean speed, speed std): 1 for [`EndGoal::WindowMean`], else 0.
+    pub fn extra_state(self) -> usize {
+        usize::from(self == EndGoal::WindowMean)
+    }
+
+    /// The end-goal projection of a traffic state (the observations, the mean speed, the speed std, then
+    /// [`EndGoal::extra_state`] values) into `out` (`dim()` values).
+    pub fn project(self, state: &[f32], out: &mut [f32]) {
+        let stats = state.len() - 2 - self.extra_state();
+        match self {
+            EndGoal::MeanStd => out.copy_from_slice(&state[stats..stats + 2]),
+            EndGoal::Mean => out[0] = state[stats],
+            EndGoal::WindowMean => out[0] = state[stats + 2],
+        }
+    }
+
+    /// The end-goal thresholds this choice keeps from `(mean, std)` thresholds.
+    pub fn thresholds(self, t: [f32; 2]) -> Vec<f32> {
+        t[..self.dim()].to_vec()
+    }
+
+    /// Writes the target `(goal speed, 0)`, or the goal speed alone, into `goal` (its first `dim()` values;
+    /// a longer buffer keeps 0 after them).
+    pub fn write_target(self, speed: f32, goal: &mut [f32]) {
+        goal[0] = speed;
+        if let Some(g) = goal.get_mut(1) {
+            *g = 0.0;
+        }
+    }
+}
+
 impl Default for RingTaskParams {
     fn default() -> Self {
         Self {
             ring: RingParams::default(),
+            end_goal: EndGoal::MeanStd,
             end_thresholds: [0.5, 0.5],
             sub_threshold: 0.5,
+            sub_min: 0.0,
+            sub_max: 10.0,
             success_window: 100,
             success_fraction: 0.9,
         }
@@ -66,6 +139,12 @@ impl RingTaskParams {
         }
         if self.end_thresholds.iter().chain([&self.sub_threshold]).any(|t| !(t.is_finite() && *t > 0.0)) {
             return Err(bad("ring.end_thresholds", "thresholds must be positive"));
+        }
+        if !(self.sub_max.is_finite() && self.sub_max > 0.0) {
+            return Err(bad("ring.sub_max", "the largest subgoal speed must be positive"));
+        }
+        if !(self.sub_min.is_finite() && self.sub_min >= 0.0 && self.sub_min < self.sub_max) {
+            return Err(bad("ring.sub_min", format!("must be in [0, sub_max = {})", self.sub_max)));
         }
         if self.success_window == 0 || self.success_window > self.ring.horizon {
             return Err(bad("ring.success_window", format!("must be in 1..={}", self.ring.horizon)));
@@ -92,7 +171,7 @@ impl RingTask {
             DESCRIPTION,
             p.ring.avs,
             p.ring.obs_per_av(),
-            (p.end_thresholds, p.sub_threshold, 10.0),
+            (p.end_goal, p.end_thresholds, p.sub_threshold, [p.sub_min, p.sub_max]),
             p.ring.horizon,
         );
         Ok(Self { p, spec })
@@ -110,7 +189,7 @@ impl Task for RingTask {
     }
 
     fn project_end(&self, state: &[f32], out: &mut [f32]) {
-        project_speed_stats(state, out);
+        self.p.end_goal.project(state, out);
     }
 
     fn project_sub(&self, state: &[f32], out: &mut [f32]) {
@@ -182,52 +261,57 @@ impl RingEnv {
         self.write_state(state, stats);
     }
 
-    /// The AVs' observations, then `(mean, sd)` of all speeds.
+    /// The AVs' observations, then `(mean, sd)` of all speeds, then (with [`EndGoal::WindowMean`]) the mean
+    /// speed averaged over the success window so far (the current mean right after a reset).
     fn write_state(&self, state: &mut [f32], (m, sd): (f64, f64)) {
         let obs = self.rings.observation(0);
         for (s, o) in state.iter_mut().zip(obs) {
             *s = *o as f32;
         }
-        let n = state.len();
-        state[n - 2] = m as f32;
-        state[n - 1] = sd as f32;
+        let at = state.len() - 2 - self.p.end_goal.extra_state();
+        state[at] = m as f32;
+        state[at + 1] = sd as f32;
+        if self.p.end_goal == EndGoal::WindowMean {
+            state[at + 2] = self.window_mean().unwrap_or(m) as f32;
+        }
+    }
+
+    /// The mean speed averaged over the success window so far (`None` before the first step).
+    fn window_mean(&self) -> Option<f64> {
+        (!self.window.is_empty()).then(|| self.window.iter().sum::<f64>() / self.window.len() as f64)
     }
 }
 
 /// The spec both traffic tasks share: `avs` actions in `[−1, 1]`; the state is `avs × obs_per_av` observation
-/// values then (mean speed, speed std); the end goal is that pair with `thresholds.0`; the subgoal is each AV's
-/// speed in `[0, thresholds.2]` with threshold `thresholds.1`; the episode runs `horizon` steps whatever the
-/// goal.
+/// values then (mean speed, speed std), then [`EndGoal::extra_state`] more values (the window mean of
+/// [`EndGoal::WindowMean`]); the end goal is that pair, or one mean (`thresholds.0`, [`EndGoal::project`]), with
+/// thresholds `thresholds.1`; the subgoal is each AV's speed in the range `thresholds.3` with threshold
+/// `thresholds.2`; the episode runs `horizon` steps whatever the goal.
 pub(crate) fn traffic_spec(
     name: &str,
     description: &str,
     avs: usize,
     obs_per_av: usize,
-    thresholds: ([f32; 2], f32, f32),
+    thresholds: (EndGoal, [f32; 2], f32, [f32; 2]),
     horizon: usize,
 ) -> TaskSpec {
-    let (end, sub, sub_high) = thresholds;
+    let (end_goal, end, sub, [sub_low, sub_high]) = thresholds;
     TaskSpec {
         name: name.into(),
         description: description.into(),
-        state_dim: avs * obs_per_av + 2,
+        state_dim: avs * obs_per_av + 2 + end_goal.extra_state(),
         action_dim: avs,
         action_low: vec![-1.0; avs],
         action_high: vec![1.0; avs],
-        end_goal_dim: 2,
-        end_goal_thresholds: end.to_vec(),
+        end_goal_dim: end_goal.dim(),
+        end_goal_thresholds: end_goal.thresholds(end),
         subgoal_dim: avs,
         subgoal_thresholds: vec![sub; avs],
-        subgoal_low: vec![0.0; avs],
+        subgoal_low: vec![sub_low; avs],
         subgoal_high: vec![sub_high; avs],
         max_actions: horizon,
         terminate_on_goal: false,
     }
-}
-
-/// The end-goal projection of a traffic state: its last two values (mean speed, speed std).
-pub(crate) fn project_speed_stats(state: &[f32], out: &mut [f32]) {
-    out.copy_from_slice(&state[state.len() - 2..]);
 }
 
 /// The subgoal projection of a traffic state: each AV's own speed (the first value of its observation block).
@@ -250,8 +334,7 @@ impl Env for RingEnv {
         self.rings.reseed(0, rng.random());
         self.rings.reset(0);
         self.v_eq = self.p.ring.v_eq(self.rings.length(0));
-        goal[0] = self.v_eq as f32;
-        goal[1] = 0.0;
+        self.p.end_goal.write_target(self.v_eq as f32, goal);
         self.window.clear();
         self.ret = 0.0;
         self.write_state(state, mean_std(self.rings.speeds(0)));
@@ -276,7 +359,7 @@ impl Env for RingEnv {
 
     fn episode_metrics(&self) -> Option<TaskMetrics> {
         let full = self.window.len() == self.p.success_window && !self.rings.info(0).collision;
-        let mean = self.window.iter().sum::<f64>() / self.window.len().max(1) as f64;
+        let mean = self.window_mean().unwrap_or(0.0);
         Some(TaskMetrics { success: full && mean >= self.p.success_fraction * self.v_eq, ret: self.ret, measure: mean })
     }
 }
@@ -358,11 +441,79 @@ mod tests {
     }
 
     #[test]
+    fn a_mean_speed_end_goal_keeps_the_mean_alone_and_its_first_threshold() {
+        let p = RingTaskParams { end_goal: EndGoal::Mean, end_thresholds: [0.4, 9.0], ..short() };
+        let t = RingTask::new(p).unwrap();
+        let spec = t.spec();
+        assert_eq!((spec.end_goal_dim, spec.end_goal_thresholds.clone()), (1, vec![0.4]));
+        // The state is the same as with the default end goal: both statistics stay in it.
+        let d = RingTask::new(short()).unwrap();
+        assert_eq!(spec.state_dim, d.spec().state_dim);
+        assert_eq!(d.spec().end_goal_dim, 2);
+        assert_eq!(d.spec().subgoal_high, vec![10.0]);
+        let narrow = RingTask::new(RingTaskParams { sub_max: 6.0, ..short() }).unwrap();
+        assert_eq!((narrow.spec().subgoal_low.clone(), narrow.spec().subgoal_high.clone()), (vec![0.0], vec![6.0]));
+        let above = RingTask::new(RingTaskParams { sub_min: 2.0, sub_max: 6.0, ..short() }).unwrap();
+        assert_eq!((above.spec().subgoal_low.clone(), above.spec().subgoal_high.clone()), (vec![2.0], vec![6.0]));
+        let mut e = t.new_env();
+        let (mut s, mut g) = (vec![0.0; spec.state_dim], vec![0.0; 1]);
+        e.reset(&mut make_rng(1, 0, 0), true, &mut s, &mut g);
+        // The same ring and target as the default task's reset on the same stream.
+        let (mut s2, mut g2) = (vec![0.0; spec.state_dim], vec![0.0; 2]);
+        d.new_env().reset(&mut make_rng(1, 0, 0), true, &mut s2, &mut g2);
+        assert_eq!((s.clone(), g[0], g2[1]), (s2, g2[0], 0.0));
+        e.step(&[0.3], &mut s);
+        let mut end = [0.0; 1];
+        t.project_end(&s, &mut end);
+        assert_eq!(end[0], s[s.len() - 2], "the mean speed");
+        // A two-value goal buffer (as `hacesak simulate` passes) gets the target and a 0.
+        let mut g3 = [7.0; 2];
+        EndGoal::Mean.write_target(4.0, &mut g3);
+        assert_eq!(g3, [4.0, 0.0]);
+    }
+
+    #[test]
+    fn a_window_mean_end_goal_is_the_running_success_measure() {
+        let p = RingTaskParams { end_goal: EndGoal::WindowMean, success_window: 50, ..short() };
+        let t = RingTask::new(p).unwrap();
+        let d = RingTask::new(short()).unwrap();
+        let spec = t.spec();
+        assert_eq!((spec.state_dim, spec.end_goal_dim), (d.spec().state_dim + 1, 1));
+        let mut e = t.new_env();
+        let (mut s, mut g) = (vec![0.0; spec.state_dim], vec![0.0; 1]);
+        e.reset(&mut make_rng(3, 0, 0), true, &mut s, &mut g);
+        let n = s.len();
+        let mut end = [0.0; 1];
+        t.project_end(&s, &mut end);
+        assert_eq!(end[0], s[n - 3], "right after a reset: the current mean");
+        let mut means = Vec::new();
+        for k in 0..80 {
+            e.step(&[if k < 40 { -1.0 } else { 1.0 }], &mut s);
+            means.push(f64::from(s[n - 3]));
+            let tail = &means[means.len().saturating_sub(50)..];
+            let want = tail.iter().sum::<f64>() / tail.len() as f64;
+            t.project_end(&s, &mut end);
+            assert!((f64::from(end[0]) - want).abs() < 1e-4, "step {k}: {} vs {want}", end[0]);
+        }
+        // The projection is the measure the episode's success is judged on.
+        let m = e.episode_metrics().unwrap();
+        assert!((m.measure - f64::from(end[0])).abs() < 1e-4, "{m:?} vs {}", end[0]);
+    }
+
+    #[test]
     fn bad_task_parameters_are_rejected() {
         let mut p = RingTaskParams::default();
         p.ring.avs = 0;
         assert!(RingTask::new(p).err().unwrap().to_string().contains("ring.avs"));
         let p = RingTaskParams { success_window: 5000, ..Default::default() };
         assert!(RingTask::new(p).err().unwrap().to_string().contains("success_window"));
+        for m in [0.0, -1.0, f32::NAN] {
+            let p = RingTaskParams { sub_max: m, ..Default::default() };
+            assert!(RingTask::new(p).err().unwrap().to_string().contains("ring.sub_max"), "{m}");
+        }
+        for m in [-0.5, 10.0, 12.0, f32::NAN] {
+            let p = RingTaskParams { sub_min: m, ..Default::default() };
+            assert!(RingTask::new(p).err().unwrap().to_string().contains("ring.sub_min"), "{m}");
+        }
     }
 }
