@@ -15,13 +15,14 @@ if [ ${#runs[@]} -eq 0 ]; then
         revision2-variants/point-four-rooms__hac-e-son__0 revision2-variants/point-four-rooms__hac-e-snn__1)
 fi
 cargo build --release -q -p hacesak
+bin=${CARGO_TARGET_DIR:-target}/release/hacesak
 out=$(mktemp -d "${TMPDIR:-/tmp}/repeat-check.XXXXXX")
 fail=0
 for r in "${runs[@]}"; do
   kept=docs/revision2/run-data/$r
   [ -f "$kept/config.toml" ] || { echo "repeat-check: no kept run $kept" >&2; exit 2; }
   dir=$out/$(basename "$r")
-  ./target/release/hacesak train --config "$kept/config.toml" --episodes "$episodes" --out "$dir" >/dev/null 2>&1
+  "$bin" train --config "$kept/config.toml" --episodes "$episodes" --out "$dir" >/dev/null 2>&1
   # Drop the wall-clock column (the third) and keep the rows the shorter run has.
   if python3 - "$kept/metrics.csv" "$dir/metrics.csv" <<'PY'
 import csv, sys
