@@ -148,6 +148,8 @@ fn changed(key: &str, v: &Value) -> (Value, Vec<String>) {
         "env.ring.noise_scaling" | "env.highway.noise_scaling" => Some((Value::String("per-step".into()), vec![])),
         "env.highway.length" => Some((Value::Float(3000.0), vec![])),
         "env.ring.reward" => Some((Value::String("target-velocity".into()), vec![])),
+        "env.ring.end_goal" => Some((Value::String("window-mean".into()), vec![])),
+        "env.highway.end_goal" => Some((Value::String("mean".into()), vec![])),
         _ => None,
     };
     if let Some(s) = special {
