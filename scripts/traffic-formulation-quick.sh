@@ -13,8 +13,8 @@ echo "== $name: $*"
 for seed in ${SEEDS:-100 101 102}; do
   out=runs/traffic-formulation/quick-$name-$seed
   rm -rf "$out"
-  nice -n 10 target/release/hacesak train --env ring --variant hac-2l --seed "$seed" --threads 1 --episodes 50 \
+  nice -n 10 "${HACESAK_BIN:-target/release/hacesak}" train --env ring --variant hac-2l --seed "$seed" --threads 1 --episodes 50 \
     --set train.eval_every=25 "$@" --out "$out" > "$out.log" 2>&1
   echo "seed $seed: $(cut -d, -f1,9,11 "$out/metrics.csv" | tail -n +2 | tr '\n' ' ')"
-  nice -n 10 target/release/hacesak inspect "$out" 2>&1 | tail -2
+  nice -n 10 "${HACESAK_BIN:-target/release/hacesak}" inspect "$out" 2>&1 | tail -2
 done

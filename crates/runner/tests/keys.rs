@@ -150,6 +150,7 @@ fn changed(key: &str, v: &Value) -> (Value, Vec<String>) {
         "env.ring.reward" => Some((Value::String("target-velocity".into()), vec![])),
         "env.ring.end_goal" => Some((Value::String("window-mean".into()), vec![])),
         "env.highway.end_goal" => Some((Value::String("mean".into()), vec![])),
+        "env.ring.subgoal" => Some((Value::String("speed-gap".into()), vec![])),
         _ => None,
     };
     if let Some(s) = special {

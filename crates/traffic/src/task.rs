@@ -8,8 +8,11 @@
 //!   for the drawn circumference `L`, thresholds [`RingTaskParams::end_thresholds`]; or one value, target
 //!   `v_eq(L)`, threshold `end_thresholds[0]`: the mean speed ([`EndGoal::Mean`]) or the mean speed averaged
 //!   over the success window ([`EndGoal::WindowMean`]).
-//! - Subgoal: each AV's own speed in `[sub_min, sub_max]` m/s ([`RingTaskParams::sub_min`],
-//!   [`RingTaskParams::sub_max`]; `[0, 10]` by default), threshold [`RingTaskParams::sub_threshold`].
+//! - Subgoal ([`RingTaskParams::subgoal`]): by default each AV's own speed in `[sub_min, sub_max]` m/s
+//!   ([`RingTaskParams::sub_min`], [`RingTaskParams::sub_max`]; `[0, 10]` by default), threshold
+//!   [`RingTaskParams::sub_threshold`]; or that speed as a fraction of `v_eq(L)` ([`Subgoal::SpeedRatio`], the
+//!   state then holds `v_eq(L)` after the observations); or each AV's (speed, gap to its leader)
+//!   ([`Subgoal::SpeedGap`]).
 //! - Reaching the end goal does not end an episode: it runs the whole horizon (`terminate_on_goal = false`),
 //!   unless a collision ends it early.
 //! - The task's own success (the report's "reward threshold"): the mean speed of all vehicles over the final
@@ -43,13 +46,21 @@ pub struct RingTaskParams {
     pub end_goal: EndGoal,
     /// End-goal thresholds on (mean speed, speed std), m/s (with [`EndGoal::Mean`] only the first is used).
     pub end_thresholds: [f32; 2],
-    /// Subgoal threshold on an AV's speed, m/s.
+    /// What a subgoal is: an AV's speed (the default), its speed as a fraction of `v_eq(L)`, or its (speed,
+    /// gap). `sub_min`, `sub_max` and `sub_threshold` are in the speed's unit: m/s, or a fraction of `v_eq(L)`
+    /// with [`Subgoal::SpeedRatio`].
+    pub subgoal: Subgoal,
+    /// Subgoal threshold on an AV's speed (m/s, or a fraction of `v_eq(L)`).
     pub sub_threshold: f32,
-    /// The smallest subgoal speed, m/s: subgoals (an AV's speed) lie in `[sub_min, sub_max]`. Above 0 the top
+    /// The smallest subgoal speed: subgoals (an AV's speed) lie in `[sub_min, sub_max]`. Above 0 the top
     /// level cannot ask its AV to stop (the AV still brakes as the safe-speed cap and its leader require).
     pub sub_min: f32,
-    /// The largest subgoal speed, m/s.
+    /// The largest subgoal speed (m/s, or a fraction of `v_eq(L)`).
     pub sub_max: f32,
+    /// With [`Subgoal::SpeedGap`]: the largest subgoal gap, m (gaps lie in `[0, sub_gap_max]`).
+    pub sub_gap_max: f32,
+    /// With [`Subgoal::SpeedGap`]: the subgoal threshold on the gap, m.
+    pub sub_gap_threshold: f32,
     /// Steps at the end of an episode over which success is judged.
     pub success_window: usize,
     /// Success: mean speed over the window at least this share of `v_eq(L)`.
@@ -73,6 +84,33 @@ pub enum EndGoal {
     /// the task's own success measure; target `v_eq(L)`, threshold `end_thresholds[0]`. The state gets this
     /// average as one more value, after (mean speed, speed std).
     WindowMean,
+}
+
+/// What a ring subgoal holds, per AV (`env.ring.subgoal`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Subgoal {
+    /// The AV's speed, m/s (`"speed"`).
+    #[default]
+    Speed,
+    /// The AV's speed divided by the ring's `v_eq(L)` (`"speed-ratio"`), so that one subgoal ("hold 1.0")
+    /// means the same on every circumference. The state holds `v_eq(L)` right after the observations.
+    SpeedRatio,
+    /// The AV's speed (m/s) and its gap to its leader (m, bumper to bumper, as observed: at most
+    /// `5 × headway_scale`), two values per AV (`"speed-gap"`).
+    SpeedGap,
+}
+
+impl Subgoal {
+    /// Subgoal values per AV.
+    pub fn per_av(self) -> usize {
+        if self == Subgoal::SpeedGap { 2 } else { 1 }
+    }
+
+    /// State values this choice adds right after the observations: `v_eq(L)` for [`Subgoal::SpeedRatio`].
+    pub fn extra_state(self) -> usize {
+        usize::from(self == Subgoal::SpeedRatio)
+    }
 }
 
 impl EndGoal {
@@ -121,9 +159,12 @@ impl Default for RingTaskParams {
             ring: RingParams::default(),
             end_goal: EndGoal::MeanStd,
             end_thresholds: [0.5, 0.5],
+            subgoal: Subgoal::Speed,
             sub_threshold: 0.5,
             sub_min: 0.0,
             sub_max: 10.0,
+            sub_gap_max: 30.0,
+            sub_gap_threshold: 2.0,
             success_window: 100,
             success_fraction: 0.9,
         }
@@ -146,6 +187,11 @@ impl RingTaskParams {
         if !(self.sub_min.is_finite() && self.sub_min >= 0.0 && self.sub_min < self.sub_max) {
             return Err(bad("ring.sub_min", format!("must be in [0, sub_max = {})", self.sub_max)));
         }
+        for (k, v) in [("sub_gap_max", self.sub_gap_max), ("sub_gap_threshold", self.sub_gap_threshold)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(&format!("ring.{k}"), "must be positive"));
+            }
+        }
         if self.success_window == 0 || self.success_window > self.ring.horizon {
             return Err(bad("ring.success_window", format!("must be in 1..={}", self.ring.horizon)));
         }
@@ -166,7 +212,7 @@ impl RingTask {
     /// The task with `p`.
     pub fn new(p: RingTaskParams) -> Result<Self, InvalidValue> {
         p.validate()?;
-        let spec = traffic_spec(
+        let mut spec = traffic_spec(
             NAME,
             DESCRIPTION,
             p.ring.avs,
@@ -174,6 +220,15 @@ impl RingTask {
             (p.end_goal, p.end_thresholds, p.sub_threshold, [p.sub_min, p.sub_max]),
             p.ring.horizon,
         );
+        spec.state_dim += p.subgoal.extra_state();
+        if p.subgoal == Subgoal::SpeedGap {
+            // Per AV: (speed, gap).
+            let per_av = |speed: f32, gap: f32| (0..p.ring.avs).flat_map(|_| [speed, gap]).collect::<Vec<f32>>();
+            spec.subgoal_dim = 2 * p.ring.avs;
+            spec.subgoal_thresholds = per_av(p.sub_threshold, p.sub_gap_threshold);
+            spec.subgoal_low = per_av(p.sub_min, 0.0);
+            spec.subgoal_high = per_av(p.sub_max, p.sub_gap_max);
+        }
         Ok(Self { p, spec })
     }
 
@@ -193,7 +248,21 @@ impl Task for RingTask {
     }
 
     fn project_sub(&self, state: &[f32], out: &mut [f32]) {
-        project_av_speeds(state, self.p.ring.obs_per_av(), self.p.ring.speed_scale, out);
+        let (per, r) = (self.p.ring.obs_per_av(), &self.p.ring);
+        match self.p.subgoal {
+            Subgoal::Speed => project_av_speeds(state, per, r.speed_scale, out),
+            Subgoal::SpeedRatio => {
+                project_av_speeds(state, per, r.speed_scale, out);
+                let v_eq = state[r.avs * per].max(f32::MIN_POSITIVE);
+                out.iter_mut().for_each(|o| *o /= v_eq);
+            }
+            Subgoal::SpeedGap => {
+                for (k, o) in out.chunks_exact_mut(2).enumerate() {
+                    o[0] = state[k * per] * r.speed_scale as f32;
+                    o[1] = state[k * per + 2] * r.headway_scale as f32;
+                }
+            }
+        }
     }
 
     fn new_env(&self) -> Box<dyn Env> {
@@ -261,12 +330,16 @@ impl RingEnv {
         self.write_state(state, stats);
     }
 
-    /// The AVs' observations, then `(mean, sd)` of all speeds, then (with [`EndGoal::WindowMean`]) the mean
-    /// speed averaged over the success window so far (the current mean right after a reset).
+    /// The AVs' observations, then (with [`Subgoal::SpeedRatio`]) `v_eq(L)`, then `(mean, sd)` of all speeds,
+    /// then (with [`EndGoal::WindowMean`]) the mean speed averaged over the success window so far (the current
+    /// mean right after a reset).
     fn write_state(&self, state: &mut [f32], (m, sd): (f64, f64)) {
         let obs = self.rings.observation(0);
         for (s, o) in state.iter_mut().zip(obs) {
             *s = *o as f32;
+        }
+        if self.p.subgoal == Subgoal::SpeedRatio {
+            state[obs.len()] = self.v_eq as f32;
         }
         let at = state.len() - 2 - self.p.end_goal.extra_state();
         state[at] = m as f32;
@@ -501,6 +574,66 @@ mod tests {
     }
 
     #[test]
+    fn a_speed_ratio_subgoal_divides_by_v_eq_which_the_state_holds() {
+        let p = RingTaskParams { subgoal: Subgoal::SpeedRatio, sub_max: 1.5, sub_threshold: 0.2, ..short() };
+        let t = RingTask::new(p).unwrap();
+        let d = RingTask::new(short()).unwrap();
+        let spec = t.spec();
+        assert_eq!(spec.state_dim, d.spec().state_dim + 1);
+        assert_eq!(
+            (spec.subgoal_dim, spec.subgoal_high.clone(), spec.subgoal_thresholds.clone()),
+            (1, vec![1.5], vec![0.2])
+        );
+        let (mut s, mut g) = (vec![0.0; spec.state_dim], vec![0.0; 2]);
+        let (mut s2, mut g2) = (vec![0.0; d.spec().state_dim], vec![0.0; 2]);
+        let (mut e, mut e2) = (t.new_env(), d.new_env());
+        e.reset(&mut make_rng(4, 0, 0), true, &mut s, &mut g);
+        e2.reset(&mut make_rng(4, 0, 0), true, &mut s2, &mut g2);
+        for _ in 0..30 {
+            e.step(&[0.4], &mut s);
+            e2.step(&[0.4], &mut s2);
+        }
+        // The same ring: the observations, then v_eq, then the statistics of the default layout.
+        let obs = spec.state_dim - 3;
+        assert_eq!(&s[..obs], &s2[..obs]);
+        assert_eq!(s[obs], g[0], "v_eq(L), the end goal's target");
+        assert_eq!(&s[obs + 1..], &s2[obs..]);
+        let mut end = [0.0; 2];
+        t.project_end(&s, &mut end);
+        assert_eq!(end, [s2[obs], s2[obs + 1]], "the end goal is unchanged");
+        let mut sub = [0.0; 1];
+        t.project_sub(&s, &mut sub);
+        assert!((sub[0] - s[0] / g[0]).abs() < 1e-6 && sub[0] > 0.0, "{sub:?}");
+    }
+
+    #[test]
+    fn a_speed_gap_subgoal_holds_each_avs_speed_and_gap_in_metres() {
+        let mut p = RingTaskParams { subgoal: Subgoal::SpeedGap, sub_max: 6.0, sub_gap_max: 25.0, ..short() };
+        p.ring.avs = 2;
+        p.sub_gap_threshold = 3.0;
+        let t = RingTask::new(p.clone()).unwrap();
+        let spec = t.spec();
+        assert_eq!(spec.subgoal_dim, 4);
+        assert_eq!(spec.subgoal_low, vec![0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(spec.subgoal_high, vec![6.0, 25.0, 6.0, 25.0]);
+        assert_eq!(spec.subgoal_thresholds, vec![0.5, 3.0, 0.5, 3.0]);
+        let (mut s, mut g) = (vec![0.0; spec.state_dim], vec![0.0; 2]);
+        let mut e = t.new_env();
+        e.reset(&mut make_rng(5, 0, 0), true, &mut s, &mut g);
+        e.step(&[0.0, 0.0], &mut s);
+        let ring = e.as_any().unwrap().downcast_ref::<RingEnv>().unwrap().rings();
+        let mut sub = [0.0; 4];
+        t.project_sub(&s, &mut sub);
+        let per = p.ring.obs_per_av();
+        for k in 0..2 {
+            let o = &ring.observation(0)[k * per..];
+            assert_eq!(sub[2 * k], o[0] as f32, "AV {k}'s speed");
+            assert!((f64::from(sub[2 * k + 1]) - o[2] * p.ring.headway_scale).abs() < 1e-4, "AV {k}'s gap");
+            assert!(sub[2 * k + 1] > 0.0, "{sub:?}");
+        }
+    }
+
+    #[test]
     fn bad_task_parameters_are_rejected() {
         let mut p = RingTaskParams::default();
         p.ring.avs = 0;
@@ -514,6 +647,12 @@ mod tests {
         for m in [-0.5, 10.0, 12.0, f32::NAN] {
             let p = RingTaskParams { sub_min: m, ..Default::default() };
             assert!(RingTask::new(p).err().unwrap().to_string().contains("ring.sub_min"), "{m}");
+        }
+        for m in [0.0, -1.0, f32::INFINITY] {
+            let p = RingTaskParams { sub_gap_max: m, ..Default::default() };
+            assert!(RingTask::new(p).err().unwrap().to_string().contains("ring.sub_gap_max"), "{m}");
+            let p = RingTaskParams { sub_gap_threshold: m, ..Default::default() };
+            assert!(RingTask::new(p).err().unwrap().to_string().contains("ring.sub_gap_threshold"), "{m}");
         }
     }
 }
