@@ -1,7 +1,7 @@
 #!/bin/bash
-# Issue 17's quick health screen of a ring formulation (docs/traffic-formulation.md): a 50-episode hac-2l run per
-# screening seed (SEEDS, default "100 101 102"), then `hacesak inspect` of its last checkpoint (a dead actor:
-# saturated and blind to its goal).
+# Issue 17's quick health screen of a traffic formulation (docs/traffic-formulation.md): a 50-episode hac-2l run
+# per screening seed (SEEDS, default "100 101 102"), then `hacesak inspect` of its last checkpoint (a dead actor:
+# saturated and blind to its goal). ENV=highway screens the highway (default: ring); HACESAK_BIN picks the binary.
 #   scripts/traffic-formulation-quick.sh NAME [--set KEY=VALUE ...]
 # writes runs/traffic-formulation/quick-NAME-SEED (and .log) and prints, per seed, its evaluations (episode, task
 # success, final-100 speed) and the inspect table. About 1 min of one core per seed.
@@ -13,7 +13,7 @@ echo "== $name: $*"
 for seed in ${SEEDS:-100 101 102}; do
   out=runs/traffic-formulation/quick-$name-$seed
   rm -rf "$out"
-  nice -n 10 "${HACESAK_BIN:-target/release/hacesak}" train --env ring --variant hac-2l --seed "$seed" --threads 1 --episodes 50 \
+  nice -n 10 "${HACESAK_BIN:-target/release/hacesak}" train --env "${ENV:-ring}" --variant hac-2l --seed "$seed" --threads 1 --episodes 50 \
     --set train.eval_every=25 "$@" --out "$out" > "$out.log" 2>&1
   echo "seed $seed: $(cut -d, -f1,9,11 "$out/metrics.csv" | tail -n +2 | tr '\n' ' ')"
   nice -n 10 "${HACESAK_BIN:-target/release/hacesak}" inspect "$out" 2>&1 | tail -2

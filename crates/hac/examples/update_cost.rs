@@ -22,6 +22,7 @@ fn main() {
         gamma: 0.98,
         lr_actor: 1e-3,
         lr_critic: 1e-3,
+        action_l2: 0.0,
     };
     let mut d = Ddpg::new(spec, &mut hacesak_env::make_rng(0, 0, 0));
     let fill =

@@ -232,6 +232,7 @@ impl Agent {
                     gamma: cfg.gamma,
                     lr_actor: cfg.lr_actor,
                     lr_critic: cfg.lr_critic,
+                    action_l2: cfg.action_l2 as f32,
                 };
                 let mut init = make_rng(seed, STREAM_INIT, i as u64);
                 let nets = Ddpg::new(net, &mut init);

@@ -60,6 +60,10 @@ pub struct HacConfig {
     pub lr_actor: f64,
     /// Critic learning rate.
     pub lr_critic: f64,
+    /// The actor's action penalty `λ` (`hac.action_l2`, every level): the actor step minimises
+    /// `−mean Q + λ·mean(a²)`, `a` the action in units of its half-range, as OpenAI Baselines' HER DDPG does
+    /// (there λ = 1) against actors that saturate at a bound. 0, HAC's own update, is the default.
+    pub action_l2: f64,
     /// Synchronized exploration (`docs/algorithm.md` §3); `false` is HAC's independent exploration.
     pub sync: bool,
     /// The explorer of every level: `gaussian`, `ou` or `surprise`.
@@ -136,6 +140,7 @@ impl Default for HacConfig {
             hidden: vec![64, 64, 64],
             lr_actor: 1e-3,
             lr_critic: 1e-3,
+            action_l2: 0.0,
             sync: false,
             explorer: ExplorerKind::Gaussian,
             perturb_prob: vec![0.8],
@@ -210,6 +215,9 @@ impl HacConfig {
             if !(v.is_finite() && v > 0.0) {
                 return Err(InvalidValue::new(key(k), format!("{v} must be a positive learning rate")));
             }
+        }
+        if !(self.action_l2.is_finite() && (0.0..=1e3).contains(&self.action_l2)) {
+            return Err(InvalidValue::new(key("action_l2"), format!("{} is not in [0, 1000]", self.action_l2)));
         }
         if self.perturb_prob.len() != 1 && self.perturb_prob.len() != self.levels {
             return Err(InvalidValue::new(

@@ -171,6 +171,7 @@ mod tests {
                 gamma: 0.9,
                 lr_actor: 1e-3,
                 lr_critic: 1e-3,
+                action_l2: 0.0,
             },
             &mut hacesak_env::make_rng(0, 0, 0),
         );

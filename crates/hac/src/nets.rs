@@ -8,7 +8,8 @@
 //!   level's own seeded stream (so runs are reproducible).
 //! - Update: target `y = r + γ·(1 − terminal)·Q(s′, g, π(s′, g))` from the current networks (no target networks),
 //!   clipped to `[−H, 0]`; critic step on `mean (y − Q)²`; actor step maximising mean `Q(s, g, π(s, g))` through the
-//!   just-updated critic, applying the actor's gradients only. Adam (TensorFlow's defaults) for both.
+//!   just-updated critic, applying the actor's gradients only, optionally with an action penalty
+//!   ([`NetSpec::action_l2`], 0 by default). Adam (TensorFlow's defaults) for both.
 //! - Up to commit 302c573 these networks ran on burn's autodiff with burn's Adam (ε = 10⁻⁵, placed differently);
 //!   a test keeps that implementation and checks the native one against it.
 
@@ -43,6 +44,10 @@ pub struct NetSpec {
     pub lr_actor: f64,
     /// Critic learning rate.
     pub lr_critic: f64,
+    /// Weight `λ` of the actor's action penalty: the actor step minimises `−mean Q + λ·mean(((π − o)/b)²)`, the
+    /// squared action in units of the half-range (the `action_l2` of OpenAI Baselines' HER DDPG). 0 (HAC's own
+    /// update) leaves the step as it was.
+    pub action_l2: f32,
 }
 
 /// Statistics of one update round.
@@ -236,19 +241,24 @@ impl Ddpg {
             // loss = −mean Q: dL/dz = −(1/n)·(−H·σ(1 − σ)).
             w.d_out.push(h * sg * (1.0 - sg) / n as f32);
         }
-        let actor_loss = (-sum_q / n as f64) as f32;
+        let l2 = self.spec.action_l2;
+        let penalty = if l2 > 0.0 { f64::from(l2) * th.iter().map(|t| f64::from(t * t)).sum::<f64>() } else { 0.0 };
+        let actor_loss = ((-sum_q + penalty / ad as f64) / n as f64) as f32;
         if !actor_loss.is_finite() {
             self.work = w;
             return Err(NetError::NonFinite("actor"));
         }
         self.critic.backward(&sgpi, &mut w.critic, &w.d_out, None, Some(&mut w.d_in));
-        // dL/du = dL/dπ · b · (1 − tanh²u), dL/dπ being the action columns of the critic's input gradient.
+        // dL/du = (dL/dπ · b + 2λt/(n·ad)) · (1 − t²) with t = tanh u, dL/dπ being the action columns of the
+        // critic's input gradient and the second term the action penalty's.
         let width = sd + gd + ad;
+        let pen = 2.0 * l2 / (n * ad) as f32;
         w.d_out.clear();
         for (r, row) in w.d_in.chunks_exact(width).enumerate() {
             for (j, g) in row[sd + gd..].iter().enumerate() {
                 let t = th[r * ad + j];
-                w.d_out.push(g * self.scale[j] * (1.0 - t * t));
+                let d = if l2 > 0.0 { g * self.scale[j] + pen * t } else { g * self.scale[j] };
+                w.d_out.push(d * (1.0 - t * t));
             }
         }
         w.grads.clear();
@@ -339,6 +349,7 @@ mod tests {
             gamma: 0.98,
             lr_actor: 1e-3,
             lr_critic: 1e-3,
+            action_l2: 0.0,
         }
     }
 
@@ -490,6 +501,35 @@ mod tests {
         for (a, b) in ours.q_values(&x, 16).iter().zip(&q_ref) {
             assert!((a - b).abs() < 1e-4 * (1.0 + b.abs()), "{a} vs {b}");
         }
+    }
+
+    #[test]
+    fn the_action_penalty_keeps_the_actor_off_its_bounds() {
+        // Rewards that favour the top of the first action's range drive a plain actor there; the penalty holds
+        // it nearer the middle, from the same weights on the same batches.
+        let sp = spec(10.0);
+        let mean_abs_t = |l2: f32| {
+            let mut d = Ddpg::new(NetSpec { action_l2: l2, ..sp.clone() }, &mut make_rng(3, 0, 0));
+            let mut rng = make_rng(4, 0, 0);
+            let mut loss = 0.0;
+            for _ in 0..150 {
+                let mut b = random_batch(&sp, 128, &mut rng);
+                for (k, r) in b.r.iter_mut().enumerate() {
+                    *r = if b.a[2 * k] > 1.0 { 0.0 } else { -1.0 };
+                    b.term[k] = 1.0;
+                }
+                loss = d.update(&b).unwrap().1;
+            }
+            let x: Vec<f32> = (0..64 * 5).map(|_| rng.random_range(-1.0..1.0f32)).collect();
+            let mut out = Vec::new();
+            d.act(&x, 64, &mut out);
+            let t = out.chunks_exact(2).map(|a| f64::from(a[0] / 2.0).abs()).sum::<f64>() / 64.0;
+            (t, loss)
+        };
+        let ((plain, _), (held, loss)) = (mean_abs_t(0.0), mean_abs_t(20.0));
+        assert!(plain > 0.9, "the plain actor goes to the rewarded bound: mean |a|/b {plain}");
+        assert!(held < 0.8 * plain, "with the penalty: {held} vs {plain}");
+        eprintln!("mean |a|/b: plain {plain:.3}, penalised {held:.3}; last penalised actor loss {loss:.3}");
     }
 
     #[cfg(feature = "burn-checkpoints")]
