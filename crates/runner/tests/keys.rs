@@ -83,6 +83,7 @@ fn probe(t: &Trainer, key: &str) -> Option<Value> {
         "hac.hidden" => value(&nets.hidden),
         "hac.lr_actor" => Value::Float(nets.lr_actor),
         "hac.lr_critic" => Value::Float(nets.lr_critic),
+        "hac.action_l2" => Value::Float(f64::from(nets.action_l2)),
         "hac.sync" => Value::Boolean(l0.explore.sync),
         "hac.explorer" => value(l0.explore.kind),
         "hac.perturb_prob" => Value::Array(spec.levels.iter().map(|l| Value::Float(l.explore.gamma)).collect()),
