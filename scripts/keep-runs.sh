@@ -6,10 +6,11 @@
 #   scripts/keep-runs.sh restore [SWEEP...]  the reverse, for run folders that do not exist yet: `hacesak sweep`
 #                                            then counts them finished and skips them
 # SWEEP defaults to every sweep folder named revision2-* (under runs/ to save, under the store to restore).
+# KEEP_STORE=DIR keeps them in DIR instead (issue 17: KEEP_STORE=docs/traffic-runs).
 # Files already in place are never overwritten: a file that differs is reported and left as it is.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-store=docs/revision2/run-data
+store=${KEEP_STORE:-docs/revision2/run-data}
 mode=${1:?usage: scripts/keep-runs.sh save|restore [SWEEP...]}
 shift
 case $mode in
