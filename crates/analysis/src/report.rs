@@ -49,6 +49,52 @@ pub enum ReportError {
     Io(String),
 }
 
+/// A reference controller's task success, drawn as a dashed level line on its task's plots of the task's own
+/// success and listed in `report.md` (e.g. the traffic tasks' all-human and FollowerStopper driving).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Baseline {
+    /// The task (`env` of the runs it is drawn with).
+    pub env: String,
+    /// What drove, as the legend names it.
+    pub name: String,
+    /// Its task success: the share of its episodes that met the task's bar, in `[0, 1]`.
+    pub success: f64,
+}
+
+/// Reads baselines from a CSV file with the header `env,name,success_task` (more columns are allowed and
+/// ignored), one row per baseline. A missing file, a missing column, a value outside `[0, 1]` or a malformed row
+/// is an error naming the file and line.
+pub fn read_baselines(path: &Path) -> Result<Vec<Baseline>, ReportError> {
+    let bad = |msg: String| ReportError::Io(format!("{}: {msg}", path.display()));
+    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let (_, header) = lines.next().ok_or_else(|| bad("empty; expected the header env,name,success_task".into()))?;
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let col = |name: &str| cols.iter().position(|c| *c == name).ok_or_else(|| bad(format!("no `{name}` column")));
+    let (ie, iname, isucc) = (col("env")?, col("name")?, col("success_task")?);
+    let mut out = Vec::new();
+    for (k, line) in lines {
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        if f.len() != cols.len() {
+            return Err(bad(format!("line {}: {} fields, the header has {}", k + 1, f.len(), cols.len())));
+        }
+        let success: f64 =
+            f[isucc].parse().map_err(|_| bad(format!("line {}: `{}` is not a number", k + 1, f[isucc])))?;
+        if !(0.0..=1.0).contains(&success) {
+            return Err(bad(format!("line {}: success_task {success} is not in [0, 1]", k + 1)));
+        }
+        if f[ie].is_empty() || f[iname].is_empty() {
+            return Err(bad(format!("line {}: env and name must not be empty", k + 1)));
+        }
+        out.push(Baseline { env: f[ie].to_string(), name: f[iname].to_string(), success });
+    }
+    Ok(out)
+}
+
+/// A run "solves" a task with a success of its own when its final evaluation's task success is at least this
+/// (issue 17's rule for the traffic tasks).
+pub const SOLVED: f64 = 0.8;
+
 /// One run's evaluations.
 #[derive(Debug, Clone)]
 pub struct RunData {
@@ -340,6 +386,7 @@ fn draw<DB: DrawingBackend>(
     xlabel: &str,
     ylabel: &str,
     curves: &[Curve],
+    baselines: &[&Baseline],
 ) -> Result<(), String> {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     area.fill(&WHITE).map_err(err)?;
@@ -375,6 +422,13 @@ fn draw<DB: DrawingBackend>(
             .map_err(err)?
             .label(format!("{} ({} seeds)", c.variant, c.seeds.len()))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col.stroke_width(2)));
+    }
+    for (k, b) in baselines.iter().enumerate() {
+        let col = BLACK.mix(0.35 + 0.5 * (k % 2) as f64);
+        let line = DashedLineSeries::new([(0.0, b.success), (xmax, b.success)], 6, 4, col.stroke_width(2));
+        chart.draw_series(line).map_err(err)?.label(format!("{} (baseline, {:.2})", b.name, b.success)).legend(
+            move |(x, y)| PathElement::new(vec![(x, y), (x + 6, y), (x + 10, y), (x + 16, y)], col.stroke_width(2)),
+        );
     }
     chart
         .configure_series_labels()
@@ -428,6 +482,12 @@ fn fmt_ci(v: (f64, f64, f64)) -> String {
 
 /// Aggregates the runs under `root` into `out` (default `root/report`).
 pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportError> {
+    report_with(root, out, &[])
+}
+
+/// [`report`] with `baselines` drawn on the plots of the task's own success of their tasks and listed in
+/// `report.md`.
+pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> Result<ReportSummary, ReportError> {
     let runs = collect(root)?;
     let out = out.map(Path::to_path_buf).unwrap_or_else(|| root.join("report"));
     std::fs::create_dir_all(&out).map_err(|e| ReportError::Io(format!("{}: cannot create: {e}", out.display())))?;
@@ -482,16 +542,21 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
                 let title = format!("{task}: greedy {name}, mean ± 1 std over seeds");
                 let stem = out.join(format!("{task}-{name}-{axis}"));
                 let svg_path = stem.with_extension("svg");
+                let refs: Vec<&Baseline> = if name == SUCCESS_TASK.name {
+                    baselines.iter().filter(|b| &b.env == task).collect()
+                } else {
+                    Vec::new()
+                };
                 {
                     let area = SVGBackend::new(&svg_path, (760, 460)).into_drawing_area();
-                    draw(area, &title, xlabel, label, &c).map_err(ReportError::Io)?;
+                    draw(area, &title, xlabel, label, &c, &refs).map_err(ReportError::Io)?;
                 }
                 files.push(svg_path);
                 if png {
                     let png_path = stem.with_extension("png");
                     {
                         let area = BitMapBackend::new(&png_path, (760, 460)).into_drawing_area();
-                        draw(area, &title, xlabel, label, &c).map_err(ReportError::Io)?;
+                        draw(area, &title, xlabel, label, &c, &refs).map_err(ReportError::Io)?;
                     }
                     files.push(png_path);
                 }
@@ -551,6 +616,30 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
         let line = format!("{t} / {v} / seed {sd} has {} run folders, all counted: {}", dirs.len(), dirs.join(", "));
         eprintln!("report: {line}");
         let _ = writeln!(md, "Note: {line}.\n");
+    }
+    // Tasks with a success of their own: how many seeds end solved (issue 17's rule), and the baselines.
+    if !own.is_empty() {
+        let _ = writeln!(md, "## Seeds solved (final {} ≥ {SOLVED})\n", SUCCESS_TASK.name);
+        let _ = writeln!(md, "| task | variant | solved / finished runs |\n|---|---|---:|");
+        for t in &own {
+            for v in &variants {
+                let f = finals(t, v, SUCCESS_TASK.get);
+                if !f.is_empty() {
+                    let solved = f.iter().filter(|x| **x >= SOLVED).count();
+                    let _ = writeln!(md, "| {t} | {v} | {solved} / {} |", f.len());
+                }
+            }
+        }
+        md.push('\n');
+    }
+    let shown: Vec<&Baseline> = baselines.iter().filter(|b| tasks.contains(&b.env)).collect();
+    if !shown.is_empty() {
+        let _ = writeln!(md, "## Baselines (dashed lines on the {} plots)\n", SUCCESS_TASK.name);
+        let _ = writeln!(md, "| task | baseline | {} |\n|---|---|---:|", SUCCESS_TASK.name);
+        for b in &shown {
+            let _ = writeln!(md, "| {} | {} | {:.2} |", b.env, b.name, b.success);
+        }
+        md.push('\n');
     }
     let has_ref = variants.iter().any(|v| v == REFERENCE);
     for (name, _, metric) in metrics {
@@ -908,6 +997,81 @@ mod tests {
             finished: true,
             rows,
         }
+    }
+
+    fn tmp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("hacesak-report-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn baselines_are_read_from_csv_and_bad_files_are_refused_naming_the_line() {
+        let d = tmp("baselines");
+        let p = d.join("b.csv");
+        std::fs::write(&p, "env,name,success_task,seeds\nring,all-human,0.0,10\n\nring,FollowerStopper,0.9,10\n")
+            .unwrap();
+        let b = read_baselines(&p).unwrap();
+        assert_eq!(b.len(), 2);
+        assert_eq!(b[1], Baseline { env: "ring".into(), name: "FollowerStopper".into(), success: 0.9 });
+        for (text, want) in [
+            ("", "empty"),
+            ("env,name\nring,x\n", "no `success_task` column"),
+            ("env,name,success_task\nring,x,1.5\n", "line 2: success_task 1.5 is not in [0, 1]"),
+            ("env,name,success_task\nring,x,NaN\n", "is not in [0, 1]"),
+            ("env,name,success_task\nring,x,often\n", "line 2: `often` is not a number"),
+            ("env,name,success_task\nring,x\n", "line 2: 2 fields, the header has 3"),
+            ("env,name,success_task\n,x,0.5\n", "must not be empty"),
+        ] {
+            std::fs::write(&p, text).unwrap();
+            let e = read_baselines(&p).unwrap_err().to_string();
+            assert!(e.contains(want) && e.contains("b.csv"), "{text:?}: {e}");
+        }
+        assert!(read_baselines(&d.join("none.csv")).unwrap_err().to_string().contains("cannot read"));
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_traffic_report_counts_solved_seeds_and_draws_the_baselines() {
+        let d = tmp("traffic");
+        let sets = [
+            "env=ring",
+            "variant=hac-2l",
+            "env.ring.warmup=50",
+            "env.ring.horizon=120",
+            "env.ring.success_window=50",
+            "train.episodes=2",
+            "train.eval_every=1",
+            "train.eval_episodes=2",
+            "train.eval_envs=2",
+        ];
+        for seed in [0, 1] {
+            let mut all: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            all.push(format!("seed={seed}"));
+            let cfg =
+                RunConfig::resolve(&hacesak_runner::config::Overrides { sets: all, ..Default::default() }).unwrap();
+            let mut t = hacesak_runner::Trainer::create(cfg, d.join(format!("ring__hac-2l__{seed}"))).unwrap();
+            t.run(true, &mut |_| {}).unwrap();
+        }
+        let refs = [
+            Baseline { env: "ring".into(), name: "all-human".into(), success: 0.0 },
+            Baseline { env: "ring".into(), name: "FollowerStopper".into(), success: 0.9 },
+            Baseline { env: "highway".into(), name: "not drawn".into(), success: 0.5 },
+        ];
+        let r = report_with(&d, None, &refs).unwrap();
+        let md = std::fs::read_to_string(d.join("report/report.md")).unwrap();
+        let finals: Vec<f64> = collect(&d).unwrap().iter().map(|r| r.rows.last().unwrap().eval.success_task).collect();
+        let solved = finals.iter().filter(|x| **x >= SOLVED).count();
+        assert!(md.contains(&format!("| ring | hac-2l | {solved} / 2 |")), "{finals:?}\n{md}");
+        assert!(md.contains("| ring | FollowerStopper | 0.90 |") && md.contains("| ring | all-human | 0.00 |"), "{md}");
+        assert!(!md.contains("not drawn"), "a baseline of a task without runs is left out");
+        let svg = std::fs::read_to_string(d.join("report/ring-success_task-episodes.svg")).unwrap();
+        assert!(svg.contains("FollowerStopper (baseline, 0.90)"), "the legend names the baseline");
+        let other = std::fs::read_to_string(d.join("report/ring-success_hac-episodes.svg")).unwrap();
+        assert!(!other.contains("baseline"), "only the task-success plots carry baselines");
+        assert!(r.files.iter().any(|f| f.ends_with("ring-success_task-steps.svg")));
+        let _ = std::fs::remove_dir_all(&d);
     }
 
     #[test]

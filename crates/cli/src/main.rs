@@ -151,6 +151,10 @@ enum Cmd {
         /// Output folder (default: RUNS_DIR/report).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Reference controllers to draw on the plots of the task's own success: a CSV file with the header
+        /// `env,name,success_task` (e.g. from `scripts/traffic-bar.py … --baselines FILE`).
+        #[arg(long)]
+        baselines: Option<PathBuf>,
     },
     /// Measure training throughput and its breakdown, batched policy cost and replay memory.
     Bench {
@@ -516,7 +520,7 @@ fn run() -> Result<()> {
         }
         Cmd::Bench { c, tasks, ns, json } => bench_cmd(c, tasks, ns, json),
         Cmd::Sweep(a) => sweep(a),
-        Cmd::Report { runs_dir, out } => report_cmd(runs_dir, out),
+        Cmd::Report { runs_dir, out, baselines } => report_cmd(runs_dir, out, baselines),
         Cmd::Explore { c, out } => explore_cmd(c, out),
         Cmd::Simulate { env, steps, policy, controller, seed, sets, out } => {
             simulate_cmd(env, steps, policy, controller, seed, sets, out)
@@ -599,8 +603,9 @@ fn sweep(a: SweepArgs) -> Result<()> {
 }
 
 /// `hacesak report`: the tables and plots of a folder of runs.
-fn report_cmd(runs_dir: PathBuf, out: Option<PathBuf>) -> Result<()> {
-    let r = hacesak_analysis::report::report(&runs_dir, out.as_deref())?;
+fn report_cmd(runs_dir: PathBuf, out: Option<PathBuf>, baselines: Option<PathBuf>) -> Result<()> {
+    let refs = baselines.map(|b| hacesak_analysis::report::read_baselines(&b)).transpose()?.unwrap_or_default();
+    let r = hacesak_analysis::report::report_with(&runs_dir, out.as_deref(), &refs)?;
     println!("report: {} runs, tasks {}; {} files:", r.runs, r.tasks.join(", "), r.files.len());
     for f in &r.files {
         println!("  {}", f.display());
