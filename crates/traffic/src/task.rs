@@ -224,7 +224,7 @@ impl RingTask {
         if p.subgoal == Subgoal::SpeedGap {
             // Per AV: (speed, gap).
             let per_av = |speed: f32, gap: f32| (0..p.ring.avs).flat_map(|_| [speed, gap]).collect::<Vec<f32>>();
-            spec.subgoal_dim = 2 * p.ring.avs;
+            spec.subgoal_dim = p.subgoal.per_av() * p.ring.avs;
             spec.subgoal_thresholds = per_av(p.sub_threshold, p.sub_gap_threshold);
             spec.subgoal_low = per_av(p.sub_min, 0.0);
             spec.subgoal_high = per_av(p.sub_max, p.sub_gap_max);
