@@ -632,7 +632,8 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
         }
         md.push('\n');
     }
-    let shown: Vec<&Baseline> = baselines.iter().filter(|b| tasks.contains(&b.env)).collect();
+    // Only where they are drawn: tasks of these runs with a success of their own.
+    let shown: Vec<&Baseline> = baselines.iter().filter(|b| own.contains(&&b.env)).collect();
     if !shown.is_empty() {
         let _ = writeln!(md, "## Baselines (dashed lines on the {} plots)\n", SUCCESS_TASK.name);
         let _ = writeln!(md, "| task | baseline | {} |\n|---|---|---:|", SUCCESS_TASK.name);
