@@ -66,7 +66,10 @@ pub struct Baseline {
 /// is an error naming the file and line.
 pub fn read_baselines(path: &Path) -> Result<Vec<Baseline>, ReportError> {
     let bad = |msg: String| ReportError::Io(format!("{}: {msg}", path.display()));
-    let text = std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read: {e}")))?;
+    let text = hacesak_runner::files::read_text(path, hacesak_runner::files::MAX_TEXT_BYTES).map_err(|e| match e {
+        hacesak_runner::files::FileError::Read { msg, .. } => bad(format!("cannot read: {msg}")),
+        other => ReportError::Io(other.to_string()),
+    })?;
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
     let (_, header) = lines.next().ok_or_else(|| bad("empty; expected the header env,name,success_task".into()))?;
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
