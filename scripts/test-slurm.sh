@@ -11,7 +11,7 @@
 # Slurm holds a requeued job before it may start again (BeginTime, AuthInfo's cred_expire: 120 s by default, 10 s
 # on scripts/slurm-local.sh's cluster). The test leaves that to Slurm: a task released earlier is refused by
 # its node ("Job credential revoked") and fails.
-# usage: scripts/test-slurm.sh [N...]   (the tests to run, default all; prints "slurm tests: passed" and exits 0,
+# usage: [HACESAK_BIN=PATH] scripts/test-slurm.sh [N...]   (the tests to run, default all; prints "slurm tests: passed" and exits 0,
 #        or says what failed and exits 1)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -19,8 +19,15 @@ if ! sinfo -h >/dev/null 2>&1; then
   echo "test-slurm: no Slurm cluster answers (sinfo failed); start one with scripts/slurm-local.sh up" >&2
   exit 1
 fi
-cargo build --release -q -p hacesak
-bin=$PWD/target/release/hacesak
+# HACESAK_BIN: a binary to test instead of building one (CI passes a copy, so that the workspace's test build,
+# running at the same time, cannot relink the binary under a running test).
+if [ -n "${HACESAK_BIN:-}" ]; then
+  bin=$HACESAK_BIN
+  [ -x "$bin" ] || { echo "test-slurm: HACESAK_BIN=$bin is not an executable" >&2; exit 1; }
+else
+  cargo build --release -q -p hacesak
+  bin=$PWD/target/release/hacesak
+fi
 work=$(mktemp -d "${TMPDIR:-/tmp}/hacesak-slurm-test.XXXXXX")
 out=""
 # On a failure: what failed, the end of the current test's logs and Slurm's accounting of its jobs.
