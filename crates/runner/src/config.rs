@@ -463,6 +463,59 @@ where
     Err(invalid(&key, msg))
 }
 
+/// The training settings that are part of a ring formulation ([`RingTaskParams::formulation`]): formulation 2's
+/// action penalty of 1 and learning rates 10⁻⁴ for every actor and critic (`docs/traffic-formulation.md`,
+/// candidate c9), the same for every method; formulation 1 keeps the preset's.
+pub fn ring_formulation_training(formulation: u8, h: &mut HacConfig) {
+    if formulation >= 2 {
+        h.action_l2 = 1.0;
+        h.lr_actor = 1e-4;
+        h.lr_critic = 1e-4;
+    }
+}
+
+/// A resolved ring configuration written before `env.ring.formulation` existed was made from formulation 1's
+/// preset, with whatever it set on top: its missing ring keys and `hac.action_l2` take the values such a run
+/// ran with (formulation 1's, and 0), and it is labelled with the formulation whose values it holds (2 for
+/// the Figure-3 ring runs made before the key, which set all of formulation 2's values; 1 otherwise), so that
+/// it repeats, resumes and compares as it ran. Only a whole resolved configuration (every top-level key
+/// present) is taken to be one.
+fn mark_ring_formulation(t: &mut Table) {
+    let whole = ["env", "variant", "seed", "levels", "train", "hac"].iter().all(|k| t.contains_key(*k));
+    let is_ring = t.get("env").and_then(|e| e.get("name")).and_then(Value::as_str) == Some(hacesak_traffic::task::NAME);
+    if !whole || !is_ring {
+        return;
+    }
+    if let Some(Value::Table(h)) = t.get_mut("hac") {
+        h.entry("action_l2").or_insert(Value::Float(0.0));
+    }
+    let Some(Value::Table(env)) = t.get_mut("env") else { return };
+    let Value::Table(ring) = env.entry("ring").or_insert_with(|| Value::Table(Table::new())) else { return };
+    if ring.contains_key("formulation") {
+        return;
+    }
+    if let Ok(Value::Table(first)) = Value::try_from(RingTaskParams::first()) {
+        for (k, v) in first {
+            ring.entry(k).or_insert(v);
+        }
+    }
+    let task_second = RingTaskParams::deserialize(Value::Table(ring.clone())).is_ok_and(|p| p.has_second_task_values());
+    let training_second = match t.get("hac").and_then(|h| HacConfig::deserialize(h.clone()).ok()) {
+        Some(h) => {
+            let mut second = h.clone();
+            ring_formulation_training(2, &mut second);
+            (h.action_l2, h.lr_actor, h.lr_critic) == (second.action_l2, second.lr_actor, second.lr_critic)
+        }
+        None => false,
+    };
+    let f = if task_second && training_second { 2 } else { 1 };
+    if let Some(Value::Table(env)) = t.get_mut("env")
+        && let Some(Value::Table(ring)) = env.get_mut("ring")
+    {
+        ring.insert("formulation".into(), Value::Integer(f));
+    }
+}
+
 /// A resolved configuration written before `hac.exploration_revision` existed ran under revision 1 of the
 /// synchronized rule (`docs/algorithm.md` §5): it says so now, so that it repeats and resumes as it ran.
 /// Only a whole resolved configuration (a `config.toml`: every top-level key present) is taken to be one.
@@ -526,6 +579,7 @@ impl RunConfig {
             user =
                 text.parse::<Table>().map_err(|e| ConfigError::Parse { origin: origin.clone(), msg: e.to_string() })?;
             mark_revision_1(&mut user);
+            mark_ring_formulation(&mut user);
         }
         if let Some(env) = user.get_mut("env") {
             name_to_table(env);
@@ -533,6 +587,9 @@ impl RunConfig {
         // The revision a config file is written for (named, or marked above for an old config.toml): its
         // exploration settings are that revision's, so a flag or `--set` may not switch it underneath them.
         let file_revision = user.get("hac").and_then(|h| h.get("exploration_revision")).cloned();
+        let ring_formulation =
+            |u: &Table| u.get("env").and_then(|e| e.get("ring")).and_then(|r| r.get("formulation")).cloned();
+        let file_formulation = ring_formulation(&user);
         for (k, v) in &o.flags {
             insert_setting(&mut user, &k.split('.').map(str::to_string).collect::<Vec<_>>(), v.clone());
         }
@@ -600,19 +657,41 @@ impl RunConfig {
                 ),
             ));
         }
+        let is_ring = env == hacesak_traffic::task::NAME;
+        // The ring's formulation picks its task presets and the training settings that go with it.
+        // (`env.ring` given for another task is refused when the environment is built.)
+        let formulation = match ring_formulation(&user).filter(|_| is_ring) {
+            None => hacesak_traffic::task::FORMULATION,
+            Some(Value::Integer(f)) if (1..=2).contains(&f) => f as u8,
+            Some(v) => return Err(invalid("env.ring.formulation", format!("{v}: the formulations are 1 and 2"))),
+        };
+        if let Some(f) = file_formulation.filter(|_| is_ring)
+            && f.as_integer() != Some(i64::from(formulation))
+        {
+            return Err(invalid(
+                "env.ring.formulation",
+                format!(
+                    "the config file is a formulation-{f} configuration (its ring and training settings are that \
+                     formulation's); {formulation} would mix the two: start from the task's preset, or edit the file"
+                ),
+            ));
+        }
         let (mut hac, train) = preset(&env, levels, revision);
+        if is_ring {
+            ring_formulation_training(formulation, &mut hac);
+        }
         hac.sync = variant.sync;
         hac.explorer = variant.explorer;
         let base = RunConfig { env: EnvSel::named(&env), variant: variant_name, seed: 0, levels, train, hac };
         let mut table = Table::try_from(&base).map_err(|e| invalid("", e.to_string()))?;
         // The schema of `env` as a table; an empty model means the task's own.
         let mut env_table = Table::new();
-        let is_ring = env == hacesak_traffic::task::NAME;
         let is_highway = env == hacesak_traffic::highway_task::NAME;
         env_table.insert("name".into(), Value::String(env));
         env_table.insert("model".into(), Value::String(String::new()));
         if is_ring {
-            let ring = Value::try_from(RingTaskParams::default()).map_err(|e| invalid("env.ring", e.to_string()))?;
+            let ring = RingTaskParams::preset(formulation).map_err(|e| invalid("env.ring.formulation", e.msg))?;
+            let ring = Value::try_from(ring).map_err(|e| invalid("env.ring", e.to_string()))?;
             env_table.insert("ring".into(), ring);
         }
         if is_highway {
@@ -699,6 +778,7 @@ impl RunConfig {
             .parse::<Table>()
             .map_err(|e| ConfigError::Parse { origin: origin.into(), msg: e.message().to_string() })?;
         mark_revision_1(&mut table);
+        mark_ring_formulation(&mut table);
         let cfg: RunConfig = deserialize(Value::Table(table), "").map_err(|e| match e {
             ConfigError::Invalid(InvalidValue { key, msg }) => {
                 ConfigError::Parse { origin: origin.into(), msg: format!("`{key}`: {msg}") }
@@ -762,6 +842,94 @@ mod tests {
         assert!(e.contains("hac.exploration_revision"), "{e}");
         let e = RunConfig::resolve(&sets(&["hac.sync_fallback=sideways"])).unwrap_err().to_string();
         assert!(e.contains("`hac.sync_fallback`") && e.contains("sideways"), "{e}");
+    }
+
+    /// New ring runs get formulation 2, task and training settings; `env.ring.formulation=1` gives the first;
+    /// other tasks keep the preset's training settings.
+    #[test]
+    fn the_ring_defaults_to_formulation_2_and_formulation_1_is_one_key_away() {
+        use hacesak_traffic::task::EndGoal;
+        let two = RunConfig::resolve(&sets(&["env=ring"])).unwrap();
+        let r = two.env.ring.as_ref().unwrap();
+        assert_eq!((r.formulation, r.end_goal, r.sub_max, r.sub_threshold), (2, EndGoal::Mean, 6.0, 1.0));
+        assert_eq!((two.hac.action_l2, two.hac.lr_actor, two.hac.lr_critic), (1.0, 1e-4, 1e-4));
+        let one = RunConfig::resolve(&sets(&["env=ring", "env.ring.formulation=1"])).unwrap();
+        assert_eq!(one.env.ring.as_ref().unwrap(), &RingTaskParams::first());
+        assert_eq!((one.hac.action_l2, one.hac.lr_actor, one.hac.lr_critic), (0.0, 1e-3, 1e-3));
+        // A key set beside the formulation overrides its preset.
+        let c = RunConfig::resolve(&sets(&["env=ring", "env.ring.sub_max=8", "hac.action_l2=0.5"])).unwrap();
+        assert_eq!((c.env.ring.as_ref().unwrap().sub_max, c.env.ring.as_ref().unwrap().formulation), (8.0, 2));
+        assert_eq!(c.hac.action_l2, 0.5);
+        for bad in ["env.ring.formulation=3", "env.ring.formulation=0", "env.ring.formulation=\"two\""] {
+            let e = RunConfig::resolve(&sets(&["env=ring", bad])).unwrap_err().to_string();
+            assert!(e.contains("env.ring.formulation") && e.contains("1 and 2"), "{bad}: {e}");
+        }
+        for env in ["point-four-rooms", "highway", "pendulum"] {
+            let c = RunConfig::resolve(&sets(&[&format!("env={env}")])).unwrap();
+            assert_eq!((c.hac.action_l2, c.hac.lr_actor), (0.0, 1e-3), "{env}");
+        }
+        let e = RunConfig::resolve(&sets(&["env=highway", "env.ring.formulation=1"])).unwrap_err().to_string();
+        assert!(e.contains("ring"), "{e}");
+    }
+
+    /// A ring `config.toml` written before `env.ring.formulation` existed keeps its meaning: keys it lacks take
+    /// the values it ran with, and it is labelled by the formulation whose values it holds. Checked on the
+    /// run folders kept in `docs/traffic-runs`: the Figure-3 ring runs (formulation 2's values, set one by one
+    /// in `experiments/traffic-figure3.toml`) and the first screen (the preset of the time).
+    #[test]
+    fn ring_configurations_written_before_the_formulation_key_keep_their_meaning() {
+        use hacesak_traffic::task::EndGoal;
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let read = |rel: &str| {
+            let text = std::fs::read_to_string(root.join(rel)).unwrap();
+            assert!(!text.contains("formulation"), "{rel} is from before the key");
+            (RunConfig::from_toml(rel, &text).unwrap(), text)
+        };
+        let (fig, fig_text) = read("docs/traffic-runs/traffic-figure3/ring__hac-2l__0/config.toml");
+        assert_eq!(fig.env.ring.as_ref().unwrap().formulation, 2);
+        // Resolving its experiment's settings today gives the same configuration, so the sweep resumes it.
+        let mut o = sets(&[
+            "env=ring",
+            "variant=hac-2l",
+            "seed=0",
+            "hac.exploration_revision=2",
+            "hac.action_l2=1",
+            "hac.lr_actor=1e-4",
+            "hac.lr_critic=1e-4",
+            "env.ring.end_goal=mean",
+            "env.ring.end_thresholds=[0.2, 0.5]",
+            "env.ring.sub_max=6",
+            "env.ring.sub_threshold=1.0",
+        ]);
+        o.flags.push(("train.episodes".into(), Value::Integer(500)));
+        assert_eq!(RunConfig::resolve(&o).unwrap(), fig);
+        let (c0, c0_text) = read("docs/traffic-runs/traffic-formulation-c0-baseline/ring__hac-2l__100/config.toml");
+        assert_eq!(
+            c0.env.ring.as_ref().unwrap(),
+            &RingTaskParams { ring: c0.env.ring.clone().unwrap().ring, ..RingTaskParams::first() }
+        );
+        assert_eq!((c0.hac.action_l2, c0.hac.lr_actor), (0.0, 1e-3));
+        // Older still: no task keys under [env.ring] and no `hac.action_l2` (a run from before issue 17). It is
+        // formulation 1, with that formulation's end goal and subgoal range and no action penalty.
+        let task_keys =
+            ["end_goal", "end_thresholds", "subgoal", "sub_threshold", "sub_min", "sub_max", "sub_gap", "action_l2"];
+        let older: String =
+            c0_text.lines().filter(|l| !task_keys.iter().any(|k| l.starts_with(k))).map(|l| format!("{l}\n")).collect();
+        let c = RunConfig::from_toml("older/config.toml", &older).unwrap();
+        assert_eq!(c, c0);
+        assert_eq!(c.env.ring.as_ref().unwrap().end_goal, EndGoal::MeanStd);
+        // Passed with --config it is the same run, and it may not be switched to the other formulation.
+        let file = Overrides { file: Some(("older/config.toml".into(), older)), ..Default::default() };
+        assert_eq!(RunConfig::resolve(&file).unwrap(), c0);
+        let mixed = Overrides { sets: vec!["env.ring.formulation=2".into()], ..file };
+        let e = RunConfig::resolve(&mixed).unwrap_err().to_string();
+        assert!(e.contains("env.ring.formulation") && e.contains("formulation-1 configuration"), "{e}");
+        let file = Overrides { file: Some(("fig/config.toml".into(), fig_text)), ..Default::default() };
+        assert_eq!(RunConfig::resolve(&file).unwrap(), fig);
+        // Written again, both carry their label and read back the same.
+        for cfg in [&fig, &c0] {
+            assert_eq!(&RunConfig::from_toml("x", &cfg.to_toml()).unwrap(), cfg);
+        }
     }
 
     /// A `config.toml` written before `hac.exploration_revision` existed ran under revision 1: read back (to

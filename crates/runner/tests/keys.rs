@@ -152,6 +152,7 @@ fn changed(key: &str, v: &Value) -> (Value, Vec<String>) {
         "env.ring.end_goal" => Some((Value::String("window-mean".into()), vec![])),
         "env.highway.end_goal" => Some((Value::String("mean".into()), vec![])),
         "env.ring.subgoal" => Some((Value::String("speed-gap".into()), vec![])),
+        "env.ring.formulation" => Some((Value::Integer(1), vec![])),
         _ => None,
     };
     if let Some(s) = special {

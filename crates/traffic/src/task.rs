@@ -4,12 +4,13 @@
 //!   standard deviation of all vehicles' speeds (m/s), then, with [`EndGoal::WindowMean`] only, the mean speed
 //!   averaged over the success window.
 //! - Action: one value in `[−1, 1]` per AV.
-//! - End goal ([`RingTaskParams::end_goal`]): by default `(mean speed, speed std)`, the target `(v_eq(L), 0)`
-//!   for the drawn circumference `L`, thresholds [`RingTaskParams::end_thresholds`]; or one value, target
-//!   `v_eq(L)`, threshold `end_thresholds[0]`: the mean speed ([`EndGoal::Mean`]) or the mean speed averaged
-//!   over the success window ([`EndGoal::WindowMean`]).
+//! - End goal ([`RingTaskParams::end_goal`]): `(mean speed, speed std)` (formulation 1), the target
+//!   `(v_eq(L), 0)` for the drawn circumference `L`, thresholds [`RingTaskParams::end_thresholds`]; or one
+//!   value, target `v_eq(L)`, threshold `end_thresholds[0]`: the mean speed ([`EndGoal::Mean`], formulation 2,
+//!   the default) or the mean speed averaged over the success window ([`EndGoal::WindowMean`]).
 //! - Subgoal ([`RingTaskParams::subgoal`]): by default each AV's own speed in `[sub_min, sub_max]` m/s
-//!   ([`RingTaskParams::sub_min`], [`RingTaskParams::sub_max`]; `[0, 10]` by default), threshold
+//!   ([`RingTaskParams::sub_min`], [`RingTaskParams::sub_max`]; `[0, 6]` in formulation 2, the default, and
+//!   `[0, 10]` in formulation 1: [`RingTaskParams::formulation`]), threshold
 //!   [`RingTaskParams::sub_threshold`]; or that speed as a fraction of `v_eq(L)` ([`Subgoal::SpeedRatio`], the
 //!   state then holds `v_eq(L)` after the observations); or each AV's (speed, gap to its leader)
 //!   ([`Subgoal::SpeedGap`]).
@@ -32,13 +33,29 @@ use crate::{InvalidValue, bad};
 pub const NAME: &str = "ring";
 /// One-line description.
 pub const DESCRIPTION: &str =
-    "Ring Road, native: 22 vehicles, 1 AV, reach uniform flow at v_eq (state 17, action 1, goal [mean speed, std])";
+    "Ring Road, native: 22 vehicles, 1 AV, reach uniform flow at v_eq (state 17, action 1, goal: mean speed)";
+
+/// The ring formulation new runs get ([`RingTaskParams::formulation`]; [`RingTaskParams::default`]).
+pub const FORMULATION: u8 = 2;
 
 /// The ring and its goal-conditioning. In a run's configuration these are the keys under `env.ring` (the road's
 /// parameters and these task parameters side by side, e.g. `--set env.ring.noise=0.3`).
+///
+/// [`Default`] is the current formulation ([`FORMULATION`]); a key missing when these are read (a `config.toml`
+/// written before the key existed) takes formulation 1's value, which is what such a run ran with.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default = "RingTaskParams::first")]
 pub struct RingTaskParams {
+    /// Which of the project's formulations of the ring for HAC (`docs/traffic.md` §6) these values start
+    /// from (`env.ring.formulation`), a label that picks the presets of the keys it lists:
+    /// - 1, the first: end goal `(mean speed, speed std)` with thresholds `(0.5, 0.5)` m/s; subgoals an AV's
+    ///   speed in `[0, 10]` m/s, threshold 0.5;
+    /// - 2 (the default), chosen by measurement (`docs/traffic-formulation.md`, candidate c9): the end goal
+    ///   the mean speed alone, threshold 0.2 m/s; subgoals in `[0, 6]` m/s, threshold 1.0. Its training
+    ///   settings (an actor action penalty of 1, learning rates 10⁻⁴) are the runner's ring preset for it.
+    ///
+    /// Any key set beside it overrides its preset.
+    pub formulation: u8,
     /// The road.
     #[serde(flatten)]
     pub ring: RingParams,
@@ -154,8 +171,26 @@ impl EndGoal {
 }
 
 impl Default for RingTaskParams {
+    /// The current formulation, [`FORMULATION`].
     fn default() -> Self {
+        Self::second()
+    }
+}
+
+impl RingTaskParams {
+    /// Formulation `f`'s values (1 or 2; see [`RingTaskParams::formulation`]).
+    pub fn preset(f: u8) -> Result<Self, InvalidValue> {
+        match f {
+            1 => Ok(Self::first()),
+            2 => Ok(Self::second()),
+            _ => Err(bad("ring.formulation", format!("{f}: the formulations are 1 and 2"))),
+        }
+    }
+
+    /// Formulation 1, also the value of every key missing from a configuration that is read.
+    pub fn first() -> Self {
         Self {
+            formulation: 1,
             ring: RingParams::default(),
             end_goal: EndGoal::MeanStd,
             end_thresholds: [0.5, 0.5],
@@ -169,11 +204,29 @@ impl Default for RingTaskParams {
             success_fraction: 0.9,
         }
     }
-}
 
-impl RingTaskParams {
+    /// Formulation 2.
+    pub fn second() -> Self {
+        Self {
+            formulation: 2,
+            end_goal: EndGoal::Mean,
+            end_thresholds: [0.2, 0.5],
+            sub_threshold: 1.0,
+            sub_max: 6.0,
+            ..Self::first()
+        }
+    }
+
+    /// Whether the task values of formulation 2 are all these hold (the label aside).
+    pub fn has_second_task_values(&self) -> bool {
+        let s = Self::second();
+        (self.end_goal, self.end_thresholds, self.subgoal, self.sub_threshold, self.sub_min, self.sub_max)
+            == (s.end_goal, s.end_thresholds, s.subgoal, s.sub_threshold, s.sub_min, s.sub_max)
+    }
+
     /// Range checks.
     pub fn validate(&self) -> Result<(), InvalidValue> {
+        Self::preset(self.formulation)?;
         self.ring.validate()?;
         if self.ring.avs == 0 {
             return Err(bad("ring.avs", "the task needs at least one AV to act"));
@@ -443,8 +496,9 @@ mod tests {
     use hacesak_env::{BatchEnv, make_rng};
     use std::sync::Arc;
 
+    /// Formulation 1 on a short road: the tests below that concern its rules name what they change.
     fn short() -> RingTaskParams {
-        let mut p = RingTaskParams::default();
+        let mut p = RingTaskParams::first();
         p.ring.warmup = 300;
         p.ring.horizon = 200;
         p
@@ -631,6 +685,32 @@ mod tests {
             assert!((f64::from(sub[2 * k + 1]) - o[2] * p.ring.headway_scale).abs() < 1e-4, "AV {k}'s gap");
             assert!(sub[2 * k + 1] > 0.0, "{sub:?}");
         }
+    }
+
+    #[test]
+    fn formulation_2_is_the_default_and_a_missing_key_reads_as_formulation_1() {
+        let d = RingTaskParams::default();
+        assert_eq!(
+            (d.formulation, d.end_goal, d.end_thresholds[0], d.sub_max, d.sub_threshold),
+            (2, EndGoal::Mean, 0.2, 6.0, 1.0)
+        );
+        assert!(d.has_second_task_values() && !RingTaskParams::first().has_second_task_values());
+        assert_eq!(RingTaskParams::preset(1).unwrap(), RingTaskParams::first());
+        assert_eq!(RingTaskParams::preset(2).unwrap(), d);
+        assert!(RingTaskParams::preset(3).err().unwrap().to_string().contains("ring.formulation"));
+        // A table written before the task keys existed (the road's keys only) is formulation 1's task.
+        let old: RingTaskParams = toml::from_str("noise = 0.2\nvehicles = 22\n").unwrap();
+        assert_eq!(old, RingTaskParams::first());
+        // Every key given is kept; only the missing ones come from formulation 1.
+        let mixed: RingTaskParams = toml::from_str("end_goal = \"mean\"\nsub_max = 6.0\n").unwrap();
+        assert_eq!(
+            (mixed.formulation, mixed.end_goal, mixed.sub_max, mixed.sub_threshold),
+            (1, EndGoal::Mean, 6.0, 0.5)
+        );
+        let t = RingTask::new(d).unwrap();
+        assert_eq!(t.spec().end_goal_dim, 1, "formulation 2's end goal is the mean speed alone");
+        let p = RingTaskParams { formulation: 0, ..Default::default() };
+        assert!(RingTask::new(p).err().unwrap().to_string().contains("ring.formulation"));
     }
 
     #[test]
