@@ -12,7 +12,10 @@ mkdir -p runs/traffic-formulation
 echo "== $name: $*"
 for seed in ${SEEDS:-100 101 102}; do
   out=runs/traffic-formulation/quick-$name-$seed
-  rm -rf "$out"
+  if [ -e "$out" ]; then
+    echo "quick screen: $out exists; pick another NAME or move it away (nothing is overwritten)" >&2
+    exit 1
+  fi
   nice -n 10 "${HACESAK_BIN:-target/release/hacesak}" train --env "${ENV:-ring}" --variant hac-2l --seed "$seed" --threads 1 --episodes 50 \
     --set train.eval_every=25 "$@" --out "$out" > "$out.log" 2>&1
   echo "seed $seed: $(cut -d, -f1,9,11 "$out/metrics.csv" | tail -n +2 | tr '\n' ' ')"

@@ -706,8 +706,8 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
     Ok(ReportSummary { runs: runs.len(), tasks, files, png_skipped: !png })
 }
 
-/// A finished run's scores on `success_hac`: final success, the area under its curve against episodes
-/// ([`curve_area`]), and the episodes and environment steps at which it first reached [`PASS`].
+/// A finished run's scores on its success measure ([`judged_success`]): final success, the area under its curve
+/// against episodes ([`curve_area`]), and the episodes and environment steps at which it first reached [`PASS`].
 struct Scores {
     seed: u64,
     last: f64,
@@ -721,16 +721,28 @@ impl Scores {
         if !r.finished || r.rows.is_empty() {
             return None;
         }
-        let by_episodes: Vec<(f64, f64)> =
-            r.rows.iter().map(|x| (x.train_episodes as f64, x.eval.success_hac)).collect();
-        let by_steps: Vec<(f64, f64)> = r.rows.iter().map(|x| (x.env_steps as f64, x.eval.success_hac)).collect();
+        let get = judged_success(r);
+        let by_episodes: Vec<(f64, f64)> = r.rows.iter().map(|x| (x.train_episodes as f64, get(x))).collect();
+        let by_steps: Vec<(f64, f64)> = r.rows.iter().map(|x| (x.env_steps as f64, get(x))).collect();
         Some(Scores {
             seed: r.seed,
-            last: r.rows.last().map_or(f64::NAN, |x| x.eval.success_hac),
+            last: r.rows.last().map_or(f64::NAN, get),
             area: curve_area(&by_episodes),
             pass_episodes: first_pass(&by_episodes, PASS),
             pass_steps: first_pass(&by_steps, PASS),
         })
+    }
+}
+
+/// The success a run is judged on in the learning-speed, claims and ablation tables: the task's own success
+/// (`success_task`, the report's reward threshold) where the task has one (its runs record a finite task
+/// measure: the traffic tasks, whose episodes run their whole horizon, so that reaching the end goal at some
+/// step says little), else `success_hac`.
+fn judged_success(r: &RunData) -> fn(&MetricsRow) -> f64 {
+    if r.rows.iter().any(|x| x.eval.task_measure.is_finite()) {
+        |x| x.eval.success_task
+    } else {
+        |x| x.eval.success_hac
     }
 }
 
@@ -792,7 +804,8 @@ fn comparison_cells(c: &[(f64, f64, f64); 3]) -> String {
     format!("{} | {} | {} | {} {} {}", fmt_ci(c[0]), fmt_ci(c[1]), fmt_ci(c[2]), mark(c[0]), mark(c[1]), mark(c[2]))
 }
 
-/// The report's sections on learning speed, the three claims and the ablations (success_hac, finished runs).
+/// The report's sections on learning speed, the three claims and the ablations (finished runs, each judged on
+/// [`judged_success`]).
 fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
     let mut groups: Groups = BTreeMap::new();
     for r in runs {
@@ -808,7 +821,10 @@ fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
     }
     let _ = writeln!(
         md,
-        "## Learning speed (success_hac)\n\nFinished runs. Area: the area under a run's curve of greedy success \
+        "## Learning speed (success_hac; on the traffic tasks their own success)\n\nFinished runs, judged here and in \
+         the claims and ablation tables on success_hac, except on tasks with a success of their own (the traffic \
+         tasks, whose episodes run their whole horizon): there on that success (success_task). \
+         Area: the area under a run's curve of greedy success \
          against training episodes, divided by the episodes (its mean success over training; higher is faster). \
          Episodes to {PASS}: the first evaluation at which a run's greedy success reached {PASS}, by seed \
          (`never`: not within its budget); medians count `never` as the largest.\n"
@@ -988,7 +1004,12 @@ mod tests {
                 train_episodes: 50 * i,
                 env_steps: 1000 * i as u64,
                 wall_s: i as f64,
-                eval: hacesak_runner::metrics::EvalResult { success_hac: s, ..Default::default() },
+                // As a task without a success of its own records it (`NaN`).
+                eval: hacesak_runner::metrics::EvalResult {
+                    success_hac: s,
+                    task_measure: f64::NAN,
+                    ..Default::default()
+                },
                 train_success: 0.0,
                 levels: Vec::new(),
             })
@@ -1076,6 +1097,31 @@ mod tests {
         assert!(!other.contains("baseline"), "only the task-success plots carry baselines");
         assert!(r.files.iter().any(|f| f.ends_with("ring-success_task-steps.svg")));
         let _ = std::fs::remove_dir_all(&d);
+    }
+
+    /// On a task with a success of its own the tables judge that success, not success_hac.
+    #[test]
+    fn a_task_with_its_own_success_is_judged_on_it() {
+        let mut runs = Vec::new();
+        for seed in 0..6 {
+            let j = seed as f64 * 0.01;
+            // success_hac says the reverse of the task's own success.
+            let mut a = fake_run("ring", "hac-e-snn", seed, &[0.0, 0.1, 0.1, 0.1]);
+            let mut b = fake_run("ring", "hac-2l", seed, &[0.0, 1.0, 1.0, 1.0]);
+            for (r, task) in [(&mut a, [0.0, 0.8, 0.9, 0.9 + j]), (&mut b, [0.0, 0.0, 0.1, 0.2 + j])] {
+                for (row, t) in r.rows.iter_mut().zip(task) {
+                    (row.eval.success_task, row.eval.task_measure) = (t, 4.0 * t);
+                }
+            }
+            runs.extend([a, b]);
+        }
+        let mut md = String::new();
+        speed_and_claims(&mut md, &runs, &["ring".to_string()]);
+        let l =
+            md.lines().find(|l| l.starts_with("| synchronized beats independent exploration | hac-e-snn vs hac-2l |"));
+        assert!(l.is_some_and(|l| l.ends_with("| > > > |")), "{md}");
+        let l = md.lines().find(|l| l.starts_with("| ring | hac-2l | 6 |")).unwrap_or_default();
+        assert!(l.contains("0/6") && l.contains("0: never"), "{l}");
     }
 
     #[test]
