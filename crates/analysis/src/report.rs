@@ -17,6 +17,9 @@
 //!   (`P(X > Y) + ½ P(X = Y)` over pairs of runs of the same task, averaged over tasks; Agarwal et al. 2021),
 //!   with its stratified bootstrap interval.
 //!
+//! Then learning speed, the report's three claims as pairs "A beats B" and the ablations, each run judged on
+//! `success_hac`, or on `success_task` where the task has a success of its own (the traffic tasks).
+//!
 //! It also states the training time spent, per task and in all. Unfinished runs are included in the curves up to where they got, and left out of the final-success tables
 //! (the table says how many runs each cell has). The bootstrap draws from a fixed seed: the same runs give the
 //! same report.
