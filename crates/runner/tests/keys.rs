@@ -153,6 +153,7 @@ fn changed(key: &str, v: &Value) -> (Value, Vec<String>) {
         "env.highway.end_goal" => Some((Value::String("mean".into()), vec![])),
         "env.ring.subgoal" => Some((Value::String("speed-gap".into()), vec![])),
         "env.ring.formulation" => Some((Value::Integer(1), vec![])),
+        "env.highway.av_action" => Some((Value::String("idm-residual".into()), vec![])),
         _ => None,
     };
     if let Some(s) = special {

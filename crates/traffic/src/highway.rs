@@ -15,7 +15,8 @@
 //! One environment step of `dt` (Flow's order, §4.1–§4.2):
 //! 1. every vehicle's acceleration: humans (and AVs that hold no control slot) the IDM plus noise
 //!    (`√dt · N(0, σ)` or `N(0, σ)`); a controlled AV `max_accel · clip(u, −1, 1)` with the low-speed shift of the
-//!    ring ([`crate::ring::av_accel`]);
+//!    ring ([`crate::ring::av_accel`]), `u` its action or, with [`AvAction::IdmResidual`], its action added to
+//!    the noise-free IDM acceleration over `max_accel`;
 //! 2. Flow's failsafes on every vehicle, in this order: `obey_speed_limit` (`a ≤ (limit − v)/dt`, the limit of
 //!    the edge the front is on), `safe_velocity` (`v + a dt ≤ 2 h/dt + v_lead − v`), `feasible_accel`
 //!    (`a ∈ [−max_decel, max_accel_feasible]`), each a switch;
@@ -53,6 +54,22 @@ use hacesak_env::{Rng, make_rng};
 use crate::idm::Idm;
 use crate::ring::{NoiseScaling, SUMO_IDM, StepInfo, av_accel};
 use crate::{InvalidValue, bad};
+
+/// What a controlled AV's action `u ∈ [−1, 1]` means (`env.highway.av_action`). Either way the commanded
+/// acceleration lies in `±max_accel` (with the ring's low-speed shift, [`crate::ring::av_accel`]) and Flow's
+/// failsafes and the safe-speed cap follow.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AvAction {
+    /// `max_accel · u` (`"accel"`, h-baselines'): an AV whose policy outputs 0 holds its speed, also after
+    /// the cap has braked it, so an untrained policy jams the road (`docs/traffic-formulation.md`).
+    #[default]
+    Accel,
+    /// `max_accel · clip(a_IDM / max_accel + u, −1, 1)` (`"idm-residual"`): `u` corrects the noise-free IDM
+    /// acceleration `a_IDM` of a human in the AV's place, so an output of 0 drives as a human bounded by
+    /// `±max_accel` does. A formulation option of issue 17's search, not h-baselines'.
+    IdmResidual,
+}
 
 /// Parameters of a highway. (The struct accepts unknown keys so that [`crate::highway_task::HighwayTaskParams`]
 /// can flatten it; the run configuration rejects unknown keys.)
@@ -120,6 +137,9 @@ pub struct HighwayParams {
     /// them; the reference names no speed mode for the AVs, so this is a choice: without the cap (false) Flow's
     /// failsafes alone let an AV on random actions collide within about 60 steps.
     pub av_safe_speed_cap: bool,
+    /// What a controlled AV's action means ([`AvAction`]): its acceleration (the default, h-baselines'), or a
+    /// correction to the acceleration a human driver would take in its place.
+    pub av_action: AvAction,
     /// −5 per controlled AV at speed ≤ 1 m/s.
     pub stop_penalty: bool,
     /// −Σ a² over controlled AVs.
@@ -167,6 +187,7 @@ impl Default for HighwayParams {
             max_accel_feasible: 2.6,
             command_gain: 1.0,
             av_safe_speed_cap: true,
+            av_action: AvAction::Accel,
             stop_penalty: false,
             accel_penalty: false,
             speed_scale: 1.0,
@@ -395,7 +416,11 @@ impl Road {
             let slot = (self.slot_of[i] != usize::MAX).then_some(self.slot_of[i]);
             let mut a = match (slot, actions) {
                 (Some(k), Some(u)) => {
-                    let a = av_accel(u.get(k).copied().unwrap_or(0.0), v, p.max_accel, p.dt);
+                    let mut u = u.get(k).copied().unwrap_or(0.0);
+                    if p.av_action == AvAction::IdmResidual {
+                        u = (p.idm.accel(v, v_lead, h.min(1e9)) / p.max_accel + u.clamp(-1.0, 1.0)).clamp(-1.0, 1.0);
+                    }
+                    let a = av_accel(u, v, p.max_accel, p.dt);
                     if p.stop_penalty && v <= 1.0 {
                         penalty -= 5.0;
                     }
@@ -938,6 +963,42 @@ mod tests {
         run(&mut h, 1000);
         assert_eq!(h.collisions(0), 0);
         assert!(h.info(0).done && !h.info(0).collision && h.steps(0) == 1000);
+    }
+
+    /// An output of 0 holds an AV's speed under `accel`, which jams the road (the `hold` controller of
+    /// `docs/traffic-bar.md`: 0.6 m/s over the final 100 steps against the humans' 6.8); under `idm-residual`
+    /// it drives as a bounded human and the road keeps moving. Both keep every AV's step within `±max_accel`
+    /// before the failsafes and the cap.
+    #[test]
+    fn an_idm_residual_action_of_zero_drives_as_a_human_and_does_not_jam_the_road() {
+        let final_speed = |av_action: AvAction, seed: u64| {
+            let p = HighwayParams { av_action, ..Default::default() };
+            let mut h = Highways::new(p, 1, seed, 0, 1).unwrap();
+            h.reset(0);
+            let mut sum = 0.0;
+            for t in 0..1000 {
+                h.step(&[0.0; 5]);
+                if t >= 900 {
+                    let (x, v) = (h.positions(0), h.speeds(0));
+                    let inside: Vec<f64> =
+                        x.iter().zip(v).filter(|(x, _)| (500.0..=2300.0).contains(*x)).map(|(_, v)| *v).collect();
+                    sum += inside.iter().sum::<f64>() / inside.len() as f64;
+                }
+            }
+            assert_eq!(h.collisions(0), 0);
+            sum / 100.0
+        };
+        for seed in [0, 1] {
+            let (hold, residual) = (final_speed(AvAction::Accel, seed), final_speed(AvAction::IdmResidual, seed));
+            eprintln!("seed {seed}: hold {hold:.2} m/s, idm-residual {residual:.2} m/s");
+            assert!(hold < 2.0, "seed {seed}: accel 0 holds and jams: {hold}");
+            assert!(residual > 4.0, "seed {seed}: idm-residual 0 keeps the road moving: {residual}");
+        }
+        let mut s: HighwayParams = Default::default();
+        assert_eq!(s.av_action, AvAction::Accel, "h-baselines' action is the default");
+        s.av_action = AvAction::IdmResidual;
+        let t = toml::Value::try_from(&s).unwrap();
+        assert_eq!(t.get("av_action").and_then(|v| v.as_str()), Some("idm-residual"));
     }
 
     #[test]
