@@ -154,6 +154,7 @@ fn changed(key: &str, v: &Value) -> (Value, Vec<String>) {
         "env.ring.subgoal" => Some((Value::String("speed-gap".into()), vec![])),
         "env.ring.formulation" => Some((Value::Integer(1), vec![])),
         "env.highway.av_action" => Some((Value::String("idm-residual".into()), vec![])),
+        "env.highway.subgoal" => Some((Value::String("mean-speed".into()), vec![])),
         _ => None,
     };
     if let Some(s) = special {

@@ -37,6 +37,19 @@ pub const DESCRIPTION: &str = "Highway, native: inflow 2215 veh/h, 6 m/s bottlen
 
 /// The highway and its goal-conditioning: the keys under `env.highway` in a run's configuration (the road's
 /// parameters and these side by side, e.g. `--set env.highway.end_speed=7`).
+/// What a highway subgoal holds (`env.highway.subgoal`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum HighwaySubgoal {
+    /// Each control slot's AV speed, 0 for an empty slot (`"slot-speeds"`): one value per slot.
+    #[default]
+    SlotSpeeds,
+    /// One value (`"mean-speed"`): the mean speed of the AVs in the control slots (0 when every slot is
+    /// empty), so the top level asks all of them for one speed, as a FollowerStopper's single target does. A
+    /// slot counts as held when its observed gap is positive (an empty slot's observation is all zeros).
+    MeanSpeed,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct HighwayTaskParams {
@@ -49,9 +62,13 @@ pub struct HighwayTaskParams {
     pub end_goal: EndGoal,
     /// End-goal thresholds on (mean speed, speed std), m/s (with [`EndGoal::Mean`] only the first is used).
     pub end_thresholds: [f32; 2],
-    /// Subgoal threshold on a slot's speed, m/s.
+    /// What a subgoal holds ([`HighwaySubgoal`]): each slot's AV speed (the default), or one speed for them all.
+    pub subgoal: HighwaySubgoal,
+    /// Subgoal threshold on a slot's speed (or on the slots' mean speed), m/s.
     pub sub_threshold: f32,
-    /// The largest subgoal speed, m/s: subgoals (a slot's speed) lie in `[0, sub_max]`.
+    /// The smallest subgoal speed, m/s: subgoals lie in `[sub_min, sub_max]` (default 0).
+    pub sub_min: f32,
+    /// The largest subgoal speed, m/s.
     pub sub_max: f32,
     /// Steps at the end of an episode over which success is judged.
     pub success_window: usize,
@@ -68,7 +85,9 @@ impl Default for HighwayTaskParams {
             target_speed: 8.0,
             end_goal: EndGoal::MeanStd,
             end_thresholds: [1.0, 2.5],
+            subgoal: HighwaySubgoal::SlotSpeeds,
             sub_threshold: 1.0,
+            sub_min: 0.0,
             sub_max: 20.0,
             success_window: 100,
             success_min_speed: 7.0,
@@ -92,6 +111,9 @@ impl HighwayTaskParams {
         }
         if !(self.sub_max.is_finite() && self.sub_max > 0.0) {
             return Err(bad("highway.sub_max", "the largest subgoal speed must be positive"));
+        }
+        if !(self.sub_min.is_finite() && self.sub_min >= 0.0 && self.sub_min < self.sub_max) {
+            return Err(bad("highway.sub_min", format!("must be in [0, sub_max = {})", self.sub_max)));
         }
         if self.end_goal == EndGoal::WindowMean {
             return Err(bad("highway.end_goal", "\"window-mean\" is a ring option; use \"mean-std\" or \"mean\""));
@@ -118,14 +140,20 @@ impl HighwayTask {
     /// The task with `p`.
     pub fn new(p: HighwayTaskParams) -> Result<Self, InvalidValue> {
         p.validate()?;
-        let spec = crate::task::traffic_spec(
+        let mut spec = crate::task::traffic_spec(
             NAME,
             DESCRIPTION,
             p.highway.num_rl,
             p.highway.obs_per_slot(),
-            (p.end_goal, p.end_thresholds, p.sub_threshold, [0.0, p.sub_max]),
+            (p.end_goal, p.end_thresholds, p.sub_threshold, [p.sub_min, p.sub_max]),
             p.highway.horizon,
         );
+        if p.subgoal == HighwaySubgoal::MeanSpeed {
+            spec.subgoal_dim = 1;
+            spec.subgoal_thresholds.truncate(1);
+            spec.subgoal_low.truncate(1);
+            spec.subgoal_high.truncate(1);
+        }
         Ok(Self { p, spec })
     }
 
@@ -145,7 +173,17 @@ impl Task for HighwayTask {
     }
 
     fn project_sub(&self, state: &[f32], out: &mut [f32]) {
-        crate::task::project_av_speeds(state, self.p.highway.obs_per_slot(), self.p.highway.speed_scale, out);
+        let (per, scale) = (self.p.highway.obs_per_slot(), self.p.highway.speed_scale as f32);
+        match self.p.subgoal {
+            HighwaySubgoal::SlotSpeeds => crate::task::project_av_speeds(state, per, f64::from(scale), out),
+            HighwaySubgoal::MeanSpeed => {
+                let held: Vec<f32> = (0..self.p.highway.num_rl)
+                    .filter(|k| state[k * per + 2] > 0.0)
+                    .map(|k| state[k * per] * scale)
+                    .collect();
+                out[0] = if held.is_empty() { 0.0 } else { held.iter().sum::<f32>() / held.len() as f32 };
+            }
+        }
     }
 
     fn new_env(&self) -> Box<dyn Env> {
@@ -324,6 +362,36 @@ mod tests {
         let r = env.roads();
         for (k, id) in r.controlled(0).iter().enumerate() {
             assert_eq!(sub[k], r.speeds(0)[r.ids(0).binary_search(id).unwrap()] as f32);
+        }
+    }
+
+    #[test]
+    fn a_mean_speed_subgoal_is_the_mean_over_the_held_slots() {
+        let p = HighwayTaskParams { subgoal: HighwaySubgoal::MeanSpeed, sub_min: 4.0, sub_max: 12.0, ..short() };
+        let t = HighwayTask::new(p).unwrap();
+        let sp = t.spec();
+        assert_eq!((sp.subgoal_dim, sp.subgoal_low.clone(), sp.subgoal_high.clone()), (1, vec![4.0], vec![12.0]));
+        assert_eq!(sp.subgoal_thresholds, vec![1.0]);
+        let mut e = t.new_env();
+        let (mut s, mut g) = (vec![0.0; 77], vec![0.0; 2]);
+        e.reset(&mut make_rng(1, 0, 0), true, &mut s, &mut g);
+        let mut seen_empty = false;
+        for _ in 0..300 {
+            e.step(&[0.0; 5], &mut s);
+            let env = e.as_any().unwrap().downcast_ref::<HighwayEnv>().unwrap();
+            let r = env.roads();
+            let held: Vec<f64> =
+                r.controlled(0).iter().map(|id| r.speeds(0)[r.ids(0).binary_search(id).unwrap()]).collect();
+            seen_empty |= held.len() < 5;
+            let mut sub = [0.0; 1];
+            t.project_sub(&s, &mut sub);
+            let want = if held.is_empty() { 0.0 } else { held.iter().sum::<f64>() / held.len() as f64 };
+            assert!((f64::from(sub[0]) - want).abs() < 1e-4, "{} vs {want} over {} held slots", sub[0], held.len());
+        }
+        assert!(seen_empty, "the check covered steps with empty slots");
+        for (min, max) in [(-1.0, 12.0), (12.0, 12.0), (f32::NAN, 12.0)] {
+            let bad = HighwayTaskParams { sub_min: min, sub_max: max, ..short() };
+            assert!(HighwayTask::new(bad).err().unwrap().to_string().contains("highway.sub_min"), "{min}");
         }
     }
 
