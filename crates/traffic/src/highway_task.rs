@@ -6,8 +6,9 @@
 //! - End goal: `(mean speed, speed std)` in the control range; the target is `(target_speed, 0)` with
 //!   thresholds [`HighwayTaskParams::end_thresholds`], so with the defaults it is reached when the mean speed is
 //!   within 7–9 m/s and the spread at most 2.5 m/s. Subgoal: each slot's AV speed (0 for an empty slot) in
-//!   `[0, sub_max]` m/s ([`HighwayTaskParams::sub_max`], 20 by default), threshold
-//!   [`HighwayTaskParams::sub_threshold`]. With [`HighwayTaskParams::end_goal`] =
+//!   `[sub_min, sub_max]` m/s ([`HighwayTaskParams::sub_max`], 20 by default; `sub_min` 0), threshold
+//!   [`HighwayTaskParams::sub_threshold`]; or, with [`HighwaySubgoal::MeanSpeed`], one value: the mean speed
+//!   of the AVs in the slots. With [`HighwayTaskParams::end_goal`] =
 //!   [`EndGoal::Mean`] the end goal is the mean speed alone (threshold `end_thresholds[0]`).
 //! - Reaching the end goal does not end an episode (`terminate_on_goal = false`); a collision does.
 //! - The task's own success (the report's "reward threshold"): over the final `success_window` steps the mean
