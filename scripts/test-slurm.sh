@@ -45,9 +45,10 @@ tests=${*:-1 2 3 4}
 want() { [[ " $tests " == *" $1 "* ]]; }
 metrics() { cut -d, -f1,2,4- "$1/metrics.csv"; } # without wall_s, the third column
 
-# Waits until no run of the experiment is pending or running (at most $3 seconds).
+# Waits until no run of the experiment is pending or running (at most $3 seconds, times SLURM_TEST_WAIT_SCALE,
+# default 3: CI runs these tests beside the workspace's, which share the cores; the limits only catch a hang).
 wait_done() {
-  local exp=$1 out=$2 limit=$3 t0=$SECONDS line
+  local exp=$1 out=$2 limit=$(($3 * ${SLURM_TEST_WAIT_SCALE:-3})) t0=$SECONDS line
   while :; do
     line=$("$bin" sweep "$exp" --out "$out" --status | grep "^sweep " | tail -1)
     case $line in *pending*|*running*) ;; *) echo "  $line"; return 0 ;; esac
@@ -106,7 +107,7 @@ out=$work/preempt
 job=$(cut -f1 "$out/slurm/jobs.tsv")
 t0=$SECONDS
 until [ -f "$out/$run/summary.json" ] && grep -qE '"train_episodes": ([2-9][0-9]|1[0-9][0-9])' "$out/$run/summary.json"; do
-  [ $((SECONDS - t0)) -lt 120 ] || fail "the run did not get past 20 episodes"
+  [ $((SECONDS - t0)) -lt $((120 * ${SLURM_TEST_WAIT_SCALE:-3})) ] || fail "the run did not get past 20 episodes"
   sleep 0.5
 done
 scontrol requeue "${job}_0"
