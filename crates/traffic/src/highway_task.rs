@@ -36,8 +36,6 @@ pub const NAME: &str = "highway";
 pub const DESCRIPTION: &str = "Highway, native: inflow 2215 veh/h, 6 m/s bottleneck, 5 AV slots in [500, 2300] m, \
      smooth the waves (state 77, action 5, goal [mean speed, std])";
 
-/// The highway and its goal-conditioning: the keys under `env.highway` in a run's configuration (the road's
-/// parameters and these side by side, e.g. `--set env.highway.end_speed=7`).
 /// What a highway subgoal holds (`env.highway.subgoal`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -51,6 +49,8 @@ pub enum HighwaySubgoal {
     MeanSpeed,
 }
 
+/// The highway and its goal-conditioning: the keys under `env.highway` in a run's configuration (the road's
+/// parameters and these side by side, e.g. `--set env.highway.end_speed=7`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct HighwayTaskParams {
