@@ -119,11 +119,17 @@ def test_ctrl_c_stops_training_with_a_checkpoint_and_it_resumes(tmp_path):
         started.wait(120)
         os.kill(os.getpid(), signal.SIGINT)
 
+    # Python's own Ctrl-C handler, also where the suite was started in the background (a shell's background
+    # job inherits SIGINT ignored, and Python then installs no handler).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     t = threading.Thread(target=interrupt)
     t.start()
-    with pytest.raises(KeyboardInterrupt):
-        hacesak.train(env="pendulum", seed=4, episodes=400, out=tmp_path / "c", overrides=over, progress=progress)
-    t.join()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            hacesak.train(env="pendulum", seed=4, episodes=400, out=tmp_path / "c", overrides=over, progress=progress)
+    finally:
+        t.join()
+        signal.signal(signal.SIGINT, previous)
     s = hacesak.Run(tmp_path / "c").summary()
     assert 5 <= s["train_episodes"] < 400 and not s["finished"]
     assert (tmp_path / "c" / "checkpoint.bin").exists()
