@@ -344,7 +344,7 @@ pub(crate) fn train_with(mut t: Trainer, cancel: Arc<AtomicBool>) -> Result<()> 
         cfg.variant,
         cfg.seed,
         cfg.levels,
-        cfg.hac.horizon,
+        if cfg.hac.horizons.is_empty() { cfg.hac.horizon.to_string() } else { format!("{:?}", cfg.hac.horizons) },
         cfg.train.episodes,
         cfg.train.envs,
         t.dir().display()

@@ -7,7 +7,7 @@ use crate::config::HacConfig;
 use crate::coordinator::{CoordSpec, LevelSpec, Levels, Transition};
 use crate::explore::{ActionSpace, ExploreParams, ExplorerKind, SyncFallback};
 use crate::nets::{ActorCopy, Ddpg, NetError, NetSpec, UpdateStats};
-use crate::replay::{Batch, Dims, ReplayBuffer, hac_capacity};
+use crate::replay::{Batch, Dims, ReplayBuffer, hac_capacity_of};
 use crate::surprise::{LewisCopy, Surprise, SurpriseSpec};
 
 /// Random stream of network initialisation.
@@ -15,15 +15,15 @@ pub const STREAM_INIT: u64 = hacesak_env::streams::INIT;
 /// Random stream of minibatch sampling.
 pub const STREAM_SAMPLE: u64 = hacesak_env::streams::SAMPLE;
 
-/// Per-level horizon: `H` when `k > 1`, else the task's step budget [HAC §1.3].
-pub fn level_horizon(cfg: &HacConfig, task: &TaskSpec) -> usize {
-    if cfg.levels > 1 { cfg.horizon } else { task.max_actions }
+/// The horizon of level `i`: `hac.horizons[i]` when given, else `H`, when `k > 1`; the task's step budget for a
+/// 1-level agent [HAC §1.3].
+pub fn level_horizon(cfg: &HacConfig, task: &TaskSpec, i: usize) -> usize {
+    if cfg.levels == 1 { task.max_actions } else { cfg.horizons.get(i).copied().unwrap_or(cfg.horizon) }
 }
 
 /// The coordinator constants of a hierarchy for `task`.
 pub fn coord_spec(cfg: &HacConfig, task: &TaskSpec, train: bool) -> CoordSpec {
     let k = cfg.levels;
-    let h = level_horizon(cfg, task);
     let levels = (0..k)
         .map(|i| {
             let space = if i == 0 {
@@ -48,7 +48,7 @@ pub fn coord_spec(cfg: &HacConfig, task: &TaskSpec, train: bool) -> CoordSpec {
                 revision: cfg.exploration_revision,
                 lewis_action: cfg.surprise.output == crate::surprise::SurpriseOutput::Action,
             };
-            LevelSpec { horizon: h, space, goal_dim, thresholds, explore }
+            LevelSpec { horizon: level_horizon(cfg, task, i), space, goal_dim, thresholds, explore }
         })
         .collect();
     CoordSpec { levels, her_goals: cfg.her_goals, train }
@@ -61,7 +61,6 @@ pub fn coord_spec(cfg: &HacConfig, task: &TaskSpec, train: bool) -> CoordSpec {
 /// anything is built (saturating: an absurd configuration gives `u64::MAX`).
 pub fn memory_bytes(cfg: &HacConfig, task: &TaskSpec) -> MemoryNeed {
     let spec = coord_spec(cfg, task, true);
-    let k = cfg.levels;
     let b = |x: usize| x as u64;
     let mul = |a: u64, c: u64| a.saturating_mul(c);
     let add = |a: u64, c: u64| a.saturating_add(c);
@@ -78,9 +77,10 @@ pub fn memory_bytes(cfg: &HacConfig, task: &TaskSpec) -> MemoryNeed {
         add(mul(params, 4 * 4), mul(mul(b(batch), widths), 4 * 3))
     };
     let mut m = MemoryNeed::default();
+    let horizons: Vec<usize> = spec.levels.iter().map(|l| l.horizon).collect();
     for (i, l) in spec.levels.iter().enumerate() {
         let (s, a, g) = (task.state_dim, l.space.dim(), l.goal_dim);
-        let cap = hac_capacity(i, k, l.horizon, cfg.her_goals, cfg.episodes_to_store).max(6);
+        let cap = hac_capacity_of(i, &horizons, cfg.her_goals, cfg.episodes_to_store).max(6);
         let row = b(2 * s + a + g + 2) * 4;
         m.replay = add(m.replay, mul(b(cap), row));
         m.networks = add(m.networks, net(s + g, &cfg.hidden, a, cfg.batch_size));
@@ -214,13 +214,14 @@ impl Agent {
     pub fn new(cfg: &HacConfig, task: &TaskSpec, seed: u64) -> Self {
         let spec = coord_spec(cfg, task, true);
         let k = cfg.levels;
+        let horizons: Vec<usize> = spec.levels.iter().map(|l| l.horizon).collect();
         let levels = spec
             .levels
             .iter()
             .enumerate()
             .map(|(i, l)| {
                 let dims = Dims { state: task.state_dim, action: l.space.dim(), goal: l.goal_dim };
-                let cap = hac_capacity(i, k, l.horizon, cfg.her_goals, cfg.episodes_to_store);
+                let cap = hac_capacity_of(i, &horizons, cfg.her_goals, cfg.episodes_to_store);
                 let net = NetSpec {
                     state: task.state_dim,
                     goal: l.goal_dim,
@@ -498,6 +499,24 @@ mod tests {
                 v
             })
             .collect()
+    }
+
+    #[test]
+    fn per_level_horizons_reach_the_coordinator_the_buffers_and_the_critic_bound() {
+        let base = HacConfig { levels: 2, horizon: 5, her_goals: 2, episodes_to_store: 10, ..HacConfig::default() };
+        let cfg = HacConfig { horizons: vec![7, 3], ..base.clone() };
+        let spec = coord_spec(&cfg, &task(), true);
+        assert_eq!(spec.levels.iter().map(|l| l.horizon).collect::<Vec<_>>(), vec![7, 3]);
+        let a = Agent::new(&cfg, &task(), 1);
+        // Level 0: (1 + 2)·7 an attempt, 3 attempts an episode; the top: (1 + 2)·3 + 1 an episode.
+        assert_eq!(a.levels[0].buffer.capacity(), 3 * 7 * 3 * 10);
+        assert_eq!(a.levels[1].buffer.capacity(), (3 * 3 + 1) * 10);
+        assert_eq!((a.levels[0].nets.spec().q_bound, a.levels[1].nets.spec().q_bound), (7.0, 3.0));
+        // Without them, `H` everywhere, as before the key existed.
+        let spec = coord_spec(&base, &task(), true);
+        assert!(spec.levels.iter().all(|l| l.horizon == 5));
+        // The memory estimate counts the same capacities (rows of 2·3 + 2 + 3 + 2 and 2·3 + 3 + 2 + 2 floats).
+        assert_eq!(memory_bytes(&cfg, &task()).replay, 4 * 13 * (630 + 100));
     }
 
     #[test]

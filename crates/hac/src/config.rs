@@ -32,6 +32,10 @@ pub struct HacConfig {
     pub levels: usize,
     /// Attempts per goal `H` at every level (a 1-level agent uses the task's `max_actions`).
     pub horizon: usize,
+    /// Per-level horizons, bottom level first (`hac.horizons`, one per level), in place of `H` at every level;
+    /// empty (the default) means `H` everywhere, as in HAC. Level 0's horizon is how many primitive steps a
+    /// subgoal lasts at most, so a longer one makes the level above decide less often.
+    pub horizons: Vec<usize>,
     /// Probability `λ` that a subgoal is tested.
     pub subgoal_test: f64,
     /// Probability `ρ` of a uniformly random action in exploration (0 disables it).
@@ -126,6 +130,7 @@ impl Default for HacConfig {
         Self {
             levels: 2,
             horizon: 10,
+            horizons: Vec::new(),
             subgoal_test: 0.3,
             random_action: 0.2,
             atomic_noise: 0.1,
@@ -173,6 +178,24 @@ impl HacConfig {
             if v > max { Err(InvalidValue::new(key(k), format!("{v} is more than the limit {max}"))) } else { Ok(()) }
         };
         at_most("horizon", self.horizon, limits::HORIZON)?;
+        if self.levels == 1 && !self.horizons.is_empty() {
+            return Err(InvalidValue::new(
+                key("horizons"),
+                "a 1-level agent's horizon is the task's step budget; give hac.horizons to a hierarchy only",
+            ));
+        }
+        if !self.horizons.is_empty() && self.horizons.len() != self.levels {
+            return Err(InvalidValue::new(
+                key("horizons"),
+                format!("give one horizon per level ({}) or none, not {}", self.levels, self.horizons.len()),
+            ));
+        }
+        if self.horizons.contains(&0) {
+            return Err(InvalidValue::new(key("horizons"), "every horizon must be at least 1"));
+        }
+        if let Some(&h) = self.horizons.iter().find(|&&h| h > limits::HORIZON) {
+            return Err(InvalidValue::new(key("horizons"), format!("{h} is more than the limit {}", limits::HORIZON)));
+        }
         at_most("her_goals", self.her_goals, limits::HER_GOALS)?;
         at_most("batch_size", self.batch_size, limits::BATCH)?;
         at_most("updates_per_episode", self.updates_per_episode, limits::UPDATES)?;
@@ -286,11 +309,26 @@ mod tests {
     }
 
     #[test]
+    fn per_level_horizons_need_one_per_level_each_at_least_one() {
+        HacConfig { horizons: vec![125, 8], ..Default::default() }.validate("hac").unwrap();
+        for (c, what) in [
+            (HacConfig { horizons: vec![125], ..Default::default() }, "one horizon per level (2)"),
+            (HacConfig { horizons: vec![10, 10, 10], ..Default::default() }, "not 3"),
+            (HacConfig { horizons: vec![0, 8], ..Default::default() }, "at least 1"),
+            (HacConfig { levels: 1, horizons: vec![50], ..Default::default() }, "step budget"),
+        ] {
+            let e = c.validate("hac").unwrap_err().to_string();
+            assert!(e.contains("`hac.horizons`") && e.contains(what), "{e}");
+        }
+    }
+
+    #[test]
     fn sizes_above_their_limits_name_the_key() {
         for (c, k) in [
             (HacConfig { hidden: vec![1_000_000_000], ..Default::default() }, "`hac.hidden`"),
             (HacConfig { hidden: vec![64; 17], ..Default::default() }, "`hac.hidden`"),
             (HacConfig { horizon: usize::MAX, ..Default::default() }, "`hac.horizon`"),
+            (HacConfig { horizons: vec![10, usize::MAX], ..Default::default() }, "`hac.horizons`"),
             (HacConfig { her_goals: 1 << 40, ..Default::default() }, "`hac.her_goals`"),
             (HacConfig { batch_size: usize::MAX, ..Default::default() }, "`hac.batch_size`"),
             (HacConfig { updates_per_episode: usize::MAX, ..Default::default() }, "`hac.updates_per_episode`"),

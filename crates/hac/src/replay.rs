@@ -17,9 +17,17 @@ use hacesak_env::Rng;
 /// episodes to store: `min(T_att · h^(k−1−i) · e, 10⁷)`, `T_att = (1+g)·h` at level 0 and `(1+g)·h + ⌊h/3⌋`
 /// above.
 pub fn hac_capacity(i: usize, k: usize, h: usize, g: usize, e: usize) -> usize {
+    hac_capacity_of(i, &vec![h; k], g, e)
+}
+
+/// [`hac_capacity`] with a horizon per level (`horizons[j]` of level `j`, bottom first): level `i` makes at most
+/// `h_i · h_{i+1} ⋯ h_{k−1}` attempts an episode, so `min(T_att(h_i) · h_{i+1} ⋯ h_{k−1} · e, 10⁷)`. Equal
+/// horizons give [`hac_capacity`]'s value.
+pub fn hac_capacity_of(i: usize, horizons: &[usize], g: usize, e: usize) -> usize {
+    let h = horizons[i];
     let t_att = if i == 0 { (1 + g) * h } else { (1 + g) * h + h / 3 };
-    let pow = h.saturating_pow((k - 1 - i) as u32);
-    t_att.saturating_mul(pow).saturating_mul(e).min(10_000_000)
+    let above = horizons[i + 1..].iter().fold(1usize, |acc, &x| acc.saturating_mul(x));
+    t_att.saturating_mul(above).saturating_mul(e).min(10_000_000)
 }
 
 /// The dimensions of one level's transitions.
@@ -287,6 +295,19 @@ mod tests {
         // Ant Reacher 2-level (H = 23): 793,500 / 38,000.
         assert_eq!(hac_capacity(0, 2, 23, 2, 500), 793_500);
         assert_eq!(hac_capacity(1, 2, 23, 2, 500), 38_000);
+    }
+
+    #[test]
+    fn capacities_with_a_horizon_per_level() {
+        // Level 0 of [125, 8] (G = 3, E = 100): (1 + 3)·125 transitions an attempt, 8 attempts an episode.
+        assert_eq!(hac_capacity_of(0, &[125, 8], 3, 100), 400_000);
+        // The top level: (1 + 3)·8 + ⌊8/3⌋ = 34 an episode.
+        assert_eq!(hac_capacity_of(1, &[125, 8], 3, 100), 3_400);
+        // Level 1 of 3 counts only the horizons above it.
+        assert_eq!(hac_capacity_of(1, &[50, 10, 4], 3, 500), (4 * 10 + 3) * 4 * 500);
+        for i in 0..3 {
+            assert_eq!(hac_capacity_of(i, &[10, 10, 10], 3, 500), hac_capacity(i, 3, 10, 3, 500));
+        }
     }
 
     #[test]

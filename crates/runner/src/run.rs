@@ -322,7 +322,7 @@ pub fn check_memory(cfg: &RunConfig, task: &dyn Task, limit: u64) -> Result<(), 
                  hac.her_goals = {} and levels = {})",
                 gib(need.replay),
                 h.episodes_to_store,
-                h.horizon,
+                if h.horizons.is_empty() { h.horizon.to_string() } else { format!("{:?} (hac.horizons)", h.horizons) },
                 h.her_goals,
                 cfg.levels
             ),

@@ -74,6 +74,7 @@ fn probe(t: &Trainer, key: &str) -> Option<Value> {
         "hac.batch_size" => int(t.agent().config().batch_size),
         "hac.min_buffer" => int(t.agent().config().min_buffer),
         "hac.horizon" => int(l0.horizon),
+        "hac.horizons" => Value::Array(spec.levels.iter().map(|l| int(l.horizon)).collect()),
         "hac.subgoal_test" => Value::Float(top.explore.lambda),
         "hac.random_action" => Value::Float(l0.explore.rho),
         "hac.atomic_noise" => Value::Float(f64::from(l0.space.sigma)),
@@ -142,6 +143,8 @@ fn changed(key: &str, v: &Value) -> (Value, Vec<String>) {
         "hac.sync_fallback" => Some((Value::String("greedy".into()), ctx(&["hac.exploration_revision=2"]))),
         "hac.exploration_revision" => Some((Value::Integer(1), vec![])),
         "hac.hidden" => Some((value(vec![32, 48]), vec![])),
+        // One per level of the default 2 (empty by default: `H` at every level).
+        "hac.horizons" => Some((value(vec![7, 9]), vec![])),
         "hac.perturb_prob" => Some((value(vec![0.25, 0.75]), vec![])),
         "hac.surprise.hidden" => Some((value(vec![16, 8]), vec![])),
         "hac.surprise.clark_on" => Some((Value::String("executed".into()), vec![])),
