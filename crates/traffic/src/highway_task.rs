@@ -47,6 +47,11 @@ pub enum HighwaySubgoal {
     /// empty), so the top level asks all of them for one speed, as a FollowerStopper's single target does. A
     /// slot counts as held when its observed gap is positive (an empty slot's observation is all zeros).
     MeanSpeed,
+    /// Two values (`"speed-range"`): the lowest and the highest speed of the AVs in the control slots (0, 0
+    /// when every slot is empty). A subgoal `(lo, hi)` is reached when both are within the threshold, so
+    /// `(u, u)` asks every AV to drive within the threshold of `u`, one steady speed for all, which a mean
+    /// over the AVs (`"mean-speed"`) does not: AVs at different phases of a wave average out.
+    SpeedRange,
 }
 
 /// The highway and its goal-conditioning: the keys under `env.highway` in a run's configuration (the road's
@@ -63,7 +68,8 @@ pub struct HighwayTaskParams {
     pub end_goal: EndGoal,
     /// End-goal thresholds on (mean speed, speed std), m/s (with [`EndGoal::Mean`] only the first is used).
     pub end_thresholds: [f32; 2],
-    /// What a subgoal holds ([`HighwaySubgoal`]): each slot's AV speed (the default), or one speed for them all.
+    /// What a subgoal holds ([`HighwaySubgoal`]): each slot's AV speed (the default), one speed for them all
+    /// (their mean), or the range of their speeds.
     pub subgoal: HighwaySubgoal,
     /// Subgoal threshold on a slot's speed (or on the slots' mean speed), m/s.
     pub sub_threshold: f32,
@@ -149,12 +155,15 @@ impl HighwayTask {
             (p.end_goal, p.end_thresholds, p.sub_threshold, [p.sub_min, p.sub_max]),
             p.highway.horizon,
         );
-        if p.subgoal == HighwaySubgoal::MeanSpeed {
-            spec.subgoal_dim = 1;
-            spec.subgoal_thresholds.truncate(1);
-            spec.subgoal_low.truncate(1);
-            spec.subgoal_high.truncate(1);
-        }
+        let dim = match p.subgoal {
+            HighwaySubgoal::SlotSpeeds => spec.subgoal_dim,
+            HighwaySubgoal::MeanSpeed => 1,
+            HighwaySubgoal::SpeedRange => 2,
+        };
+        spec.subgoal_dim = dim;
+        spec.subgoal_thresholds.truncate(dim);
+        spec.subgoal_low.truncate(dim);
+        spec.subgoal_high.truncate(dim);
         Ok(Self { p, spec })
     }
 
@@ -177,12 +186,19 @@ impl Task for HighwayTask {
         let (per, scale) = (self.p.highway.obs_per_slot(), self.p.highway.speed_scale as f32);
         match self.p.subgoal {
             HighwaySubgoal::SlotSpeeds => crate::task::project_av_speeds(state, per, f64::from(scale), out),
-            HighwaySubgoal::MeanSpeed => {
+            HighwaySubgoal::MeanSpeed | HighwaySubgoal::SpeedRange => {
                 let held: Vec<f32> = (0..self.p.highway.num_rl)
                     .filter(|k| state[k * per + 2] > 0.0)
                     .map(|k| state[k * per] * scale)
                     .collect();
-                out[0] = if held.is_empty() { 0.0 } else { held.iter().sum::<f32>() / held.len() as f32 };
+                if self.p.subgoal == HighwaySubgoal::MeanSpeed {
+                    out[0] = if held.is_empty() { 0.0 } else { held.iter().sum::<f32>() / held.len() as f32 };
+                } else if held.is_empty() {
+                    out[..2].fill(0.0);
+                } else {
+                    out[0] = held.iter().copied().fold(f32::INFINITY, f32::min);
+                    out[1] = held.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                }
             }
         }
     }
@@ -394,6 +410,48 @@ mod tests {
             let bad = HighwayTaskParams { sub_min: min, sub_max: max, ..short() };
             assert!(HighwayTask::new(bad).err().unwrap().to_string().contains("highway.sub_min"), "{min}");
         }
+    }
+
+    #[test]
+    fn a_speed_range_subgoal_is_the_lowest_and_highest_held_speed() {
+        let p = HighwayTaskParams { subgoal: HighwaySubgoal::SpeedRange, sub_max: 12.0, ..short() };
+        let t = HighwayTask::new(p).unwrap();
+        let sp = t.spec();
+        assert_eq!((sp.subgoal_dim, sp.subgoal_low.clone(), sp.subgoal_high.clone()), (2, vec![0.0; 2], vec![12.0; 2]));
+        assert_eq!(sp.subgoal_thresholds, vec![1.0; 2]);
+        let mut e = t.new_env();
+        let (mut s, mut g) = (vec![0.0; 77], vec![0.0; 2]);
+        e.reset(&mut make_rng(1, 0, 0), true, &mut s, &mut g);
+        let (mut seen_empty, mut seen_spread) = (false, false);
+        for _ in 0..300 {
+            e.step(&[0.0; 5], &mut s);
+            let env = e.as_any().unwrap().downcast_ref::<HighwayEnv>().unwrap();
+            let r = env.roads();
+            let held: Vec<f64> =
+                r.controlled(0).iter().map(|id| r.speeds(0)[r.ids(0).binary_search(id).unwrap()]).collect();
+            seen_empty |= held.len() < 5;
+            let mut sub = [0.0; 2];
+            t.project_sub(&s, &mut sub);
+            let want = if held.is_empty() {
+                [0.0, 0.0]
+            } else {
+                [held.iter().copied().fold(f64::INFINITY, f64::min), held.iter().copied().fold(0.0, f64::max)]
+            };
+            seen_spread |= want[1] - want[0] > 1.0;
+            for d in 0..2 {
+                assert!(
+                    (f64::from(sub[d]) - want[d]).abs() < 1e-4,
+                    "{sub:?} vs {want:?} over {} held slots",
+                    held.len()
+                );
+            }
+        }
+        assert!(seen_empty, "the check covered steps with empty slots");
+        assert!(seen_spread, "the check covered AVs at different speeds");
+        // Every slot empty (an all-zero observation): (0, 0).
+        let mut sub = [9.0; 2];
+        t.project_sub(&[0.0; 77], &mut sub);
+        assert_eq!(sub, [0.0, 0.0]);
     }
 
     #[test]
