@@ -6,7 +6,9 @@
 //!   green, level 3 purple), each a dot at its `(x, y)` with a thin line to the position it was set from.
 //! - Other tasks (`ur5-reacher`, `pendulum`): one panel per end-goal dimension (rows, top to bottom), time
 //!   left to right: the achieved value (blue), the end goal and its threshold band (gold), the subgoals set
-//!   by each level in that dimension (level colours, a step line).
+//!   by each level in that dimension (level colours, a step line). Where the subgoal space is not led by the
+//!   end goal's dimensions (the traffic tasks: an AV's speed, the AVs' speed range), the subgoals get panels
+//!   of their own below, one per subgoal dimension, each with the state's own value of it (blue).
 //!
 //! The episode is the first greedy evaluation episode for `seed` (the run's seed by default), so it is one of
 //! the episodes the run's own evaluations score.
@@ -34,6 +36,12 @@ pub struct EpisodeTrace {
     pub thresholds: Vec<f32>,
     /// For each level below the top, the subgoal it pursued at each step (the goal set by the level above).
     pub subgoals: Vec<Vec<Vec<f32>>>,
+    /// Whether subgoal dimension `k` measures what end-goal dimension `k` does (the MuJoCo tasks, the
+    /// pendulum), so that subgoals are drawn over the end goal's panels; otherwise (the traffic tasks) they get
+    /// panels of their own, beside [`Self::sub_achieved`].
+    pub subgoals_on_end_dims: bool,
+    /// Subgoal projection of the state after each primitive step (what the subgoals are compared with).
+    pub sub_achieved: Vec<Vec<f32>>,
     /// Whether the episode reached its end goal.
     pub success: bool,
     /// The run folder it came from.
@@ -58,11 +66,14 @@ pub fn record(dir: &Path, seed: Option<u64>) -> Result<EpisodeTrace, RunError> {
         goal: Vec::new(),
         thresholds: spec.end_goal_thresholds.clone(),
         subgoals: vec![Vec::new(); levels.saturating_sub(1)],
+        subgoals_on_end_dims: !matches!(cfg.env.name.as_str(), "ring" | "highway"),
+        sub_achieved: Vec::new(),
         success: false,
         run: dir.display().to_string(),
         seed,
     };
     let mut proj = vec![0.0; spec.end_goal_dim];
+    let mut sub = vec![0.0; spec.subgoal_dim];
     let mut done = Vec::new();
     while done.is_empty() {
         coord.step(&mut batch, t.agent_mut(), &mut done);
@@ -71,6 +82,10 @@ pub fn record(dir: &Path, seed: Option<u64>) -> Result<EpisodeTrace, RunError> {
         }
         task.project_end(batch.state(0), &mut proj);
         trace.achieved.push(proj.clone());
+        if levels > 1 {
+            task.project_sub(batch.state(0), &mut sub);
+            trace.sub_achieved.push(sub.clone());
+        }
         for (l, s) in trace.subgoals.iter_mut().enumerate() {
             s.push(coord.goal(l, 0).to_vec());
         }
@@ -309,10 +324,54 @@ fn top_down_chart(trace: &EpisodeTrace, cage: f32, walls: &[(f32, f32, f32, f32)
     Ok(Canvas::from_rgb(w, h, buf))
 }
 
+/// One row of a traces picture: a value over the episode, the band it should end in (the end goal ± its
+/// threshold; none for a subgoal dimension) and, per level below the top, the subgoal in this dimension.
+struct Panel {
+    label: String,
+    achieved: Vec<f32>,
+    band: Option<(f32, f32)>,
+    subgoals: Vec<Vec<f32>>,
+}
+
+impl Panel {
+    /// The lowest and highest value the panel draws.
+    fn range(&self) -> (f32, f32) {
+        let band = self.band.map(|(g, t)| [g - t, g + t]);
+        let vals = self.achieved.iter().chain(band.iter().flatten()).chain(self.subgoals.iter().flatten());
+        vals.fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), &v| (lo.min(v), hi.max(v)))
+    }
+}
+
+/// The rows of a traces picture: one per end-goal dimension, then, where subgoals are not drawn over them,
+/// one per subgoal dimension.
+fn panels(trace: &EpisodeTrace) -> Vec<Panel> {
+    let column = |rows: &[Vec<f32>], k: usize| rows.iter().filter_map(|r| r.get(k).copied()).collect::<Vec<_>>();
+    let subgoals = |k: usize| trace.subgoals.iter().map(|g| column(g, k)).collect::<Vec<_>>();
+    let mut out: Vec<Panel> = (0..trace.goal.len())
+        .map(|k| Panel {
+            label: format!("end-goal dimension {k}"),
+            achieved: column(&trace.achieved, k),
+            band: Some((trace.goal[k], trace.thresholds[k])),
+            subgoals: if trace.subgoals_on_end_dims { subgoals(k) } else { Vec::new() },
+        })
+        .collect();
+    if !trace.subgoals_on_end_dims {
+        let dims = trace.sub_achieved.first().map_or(0, Vec::len);
+        out.extend((0..dims).map(|k| Panel {
+            label: format!("subgoal dimension {k}"),
+            achieved: column(&trace.sub_achieved, k),
+            band: None,
+            subgoals: subgoals(k),
+        }));
+    }
+    out
+}
+
 /// [`traces`] with axes (steps, the dimension's value), a legend and a title.
 fn traces_chart(trace: &EpisodeTrace) -> Result<Canvas, RunError> {
     use plotters::prelude::*;
-    let d = trace.goal.len();
+    let rows = panels(trace);
+    let d = rows.len();
     let (w, ph) = (960usize, 220usize);
     let h = d * ph + 40;
     let mut buf = vec![255u8; w * h * 3];
@@ -320,52 +379,47 @@ fn traces_chart(trace: &EpisodeTrace) -> Result<Canvas, RunError> {
         let root = BitMapBackend::with_buffer(&mut buf, (w as u32, h as u32)).into_drawing_area();
         root.fill(&WHITE).map_err(chart_err)?;
         let root = root.titled(&title(trace), ("sans-serif", 17)).map_err(chart_err)?;
-        let panels = root.split_evenly((d, 1));
+        let areas = root.split_evenly((d, 1));
         let steps = trace.achieved.len().max(2);
-        for (k, panel) in panels.iter().enumerate() {
-            let mut vals: Vec<f32> = trace.achieved.iter().map(|a| a[k]).collect();
-            vals.push(trace.goal[k] - trace.thresholds[k]);
-            vals.push(trace.goal[k] + trace.thresholds[k]);
-            for goals in &trace.subgoals {
-                vals.extend(goals.iter().filter(|g| g.len() > k).map(|g| g[k]));
-            }
-            let lo = f64::from(vals.iter().copied().fold(f32::INFINITY, f32::min));
-            let hi = f64::from(vals.iter().copied().fold(f32::NEG_INFINITY, f32::max));
+        let end = (steps - 1) as f64;
+        for (k, (panel, row)) in areas.iter().zip(&rows).enumerate() {
+            let (lo, hi) = row.range();
+            let (lo, hi) = (f64::from(lo), f64::from(hi));
             let pad = ((hi - lo) * 0.05).max(1e-3);
             let mut chart = ChartBuilder::on(panel)
                 .margin(8)
                 .x_label_area_size(if k + 1 == d { 36 } else { 20 })
                 .y_label_area_size(60)
-                .build_cartesian_2d(0.0..(steps - 1) as f64, (lo - pad)..(hi + pad))
+                .build_cartesian_2d(0.0..end, (lo - pad)..(hi + pad))
                 .map_err(chart_err)?;
             let xdesc = if k + 1 == d { "primitive steps" } else { "" };
             chart
                 .configure_mesh()
                 .disable_mesh()
                 .x_desc(xdesc)
-                .y_desc(format!("end-goal dimension {k}"))
+                .y_desc(row.label.as_str())
                 .axis_desc_style(("sans-serif", 14))
                 .label_style(("sans-serif", 12))
                 .draw()
                 .map_err(chart_err)?;
-            let (g, t) = (f64::from(trace.goal[k]), f64::from(trace.thresholds[k]));
-            let end = (steps - 1) as f64;
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(0.0, g - t), (end, g + t)],
-                    RGBColor(255, 236, 170).filled(),
-                )))
-                .map_err(chart_err)?
-                .label("end goal ± threshold")
-                .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], RGBColor(255, 236, 170).filled()));
-            chart.draw_series(LineSeries::new([(0.0, g), (end, g)], rgb(GOLD))).map_err(chart_err)?;
-            for (l, goals) in trace.subgoals.iter().enumerate() {
+            if let Some((g, t)) = row.band {
+                let (g, t) = (f64::from(g), f64::from(t));
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(0.0, g - t), (end, g + t)],
+                        RGBColor(255, 236, 170).filled(),
+                    )))
+                    .map_err(chart_err)?
+                    .label("end goal ± threshold")
+                    .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], RGBColor(255, 236, 170).filled()));
+                chart.draw_series(LineSeries::new([(0.0, g), (end, g)], rgb(GOLD))).map_err(chart_err)?;
+            }
+            for (l, goals) in row.subgoals.iter().enumerate() {
                 let col = rgb(LEVEL_COLOURS[l % LEVEL_COLOURS.len()]);
                 let pts: Vec<(f64, f64)> = goals
                     .iter()
                     .enumerate()
-                    .filter(|(_, g)| g.len() > k)
-                    .flat_map(|(i, g)| [(i as f64, f64::from(g[k])), ((i + 1) as f64, f64::from(g[k]))])
+                    .flat_map(|(i, &g)| [(i as f64, f64::from(g)), ((i + 1) as f64, f64::from(g))])
                     .collect();
                 chart
                     .draw_series(LineSeries::new(pts, col))
@@ -376,13 +430,14 @@ fn traces_chart(trace: &EpisodeTrace) -> Result<Canvas, RunError> {
             let blue = RGBColor(20, 60, 230);
             chart
                 .draw_series(LineSeries::new(
-                    trace.achieved.iter().enumerate().map(|(i, a)| (i as f64, f64::from(a[k]))),
+                    row.achieved.iter().enumerate().map(|(i, &a)| (i as f64, f64::from(a))),
                     blue.stroke_width(2),
                 ))
                 .map_err(chart_err)?
                 .label("achieved")
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], blue.stroke_width(2)));
-            if k == 0 {
+            // A legend on the first panel, and on the first subgoal panel (its series differ).
+            if k == 0 || (row.band.is_none() && rows[k - 1].band.is_some()) {
                 chart
                     .configure_series_labels()
                     .background_style(WHITE.mix(0.85))
@@ -444,40 +499,79 @@ fn top_down(trace: &EpisodeTrace, cage: f32, walls: &[(f32, f32, f32, f32)]) -> 
 }
 
 fn traces(trace: &EpisodeTrace) -> Canvas {
-    let d = trace.goal.len();
+    let rows = panels(trace);
+    let d = rows.len();
     let (w, ph, gap) = (900usize, 180usize, 12usize);
     let mut c = Canvas::new(w, d * ph + (d.saturating_sub(1)) * gap);
     let steps = trace.achieved.len().max(2);
     let sx = |i: usize| 10.0 + (w as f32 - 20.0) * i as f32 / (steps - 1) as f32;
-    for k in 0..d {
+    for (k, row) in rows.iter().enumerate() {
         let top = (k * (ph + gap)) as f32;
-        // The value range of this dimension over everything drawn.
-        let mut vals: Vec<f32> = trace.achieved.iter().map(|a| a[k]).collect();
-        vals.push(trace.goal[k] - trace.thresholds[k]);
-        vals.push(trace.goal[k] + trace.thresholds[k]);
-        for goals in &trace.subgoals {
-            vals.extend(goals.iter().filter(|g| g.len() > k).map(|g| g[k]));
-        }
-        let lo = vals.iter().copied().fold(f32::INFINITY, f32::min);
-        let hi = vals.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        let (lo, hi) = row.range();
         let span = (hi - lo).max(1e-3);
         let sy = |v: f32| top + 8.0 + (ph as f32 - 16.0) * (1.0 - (v - lo) / span);
         c.outline(0.0, top, w as f32 - 1.0, top + ph as f32 - 1.0, [180, 180, 180]);
-        let (g, t) = (trace.goal[k], trace.thresholds[k]);
-        c.rect(sx(0), sy(g + t), sx(steps - 1), sy(g - t), [255, 236, 170]);
-        c.line(sx(0), sy(g), sx(steps - 1), sy(g), GOLD, 0);
-        for (l, goals) in trace.subgoals.iter().enumerate() {
+        if let Some((g, t)) = row.band {
+            c.rect(sx(0), sy(g + t), sx(steps - 1), sy(g - t), [255, 236, 170]);
+            c.line(sx(0), sy(g), sx(steps - 1), sy(g), GOLD, 0);
+        }
+        for (l, goals) in row.subgoals.iter().enumerate() {
             let col = LEVEL_COLOURS[l % LEVEL_COLOURS.len()];
             for (i, w2) in goals.windows(2).enumerate() {
-                if w2[0].len() > k {
-                    c.line(sx(i), sy(w2[0][k]), sx(i + 1), sy(w2[0][k]), col, 0);
-                    c.line(sx(i + 1), sy(w2[0][k]), sx(i + 1), sy(w2[1][k]), col, 0);
-                }
+                c.line(sx(i), sy(w2[0]), sx(i + 1), sy(w2[0]), col, 0);
+                c.line(sx(i + 1), sy(w2[0]), sx(i + 1), sy(w2[1]), col, 0);
             }
         }
-        for (i, w2) in trace.achieved.windows(2).enumerate() {
-            c.line(sx(i), sy(w2[0][k]), sx(i + 1), sy(w2[1][k]), [20, 60, 230], 1);
+        for (i, w2) in row.achieved.windows(2).enumerate() {
+            c.line(sx(i), sy(w2[0]), sx(i + 1), sy(w2[1]), [20, 60, 230], 1);
         }
     }
     c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 3-step trace of 2 levels: end goal of 2 dimensions, subgoals of `sub` dimensions.
+    fn trace(on_end_dims: bool, sub: usize) -> EpisodeTrace {
+        let row = |base: f32, n: usize| (0..n).map(|k| base + k as f32).collect::<Vec<f32>>();
+        EpisodeTrace {
+            env: if on_end_dims { "pendulum" } else { "highway" }.into(),
+            achieved: (0..3).map(|i| row(i as f32, 2)).collect(),
+            goal: vec![8.0, 0.0],
+            thresholds: vec![1.0, 2.5],
+            subgoals: vec![(0..3).map(|i| row(10.0 + i as f32, sub)).collect()],
+            subgoals_on_end_dims: on_end_dims,
+            sub_achieved: (0..3).map(|i| row(20.0 + i as f32, sub)).collect(),
+            success: false,
+            run: "r".into(),
+            seed: 0,
+        }
+    }
+
+    #[test]
+    fn subgoals_of_another_space_get_panels_of_their_own() {
+        // The pendulum: subgoal dimension k is end-goal dimension k, drawn over it.
+        let p = panels(&trace(true, 2));
+        assert_eq!(p.len(), 2);
+        assert_eq!(p[1].subgoals, vec![vec![11.0, 12.0, 13.0]]);
+        assert_eq!(p[1].band, Some((0.0, 2.5)));
+        // The highway's speed range: nothing over the (mean, std) panels, two subgoal panels with the state's
+        // own range beside the subgoals.
+        let p = panels(&trace(false, 2));
+        assert_eq!(
+            p.iter().map(|p| p.label.as_str()).collect::<Vec<_>>(),
+            ["end-goal dimension 0", "end-goal dimension 1", "subgoal dimension 0", "subgoal dimension 1"]
+        );
+        assert!(p[..2].iter().all(|p| p.subgoals.is_empty() && p.band.is_some()));
+        assert_eq!((p[3].achieved.clone(), p[3].band), (vec![21.0, 22.0, 23.0], None));
+        assert_eq!(p[3].subgoals, vec![vec![11.0, 12.0, 13.0]]);
+        assert_eq!(p[3].range(), (11.0, 23.0));
+        // Five slot speeds: five subgoal panels; both pictures draw.
+        let t = trace(false, 5);
+        assert_eq!(panels(&t).len(), 7);
+        let plain = traces(&t);
+        assert_eq!((plain.w, plain.h), (900, 7 * 180 + 6 * 12));
+    }
 }
