@@ -428,11 +428,12 @@ fn traces_chart(trace: &EpisodeTrace) -> Result<Canvas, RunError> {
                     .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], col));
             }
             let blue = RGBColor(20, 60, 230);
+            // Segment by segment: a thick polyline's mitred joints spike far past a sharp reversal (an AV
+            // leaving the control range makes the speed range jump).
+            let pts: Vec<(f64, f64)> =
+                row.achieved.iter().enumerate().map(|(i, &a)| (i as f64, f64::from(a))).collect();
             chart
-                .draw_series(LineSeries::new(
-                    row.achieved.iter().enumerate().map(|(i, &a)| (i as f64, f64::from(a))),
-                    blue.stroke_width(2),
-                ))
+                .draw_series(pts.windows(2).map(|w| PathElement::new(vec![w[0], w[1]], blue.stroke_width(2))))
                 .map_err(chart_err)?
                 .label("achieved")
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], blue.stroke_width(2)));
