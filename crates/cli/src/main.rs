@@ -90,7 +90,8 @@ enum Cmd {
     },
     /// Draw one greedy episode of a trained run as a PNG: a top-down view (walls, path, end goal, subgoals as
     /// they were set) for the Ant tasks and point-four-rooms; traces of each end-goal dimension over time
-    /// (achieved, goal band, subgoals) for UR5 and the pendulum.
+    /// (achieved, goal band, subgoals) for UR5 and the pendulum, and for the ring and the highway with the
+    /// subgoal dimensions in panels of their own.
     PlotEpisode {
         /// The run folder (its latest checkpoint is used).
         run_dir: PathBuf,
