@@ -382,6 +382,21 @@ mod tests {
         }
     }
 
+    /// 300 steps of seed 1 with action 0: `f(state, speeds of the AVs held in the control slots)` after each.
+    fn each_step_with_held_speeds(t: &HighwayTask, mut f: impl FnMut(&[f32], &[f64])) {
+        let mut e = t.new_env();
+        let (mut s, mut g) = (vec![0.0; 77], vec![0.0; 2]);
+        e.reset(&mut make_rng(1, 0, 0), true, &mut s, &mut g);
+        for _ in 0..300 {
+            e.step(&[0.0; 5], &mut s);
+            let env = e.as_any().unwrap().downcast_ref::<HighwayEnv>().unwrap();
+            let r = env.roads();
+            let held: Vec<f64> =
+                r.controlled(0).iter().map(|id| r.speeds(0)[r.ids(0).binary_search(id).unwrap()]).collect();
+            f(&s, &held);
+        }
+    }
+
     #[test]
     fn a_mean_speed_subgoal_is_the_mean_over_the_held_slots() {
         let p = HighwayTaskParams { subgoal: HighwaySubgoal::MeanSpeed, sub_min: 4.0, sub_max: 12.0, ..short() };
@@ -389,22 +404,14 @@ mod tests {
         let sp = t.spec();
         assert_eq!((sp.subgoal_dim, sp.subgoal_low.clone(), sp.subgoal_high.clone()), (1, vec![4.0], vec![12.0]));
         assert_eq!(sp.subgoal_thresholds, vec![1.0]);
-        let mut e = t.new_env();
-        let (mut s, mut g) = (vec![0.0; 77], vec![0.0; 2]);
-        e.reset(&mut make_rng(1, 0, 0), true, &mut s, &mut g);
         let mut seen_empty = false;
-        for _ in 0..300 {
-            e.step(&[0.0; 5], &mut s);
-            let env = e.as_any().unwrap().downcast_ref::<HighwayEnv>().unwrap();
-            let r = env.roads();
-            let held: Vec<f64> =
-                r.controlled(0).iter().map(|id| r.speeds(0)[r.ids(0).binary_search(id).unwrap()]).collect();
+        each_step_with_held_speeds(&t, |s, held| {
             seen_empty |= held.len() < 5;
             let mut sub = [0.0; 1];
-            t.project_sub(&s, &mut sub);
+            t.project_sub(s, &mut sub);
             let want = if held.is_empty() { 0.0 } else { held.iter().sum::<f64>() / held.len() as f64 };
             assert!((f64::from(sub[0]) - want).abs() < 1e-4, "{} vs {want} over {} held slots", sub[0], held.len());
-        }
+        });
         assert!(seen_empty, "the check covered steps with empty slots");
         for (min, max) in [(-1.0, 12.0), (12.0, 12.0), (f32::NAN, 12.0)] {
             let bad = HighwayTaskParams { sub_min: min, sub_max: max, ..short() };
@@ -419,19 +426,11 @@ mod tests {
         let sp = t.spec();
         assert_eq!((sp.subgoal_dim, sp.subgoal_low.clone(), sp.subgoal_high.clone()), (2, vec![0.0; 2], vec![12.0; 2]));
         assert_eq!(sp.subgoal_thresholds, vec![1.0; 2]);
-        let mut e = t.new_env();
-        let (mut s, mut g) = (vec![0.0; 77], vec![0.0; 2]);
-        e.reset(&mut make_rng(1, 0, 0), true, &mut s, &mut g);
         let (mut seen_empty, mut seen_spread) = (false, false);
-        for _ in 0..300 {
-            e.step(&[0.0; 5], &mut s);
-            let env = e.as_any().unwrap().downcast_ref::<HighwayEnv>().unwrap();
-            let r = env.roads();
-            let held: Vec<f64> =
-                r.controlled(0).iter().map(|id| r.speeds(0)[r.ids(0).binary_search(id).unwrap()]).collect();
+        each_step_with_held_speeds(&t, |s, held| {
             seen_empty |= held.len() < 5;
             let mut sub = [0.0; 2];
-            t.project_sub(&s, &mut sub);
+            t.project_sub(s, &mut sub);
             let want = if held.is_empty() {
                 [0.0, 0.0]
             } else {
@@ -445,7 +444,7 @@ mod tests {
                     held.len()
                 );
             }
-        }
+        });
         assert!(seen_empty, "the check covered steps with empty slots");
         assert!(seen_spread, "the check covered AVs at different speeds");
         // Every slot empty (an all-zero observation): (0, 0).
