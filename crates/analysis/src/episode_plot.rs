@@ -42,6 +42,9 @@ pub struct EpisodeTrace {
     pub subgoals_on_end_dims: bool,
     /// Subgoal projection of the state after each primitive step (what the subgoals are compared with).
     pub sub_achieved: Vec<Vec<f32>>,
+    /// Names of the end-goal and subgoal dimensions with units, where the task gives them
+    /// ([`hacesak_env::Task::goal_names`]); the panels are numbered otherwise.
+    pub names: (Vec<String>, Vec<String>),
     /// Whether the episode reached its end goal.
     pub success: bool,
     /// The run folder it came from.
@@ -68,6 +71,7 @@ pub fn record(dir: &Path, seed: Option<u64>) -> Result<EpisodeTrace, RunError> {
         subgoals: vec![Vec::new(); levels.saturating_sub(1)],
         subgoals_on_end_dims: !matches!(cfg.env.name.as_str(), "ring" | "highway"),
         sub_achieved: Vec::new(),
+        names: task.goal_names(),
         success: false,
         run: dir.display().to_string(),
         seed,
@@ -349,7 +353,7 @@ fn panels(trace: &EpisodeTrace) -> Vec<Panel> {
     let subgoals = |k: usize| trace.subgoals.iter().map(|g| column(g, k)).collect::<Vec<_>>();
     let mut out: Vec<Panel> = (0..trace.goal.len())
         .map(|k| Panel {
-            label: format!("end-goal dimension {k}"),
+            label: trace.names.0.get(k).cloned().unwrap_or_else(|| format!("end-goal dimension {k}")),
             achieved: column(&trace.achieved, k),
             band: Some((trace.goal[k], trace.thresholds[k])),
             subgoals: if trace.subgoals_on_end_dims { subgoals(k) } else { Vec::new() },
@@ -358,7 +362,7 @@ fn panels(trace: &EpisodeTrace) -> Vec<Panel> {
     if !trace.subgoals_on_end_dims {
         let dims = trace.sub_achieved.first().map_or(0, Vec::len);
         out.extend((0..dims).map(|k| Panel {
-            label: format!("subgoal dimension {k}"),
+            label: trace.names.1.get(k).map_or_else(|| format!("subgoal dimension {k}"), |n| format!("subgoal: {n}")),
             achieved: column(&trace.sub_achieved, k),
             band: None,
             subgoals: subgoals(k),
@@ -545,6 +549,7 @@ mod tests {
             subgoals: vec![(0..3).map(|i| row(10.0 + i as f32, sub)).collect()],
             subgoals_on_end_dims: on_end_dims,
             sub_achieved: (0..3).map(|i| row(20.0 + i as f32, sub)).collect(),
+            names: (Vec::new(), Vec::new()),
             success: false,
             run: "r".into(),
             seed: 0,
@@ -569,6 +574,14 @@ mod tests {
         assert_eq!((p[3].achieved.clone(), p[3].band), (vec![21.0, 22.0, 23.0], None));
         assert_eq!(p[3].subgoals, vec![vec![11.0, 12.0, 13.0]]);
         assert_eq!(p[3].range(), (11.0, 23.0));
+        // Names where the task gives them.
+        let mut t = trace(false, 2);
+        t.names = (vec!["mean speed (m/s)".into(), "spread (m/s)".into()], vec!["lowest AV speed (m/s)".into()]);
+        let labels: Vec<String> = panels(&t).into_iter().map(|p| p.label).collect();
+        assert_eq!(
+            labels,
+            ["mean speed (m/s)", "spread (m/s)", "subgoal: lowest AV speed (m/s)", "subgoal dimension 1"]
+        );
         // Five slot speeds: five subgoal panels; both pictures draw.
         let t = trace(false, 5);
         assert_eq!(panels(&t).len(), 7);

@@ -209,6 +209,11 @@ pub trait Task: Send + Sync {
     fn parallel_step(&self) -> bool {
         false
     }
+    /// Names of the end-goal and the subgoal dimensions, with their units, for pictures (`plot-episode`);
+    /// empty, the default: pictures number the dimensions.
+    fn goal_names(&self) -> (Vec<String>, Vec<String>) {
+        (Vec::new(), Vec::new())
+    }
 }
 
 /// One simulator instance of a [`Task`].

@@ -207,6 +207,19 @@ impl Task for HighwayTask {
         Box::new(HighwayEnv::new(self.p.clone()))
     }
 
+    fn goal_names(&self) -> (Vec<String>, Vec<String>) {
+        let sub = match self.p.subgoal {
+            HighwaySubgoal::SlotSpeeds => {
+                (0..self.p.highway.num_rl).map(|k| format!("slot {k}: AV speed (m/s)")).collect()
+            }
+            HighwaySubgoal::MeanSpeed => vec!["mean AV speed (m/s)".to_string()],
+            HighwaySubgoal::SpeedRange => {
+                vec!["lowest AV speed (m/s)".to_string(), "highest AV speed (m/s)".to_string()]
+            }
+        };
+        (self.p.end_goal.names(), sub)
+    }
+
     fn parallel_step(&self) -> bool {
         true
     }
@@ -394,6 +407,17 @@ mod tests {
             let held: Vec<f64> =
                 r.controlled(0).iter().map(|id| r.speeds(0)[r.ids(0).binary_search(id).unwrap()]).collect();
             f(&s, &held);
+        }
+    }
+
+    #[test]
+    fn goal_names_name_every_dimension() {
+        for end_goal in [EndGoal::MeanStd, EndGoal::Mean] {
+            for subgoal in [HighwaySubgoal::SlotSpeeds, HighwaySubgoal::MeanSpeed, HighwaySubgoal::SpeedRange] {
+                let t = HighwayTask::new(HighwayTaskParams { end_goal, subgoal, ..short() }).unwrap();
+                let (end, sub) = t.goal_names();
+                assert_eq!((end.len(), sub.len()), (t.spec().end_goal_dim, t.spec().subgoal_dim), "{end:?} {sub:?}");
+            }
         }
     }
 

@@ -139,6 +139,16 @@ impl EndGoal {
         }
     }
 
+    /// Names of the end goal's dimensions with their units (short: they label a picture's axes).
+    pub fn names(self) -> Vec<String> {
+        let names: &[&str] = match self {
+            EndGoal::MeanStd => &["mean speed (m/s)", "speed spread (m/s)"],
+            EndGoal::Mean => &["mean speed (m/s)"],
+            EndGoal::WindowMean => &["window mean speed (m/s)"],
+        };
+        names.iter().map(|n| n.to_string()).collect()
+    }
+
     /// State values this choice adds after (mean speed, speed std): 1 for [`EndGoal::WindowMean`], else 0.
     pub fn extra_state(self) -> usize {
         usize::from(self == EndGoal::WindowMean)
@@ -320,6 +330,19 @@ impl Task for RingTask {
 
     fn new_env(&self) -> Box<dyn Env> {
         Box::new(RingEnv::new(self.p.clone()))
+    }
+
+    fn goal_names(&self) -> (Vec<String>, Vec<String>) {
+        let avs = self.p.ring.avs;
+        let av = |k: usize| if avs == 1 { "AV".to_string() } else { format!("AV {k}") };
+        let sub = (0..avs)
+            .flat_map(|k| match self.p.subgoal {
+                Subgoal::Speed => vec![format!("{} speed (m/s)", av(k))],
+                Subgoal::SpeedRatio => vec![format!("{} speed / v_eq", av(k))],
+                Subgoal::SpeedGap => vec![format!("{} speed (m/s)", av(k)), format!("{} gap (m)", av(k))],
+            })
+            .collect();
+        (self.p.end_goal.names(), sub)
     }
 
     fn parallel_step(&self) -> bool {
@@ -545,6 +568,22 @@ mod tests {
             assert_eq!(m.success, want, "u = {u}: tail mean {tail} vs v_eq {v_eq}");
             assert!((m.ret - ret).abs() < 1e-3 * ret.max(1.0), "{} vs {ret}", m.ret);
         }
+    }
+
+    #[test]
+    fn goal_names_name_every_dimension() {
+        for end_goal in [EndGoal::MeanStd, EndGoal::Mean, EndGoal::WindowMean] {
+            for subgoal in [Subgoal::Speed, Subgoal::SpeedRatio, Subgoal::SpeedGap] {
+                let t = RingTask::new(RingTaskParams { end_goal, subgoal, ..short() }).unwrap();
+                let (end, sub) = t.goal_names();
+                assert_eq!((end.len(), sub.len()), (t.spec().end_goal_dim, t.spec().subgoal_dim), "{end:?} {sub:?}");
+            }
+        }
+        let (end, sub) = RingTask::new(short()).unwrap().goal_names();
+        assert_eq!(
+            (end, sub),
+            (vec!["mean speed (m/s)".to_string(), "speed spread (m/s)".into()], vec!["AV speed (m/s)".into()])
+        );
     }
 
     #[test]
