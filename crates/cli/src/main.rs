@@ -345,7 +345,7 @@ pub(crate) fn train_with(mut t: Trainer, cancel: Arc<AtomicBool>) -> Result<()> 
         cfg.variant,
         cfg.seed,
         cfg.levels,
-        if cfg.hac.horizons.is_empty() { cfg.hac.horizon.to_string() } else { format!("{:?}", cfg.hac.horizons) },
+        cfg.hac.horizons_text(),
         cfg.train.episodes,
         cfg.train.envs,
         t.dir().display()

@@ -158,6 +158,11 @@ impl Default for HacConfig {
 }
 
 impl HacConfig {
+    /// The horizons as a person reads them: `H` (`"32"`) or, where given, `hac.horizons` (`"[125, 8]"`).
+    pub fn horizons_text(&self) -> String {
+        if self.horizons.is_empty() { self.horizon.to_string() } else { format!("{:?}", self.horizons) }
+    }
+
     /// Checks every value's range; the error names the key under `prefix` (e.g. `hac`).
     pub fn validate(&self, prefix: &str) -> Result<(), InvalidValue> {
         let key = |k: &str| format!("{prefix}.{k}");

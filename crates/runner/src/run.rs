@@ -318,11 +318,11 @@ pub fn check_memory(cfg: &RunConfig, task: &dyn Task, limit: u64) -> Result<(), 
         (
             "hac.episodes_to_store",
             format!(
-                "the replay buffers would need {:.1} GiB (they grow with hac.episodes_to_store = {}, hac.horizon = {}, \
+                "the replay buffers would need {:.1} GiB (they grow with hac.episodes_to_store = {}, horizons (hac.horizon, hac.horizons) {}, \
                  hac.her_goals = {} and levels = {})",
                 gib(need.replay),
                 h.episodes_to_store,
-                if h.horizons.is_empty() { h.horizon.to_string() } else { format!("{:?} (hac.horizons)", h.horizons) },
+                h.horizons_text(),
                 h.her_goals,
                 cfg.levels
             ),

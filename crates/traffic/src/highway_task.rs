@@ -187,17 +187,19 @@ impl Task for HighwayTask {
         match self.p.subgoal {
             HighwaySubgoal::SlotSpeeds => crate::task::project_av_speeds(state, per, f64::from(scale), out),
             HighwaySubgoal::MeanSpeed | HighwaySubgoal::SpeedRange => {
-                let held: Vec<f32> = (0..self.p.highway.num_rl)
+                // One pass over the held slots (this runs at every step of every environment): count, sum,
+                // lowest and highest speed.
+                let (n, sum, lo, hi) = (0..self.p.highway.num_rl)
                     .filter(|k| state[k * per + 2] > 0.0)
                     .map(|k| state[k * per] * scale)
-                    .collect();
-                if self.p.subgoal == HighwaySubgoal::MeanSpeed {
-                    out[0] = if held.is_empty() { 0.0 } else { held.iter().sum::<f32>() / held.len() as f32 };
-                } else if held.is_empty() {
-                    out[..2].fill(0.0);
-                } else {
-                    out[0] = held.iter().copied().fold(f32::INFINITY, f32::min);
-                    out[1] = held.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                    .fold((0usize, 0.0f32, f32::INFINITY, f32::NEG_INFINITY), |(n, sum, lo, hi), v| {
+                        (n + 1, sum + v, lo.min(v), hi.max(v))
+                    });
+                match (self.p.subgoal, n) {
+                    (HighwaySubgoal::MeanSpeed, 0) => out[0] = 0.0,
+                    (HighwaySubgoal::MeanSpeed, _) => out[0] = sum / n as f32,
+                    (_, 0) => out[..2].fill(0.0),
+                    _ => out[..2].copy_from_slice(&[lo, hi]),
                 }
             }
         }
