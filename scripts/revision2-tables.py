@@ -3,6 +3,7 @@
 `<!-- /rev2:NAME -->`, so that the tables there are always the script's, never typed in:
   speed      the report's "Learning speed" table   (docs/revision2/report/report.md)
   claims     the report's claims table
+  verdicts   the report's verdicts, per claim and task
   ablations  the report's ablation table
   final      the report's final success_hac table
   coverage   docs/revision2/coverage.md
@@ -40,6 +41,7 @@ def main():
         "final": section_table(md, "Final success_hac"),
         "speed": section_table(md, "Learning speed"),
         "claims": section_table(md, "The report's claims"),
+        "verdicts": section_table(md, "Verdicts"),
         "ablations": section_table(md, "Ablations"),
         "coverage": open("docs/revision2/coverage.md").read().strip(),
         "explore": subprocess.run(

@@ -802,6 +802,23 @@ fn compare(a: &[Vec<&Scores>], b: &[Vec<&Scores>]) -> [(f64, f64, f64); 3] {
     ]
 }
 
+/// A claim's verdict over its pairs, from each pair's three readings ([`mark`]): it *holds* when some pair shows
+/// A better on some measure and no pair shows B better on any; it is *contradicted* when B is better on some
+/// measure in more than half of the pairs; otherwise it is *not supported*. Returns the verdict and the counts
+/// of pairs with A better somewhere and with B better somewhere.
+pub fn verdict(pairs: &[[&str; 3]]) -> (&'static str, usize, usize) {
+    let a_better = pairs.iter().filter(|m| m.contains(&">")).count();
+    let b_better = pairs.iter().filter(|m| m.contains(&"<")).count();
+    let v = if 2 * b_better > pairs.len() {
+        "contradicted"
+    } else if a_better > 0 && b_better == 0 {
+        "holds"
+    } else {
+        "not supported"
+    };
+    (v, a_better, b_better)
+}
+
 /// The three comparisons' cells and their reading, `P final | P area | P first | marks`.
 fn comparison_cells(c: &[(f64, f64, f64); 3]) -> String {
     format!("{} | {} | {} | {} {} {}", fmt_ci(c[0]), fmt_ci(c[1]), fmt_ci(c[2]), mark(c[0]), mark(c[1]), mark(c[2]))
@@ -877,10 +894,18 @@ fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
     }
     let per_task = |label: &str, ts: &[&str]| by_task(&groups, label, ts);
     let mut rows = String::new();
+    // Each claim's readings per (claim and label suffix, task), in the order the rows come.
+    let mut readings: Vec<((String, String), Vec<[&'static str; 3]>)> = Vec::new();
     let mut row = |claim: &str, a: &str, b: &str, ts: &[&str], task_label: &str| {
         let (ga, gb) = (per_task(a, ts), per_task(b, ts));
         let n = |g: &[Vec<&Scores>]| g.iter().map(Vec::len).sum::<usize>();
         let c = compare(&ga, &gb);
+        let key = (claim.to_string(), task_label.to_string());
+        let marks = [mark(c[0]), mark(c[1]), mark(c[2])];
+        match readings.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, v)) => v.push(marks),
+            None => readings.push((key, vec![marks])),
+        }
         let _ = writeln!(
             rows,
             "| {claim} | {a} vs {b} | {task_label} | {}/{} | {} |",
@@ -894,11 +919,12 @@ fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
             for (a, b) in pairs.iter() {
                 let (a, b) = (format!("{a}{suffix}"), format!("{b}{suffix}"));
                 let both: Vec<&str> = tasks.iter().map(String::as_str).filter(|t| has(t, &a) && has(t, &b)).collect();
+                let claim = format!("{claim}{suffix}");
                 for t in &both {
-                    row(claim, &a, &b, &[t], t);
+                    row(&claim, &a, &b, &[t], t);
                 }
                 if both.len() > 1 {
-                    row(claim, &a, &b, &both, &format!("all of {}", both.join(", ")));
+                    row(&claim, &a, &b, &both, &format!("all of {}", both.join(", ")));
                 }
             }
         }
@@ -915,6 +941,19 @@ fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
              (below ½), `=` no difference shown.\n\n\
              | claim | pair | task | runs A/B | P(A > B) final | P(A > B) area | P(A reaches {PASS} first) | reading |\n\
              |---|---|---|---:|---:|---:|---:|---|\n{rows}"
+        );
+        let mut table = String::new();
+        for ((claim, task), marks) in &readings {
+            let (v, a, b) = verdict(marks);
+            let _ = writeln!(table, "| {claim} | {task} | {} | **{v}** | {a} | {b} |", marks.len());
+        }
+        let _ = writeln!(
+            md,
+            "## Verdicts\n\nPer claim and task, from the readings above: a claim *holds* when some pair shows A \
+             better on some measure and no pair shows B better on any; it is *contradicted* when B is better on \
+             some measure in more than half of its pairs; otherwise it is *not supported*.\n\n\
+             | claim | task | pairs | verdict | pairs with A better | pairs with B better |\n\
+             |---|---|---:|---|---:|---:|\n{table}"
         );
     }
     // Ablations: a label with exploration settings of its own against the variant it changes.
@@ -981,6 +1020,18 @@ mod tests {
         assert_eq!(exploration_departures(&c), ["surprise.output=perturbation", "surprise.clark_on=executed"]);
         assert!(variant_label(&c).ends_with(" [surprise.output=perturbation, surprise.clark_on=executed]"));
         assert!(variant_label(&c).starts_with("hac-e-snn"));
+    }
+
+    #[test]
+    fn verdicts_follow_the_rule() {
+        let (eq, gt, lt) = (["=", "=", "="], ["=", ">", "="], ["<", "=", "<"]);
+        assert_eq!(verdict(&[gt, eq, eq]), ("holds", 1, 0), "A better once, B never");
+        assert_eq!(verdict(&[eq, eq, eq]), ("not supported", 0, 0), "no difference anywhere");
+        assert_eq!(verdict(&[gt, gt, lt]), ("not supported", 2, 1), "B better in one of three");
+        assert_eq!(verdict(&[lt, lt, eq]), ("contradicted", 0, 2), "B better in two of three");
+        assert_eq!(verdict(&[lt, lt, eq, eq]), ("not supported", 0, 2), "half is not most");
+        assert_eq!(verdict(&[[">", "<", "="]]), ("contradicted", 1, 1), "a pair with both counts as B better");
+        assert_eq!(verdict(&[["?", "?", "?"]]), ("not supported", 0, 0), "no evidence");
     }
 
     #[test]
@@ -1123,6 +1174,10 @@ mod tests {
         let l =
             md.lines().find(|l| l.starts_with("| synchronized beats independent exploration | hac-e-snn vs hac-2l |"));
         assert!(l.is_some_and(|l| l.ends_with("| > > > |")), "{md}");
+        assert!(
+            md.contains("| synchronized beats independent exploration | ring | 1 | **holds** | 1 | 0 |"),
+            "the verdict follows the one pair's readings: {md}"
+        );
         let l = md.lines().find(|l| l.starts_with("| ring | hac-2l | 6 |")).unwrap_or_default();
         assert!(l.contains("0/6") && l.contains("0: never"), "{l}");
     }
