@@ -3,9 +3,10 @@
 # finished runs are kept in the repository (docs/revision2/run-data, scripts/keep-runs.sh) and restored here
 # first, so a fresh clone goes on where the last one stopped.
 #   1. the seven variants x seeds 0-4, then 5-9, on point-four-rooms and pendulum (experiments/revision2/variants.toml)
-#   2. the five Figure-3 methods on ur5-reacher, seeds 0-4, then 5-9
+#   2. the five Figure-3 methods on ur5-reacher, seeds 0-4
 #   3. the five ablations (experiments/revision2/ablation-*.toml), 5 seeds on the two cheap tasks
-#   4. early coverage, 10 seeds (scripts/coverage.sh)
+#   4. ur5-reacher seeds 5-9
+#   5. early coverage, 10 seeds (scripts/coverage.sh)
 # Everything runs at nice 19, JOBS runs at a time (default: 2). After each run, `scripts/keep-runs.sh save`
 # copies what finished into the repository; commit it. `scripts/revision2-report.sh` makes the tables.
 # usage: scripts/revision2-protocol.sh [JOBS]
@@ -28,12 +29,12 @@ sweep() { nice -n 19 "$bin" sweep "$@" --jobs "$jobs" || true; scripts/keep-runs
 for seeds in 0-4 5-9; do
   sweep experiments/revision2/variants.toml --task point-four-rooms --task pendulum --seed "$seeds"
 done
-for seeds in 0-4 5-9; do
-  sweep experiments/revision2/variants.toml --task ur5-reacher --seed "$seeds"
-done
+# UR5 seeds 5-9 come after the ablations: the issue asks for at least 5 UR5 seeds, and for the ablations.
+sweep experiments/revision2/variants.toml --task ur5-reacher --seed 0-4
 for f in experiments/revision2/ablation-*.toml; do
   sweep "$f"
 done
+sweep experiments/revision2/variants.toml --task ur5-reacher --seed 5-9
 [ -f docs/revision2/coverage.tsv ] && [ ! -f runs/revision2-coverage.tsv ] && cp docs/revision2/coverage.tsv runs/revision2-coverage.tsv
 scripts/coverage.sh runs/revision2-coverage.tsv 10 "$jobs"
 cp runs/revision2-coverage.tsv docs/revision2/coverage.tsv
