@@ -895,7 +895,8 @@ fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
     let per_task = |label: &str, ts: &[&str]| by_task(&groups, label, ts);
     let mut rows = String::new();
     // Each claim's readings per (claim and label suffix, task), in the order the rows come.
-    let mut readings: Vec<((String, String), Vec<[&'static str; 3]>)> = Vec::new();
+    type Readings = Vec<[&'static str; 3]>;
+    let mut readings: Vec<((String, String), Readings)> = Vec::new();
     let mut row = |claim: &str, a: &str, b: &str, ts: &[&str], task_label: &str| {
         let (ga, gb) = (per_task(a, ts), per_task(b, ts));
         let n = |g: &[Vec<&Scores>]| g.iter().map(Vec::len).sum::<usize>();
