@@ -4,26 +4,60 @@
 goal's speed: v_eq on the ring, the target speed on the highway), of the speed spread over the episode and over
 its final 100 steps, and the success and collision rates, as a markdown table. (The speeds are those the task
 judges: all vehicles on the ring, the control range on the highway.)
-usage: scripts/traffic-baselines.py [ring|highway] [SEEDS]   (needs target/release/hacesak; runs go to
-runs/ENV-baselines/)"""
-import json, statistics, subprocess, sys
+With `--policies RUNS_DIR`, the same table for trained policies instead: every finished run of ENV in RUNS_DIR
+(its checkpoint.bin is needed) drives the AVs greedily on the episodes of seeds 0..N-1, one row per variant, the
+mean ± std over all its runs' episodes.
+usage: scripts/traffic-baselines.py [ring|highway] [SEEDS] [--policies RUNS_DIR]   (needs
+target/release/hacesak; simulations go to runs/ENV-baselines/ or runs/ENV-policies/)"""
+import json, os, statistics, subprocess, sys
 
-env = sys.argv[1] if len(sys.argv) > 1 else "ring"
-seeds = int(sys.argv[2]) if len(sys.argv) > 2 else 10
+args = sys.argv[1:]
+policies = None
+if "--policies" in args:
+    i = args.index("--policies")
+    if i + 1 >= len(args):
+        sys.exit("traffic-baselines: --policies needs a folder of run folders")
+    policies = args[i + 1]
+    del args[i:i + 2]
+env = args[0] if len(args) > 0 else "ring"
+seeds = int(args[1]) if len(args) > 1 else 10
+
+
+def simulate(out, *what):
+    subprocess.run(["./target/release/hacesak", "simulate", "--env", env, *what, "--out", out], check=True,
+                   stdout=subprocess.DEVNULL)
+    return out
+
+
 rows = {}
-for s in range(seeds):
-    out = f"runs/{env}-baselines/{s}"
-    subprocess.run(["./target/release/hacesak", "simulate", "--env", env, "--controller", "all", "--seed", str(s),
-                    "--out", out], check=True, stdout=subprocess.DEVNULL)
-    for c in ["human", "hold", "follower-stopper"]:
-        rows.setdefault(c, []).append(json.load(open(f"{out}/{c}/summary.json")))
+if policies is None:
+    for s in range(seeds):
+        out = simulate(f"runs/{env}-baselines/{s}", "--controller", "all", "--seed", str(s))
+        for c in ["human", "hold", "follower-stopper"]:
+            rows.setdefault(c, []).append(json.load(open(f"{out}/{c}/summary.json")))
+else:
+    for name in sorted(os.listdir(policies)):
+        run = os.path.join(policies, name)
+        try:
+            finished = json.load(open(os.path.join(run, "summary.json"))).get("finished")
+        except (OSError, ValueError):
+            continue
+        if not name.startswith(env + "__") or not finished or not os.path.isfile(os.path.join(run, "checkpoint.bin")):
+            continue
+        variant = name.split("__")[1]
+        for s in range(seeds):
+            out = simulate(f"runs/{env}-policies/{name}/{s}", "--policy", run, "--seed", str(s))
+            rows.setdefault(variant, []).append(json.load(open(f"{out}/summary.json")))
+    if not rows:
+        sys.exit(f"traffic-baselines: no finished {env} run with a checkpoint in {policies}")
 
 
 def ms(xs):
     return f"{statistics.mean(xs):.2f} ± {statistics.stdev(xs):.2f}" if len(xs) > 1 else f"{xs[0]:.2f}"
 
 
-print("| AV driver | episodes | mean speed (m/s) | final 100 steps (m/s) | final / goal speed | speed spread (m/s) "
+who = "AV policy (variant)" if policies else "AV driver"
+print(f"| {who} | episodes | mean speed (m/s) | final 100 steps (m/s) | final / goal speed | speed spread (m/s) "
       "| final 100 spread (m/s) | success | collisions |")
 print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
 for c, rs in rows.items():
