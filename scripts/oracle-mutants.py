@@ -2,9 +2,9 @@
 """Deliberately injected bugs in the exploration rule (docs/algorithm.md §3) against the tests of hacesak-hac.
 
 Issue 14 asks that the recursive oracle (crates/hac/tests/equivalence.rs) catch injected mode-inheritance bugs.
-Each mutant below is one edit of the coordinator or of explore.rs; the script applies it in a git worktree of
-HEAD (the checkout here is never touched), runs `cargo test --release -p hacesak-hac` there and records which
-tests fail. A mutant that no test catches is reported as such, and the script then exits with status 1.
+Each mutant below is a small edit of explore.rs, the coordinator or agent.rs. The script applies them one at a
+time in a git worktree of HEAD (the checkout here is never touched), runs `cargo test --release -p hacesak-hac`
+there, records which tests fail and undoes the edit. A mutant that no test catches is reported as such, and the script then exits with status 1.
 
 usage: scripts/oracle-mutants.py [--only NAME ...] [--out FILE.md]
 The worktree is /tmp/hacesak-mutants (made again each run) and builds into the checkout's target folder.
@@ -134,8 +134,8 @@ def main():
     head = [
         "# Injected bugs in the exploration rule, and the tests that catch them",
         "",
-        f"Made by `scripts/oracle-mutants.py` at commit {commit}: each mutant is one edit of the rule, built in a",
-        "worktree of its own; `cargo test --release -p hacesak-hac` then lists the tests that fail.",
+        f"Made by `scripts/oracle-mutants.py` at commit {commit}: each mutant, one at a time, is a small edit of",
+        "the rule in a worktree of HEAD; `cargo test --release -p hacesak-hac` then lists the tests that fail.",
         "",
     ]
     md = "\n".join(head + table) + "\n"
