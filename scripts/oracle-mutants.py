@@ -4,7 +4,8 @@
 Issue 14 asks that the recursive oracle (crates/hac/tests/equivalence.rs) catch injected mode-inheritance bugs.
 Each mutant below is a small edit of explore.rs, the coordinator or agent.rs. The script applies them one at a
 time in a git worktree of HEAD (the checkout here is never touched), runs `cargo test --release -p hacesak-hac`
-there, records which tests fail and undoes the edit. A mutant that no test catches is reported as such, and the script then exits with status 1.
+there, records which tests fail and undoes the edit. A mutant that no test catches is reported as such, and
+the script then exits with status 1.
 
 usage: scripts/oracle-mutants.py [--only NAME ...] [--out FILE.md]
 The worktree is /tmp/hacesak-mutants (made again each run) and builds into the checkout's target folder.
