@@ -43,8 +43,13 @@ pub mod streams {
     pub const AGENT_EVAL: u64 = 100;
     /// Network initialisation (index: the level).
     pub const INIT: u64 = 21;
-    /// Minibatch sampling, the actor-critic's and the surprise explorer's (index: the level).
+    /// Minibatch sampling, the actor-critic's and revision 2's surprise explorer's (index: the level).
     pub const SAMPLE: u64 = 22;
+    /// Revision 3's surprise explorer: which executed rows go to the held-out set (index: the level).
+    pub const SURPRISE_ROUTE: u64 = 23;
+    /// Revision 3's surprise explorer: its training draws, Clark's minibatches and Lewis's `ε` (index: the
+    /// level).
+    pub const SURPRISE_TRAIN: u64 = 24;
     /// `hacesak bench`'s synthetic inputs.
     pub const BENCH: u64 = 99;
     /// `hacesak inspect`'s probe states (index: the probe).
@@ -55,7 +60,7 @@ pub mod streams {
     pub const BOOTSTRAP_IMPROVEMENT: u64 = 78;
 
     /// Every stream a run or a tool draws from, with its name.
-    pub const ALL: [(&str, u64); 12] = [
+    pub const ALL: [(&str, u64); 14] = [
         ("ENV_TRAIN", ENV_TRAIN),
         ("ENV_EVAL", ENV_EVAL),
         ("HELD_OUT", HELD_OUT),
@@ -64,6 +69,8 @@ pub mod streams {
         ("AGENT_EVAL", AGENT_EVAL),
         ("INIT", INIT),
         ("SAMPLE", SAMPLE),
+        ("SURPRISE_ROUTE", SURPRISE_ROUTE),
+        ("SURPRISE_TRAIN", SURPRISE_TRAIN),
         ("BENCH", BENCH),
         ("INSPECT", INSPECT),
         ("BOOTSTRAP_IQM", BOOTSTRAP_IQM),

@@ -5,7 +5,9 @@ use hacesak_env::{Rng, TaskSpec, make_rng};
 
 use crate::config::HacConfig;
 use crate::coordinator::{CoordSpec, LevelSpec, Levels, Transition};
-use crate::explore::{ActionSpace, ExploreParams, ExplorerKind, SyncFallback};
+use crate::explore::{ActionSpace, ExploreParams, ExplorerKind, LewisOutput, SyncFallback};
+use crate::levels::ExecutedRow;
+use crate::shaped::{ShapedProposer, ShapedSpec, ShapedSurprise};
 use crate::nets::{ActorCopy, Ddpg, NetError, NetSpec, UpdateStats};
 use crate::replay::{Batch, Dims, ReplayBuffer, hac_capacity_of};
 use crate::surprise::{LewisCopy, Surprise, SurpriseSpec};
@@ -14,6 +16,26 @@ use crate::surprise::{LewisCopy, Surprise, SurpriseSpec};
 pub const STREAM_INIT: u64 = hacesak_env::streams::INIT;
 /// Random stream of minibatch sampling.
 pub const STREAM_SAMPLE: u64 = hacesak_env::streams::SAMPLE;
+/// Random stream of revision 3's held-out routing.
+pub const STREAM_SURPRISE_ROUTE: u64 = hacesak_env::streams::SURPRISE_ROUTE;
+/// Random stream of revision 3's surprise training draws.
+pub const STREAM_SURPRISE_TRAIN: u64 = hacesak_env::streams::SURPRISE_TRAIN;
+
+/// What a surprise explorer's Lewis gives under `cfg`'s revision.
+pub fn lewis_output(cfg: &HacConfig) -> LewisOutput {
+    if cfg.exploration_revision >= 3 {
+        LewisOutput::Shape
+    } else if cfg.surprise.output() == crate::surprise::SurpriseOutput::Action {
+        LewisOutput::Action
+    } else {
+        LewisOutput::Perturbation
+    }
+}
+
+/// Whether `cfg` builds revision 3's surprise explorer.
+pub fn is_shaped(cfg: &HacConfig) -> bool {
+    cfg.explorer == ExplorerKind::Surprise && cfg.exploration_revision >= 3
+}
 
 /// The horizon of level `i`: `hac.horizons[i]` when given, else `H`, when `k > 1`; the task's step budget for a
 /// 1-level agent [HAC §1.3].
@@ -46,7 +68,7 @@ pub fn coord_spec(cfg: &HacConfig, task: &TaskSpec, train: bool) -> CoordSpec {
                 // Level 0 never acts greedily in training outside `Test` (§3).
                 greedy_fallback: cfg.sync_fallback == SyncFallback::Greedy && i > 0,
                 revision: cfg.exploration_revision,
-                lewis_action: cfg.surprise.output == crate::surprise::SurpriseOutput::Action,
+                lewis: lewis_output(cfg),
             };
             LevelSpec { horizon: level_horizon(cfg, task, i), space, goal_dim, thresholds, explore }
         })
@@ -85,9 +107,17 @@ pub fn memory_bytes(cfg: &HacConfig, task: &TaskSpec) -> MemoryNeed {
         m.replay = add(m.replay, mul(b(cap), row));
         m.networks = add(m.networks, net(s + g, &cfg.hidden, a, cfg.batch_size));
         m.networks = add(m.networks, net(s + g + a, &cfg.hidden, 1, cfg.batch_size));
-        if cfg.explorer == ExplorerKind::Surprise {
+        if is_shaped(cfg) {
             let sc = &cfg.surprise;
-            let held = (cap / sc.held_out_every.max(1)).clamp(64, 100_000);
+            // Executed rows (training and held-out) at capacity; Lewis (with a shift head) and K Clarks.
+            let rows = b(crate::shaped::row_floats(s, a, g)) * 4;
+            let held = crate::shaped::held_out_capacity(cap, sc.held_out_fraction());
+            m.replay = add(m.replay, mul(add(b(cap), b(held)), rows));
+            m.networks = add(m.networks, net(s + a, &sc.hidden, 2 * a, sc.batch_size));
+            m.networks = add(m.networks, mul(b(sc.ensemble()), net(s + a, &sc.hidden, s, sc.batch_size)));
+        } else if cfg.explorer == ExplorerKind::Surprise {
+            let sc = &cfg.surprise;
+            let held = (cap / sc.held_out_every().max(1)).clamp(64, 100_000);
             m.replay = add(m.replay, mul(b(held), row));
             m.networks = add(m.networks, net(s + a, &sc.hidden, a, sc.batch_size));
             m.networks = add(m.networks, net(s + a, &sc.hidden, s, sc.batch_size));
@@ -123,8 +153,12 @@ pub struct Level {
     batch: Batch,
     /// Statistics of the updates since they were last taken.
     pub stats: UpdateStats,
-    /// The adversarial-surprise explorer, for levels that use one.
+    /// Revision 2's (literal) adversarial-surprise explorer, for levels that use one.
     pub surprise: Option<SurpriseLevel>,
+    /// Revision 3's adversarial-surprise explorer, for levels that use one.
+    pub shaped: Option<ShapedSurprise>,
+    /// Revision 3's training steps per actor-critic update (`hac.surprise.steps_per_update`).
+    pub shaped_steps: usize,
 }
 
 /// A level's surprise explorer with its training schedule and held-out transitions.
@@ -177,6 +211,12 @@ impl Level {
                 for _ in 0..sp.steps_per_update {
                     self.buffer.sample(&mut self.rng, sb, &mut sp.batch);
                     sp.nets.train_step(&sp.batch)?;
+                }
+            }
+            if let Some(x) = &mut self.shaped {
+                let nets = &self.nets;
+                for _ in 0..self.shaped_steps {
+                    x.train_step(&|inputs, n, out| nets.act(inputs, n, out))?;
                 }
             }
         }
@@ -237,7 +277,30 @@ impl Agent {
                 };
                 let mut init = make_rng(seed, STREAM_INIT, i as u64);
                 let nets = Ddpg::new(net, &mut init);
-                let surprise = (cfg.explorer == ExplorerKind::Surprise).then(|| {
+                let shaped = is_shaped(cfg).then(|| {
+                    let sc = &cfg.surprise;
+                    let spec = ShapedSpec {
+                        state: task.state_dim,
+                        action: l.space.dim(),
+                        goal: l.goal_dim,
+                        low: l.space.low.clone(),
+                        high: l.space.high.clone(),
+                        sigma: l.space.sigma,
+                        hidden: sc.hidden.clone(),
+                        ensemble: sc.ensemble(),
+                        lr: sc.lr,
+                        batch_size: sc.batch_size,
+                        shape: sc.shape(),
+                        shift: sc.shift(),
+                        freeze_lewis: sc.freeze_lewis(),
+                        held_out_fraction: sc.held_out_fraction(),
+                        capacity: cap,
+                    };
+                    let route = make_rng(seed, STREAM_SURPRISE_ROUTE, i as u64);
+                    let train = make_rng(seed, STREAM_SURPRISE_TRAIN, i as u64);
+                    ShapedSurprise::new(spec, &mut init, route, train)
+                });
+                let surprise = (cfg.explorer == ExplorerKind::Surprise && !is_shaped(cfg)).then(|| {
                     let sc = &cfg.surprise;
                     let spec = SurpriseSpec {
                         state: task.state_dim,
@@ -247,13 +310,13 @@ impl Agent {
                         scale: l.space.noise_std.clone(),
                         hidden: sc.hidden.clone(),
                         lr: sc.lr,
-                        clark_on: sc.clark_on,
-                        output: sc.output,
+                        clark_on: sc.clark_on(),
+                        output: sc.output(),
                     };
                     SurpriseLevel {
                         nets: Surprise::new(spec, &mut init),
-                        held_out: ReplayBuffer::new(dims, (cap / sc.held_out_every).clamp(64, 100_000)),
-                        every: sc.held_out_every as u64,
+                        held_out: ReplayBuffer::new(dims, (cap / sc.held_out_every()).clamp(64, 100_000)),
+                        every: sc.held_out_every() as u64,
                         stored: 0,
                         batch_size: sc.batch_size,
                         steps_per_update: sc.steps_per_update,
@@ -267,6 +330,8 @@ impl Agent {
                     batch: Batch::default(),
                     stats: UpdateStats::default(),
                     surprise,
+                    shaped,
+                    shaped_steps: cfg.surprise.steps_per_update,
                 }
             })
             .collect();
@@ -313,6 +378,7 @@ impl Agent {
         LaggedActor {
             actors: self.levels.iter().map(|l| l.nets.actor_copy()).collect(),
             lewis: self.levels.iter().map(|l| l.surprise.as_ref().map(|sp| sp.nets.lewis_copy())).collect(),
+            shaped: self.levels.iter().map(|l| l.shaped.as_ref().map(ShapedSurprise::proposer)).collect(),
             action_dims: self.levels.iter().map(|l| l.nets.spec().action).collect(),
             staged: Vec::new(),
         }
@@ -347,7 +413,7 @@ fn learn_levels(
 /// Levels learning on a background thread (see [`Agent::start_learning`]).
 pub struct LearnJob(std::thread::JoinHandle<(Vec<Level>, Result<(), NetError>)>);
 
-/// An owned transition, held back until the levels are home again.
+/// An owned transition or executed row, held back until the levels are home again.
 #[derive(Debug, Clone)]
 struct Staged {
     level: usize,
@@ -357,6 +423,8 @@ struct Staged {
     s2: Vec<f32>,
     g: Vec<f32>,
     terminal: bool,
+    /// An executed row (its chooser and whether it was cut short), not a transition.
+    executed: Option<(crate::explore::Chooser, bool)>,
 }
 
 /// What the coordinator acts with while the levels learn: frozen copies of the actors (and Lewis) from before
@@ -365,6 +433,7 @@ struct Staged {
 pub struct LaggedActor {
     actors: Vec<ActorCopy>,
     lewis: Vec<Option<LewisCopy>>,
+    shaped: Vec<Option<ShapedProposer>>,
     action_dims: Vec<usize>,
     staged: Vec<Staged>,
 }
@@ -378,7 +447,16 @@ impl LaggedActor {
     /// Stores the queued transitions into `agent`, in order (its levels must be home).
     pub fn flush_into(&mut self, agent: &mut Agent) {
         for t in self.staged.drain(..) {
-            agent.store(t.level, Transition { s: &t.s, a: &t.a, r: t.r, s2: &t.s2, g: &t.g, terminal: t.terminal });
+            match t.executed {
+                None => agent.store(
+                    t.level,
+                    Transition { s: &t.s, a: &t.a, r: t.r, s2: &t.s2, g: &t.g, terminal: t.terminal },
+                ),
+                Some((chooser, truncated)) => agent.record(
+                    t.level,
+                    ExecutedRow { s: &t.s, a: &t.a, s2: &t.s2, g: &t.g, chooser, truncated },
+                ),
+            }
         }
     }
 }
@@ -397,17 +475,35 @@ impl Levels for LaggedActor {
             s2: t.s2.to_vec(),
             g: t.g.to_vec(),
             terminal: t.terminal,
+            executed: None,
         });
     }
 
     fn lewis(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
-        match &self.lewis[level] {
-            Some(l) => l.propose(inputs, n, out),
-            None => {
+        match (&self.lewis[level], &self.shaped[level]) {
+            (_, Some(p)) => p.propose(inputs, n, out),
+            (Some(l), None) => l.propose(inputs, n, out),
+            (None, None) => {
                 out.clear();
                 out.resize(n * self.action_dims[level], 0.0);
             }
         }
+    }
+
+    fn record(&mut self, level: usize, row: ExecutedRow<'_>) {
+        if self.shaped[level].is_none() {
+            return;
+        }
+        self.staged.push(Staged {
+            level,
+            s: row.s.to_vec(),
+            a: row.a.to_vec(),
+            r: 0.0,
+            s2: row.s2.to_vec(),
+            g: row.g.to_vec(),
+            terminal: false,
+            executed: Some((row.chooser, row.truncated)),
+        });
     }
 }
 
@@ -435,12 +531,21 @@ impl Levels for Agent {
     }
 
     fn lewis(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
-        match &self.levels[level].surprise {
-            Some(sp) => sp.nets.propose(inputs, n, out),
-            None => {
+        let l = &self.levels[level];
+        match (&l.surprise, &l.shaped) {
+            (_, Some(x)) => x.propose(inputs, n, out),
+            (Some(sp), None) => sp.nets.propose(inputs, n, out),
+            (None, None) => {
                 out.clear();
-                out.resize(n * self.levels[level].nets.spec().action, 0.0);
+                out.resize(n * l.nets.spec().action, 0.0);
             }
+        }
+    }
+
+    /// Revision 3's surprise explorer records the row (routing it to its training or held-out rows).
+    fn record(&mut self, level: usize, row: ExecutedRow<'_>) {
+        if let Some(x) = &mut self.levels[level].shaped {
+            x.record(&row);
         }
     }
 }
@@ -448,6 +553,7 @@ impl Levels for Agent {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::explore::Chooser;
 
     fn task() -> TaskSpec {
         TaskSpec {
@@ -485,6 +591,8 @@ mod tests {
             let g: Vec<f32> = (20..20 + gd).map(f).collect();
             let r = if j.is_multiple_of(4) { 0.0 } else { -1.0 };
             levels.store(level, Transition { s: &s, a: &a, r, s2: &s2, g: &g, terminal: r == 0.0 });
+            let chooser = if j.is_multiple_of(3) { Chooser::Uniform } else { Chooser::Explorer };
+            levels.record(level, ExecutedRow { s: &s, a: &a, s2: &s2, g: &g, chooser, truncated: j % 7 == 3 });
         }
     }
 
@@ -495,6 +603,10 @@ mod tests {
                 let mut v = l.nets.weights();
                 if let Some(sp) = &l.surprise {
                     v.extend(sp.nets.lewis_weights());
+                }
+                if let Some(x) = &l.shaped {
+                    v.extend(x.lewis_weights());
+                    x.clark_weights().into_iter().for_each(|c| v.extend(c));
                 }
                 v
             })
@@ -534,7 +646,7 @@ mod tests {
             for j in 0..100 {
                 fill(&mut a, j);
             }
-            let every = cfg.surprise.held_out_every;
+            let every = cfg.surprise.held_out_every();
             let held = a.levels[0].surprise.as_ref().unwrap().held_out.len();
             assert_eq!(held, 100 / every, "revision {revision}");
             let kept = if revision == 2 { 100 } else { 100 - 100 / every };
@@ -550,7 +662,7 @@ mod tests {
             let greedy: Vec<bool> = spec.levels.iter().map(|l| l.explore.greedy_fallback).collect();
             let want = fallback == SyncFallback::Greedy;
             assert_eq!(greedy, vec![false, want, want], "{fallback:?}");
-            assert!(spec.levels.iter().all(|l| l.explore.revision == 2 && l.explore.gamma == 0.8));
+            assert!(spec.levels.iter().all(|l| l.explore.revision == 3 && l.explore.gamma == 0.8));
         }
     }
 
@@ -577,7 +689,9 @@ mod tests {
     }
 
     fn params_of(l: &Level) -> usize {
-        l.nets.weights().len() + l.surprise.as_ref().map_or(0, |s| s.nets.lewis_weights().len())
+        l.nets.weights().len()
+            + l.surprise.as_ref().map_or(0, |s| s.nets.lewis_weights().len())
+            + l.shaped.as_ref().map_or(0, |x| x.lewis_weights().len() + x.clark_weights().iter().map(|c| c.len()).sum::<usize>())
     }
 
     #[test]
@@ -602,7 +716,9 @@ mod tests {
                 fill(&mut lagged, j);
                 fill(&mut a, j);
             }
-            assert_eq!(lagged.staged(), 20);
+            // Transitions, and executed rows where a revision-3 surprise explorer takes them.
+            let rows = if explorer == ExplorerKind::Surprise { 20 } else { 0 };
+            assert_eq!(lagged.staged(), 20 + rows);
             b.finish_learning(job).unwrap();
             lagged.flush_into(&mut b);
             assert_eq!(lagged.staged(), 0);
@@ -619,6 +735,8 @@ mod tests {
                     assert_eq!(la.buffer.get(k), lb.buffer.get(k), "{explorer:?}: transition {k}");
                 }
                 assert_eq!(la.surprise.as_ref().map(|s| s.stored), lb.surprise.as_ref().map(|s| s.stored));
+                let rows = |l: &Level| l.shaped.as_ref().map(|x| (x.train_rows().to_bytes(), x.held_out_rows().to_bytes()));
+                assert_eq!(rows(la), rows(lb), "{explorer:?}: executed rows");
             }
             b.act(0, &x, 4, &mut after);
             assert_ne!(after, before, "{explorer:?}: learning changed the actor");

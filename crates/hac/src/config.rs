@@ -21,6 +21,29 @@ pub mod limits {
     pub const HER_GOALS: usize = 1_000;
     /// Updates per level per episode (`hac.updates_per_episode`) and Lewis/Clark steps per update.
     pub const UPDATES: usize = 1_000_000;
+    /// Clark's ensemble (`hac.surprise.ensemble`).
+    pub const ENSEMBLE: usize = 64;
+}
+
+/// Why a revision-2 key of `[hac.surprise]` is refused under revision 3.
+pub fn revision_2_only(key: &str) -> String {
+    let why = match key {
+        "output" => "Lewis shapes the Gaussian noise under revision 3 (hac.surprise.shape), he does not propose actions",
+        "clark_on" => "Clark learns from executed transitions only under revision 3",
+        _ => "revision 3 routes executed rows to a truly held-out set (hac.surprise.held_out_fraction)",
+    };
+    format!(
+        "a key of the literal reading (hac.exploration_revision = 2) only: {why}; set hac.exploration_revision = 2 \
+         to use it"
+    )
+}
+
+/// Why a revision-3 key of `[hac.surprise]` is refused under an earlier revision.
+pub fn revision_3_only(key: &str, revision: u8) -> String {
+    format!(
+        "`{key}` belongs to revision 3 of the surprise explorer (docs/algorithm.md §4.1), and this configuration \
+         is revision {revision}; remove it, or use hac.exploration_revision = 3"
+    )
 }
 
 /// HAC hyperparameters [HAC §1.4–1.11], `docs/algorithm.md` §5. Defaults are HAC's common values; per-task presets
@@ -79,8 +102,10 @@ pub struct HacConfig {
     /// What a synchronized `Free` level does when it does not explore: `random` (HAC's uniform random action,
     /// the default) or `greedy` (the greedy action, at levels above 0 only; an ablation).
     pub sync_fallback: SyncFallback,
-    /// The reading of the synchronized rule (`docs/algorithm.md` §3): 2, the method; 1, the first reading,
-    /// which runs made before it keep (a `config.toml` without this key means 1).
+    /// The reading of the exploration rule (`docs/algorithm.md` §3–5): 3, the method (revision 2's
+    /// synchronized rule with §4.1's surprise explorer); 2, the literal reading of the surprise explorer;
+    /// 1, the first reading of the synchronized rule, which runs made before it keep (a `config.toml` without
+    /// this key means 1).
     pub exploration_revision: u8,
     /// Ornstein–Uhlenbeck mean reversion `θ`.
     pub ou_theta: f32,
@@ -88,40 +113,157 @@ pub struct HacConfig {
     pub surprise: SurpriseConfig,
 }
 
-/// Settings of the Lewis (perturbation) and Clark (next-state predictor) networks of a surprise explorer.
+/// Settings of the adversarial surprise explorer's Lewis and Clark (`docs/algorithm.md` §4). Keys of one
+/// revision only are `None` under the other (and absent from its `config.toml`); giving one there is refused.
+/// A key missing from a file reads as `None` (not as the revision-3 default), so that a revision-2 file stays
+/// one.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SurpriseConfig {
-    /// Hidden widths of both networks.
+    /// Hidden widths of both networks (each Clark of revision 3's ensemble).
     pub hidden: Vec<usize>,
     /// Adam learning rate of both networks.
     pub lr: f64,
     /// Minibatch of one Lewis/Clark step.
     pub batch_size: usize,
-    /// Lewis/Clark steps per actor-critic update.
+    /// Lewis/Clark steps per actor-critic update (0: neither learns).
     pub steps_per_update: usize,
-    /// Every this many stored transitions, one goes to a held-out set instead of the replay buffer (Clark's
-    /// held-out error is measured on it).
-    pub held_out_every: usize,
-    /// `perturbed` (the specification: Clark trains on Lewis's perturbed actions) or `executed` (Clark trains
-    /// on the stored actions; a departure offered to study the joint game, see docs/results.md).
-    pub clark_on: crate::surprise::ClarkActions,
-    /// What Lewis proposes: `action` (the exploratory action itself, over the level's range; revision 2, the
-    /// default) or `perturbation` (revision 1's bounded `a + σ b ⊙ δ`; an ablation).
-    pub output: crate::surprise::SurpriseOutput,
+    /// Revision 3: Clark's ensemble size `K`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ensemble: Option<usize>,
+    /// Revision 3: the share of executed rows routed to the held-out set Clark never trains on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub held_out_fraction: Option<f64>,
+    /// Revision 3: what Lewis shapes, `scale` (per-axis noise scales) or `scale-shift` (and a bounded shift).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shape: Option<crate::shaped::Shape>,
+    /// Revision 3: `κ`, the shift's bound in units of `σ b` (shape `scale-shift`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shift: Option<f32>,
+    /// Revision 3: Lewis keeps his initial zero output while Clark trains (the run is then HAC-E-SNN's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub freeze_lewis: Option<bool>,
+    /// Revisions 1–2: every this many stored transitions, one goes to a held-out set (a copy under revision
+    /// 2, so Clark's "held-out" error there is in-sample).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub held_out_every: Option<usize>,
+    /// Revisions 1–2: `perturbed` (Clark trains on Lewis's perturbed actions) or `executed` (on the stored
+    /// actions).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clark_on: Option<crate::surprise::ClarkActions>,
+    /// Revisions 1–2: what Lewis proposes, `action` (the exploratory action itself) or `perturbation`
+    /// (revision 1's bounded `a + σ b ⊙ δ`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub output: Option<crate::surprise::SurpriseOutput>,
 }
 
+/// The keys of `[hac.surprise]` that only revision 3 has.
+pub const REVISION_3_SURPRISE_KEYS: [&str; 5] = ["ensemble", "held_out_fraction", "shape", "shift", "freeze_lewis"];
+/// The keys of `[hac.surprise]` that only revisions 1 and 2 have.
+pub const REVISION_2_SURPRISE_KEYS: [&str; 3] = ["held_out_every", "clark_on", "output"];
+
 impl Default for SurpriseConfig {
+    /// Revision 3's defaults.
     fn default() -> Self {
-        Self {
+        Self::revision(3)
+    }
+}
+
+impl SurpriseConfig {
+    /// The defaults of a revision: revision 3's keys set (and revision 2's absent) for 3, the other way round
+    /// for 1 and 2.
+    pub fn revision(revision: u8) -> Self {
+        let shared = Self {
             hidden: vec![64, 64],
             lr: 1e-3,
             batch_size: 256,
             steps_per_update: 1,
-            held_out_every: 20,
-            clark_on: crate::surprise::ClarkActions::Perturbed,
-            output: crate::surprise::SurpriseOutput::Action,
+            ensemble: None,
+            held_out_fraction: None,
+            shape: None,
+            shift: None,
+            freeze_lewis: None,
+            held_out_every: None,
+            clark_on: None,
+            output: None,
+        };
+        if revision >= 3 {
+            Self {
+                ensemble: Some(5),
+                held_out_fraction: Some(0.05),
+                shape: Some(crate::shaped::Shape::Scale),
+                shift: Some(1.0),
+                freeze_lewis: Some(false),
+                ..shared
+            }
+        } else {
+            Self {
+                held_out_every: Some(20),
+                clark_on: Some(crate::surprise::ClarkActions::Perturbed),
+                output: Some(crate::surprise::SurpriseOutput::Action),
+                ..shared
+            }
         }
+    }
+
+    /// Makes the keys follow `revision`: the other revision's are cleared, this one's missing ones take their
+    /// defaults (a file written before a key existed).
+    pub fn for_revision(&mut self, revision: u8) {
+        let d = Self::revision(revision);
+        if revision >= 3 {
+            (self.held_out_every, self.clark_on, self.output) = (None, None, None);
+            self.ensemble = self.ensemble.or(d.ensemble);
+            self.held_out_fraction = self.held_out_fraction.or(d.held_out_fraction);
+            self.shape = self.shape.or(d.shape);
+            self.shift = self.shift.or(d.shift);
+            self.freeze_lewis = self.freeze_lewis.or(d.freeze_lewis);
+        } else {
+            (self.ensemble, self.held_out_fraction, self.shape, self.shift, self.freeze_lewis) =
+                (None, None, None, None, None);
+            self.held_out_every = self.held_out_every.or(d.held_out_every);
+            self.clark_on = self.clark_on.or(d.clark_on);
+            self.output = self.output.or(d.output);
+        }
+    }
+
+    /// `K` (revision 3; 5 when unset).
+    pub fn ensemble(&self) -> usize {
+        self.ensemble.unwrap_or(5)
+    }
+
+    /// The held-out share (revision 3; 0.05 when unset).
+    pub fn held_out_fraction(&self) -> f64 {
+        self.held_out_fraction.unwrap_or(0.05)
+    }
+
+    /// Lewis's shape (revision 3; `scale` when unset).
+    pub fn shape(&self) -> crate::shaped::Shape {
+        self.shape.unwrap_or_default()
+    }
+
+    /// `κ` (revision 3; 1 when unset).
+    pub fn shift(&self) -> f32 {
+        self.shift.unwrap_or(1.0)
+    }
+
+    /// Whether Lewis is frozen (revision 3; false when unset).
+    pub fn freeze_lewis(&self) -> bool {
+        self.freeze_lewis.unwrap_or(false)
+    }
+
+    /// One held-out copy every this many stored transitions (revisions 1–2; 20 when unset).
+    pub fn held_out_every(&self) -> usize {
+        self.held_out_every.unwrap_or(20)
+    }
+
+    /// The actions Clark trains on (revisions 1–2).
+    pub fn clark_on(&self) -> crate::surprise::ClarkActions {
+        self.clark_on.unwrap_or_default()
+    }
+
+    /// What Lewis proposes (revisions 1–2).
+    pub fn output(&self) -> crate::surprise::SurpriseOutput {
+        self.output.unwrap_or_default()
     }
 }
 
@@ -150,7 +292,7 @@ impl Default for HacConfig {
             explorer: ExplorerKind::Gaussian,
             perturb_prob: vec![0.8],
             sync_fallback: SyncFallback::Random,
-            exploration_revision: 2,
+            exploration_revision: 3,
             ou_theta: 0.15,
             surprise: SurpriseConfig::default(),
         }
@@ -256,8 +398,8 @@ impl HacConfig {
         for &g in &self.perturb_prob {
             prob("perturb_prob", g)?;
         }
-        match (self.exploration_revision, self.sync_fallback, self.surprise.output) {
-            (2, _, _) | (1, SyncFallback::Greedy, crate::surprise::SurpriseOutput::Perturbation) => {}
+        match (self.exploration_revision, self.sync_fallback, self.surprise.output()) {
+            (2 | 3, _, _) | (1, SyncFallback::Greedy, crate::surprise::SurpriseOutput::Perturbation) => {}
             (1, SyncFallback::Random, _) => {
                 return Err(InvalidValue::new(
                     key("sync_fallback"),
@@ -271,12 +413,21 @@ impl HacConfig {
                 ));
             }
             (r, _, _) => {
-                return Err(InvalidValue::new(key("exploration_revision"), format!("{r}: the revisions are 1 and 2")));
+                return Err(InvalidValue::new(
+                    key("exploration_revision"),
+                    format!("{r}: the revisions are 1, 2 and 3"),
+                ));
             }
         }
+        self.validate_surprise(&key)?;
         if !(self.ou_theta.is_finite() && self.ou_theta > 0.0 && self.ou_theta <= 1.0) {
             return Err(InvalidValue::new(key("ou_theta"), format!("{} is not in (0, 1]", self.ou_theta)));
         }
+        Ok(())
+    }
+
+    /// The surprise explorer's settings, and that each revision has only its own keys.
+    fn validate_surprise(&self, key: &dyn Fn(&str) -> String) -> Result<(), InvalidValue> {
         let sc = &self.surprise;
         if sc.hidden.is_empty() || sc.hidden.contains(&0) {
             return Err(InvalidValue::new(key("surprise.hidden"), "needs at least one layer, each of width ≥ 1"));
@@ -284,10 +435,45 @@ impl HacConfig {
         if !(sc.lr.is_finite() && sc.lr > 0.0) {
             return Err(InvalidValue::new(key("surprise.lr"), format!("{} must be a positive learning rate", sc.lr)));
         }
-        for (k, v) in [("surprise.batch_size", sc.batch_size), ("surprise.held_out_every", sc.held_out_every)] {
-            if v == 0 {
-                return Err(InvalidValue::new(key(k), "must be at least 1"));
+        if sc.batch_size == 0 {
+            return Err(InvalidValue::new(key("surprise.batch_size"), "must be at least 1"));
+        }
+        let r3 = self.exploration_revision >= 3;
+        let present3 = [
+            ("ensemble", sc.ensemble.is_some()),
+            ("held_out_fraction", sc.held_out_fraction.is_some()),
+            ("shape", sc.shape.is_some()),
+            ("shift", sc.shift.is_some()),
+            ("freeze_lewis", sc.freeze_lewis.is_some()),
+        ];
+        let present2 =
+            [("held_out_every", sc.held_out_every.is_some()), ("clark_on", sc.clark_on.is_some()), ("output", sc.output.is_some())];
+        if r3 && let Some((k, _)) = present2.iter().find(|(_, p)| *p) {
+            return Err(InvalidValue::new(key(&format!("surprise.{k}")), revision_2_only(k)));
+        }
+        if !r3 && let Some((k, _)) = present3.iter().find(|(_, p)| *p) {
+            return Err(InvalidValue::new(key(&format!("surprise.{k}")), revision_3_only(k, self.exploration_revision)));
+        }
+        if let Some(k) = sc.ensemble {
+            if !(2..=limits::ENSEMBLE).contains(&k) {
+                return Err(InvalidValue::new(
+                    key("surprise.ensemble"),
+                    format!("{k} is not in 2..={} (a disagreement needs two members)", limits::ENSEMBLE),
+                ));
             }
+        }
+        if let Some(f) = sc.held_out_fraction
+            && !(f.is_finite() && (0.0..1.0).contains(&f))
+        {
+            return Err(InvalidValue::new(key("surprise.held_out_fraction"), format!("{f} is not in [0, 1)")));
+        }
+        if let Some(k) = sc.shift
+            && !(k.is_finite() && (0.0..=10.0).contains(&k))
+        {
+            return Err(InvalidValue::new(key("surprise.shift"), format!("{k} is not in [0, 10]")));
+        }
+        if sc.held_out_every == Some(0) {
+            return Err(InvalidValue::new(key("surprise.held_out_every"), "must be at least 1"));
         }
         Ok(())
     }

@@ -28,11 +28,11 @@ use std::time::Instant;
 
 use hacesak_env::{BatchEnv, Rng, goal_reached, make_rng};
 
-use crate::explore::{ActionSpace, ExploreParams, ExplorerKind, Mode, Noise, decide};
+use crate::explore::{ActionSpace, Chooser, ExploreParams, ExplorerKind, LewisOutput, Mode, Noise, decide};
 use crate::hindsight::HerSequence;
 use crate::rows::{row, row_mut};
 
-pub use crate::levels::Levels;
+pub use crate::levels::{ExecutedRow, Levels};
 pub use crate::replay::Transition;
 
 /// The per-level constants the coordinator uses.
@@ -131,6 +131,8 @@ struct LevelState {
     ou: Vec<f32>,
     maxed_out: Vec<bool>,
     her: Vec<HerSequence>,
+    /// Who chose the level's current action.
+    chooser: Vec<Chooser>,
 }
 
 /// The iterative, batched HAC coordinator.
@@ -186,6 +188,7 @@ impl IterHac {
                 ou: vec![0.0; n * l.space.dim()],
                 maxed_out: vec![false; n],
                 her: (0..n).map(|_| HerSequence::new(sd, l.space.dim(), l.goal_dim, l.horizon)).collect(),
+                chooser: vec![Chooser::Explorer; n],
             })
             .collect();
         Self {
@@ -372,7 +375,8 @@ impl IterHac {
 
     /// Lewis's proposals for the rows of [`Self::act_level`]'s batch, from `[s, greedy action]`. Rows Lewis did
     /// not fill (a `Levels` without a surprise explorer) get no proposal of it: a perturbation of zero, or,
-    /// where Lewis proposes actions, the greedy action itself.
+    /// where Lewis proposes actions, the greedy action itself, or, where he shapes the noise, `m = 1` and no
+    /// shift (the Gaussian explorer).
     fn propose_lewis(&mut self, i: usize, env: &BatchEnv, levels: &mut dyn Levels) {
         let ad = self.spec.levels[i].space.dim();
         let n = self.idx.len();
@@ -384,10 +388,21 @@ impl IterHac {
         let t = Instant::now();
         levels.lewis(i, &self.lewis_rows, n, &mut self.lewis_out);
         self.timing.policy += t.elapsed().as_secs_f64();
-        let filled = self.lewis_out.len().min(n * ad);
-        self.lewis_out.resize(n * ad, 0.0);
-        if self.spec.levels[i].explore.lewis_action {
-            self.lewis_out[filled..].copy_from_slice(&self.out[filled..n * ad]);
+        match self.spec.levels[i].explore.lewis {
+            LewisOutput::Shape => {
+                let filled = self.lewis_out.len().min(n * 2 * ad) / (2 * ad);
+                self.lewis_out.truncate(filled * 2 * ad);
+                for _ in filled..n {
+                    self.lewis_out.extend(std::iter::repeat_n(1.0, ad));
+                    self.lewis_out.extend(std::iter::repeat_n(0.0, ad));
+                }
+            }
+            LewisOutput::Action => {
+                let filled = self.lewis_out.len().min(n * ad);
+                self.lewis_out.resize(n * ad, 0.0);
+                self.lewis_out[filled..].copy_from_slice(&self.out[filled..n * ad]);
+            }
+            LewisOutput::Perturbation => self.lewis_out.resize(n * ad, 0.0),
         }
     }
 
@@ -403,16 +418,19 @@ impl IterHac {
         let mode = l.mode[e];
         let a = row_mut(&mut l.action, e, ad);
         a.copy_from_slice(greedy);
-        let noise = match spec.explore.kind {
-            ExplorerKind::Gaussian => Noise::Gaussian,
-            ExplorerKind::Ou => Noise::Ou(row_mut(&mut l.ou, e, ad)),
-            ExplorerKind::Surprise if surprise && spec.explore.lewis_action => {
-                Noise::Action(row(&self.lewis_out, r, ad))
+        let noise = match (spec.explore.kind, spec.explore.lewis) {
+            (ExplorerKind::Gaussian, _) => Noise::Gaussian,
+            (ExplorerKind::Ou, _) => Noise::Ou(row_mut(&mut l.ou, e, ad)),
+            (ExplorerKind::Surprise, _) if !surprise => Noise::Gaussian,
+            (ExplorerKind::Surprise, LewisOutput::Shape) => {
+                let (scale, shift) = row(&self.lewis_out, r, 2 * ad).split_at(ad);
+                Noise::Shaped { scale, shift }
             }
-            ExplorerKind::Surprise if surprise => Noise::Surprise(row(&self.lewis_out, r, ad)),
-            ExplorerKind::Surprise => Noise::Gaussian,
+            (ExplorerKind::Surprise, LewisOutput::Action) => Noise::Action(row(&self.lewis_out, r, ad)),
+            (ExplorerKind::Surprise, LewisOutput::Perturbation) => Noise::Surprise(row(&self.lewis_out, r, ad)),
         };
         let d = decide(a, &spec.space, mode, &spec.explore, noise, &mut self.rngs[e]);
+        l.chooser[e] = d.chosen;
         let st = &mut self.stats[i];
         st.decisions[mode.index()] += 1;
         if d.perturbed {
@@ -455,7 +473,7 @@ impl IterHac {
         for i in 0..k {
             self.lv[i].attempts[e] += 1;
             if self.spec.train {
-                self.store_attempt(i, e, env.state(e), levels);
+                self.store_attempt(i, e, env.state(e), highest_reached, out_of_steps, levels);
             }
             let h = self.spec.levels[i].horizon;
             let attempts = self.lv[i].attempts[e];
@@ -509,8 +527,21 @@ impl IterHac {
     /// The transitions of level `i`'s ended attempt in environment `e`, which led to `s2`: the action-replay
     /// transition with the hindsight action (the subgoal if the child reached it, else where the child ended
     /// up), the subgoal-testing penalty if the subgoal was tested and the child maxed out, and the attempt kept
-    /// for hindsight-goal relabelling.
-    fn store_attempt(&mut self, i: usize, e: usize, s2: &[f32], levels: &mut dyn Levels) {
+    /// for hindsight-goal relabelling; and the attempt as it was executed ([`ExecutedRow`]: the action the level
+    /// emitted, marked truncated when the episode's end cut the child's attempt sequence short).
+    fn store_attempt(
+        &mut self,
+        i: usize,
+        e: usize,
+        s2: &[f32],
+        highest_reached: Option<usize>,
+        out_of_steps: bool,
+        levels: &mut dyn Levels,
+    ) {
+        let truncated = i > 0
+            && out_of_steps
+            && !(highest_reached.is_some_and(|m| m + 1 >= i)
+                || self.lv[i - 1].attempts[e] >= self.spec.levels[i - 1].horizon);
         let spec = &self.spec.levels[i];
         let (ad, gd, sd) = (spec.space.dim(), spec.goal_dim, self.state_dim);
         let (lo, hi) = self.lv.split_at_mut(i);
@@ -527,6 +558,8 @@ impl IterHac {
             levels.store(i, Transition { s, a, r: -(spec.horizon as f32), s2, g, terminal: true });
         }
         l.her[e].push(s, ha, s2, &self.proj[i]);
+        let a = row(&l.action, e, ad);
+        levels.record(i, ExecutedRow { s, a, s2, g, chooser: l.chooser[e], truncated });
     }
 
     /// The top level's sequence ended: environment `e`'s episode is over and reported.

@@ -124,6 +124,13 @@ impl DenseNet {
         Self { sizes, params }
     }
 
+    /// Sets the output layer's weights and biases to zero, so that the network outputs exactly 0 for every
+    /// input until it learns (revision 3's Lewis).
+    pub fn zero_output_layer(&mut self) {
+        let off = Self::param_count(&self.sizes[..self.sizes.len() - 1]);
+        self.params[off..].iter_mut().for_each(|p| *p = 0.0);
+    }
+
     /// Layer widths, input first.
     pub fn sizes(&self) -> &[usize] {
         &self.sizes

@@ -20,11 +20,13 @@
 //! whatever this level's mode: "Test wins"); a tested subgoal may itself be perturbed, as in HAC.
 //!
 //! The explorers ([`Noise`]): Gaussian `a + b ⊙ N(0, σ²)`, Ornstein–Uhlenbeck `a + b ⊙ x`, or adversarial
-//! surprise `a + σ b ⊙ δ` with `δ = Lewis(s, a)`. The result is clipped to the bounds.
+//! surprise: under revision 3 (§4.1) Lewis's shaping of the Gaussian noise, `a + σ b ⊙ (m ⊙ ε + shift)`; under
+//! revision 2 Lewis's proposed action, or `a + σ b ⊙ δ` with `δ = Lewis(s, a)`. The result is clipped to the
+//! bounds.
 //!
 //! Draw order of one decision, fixed: (1) the `γ` draw (synchronized `Free` only) or the `ρ` draw
-//! (independent only); (2) one value per dimension (uniform, normal, or OU innovation; none for surprise or a
-//! greedy fallback); (3) the `λ` draw. With `sync = false` and a Gaussian explorer this is exactly HAC's
+//! (independent only); (2) one value per dimension (uniform, normal, or OU innovation; revision 3's surprise
+//! explorer its `ε`; none for revision 2's surprise explorer or a greedy fallback); (3) the `λ` draw. With `sync = false` and a Gaussian explorer this is exactly HAC's
 //! `choose_action`.
 //!
 //! Revision 1 (`hac.exploration_revision = 1`, the reading of runs made before revision 2; kept so that they
@@ -67,7 +69,7 @@ pub enum ExplorerKind {
     Gaussian,
     /// `a + b ⊙ x`, `x ← x − θ x + σ ε`, one process per environment and level, reset at episode start.
     Ou,
-    /// Knowledge-based adversarial surprise: `a + σ b ⊙ Lewis(s, a)`.
+    /// Knowledge-based adversarial surprise (Lewis and Clark, `docs/algorithm.md` §4.1).
     Surprise,
 }
 
@@ -120,9 +122,53 @@ pub struct ExploreParams {
     pub greedy_fallback: bool,
     /// The reading of `docs/algorithm.md` §3 the level follows: 2 (the method), or 1 (runs made before it).
     pub revision: u8,
-    /// A surprise explorer's Lewis proposes the action itself (`hac.surprise.output = action`), not a
-    /// perturbation of the greedy one.
-    pub lewis_action: bool,
+    /// What a surprise explorer's Lewis gives for a decision (the reading of `docs/algorithm.md` §4).
+    pub lewis: LewisOutput,
+}
+
+/// What a surprise explorer's Lewis gives for a decision, by the reading of `docs/algorithm.md` §4.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LewisOutput {
+    /// A bounded perturbation `δ ∈ [−1, 1]^d` of the greedy action, `a + σ b ⊙ δ` (revision 1; revision 2's
+    /// `hac.surprise.output = perturbation`).
+    Perturbation,
+    /// The exploratory action itself (revision 2's `hac.surprise.output = action`).
+    Action,
+    /// Per-axis scales `m` and a shift of the Gaussian noise, `a + b ⊙ σ ⊙ (m ⊙ ε + shift)` (revision 3,
+    /// §4.1): before Lewis learns (`m = 1`, no shift) the Gaussian explorer, draw for draw.
+    #[default]
+    Shape,
+}
+
+/// Who chose the action a level took in one decision (the executed rows of revision 3 keep it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+pub enum Chooser {
+    /// The level's explorer (Gaussian, OU or surprise).
+    #[default]
+    Explorer,
+    /// HAC's uniform random action.
+    Uniform,
+    /// The greedy action as a synchronized `Free` level's fallback (`hac.sync_fallback = greedy`).
+    Greedy,
+    /// The greedy action of a level in `Test`.
+    Test,
+}
+
+impl Chooser {
+    /// A small integer code (stored with executed rows).
+    pub fn code(self) -> u8 {
+        match self {
+            Chooser::Explorer => 0,
+            Chooser::Uniform => 1,
+            Chooser::Greedy => 2,
+            Chooser::Test => 3,
+        }
+    }
+
+    /// The chooser of [`Chooser::code`] (`None` for another value).
+    pub fn from_code(c: u8) -> Option<Self> {
+        [Chooser::Explorer, Chooser::Uniform, Chooser::Greedy, Chooser::Test].get(usize::from(c)).copied()
+    }
 }
 
 /// The fallback of a synchronized `Free` level that does not explore (`hac.sync_fallback`).
@@ -146,6 +192,15 @@ pub enum Noise<'a> {
     Surprise(&'a [f32]),
     /// Lewis's proposed action for this row (`hac.surprise.output = action`): the action is the proposal.
     Action(&'a [f32]),
+    /// Revision 3's shaping for this row: per-axis scales `m` and a shift, both in units of `σ b`; the action
+    /// is `a + σ b ⊙ (m ⊙ ε + shift)`, `ε` one standard normal per dimension drawn where the Gaussian
+    /// explorer draws its own (so `m = 1` and a zero shift give the Gaussian explorer's action bit for bit).
+    Shaped {
+        /// Per-axis noise scales `m(z)` (their squares average 1).
+        scale: &'a [f32],
+        /// The shift `κ tanh(w)` (zero for the `scale` shape).
+        shift: &'a [f32],
+    },
 }
 
 /// What one decision did.
@@ -153,6 +208,8 @@ pub enum Noise<'a> {
 pub struct Decision {
     /// Whether the action was perturbed.
     pub perturbed: bool,
+    /// Who chose the action.
+    pub chosen: Chooser,
     /// The mode handed to the child with the emitted subgoal.
     pub child: Mode,
 }
@@ -167,7 +224,7 @@ pub fn decide(
     rng: &mut Rng,
 ) -> Decision {
     if mode == Mode::Test {
-        return Decision { perturbed: false, child: Mode::Test };
+        return Decision { perturbed: false, chosen: Chooser::Test, child: Mode::Test };
     }
     if p.revision == 1 {
         return decide_revision_1(a, space, mode, p, noise, rng);
@@ -199,7 +256,12 @@ pub fn decide(
     } else {
         Mode::Free
     };
-    Decision { perturbed: act != Act::Greedy, child }
+    let chosen = match act {
+        Act::Explorer => Chooser::Explorer,
+        Act::Uniform => Chooser::Uniform,
+        Act::Greedy => Chooser::Greedy,
+    };
+    Decision { perturbed: act != Act::Greedy, chosen, child }
 }
 
 /// A uniform random action over the level's bounds.
@@ -231,6 +293,14 @@ fn explore(a: &mut [f32], space: &ActionSpace, p: &ExploreParams, noise: Noise<'
             }
         }
         Noise::Action(proposal) => a.copy_from_slice(proposal),
+        Noise::Shaped { scale, shift } => {
+            for (d, x) in a.iter_mut().enumerate() {
+                let z: f32 = StandardNormal.sample(rng);
+                // Without a shift the same product as the Gaussian explorer's, so `m = 1` is bit for bit.
+                let u = if shift[d] == 0.0 { scale[d] * z } else { scale[d] * z + shift[d] };
+                *x += space.noise_std[d] * u;
+            }
+        }
     }
     for (d, x) in a.iter_mut().enumerate() {
         *x = x.clamp(space.low[d], space.high[d]);
@@ -251,11 +321,14 @@ fn decide_revision_1(
         (false, _) | (true, Mode::Explore) => true,
         _ => rng.random::<f64>() < p.gamma,
     };
+    let mut chosen = Chooser::Greedy;
     if perturbed {
         if rng.random::<f64>() < p.rho {
             uniform(a, space, rng);
+            chosen = Chooser::Uniform;
         } else {
             explore(a, space, p, noise, rng);
+            chosen = Chooser::Explorer;
         }
     }
     let tested = rng.random::<f64>() < p.lambda;
@@ -266,7 +339,7 @@ fn decide_revision_1(
     } else {
         Mode::Free
     };
-    Decision { perturbed, child }
+    Decision { perturbed, chosen, child }
 }
 
 /// HAC's `choose_action` [HAC §1.4]: greedy when `greedy` (evaluation or a tested level; the emitted subgoal is
@@ -293,7 +366,7 @@ pub fn choose_action(
         ou_theta: 0.0,
         greedy_fallback: false,
         revision: 2,
-        lewis_action: false,
+        lewis: LewisOutput::Shape,
     };
     decide(a, space, Mode::Free, &p, Noise::Gaussian, rng).child == Mode::Test
 }
@@ -313,7 +386,7 @@ mod tests {
             ou_theta: 0.15,
             greedy_fallback: false,
             revision: 2,
-            lewis_action: false,
+            lewis: LewisOutput::Perturbation,
         }
     }
 
@@ -421,7 +494,7 @@ mod tests {
         assert_eq!(a, [0.3]);
         for sync in [false, true] {
             let d = decide(&mut a, &sp, Mode::Test, &params(sync, ExplorerKind::Gaussian), Noise::Gaussian, &mut rng);
-            assert_eq!(d, Decision { perturbed: false, child: Mode::Test });
+            assert_eq!(d, Decision { perturbed: false, chosen: Chooser::Test, child: Mode::Test });
             assert_eq!(a, [0.3]);
         }
     }

@@ -2,7 +2,8 @@
 //!
 //! - [`coordinator`]: the control flow (`docs/algorithm.md` §2), readable top to bottom;
 //! - [`explore`]: exploration modes and how a level perturbs its action (Gaussian, OU, surprise);
-//! - [`surprise`]: the Lewis/Clark adversarial-surprise networks of a level;
+//! - [`shaped`]: the adversarial surprise explorer of revision 3 (Clark's ensemble, Lewis's noise shaping);
+//! - [`surprise`]: the Lewis/Clark networks of revision 2's literal reading;
 //! - [`levels`]: what the coordinator asks of the levels (batched actions, a transition store);
 //! - [`hindsight`]: hindsight-goal relabelling;
 //! - [`replay`]: per-level preallocated replay buffers;
@@ -24,6 +25,7 @@ pub mod nets;
 pub mod policy;
 pub mod replay;
 mod rows;
+pub mod shaped;
 pub mod surprise;
 
 pub use agent::{Agent, Level, coord_spec};

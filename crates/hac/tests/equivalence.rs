@@ -24,7 +24,8 @@ use rand::RngExt;
 
 use hacesak_env::{BatchEnv, Env, Rng, Task, TaskSpec, goal_reached, make_rng};
 use hacesak_hac::coordinator::STREAM_AGENT;
-use hacesak_hac::explore::{ActionSpace, ExploreParams, ExplorerKind};
+use hacesak_hac::explore::{ActionSpace, Chooser, ExploreParams, ExplorerKind, LewisOutput};
+use hacesak_hac::levels::ExecutedRow;
 use hacesak_hac::hindsight::HerSequence;
 use hacesak_hac::{CoordSpec, EpisodeResult, IterHac, LevelSpec, Levels, Transition};
 use rand_distr::{Distribution, StandardNormal};
@@ -49,14 +50,16 @@ fn toy(max_actions: usize, terminate_on_goal: bool) -> Arc<Toy> {
             description: "2-D integrator; end goal = x".into(),
             state_dim: SD,
             action_dim: 2,
-            action_low: vec![-1.0; 2],
-            action_high: vec![1.0; 2],
+            // Unequal ranges and offsets per dimension, so that a per-dimension mistake (one dimension's scale
+            // used for all) changes the transitions.
+            action_low: vec![-1.0, -0.25],
+            action_high: vec![1.0, 0.75],
             end_goal_dim: 1,
             end_goal_thresholds: vec![0.25],
             subgoal_dim: 2,
             subgoal_thresholds: vec![0.3, 0.3],
-            subgoal_low: vec![-BOUND; 2],
-            subgoal_high: vec![BOUND; 2],
+            subgoal_low: vec![-BOUND, -3.0],
+            subgoal_high: vec![BOUND, 5.0],
             max_actions,
             terminate_on_goal,
         },
@@ -143,15 +146,19 @@ struct Xp {
     gamma: f64,
     /// The greedy fallback (`hac.sync_fallback = greedy`), else the uniform random one.
     greedy: bool,
-    /// A surprise explorer's Lewis proposes the action itself (else a perturbation `a + σ b ⊙ δ`).
-    lewis_action: bool,
+    /// What a surprise explorer's Lewis gives: the action itself or a perturbation `a + σ b ⊙ δ` (revision
+    /// 2), or the shaping of the Gaussian noise (revision 3).
+    lewis: LewisOutput,
 }
 
-const HAC: Xp = Xp { sync: false, kind: ExplorerKind::Gaussian, gamma: 1.0, greedy: false, lewis_action: true };
+const HAC: Xp = Xp { sync: false, kind: ExplorerKind::Gaussian, gamma: 1.0, greedy: false, lewis: LewisOutput::Action };
 
 const fn sync(kind: ExplorerKind, gamma: f64, greedy: bool) -> Xp {
-    Xp { sync: true, kind, gamma, greedy, lewis_action: true }
+    Xp { sync: true, kind, gamma, greedy, lewis: LewisOutput::Action }
 }
+
+/// The shift bound of the tests' revision-3 Lewis.
+const KAPPA: f32 = 0.5;
 
 const fn cfg(k: usize, h: usize, max_actions: usize) -> Cfg {
     Cfg { k, h, max_actions, lambda: 0.3, rho: 0.2, her_goals: 3, terminate_on_goal: true, x: HAC }
@@ -192,8 +199,8 @@ fn coord_spec(task: &Toy, c: &Cfg, train: bool) -> CoordSpec {
                     // As `hacesak_hac::coord_spec` sets it: never at level 0 (the reference applies that rule
                     // on its own, so a spec that broke it would show).
                     greedy_fallback: c.x.greedy && i > 0,
-                    revision: 2,
-                    lewis_action: c.x.lewis_action,
+                    revision: if c.x.lewis == LewisOutput::Shape { 3 } else { 2 },
+                    lewis: c.x.lewis,
                 },
             }
         })
@@ -314,6 +321,8 @@ enum Ev {
     Store(usize, usize),
     /// A query of Lewis: level, the `n × (state + action)` inputs, `n`.
     Lewis(usize, Vec<f32>, usize),
+    /// An executed row: level, `s, a, s′, g`, chooser, truncated.
+    Record(usize, Row, Chooser, bool),
     /// An episode ended (pushed by the drivers).
     EpisodeEnd,
 }
@@ -324,6 +333,7 @@ enum EvKey {
     Act(usize, Bits, usize),
     Store(usize, RowKey),
     Lewis(usize, Bits, usize),
+    Record(usize, RowKey, Chooser, bool),
     EpisodeEnd,
 }
 
@@ -332,11 +342,30 @@ struct Rec {
     pol: Vec<Linear>,
     rows: Vec<Vec<Row>>,
     log: Vec<Ev>,
+    lewis: Vec<LewisOutput>,
+    /// Lewis gives nothing (the coordinator then fills its neutral proposal).
+    silent_lewis: bool,
 }
 
 impl Rec {
     fn new(spec: &CoordSpec) -> Self {
-        Self { pol: policies(spec), rows: vec![Vec::new(); spec.levels.len()], log: Vec::new() }
+        Self {
+            pol: policies(spec),
+            rows: vec![Vec::new(); spec.levels.len()],
+            log: Vec::new(),
+            lewis: spec.levels.iter().map(|l| l.explore.lewis).collect(),
+            silent_lewis: false,
+        }
+    }
+    /// The executed rows of `level`, in order, with their chooser and truncation.
+    fn executed(&self, level: usize) -> Vec<(&Row, Chooser, bool)> {
+        self.log
+            .iter()
+            .filter_map(|e| match e {
+                Ev::Record(l, r, c, t) if *l == level => Some((r, *c, *t)),
+                _ => None,
+            })
+            .collect()
     }
     fn log_keys(&self) -> Vec<EvKey> {
         self.log
@@ -345,6 +374,7 @@ impl Rec {
                 Ev::Act(l, x, n) => EvKey::Act(*l, bits(x), *n),
                 Ev::Store(l, j) => EvKey::Store(*l, self.rows[*l][*j].key()),
                 Ev::Lewis(l, x, n) => EvKey::Lewis(*l, bits(x), *n),
+                Ev::Record(l, r, c, t) => EvKey::Record(*l, r.key(), *c, *t),
                 Ev::EpisodeEnd => EvKey::EpisodeEnd,
             })
             .collect()
@@ -376,11 +406,35 @@ impl Levels for Rec {
         let w = SD + self.pol[level].b.len();
         assert_eq!(inputs.len(), n * w);
         out.clear();
+        if self.silent_lewis {
+            return;
+        }
         for r in 0..n {
-            out.extend(lewis_of(&inputs[r * w..(r + 1) * w], self.pol[level].b.len()));
+            let row = &inputs[r * w..(r + 1) * w];
+            let ad = self.pol[level].b.len();
+            match self.lewis[level] {
+                LewisOutput::Shape => out.extend(shaping_of(row, ad)),
+                _ => out.extend(lewis_of(row, ad)),
+            }
         }
         self.log.push(Ev::Lewis(level, inputs.to_vec(), n));
     }
+    fn record(&mut self, level: usize, r: ExecutedRow<'_>) {
+        let row = Row { s: r.s.to_vec(), a: r.a.to_vec(), r: 0.0, s2: r.s2.to_vec(), g: r.g.to_vec(), terminal: false };
+        self.log.push(Ev::Record(level, row, r.chooser, r.truncated));
+    }
+}
+
+/// The fixed revision-3 "Lewis" of the tests, for rows `[s, a]`: `z_d = 1.3 tanh(1.7 s_d − 0.9 a_d + 0.3 d)` and
+/// `w_d = 0.8 s_{d+1} − a_d`, given as `[m, κ tanh(w)]` with `m = sqrt(d · softmax(z))`, written here from the
+/// definition (not the crate's function).
+fn shaping_of(row: &[f32], ad: usize) -> Vec<f32> {
+    let z: Vec<f32> = (0..ad).map(|d| 1.3 * (1.7 * row[d % SD] - 0.9 * row[SD + d] + 0.3 * d as f32).tanh()).collect();
+    let e: Vec<f32> = z.iter().map(|v| v.exp()).collect();
+    let sum: f32 = e.iter().sum();
+    let mut out: Vec<f32> = e.iter().map(|v| (ad as f32 * v / sum).sqrt()).collect();
+    out.extend((0..ad).map(|d| KAPPA * (0.8 * row[(d + 1) % SD] - row[SD + d]).tanh()));
+    out
 }
 
 /// The fixed "Lewis" of the tests: `δ_d = tanh(1.7 s_d − 0.9 a_d + 0.3 d) ∈ (−1, 1)` for rows `[s, a]`.
@@ -454,6 +508,10 @@ struct Reference<'a> {
     cov: Coverage,
     /// Per level, this environment's OU process (zero at every episode start).
     ou: Vec<Vec<f32>>,
+    /// Who chose the action of the last decision.
+    chosen: Chooser,
+    /// Per level, the attempts its last sequence ended with.
+    end_attempts: Vec<usize>,
 }
 
 /// A level's mode for one attempt sequence (`docs/algorithm.md` §3), the reference's own.
@@ -492,6 +550,8 @@ impl<'a> Reference<'a> {
             ret: 0.0,
             success: false,
             cov: Coverage::default(),
+            chosen: Chooser::Explorer,
+            end_attempts: vec![0; k],
         }
     }
 
@@ -601,6 +661,7 @@ impl<'a> Reference<'a> {
             self.cov.modes[mode as usize] += 1;
         }
         if mode == RMode::Test {
+            self.chosen = Chooser::Test;
             return RMode::Test;
         }
         #[derive(PartialEq)]
@@ -617,6 +678,11 @@ impl<'a> Reference<'a> {
             Act::Greedy
         } else {
             Act::Uniform
+        };
+        self.chosen = match act {
+            Act::Explorer => Chooser::Explorer,
+            Act::Uniform => Chooser::Uniform,
+            Act::Greedy => Chooser::Greedy,
         };
         self.cov.greedy_fallbacks += usize::from(act == Act::Greedy);
         self.cov.uniform += usize::from(act == Act::Uniform);
@@ -642,9 +708,18 @@ impl<'a> Reference<'a> {
                             *x += -THETA * *x + sigma * z;
                             a[d] += half * *x;
                         }
-                        // Lewis's proposal is the action (output = action), or a perturbation of it.
-                        ExplorerKind::Surprise if c.x.lewis_action => a[d] = delta[d],
-                        ExplorerKind::Surprise => a[d] += sigma * half * delta[d],
+                        // Revision 2: Lewis's proposal is the action (output = action), or a perturbation of
+                        // it. Revision 3: Lewis's scales m and shift on Gaussian noise drawn as the Gaussian
+                        // explorer draws it.
+                        ExplorerKind::Surprise => match c.x.lewis {
+                            LewisOutput::Action => a[d] = delta[d],
+                            LewisOutput::Perturbation => a[d] += sigma * half * delta[d],
+                            LewisOutput::Shape => {
+                                let z: f32 = StandardNormal.sample(&mut self.rng);
+                                let (m, shift) = (delta[d], delta[a.len() + d]);
+                                a[d] += sigma * half * (m * z + shift);
+                            }
+                        },
                     }
                 }
                 for d in 0..a.len() {
@@ -683,6 +758,7 @@ impl<'a> Reference<'a> {
             let mut a = Vec::new();
             self.rec.act(i, &input, 1, &mut a);
             let child = self.choose(i, mode, &s_i, &mut a);
+            let chosen = self.chosen;
             let next_test = child == RMode::Test;
             let (status, maxlay) = if i > 0 {
                 self.goals[i - 1] = a.clone();
@@ -717,6 +793,13 @@ impl<'a> Reference<'a> {
                     self.rec.store(i, t);
                     self.cov.penalties += 1;
                 }
+                // The executed row: the action taken, cut short when the budget ended the child's sequence
+                // before it ended on its own.
+                let truncated = i > 0
+                    && self.steps >= max_actions
+                    && !(maxlay.is_some_and(|m| m + 1 >= i) || self.end_attempts[i - 1] >= spec.levels[i - 1].horizon);
+                let row = Row { s: s_i.clone(), a: a.clone(), r: 0.0, s2: s2.clone(), g: g_i.clone(), terminal: false };
+                self.rec.log.push(Ev::Record(i, row, chosen, truncated));
             }
             s_i = s2;
             let higher = maxlay.is_some_and(|m| m >= i);
@@ -741,6 +824,7 @@ impl<'a> Reference<'a> {
                     self.maxed_out[i] = false;
                 }
                 if !keep_going {
+                    self.end_attempts[i] = attempts;
                     if budget {
                         self.cov.budget_ends += (i == k - 1) as usize;
                     } else if maxlay.is_some_and(|m| m > i) {
@@ -801,9 +885,21 @@ fn run_iter(
     stream: u64,
     episodes: usize,
 ) -> (Rec, Vec<EpisodeResult>) {
+    run_iter_with(task, spec, n, seed, stream, episodes, Rec::new(spec))
+}
+
+/// [`run_iter`] with a recorder of the caller's.
+fn run_iter_with(
+    task: &Arc<Toy>,
+    spec: &CoordSpec,
+    n: usize,
+    seed: u64,
+    stream: u64,
+    episodes: usize,
+    mut rec: Rec,
+) -> (Rec, Vec<EpisodeResult>) {
     let mut benv = BatchEnv::new(task.clone(), n, seed, stream, 1).unwrap();
     let mut coord = IterHac::new(spec.clone(), &benv, seed, stream);
-    let mut rec = Rec::new(spec);
     let mut done = Vec::new();
     let mut results = Vec::new();
     let mut count = vec![0usize; n];
@@ -866,7 +962,12 @@ fn explore_configs() -> Vec<Cfg> {
         Cfg { x: sync(Ou, 0.6, true), lambda: 0.5, ..cfg(2, 6, 30) },
         Cfg { x: sync(Surprise, 0.7, false), ..cfg(2, 6, 30) },
         Cfg { x: sync(Surprise, 0.6, true), ..cfg(3, 3, 30) },
-        Cfg { x: Xp { lewis_action: false, ..sync(Surprise, 0.8, false) }, ..cfg(2, 5, 30) },
+        Cfg { x: Xp { lewis: LewisOutput::Perturbation, ..sync(Surprise, 0.8, false) }, ..cfg(2, 5, 30) },
+        // Revision 3: Lewis shapes the Gaussian noise (scales and a shift), synchronized and independent.
+        Cfg { x: Xp { lewis: LewisOutput::Shape, ..sync(Surprise, 0.8, false) }, ..cfg(2, 6, 30) },
+        Cfg { x: Xp { lewis: LewisOutput::Shape, ..sync(Surprise, 0.6, true) }, ..cfg(3, 4, 30) },
+        Cfg { x: Xp { lewis: LewisOutput::Shape, kind: Surprise, ..HAC }, ..cfg(2, 5, 30) },
+        Cfg { x: Xp { lewis: LewisOutput::Shape, ..sync(Surprise, 0.8, false) }, terminate_on_goal: false, ..cfg(2, 5, 30) },
         Cfg { x: sync(Gaussian, 0.8, false), terminate_on_goal: false, ..cfg(2, 5, 30) },
         Cfg { x: sync(Ou, 0.8, true), ..cfg(1, 0, 20) },
         Cfg { x: Xp { kind: Ou, ..HAC }, ..cfg(2, 5, 30) },
@@ -931,6 +1032,58 @@ fn one_env_matches_recursive_reference() {
     assert!(s.modes.iter().all(|&m| m > 100) && s.greedy_fallbacks > 100 && s.uniform > 100, "{s:?}");
 }
 
+/// Executed rows (revision 3's surprise explorer learns from them): one per decision of every level in training,
+/// with the action the level emitted (not the hindsight action), who chose it, and truncation only where the
+/// budget cut a child's sequence short; with Lewis's shaping at `m = 1` and no shift the actions are the
+/// Gaussian explorer's, draw for draw.
+#[test]
+fn executed_rows_are_one_per_decision_with_the_action_taken() {
+    let (mut choosers, mut truncated, mut relabelled) = (HashMap::new(), 0usize, 0usize);
+    for c in explore_configs() {
+        let task = toy(c.max_actions, c.terminate_on_goal);
+        let spec = coord_spec(&task, &c, true);
+        for seed in [2u64, 5] {
+            let (rec, _) = run_iter(&task, &spec, 1, seed, 0, 10);
+            let acts: Vec<usize> = (0..c.k).map(|l| rec.log.iter().filter(|e| matches!(e, Ev::Act(x, _, _) if *x == l)).count()).collect();
+            for l in 0..c.k {
+                let rows = rec.executed(l);
+                assert_eq!(rows.len(), acts[l], "{c:?}: level {l}: one executed row per decision");
+                for (r, ch, t) in &rows {
+                    *choosers.entry(*ch).or_insert(0usize) += 1;
+                    truncated += usize::from(*t);
+                    assert!(l > 0 || !t, "a primitive step is never cut short");
+                    let (lo, hi) = if l == 0 { (&task.spec.action_low, &task.spec.action_high) } else { (&task.spec.subgoal_low, &task.spec.subgoal_high) };
+                    assert!(r.a.iter().zip(lo).zip(hi).all(|((a, lo), hi)| a >= lo && a <= hi), "{r:?}");
+                }
+                // Where the child missed its subgoal, the hindsight action (where the child ended up) and the
+                // executed one (the subgoal) differ: the rows keep the latter.
+                if l > 0 {
+                    relabelled += rows.iter().filter(|(r, _, _)| r.a[..] != r.s2[..2]).count();
+                }
+            }
+        }
+    }
+    for ch in [Chooser::Explorer, Chooser::Uniform, Chooser::Greedy, Chooser::Test] {
+        assert!(choosers.get(&ch).is_some_and(|&n| n > 50), "{ch:?}: {choosers:?}");
+    }
+    assert!(truncated > 0 && relabelled > 0, "truncated {truncated}, relabelled {relabelled}");
+    // Lewis at his initial output: the shaped explorer is the Gaussian one, bit for bit.
+    let task = toy(30, true);
+    let gauss = Cfg { x: sync(ExplorerKind::Gaussian, 0.8, false), ..cfg(2, 5, 30) };
+    let spec_g = coord_spec(&task, &gauss, true);
+    let mut spec_s = spec_g.clone();
+    for l in &mut spec_s.levels {
+        (l.explore.kind, l.explore.lewis, l.explore.revision) = (ExplorerKind::Surprise, LewisOutput::Shape, 3);
+    }
+    let (rg, resg) = run_iter(&task, &spec_g, 2, 9, 0, 8);
+    // A `Levels` whose Lewis gives nothing: the coordinator fills m = 1 and no shift.
+    let (rs, ress) = run_iter_with(&task, &spec_s, 2, 9, 0, 8, Rec { silent_lewis: true, ..Rec::new(&spec_s) });
+    assert_eq!(resg, ress);
+    for l in 0..2 {
+        assert_same_rows(&rs.rows[l], &rg.rows[l], "shaped at m = 1 vs Gaussian");
+    }
+}
+
 #[test]
 fn evaluation_matches_recursive_reference_and_stores_nothing() {
     for c in configs().into_iter().chain(explore_configs()) {
@@ -976,6 +1129,7 @@ fn n_envs_give_the_transitions_of_separate_runs() {
     let variants = [
         Cfg { x: sync(ExplorerKind::Surprise, 0.7, true), ..cfg(3, 4, 30) },
         Cfg { x: sync(ExplorerKind::Ou, 0.8, false), ..cfg(2, 5, 30) },
+        Cfg { x: Xp { lewis: LewisOutput::Shape, ..sync(ExplorerKind::Surprise, 0.7, false) }, ..cfg(3, 4, 30) },
     ];
     for c in [cfg(2, 5, 30), cfg(3, 4, 30), cfg(2, 6, 30)].into_iter().chain(variants) {
         let task = toy(c.max_actions, c.terminate_on_goal);
@@ -1056,7 +1210,7 @@ fn parse_steps(rec: &Rec, k: usize) -> Vec<StepLog> {
             }
             Ev::Store(l, j) => steps.last_mut().unwrap().stores[*l].push(rec.rows[*l][*j].clone()),
             Ev::EpisodeEnd => steps.last_mut().unwrap().end = true,
-            Ev::Lewis(..) => {}
+            Ev::Lewis(..) | Ev::Record(..) => {}
         }
     }
     steps

@@ -47,10 +47,14 @@ pub fn invalid(key: &str, msg: impl Into<String>) -> ConfigError {
     ConfigError::Invalid(InvalidValue::new(key, msg))
 }
 
-/// The revision of the exploration rule a new run gets (`hac.exploration_revision`): revision 2, the method
-/// (`docs/algorithm.md` §3–5). Revision 1, the first reading, is kept for the runs made under it (a
-/// `config.toml` without the key) and selectable with `hac.exploration_revision = 1`.
-pub const DEFAULT_REVISION: u8 = 2;
+/// The revision of the exploration rule a new run gets (`hac.exploration_revision`): revision 3, the method
+/// (`docs/algorithm.md` §3–5: revision 2's synchronized rule with §4.1's surprise explorer). Revision 2 (the
+/// literal reading of the surprise explorer) and revision 1 (the first reading of the synchronized rule; a
+/// `config.toml` without the key) are kept for the runs made under them and selectable by the key.
+pub const DEFAULT_REVISION: u8 = 3;
+
+/// The revisions of the exploration rule.
+pub const REVISIONS: std::ops::RangeInclusive<i64> = 1..=3;
 
 /// The most greedy episodes of one evaluation (`train.eval_episodes`, `hacesak eval --episodes`).
 pub const MAX_EVAL_EPISODES: usize = 1_000_000;
@@ -227,9 +231,11 @@ pub struct RunConfig {
 /// 50 (UR5) or 100 (Ant) training episodes as HAC's schedule, and budgets of 600 (UR5) and 1 500 (Ant)
 /// training episodes. A level count HAC does not define (4 levels) reuses the 3-level horizon.
 ///
-/// The exploration settings follow the revision of the rule (`docs/algorithm.md` §3–5): revision 2 takes
-/// `γ = 1 − ρ`, the uniform fallback, Lewis proposing actions and each task's update start; revision 1 its own
-/// values (`γ = 0.5`, the greedy fallback, Lewis's perturbations, updates from more than 256 transitions).
+/// The exploration settings follow the revision of the rule (`docs/algorithm.md` §3–5): revisions 2 and 3 take
+/// `γ = 1 − ρ`, the uniform fallback and each task's update start, and differ only in the surprise explorer
+/// (revision 3: Clark's ensemble and Lewis shaping the noise, §4.1; revision 2: Lewis proposing actions);
+/// revision 1 its own values (`γ = 0.5`, the greedy fallback, Lewis's perturbations, updates from more than
+/// 256 transitions).
 pub fn preset(env: &str, levels: usize, revision: u8) -> (HacConfig, TrainConfig) {
     let mut h = HacConfig::default();
     let mut t = TrainConfig {
@@ -326,17 +332,17 @@ pub fn preset(env: &str, levels: usize, revision: u8) -> (HacConfig, TrainConfig
         _ => {}
     }
     h.exploration_revision = revision;
+    h.surprise = hacesak_hac::config::SurpriseConfig::revision(revision);
     if revision == 1 {
         h.perturb_prob = vec![0.5];
         h.sync_fallback = hacesak_hac::explore::SyncFallback::Greedy;
-        h.surprise.output = hacesak_hac::surprise::SurpriseOutput::Perturbation;
+        h.surprise.output = Some(hacesak_hac::surprise::SurpriseOutput::Perturbation);
         h.min_buffer = 256;
     } else {
         // A synchronized `Free` level explores with probability `1 − ρ`, so that it makes HAC's per-decision
         // choice (`docs/algorithm.md` §3).
         h.perturb_prob = vec![1.0 - h.random_action];
         h.sync_fallback = hacesak_hac::explore::SyncFallback::Random;
-        h.surprise.output = hacesak_hac::surprise::SurpriseOutput::Action;
         // Updates start as in each task's reference code (§5): once the buffer holds a whole batch (HAC's root
         // code: pendulum, UR5, and this project's point-four-rooms and traffic tasks), or, in the Ant code,
         // once it holds more than 250, with batches of min(size, batch) until it holds a whole one.
@@ -533,6 +539,22 @@ fn mark_revision_1(t: &mut Table) {
     }
 }
 
+/// Refuses a `[hac.surprise]` key of another revision than `revision`, saying why (before the merge, which
+/// would call it unknown).
+fn surprise_keys_of(user: &Table, revision: u8) -> Result<(), ConfigError> {
+    use hacesak_hac::config::{REVISION_2_SURPRISE_KEYS, REVISION_3_SURPRISE_KEYS, revision_2_only, revision_3_only};
+    let Some(Value::Table(sc)) = user.get("hac").and_then(|h| h.get("surprise")) else { return Ok(()) };
+    let (others, why): (&[&str], &dyn Fn(&str) -> String) = if revision >= 3 {
+        (&REVISION_2_SURPRISE_KEYS, &revision_2_only)
+    } else {
+        (&REVISION_3_SURPRISE_KEYS, &|k| revision_3_only(k, revision))
+    };
+    match others.iter().find(|k| sc.contains_key(**k)) {
+        Some(k) => Err(invalid(&format!("hac.surprise.{k}"), why(k))),
+        None => Ok(()),
+    }
+}
+
 /// `env = "NAME"` in its table form, `{ name = "NAME" }` (other values are left for validation).
 fn name_to_table(env: &mut Value) {
     if let Value::String(name) = env {
@@ -643,8 +665,10 @@ impl RunConfig {
         // marked revision 1 above).
         let revision = match user.get("hac").and_then(|h| h.get("exploration_revision")) {
             None => DEFAULT_REVISION,
-            Some(Value::Integer(r)) if (1..=2).contains(r) => *r as u8,
-            Some(v) => return Err(invalid("hac.exploration_revision", format!("{v}: the revisions are 1 and 2"))),
+            Some(Value::Integer(r)) if REVISIONS.contains(r) => *r as u8,
+            Some(v) => {
+                return Err(invalid("hac.exploration_revision", format!("{v}: the revisions are 1, 2 and 3")));
+            }
         };
         if let Some(f) = file_revision
             && f.as_integer() != Some(i64::from(revision))
@@ -676,6 +700,7 @@ impl RunConfig {
                 ),
             ));
         }
+        surprise_keys_of(&user, revision)?;
         let (mut hac, train) = preset(&env, levels, revision);
         if is_ring {
             ring_formulation_training(formulation, &mut hac);
@@ -815,18 +840,24 @@ mod tests {
         use hacesak_hac::explore::SyncFallback;
         use hacesak_hac::surprise::SurpriseOutput;
         const REV2: &str = "hac.exploration_revision=2";
-        // The default is revision 2; revision 1 keeps its own presets.
+        // The default is revision 3; revision 1 keeps its own presets.
         let c = RunConfig::resolve(&sets(&["variant=hac-e-snn", "hac.exploration_revision=1"])).unwrap();
         assert_eq!((c.hac.exploration_revision, c.hac.sync_fallback), (1, SyncFallback::Greedy));
         assert_eq!((c.hac.perturb_prob.clone(), c.hac.min_buffer), (vec![0.5], 256));
-        assert_eq!(c.hac.surprise.output, SurpriseOutput::Perturbation);
-        for s in [&["variant=hac-e-snn"][..], &["variant=hac-e-snn", REV2]] {
+        assert_eq!(c.hac.surprise.output, Some(SurpriseOutput::Perturbation));
+        for (s, rev) in [(&["variant=hac-e-snn"][..], 3), (&["variant=hac-e-snn", REV2], 2)] {
             let c = RunConfig::resolve(&sets(s)).unwrap();
-            assert_eq!((c.hac.exploration_revision, c.hac.sync_fallback), (2, SyncFallback::Random));
-            assert_eq!((c.hac.perturb_prob.clone(), c.hac.surprise.output), (vec![0.8], SurpriseOutput::Action));
+            assert_eq!((c.hac.exploration_revision, c.hac.sync_fallback), (rev, SyncFallback::Random));
+            let output = (rev == 2).then_some(SurpriseOutput::Action);
+            assert_eq!((c.hac.perturb_prob.clone(), c.hac.surprise.output), (vec![0.8], output));
             assert_eq!(c.hac.min_buffer, 1023, "a whole batch of 1024");
         }
-        assert_eq!(DEFAULT_REVISION, 2);
+        assert_eq!(DEFAULT_REVISION, 3);
+        // Revisions 2 and 3 differ in the surprise explorer's settings only.
+        let (mut r2, r3) = (preset("ur5-reacher", 2, 2).0, preset("ur5-reacher", 2, 3).0);
+        assert_ne!(r2.surprise, r3.surprise);
+        (r2.surprise, r2.exploration_revision) = (r3.surprise.clone(), 3);
+        assert_eq!(r2, r3);
         let ant = RunConfig::resolve(&sets(&["variant=hac-e-sak", "env=ant-reacher", REV2])).unwrap();
         assert!((ant.hac.perturb_prob[0] - 0.7).abs() < 1e-12, "1 − ρ with the Ants' ρ = 0.3");
         // Of the preset: a ρ set by the user does not move γ; a γ set explicitly overrides it.
@@ -838,7 +869,7 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("hac.sync_fallback") && e.contains("revision 1"), "{e}");
-        let e = RunConfig::resolve(&sets(&["hac.exploration_revision=3"])).unwrap_err().to_string();
+        let e = RunConfig::resolve(&sets(&["hac.exploration_revision=4"])).unwrap_err().to_string();
         assert!(e.contains("hac.exploration_revision"), "{e}");
         let e = RunConfig::resolve(&sets(&["hac.sync_fallback=sideways"])).unwrap_err().to_string();
         assert!(e.contains("`hac.sync_fallback`") && e.contains("sideways"), "{e}");
@@ -951,7 +982,7 @@ mod tests {
         assert!(!old_text.contains("exploration_revision") && old_text.contains("perturb_prob = [0.5]"));
         let old = RunConfig::from_toml("old/config.toml", &old_text).unwrap();
         assert_eq!((old.hac.exploration_revision, old.hac.sync_fallback), (1, SyncFallback::Greedy));
-        assert_eq!(old.hac.surprise.output, SurpriseOutput::Perturbation);
+        assert_eq!(old.hac.surprise.output, Some(SurpriseOutput::Perturbation));
         assert_eq!(old.hac.perturb_prob, vec![0.5]);
         // It round-trips as revision 1 from now on.
         assert_eq!(RunConfig::from_toml("x", &old.to_toml()).unwrap(), old);
@@ -978,7 +1009,7 @@ mod tests {
         };
         assert!(!no_surprise.contains("[hac.surprise]"));
         let c = RunConfig::from_toml("older/config.toml", &no_surprise).unwrap();
-        assert_eq!((c.hac.exploration_revision, c.hac.surprise.output), (1, SurpriseOutput::Perturbation));
+        assert_eq!((c.hac.exploration_revision, c.hac.surprise.output), (1, Some(SurpriseOutput::Perturbation)));
         // A partial file is not an old config.toml: it gets the default, or the revision it names.
         let partial = |text: &str| Overrides { file: Some(("mine.toml".into(), text.into())), ..Default::default() };
         let r = |text: &str| RunConfig::resolve(&partial(text)).unwrap().hac.exploration_revision;
@@ -1039,14 +1070,56 @@ mod tests {
     #[test]
     fn clark_on_is_a_named_choice() {
         use hacesak_hac::surprise::ClarkActions;
-        let c = RunConfig::resolve(&sets(&["variant=hac-e-sak", "hac.surprise.clark_on=executed"])).unwrap();
-        assert_eq!(c.hac.surprise.clark_on, ClarkActions::Executed);
+        const REV2: &str = "hac.exploration_revision=2";
+        let c = RunConfig::resolve(&sets(&["variant=hac-e-sak", REV2, "hac.surprise.clark_on=executed"])).unwrap();
+        assert_eq!(c.hac.surprise.clark_on, Some(ClarkActions::Executed));
         assert_eq!(
-            RunConfig::resolve(&sets(&["variant=hac-e-sak"])).unwrap().hac.surprise.clark_on,
-            ClarkActions::Perturbed
+            RunConfig::resolve(&sets(&["variant=hac-e-sak", REV2])).unwrap().hac.surprise.clark_on,
+            Some(ClarkActions::Perturbed)
         );
-        let e = RunConfig::resolve(&sets(&["hac.surprise.clark_on=sideways"])).unwrap_err().to_string();
+        let e = RunConfig::resolve(&sets(&[REV2, "hac.surprise.clark_on=sideways"])).unwrap_err().to_string();
         assert!(e.contains("sideways") || e.contains("clark_on"), "{e}");
+    }
+
+    /// Each revision has only its own `[hac.surprise]` keys: the other's are refused, saying why, and neither
+    /// appears in the other's `config.toml`.
+    #[test]
+    fn surprise_keys_belong_to_their_revision() {
+        use hacesak_hac::shaped::Shape;
+        for k in ["output=\"perturbation\"", "clark_on=\"executed\"", "held_out_every=5"] {
+            let e = RunConfig::resolve(&sets(&["variant=hac-e-sak", &format!("hac.surprise.{k}")]))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("hac.surprise.") && e.contains("literal reading") && e.contains("revision = 2"), "{e}");
+        }
+        for k in ["ensemble=3", "held_out_fraction=0.1", "shape=\"scale-shift\"", "shift=0.5", "freeze_lewis=true"] {
+            let e = RunConfig::resolve(&sets(&["variant=hac-e-sak", "hac.exploration_revision=2", &format!("hac.surprise.{k}")]))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("belongs to revision 3") && e.contains("revision 2"), "{e}");
+        }
+        let c = RunConfig::resolve(&sets(&[
+            "variant=hac-e-sak",
+            "hac.surprise.shape=scale-shift",
+            "hac.surprise.ensemble=3",
+            "hac.surprise.freeze_lewis=true",
+        ]))
+        .unwrap();
+        let sc = &c.hac.surprise;
+        assert_eq!((sc.shape(), sc.ensemble(), sc.freeze_lewis(), sc.shift()), (Shape::ScaleShift, 3, true, 1.0));
+        let text = c.to_toml();
+        assert!(text.contains("ensemble = 3") && !text.contains("clark_on") && !text.contains("output"), "{text}");
+        assert_eq!(RunConfig::from_toml("x", &text).unwrap(), c);
+        let r2 = RunConfig::resolve(&sets(&["variant=hac-e-sak", "hac.exploration_revision=2"])).unwrap();
+        let text = r2.to_toml();
+        assert!(text.contains("clark_on") && !text.contains("ensemble") && !text.contains("freeze_lewis"), "{text}");
+        assert_eq!(RunConfig::from_toml("x", &text).unwrap(), r2);
+        for (k, v) in [("ensemble", "1"), ("held_out_fraction", "1.0"), ("shift", "-1"), ("shape", "\"wide\"")] {
+            let e = RunConfig::resolve(&sets(&["variant=hac-e-sak", &format!("hac.surprise.{k}={v}")]))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(&format!("hac.surprise.{k}")), "{k}: {e}");
+        }
     }
 
     #[test]

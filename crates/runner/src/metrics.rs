@@ -42,7 +42,14 @@ pub struct LevelRow {
     /// Mean `‖(a_taken − a_greedy)/b‖₂` over perturbed training decisions.
     pub perturbation: f64,
     /// Surprise explorers: Clark's training loss, its held-out error, and Lewis's objective (0 otherwise).
+    /// Under revision 3 (normalised units): the ensemble's mean training loss, the ensemble mean's error on
+    /// held-out rows, and the disagreement at Lewis's proposals.
     pub surprise: [f64; 3],
+    /// Revision 3's surprise explorer (0 otherwise; NaN where nothing was measured since the last row): the
+    /// disagreement at the Gaussian proposals of the same states and `ε`, the ratio of Lewis's disagreement to
+    /// it, the realised surprise of the rows the explorer chose and of the others, and the entropy of
+    /// `softmax(z)` over `ln d`.
+    pub shaped: [f64; 5],
 }
 
 /// One row of `metrics.csv`.
@@ -155,7 +162,7 @@ pub const RUN_COLUMNS: [Column<MetricsRow>; 11] = [
 ];
 
 /// The columns of each level, in the file's order (suffixed with the level index, bottom first).
-pub const LEVEL_COLUMNS: [Column<LevelRow>; 11] = [
+pub const LEVEL_COLUMNS: [Column<LevelRow>; 16] = [
     column!("critic_loss", None, Decimals(6), Required, |l| l.critic_loss, f32),
     column!("actor_loss", None, Decimals(6), Required, |l| l.actor_loss, f32),
     column!("mean_q", None, Decimals(6), Required, |l| l.mean_q, f32),
@@ -167,6 +174,24 @@ pub const LEVEL_COLUMNS: [Column<LevelRow>; 11] = [
     column!("clark_loss", None, Decimals(6), Value(0.0), |l| l.surprise[0], f64),
     column!("clark_held_out", None, Decimals(6), Value(0.0), |l| l.surprise[1], f64),
     column!("lewis_objective", None, Decimals(6), Value(0.0), |l| l.surprise[2], f64),
+    column!("gauss_disagreement", None, Decimals(6), Value(f64::NAN), |l| l.shaped[0], f64),
+    column!("disagreement_ratio", None, Decimals(4), Value(f64::NAN), |l| l.shaped[1], f64),
+    column!("surprise_explorer", None, Decimals(6), Value(f64::NAN), |l| l.shaped[2], f64),
+    column!("surprise_other", None, Decimals(6), Value(f64::NAN), |l| l.shaped[3], f64),
+    column!("lewis_entropy", None, Decimals(4), Value(f64::NAN), |l| l.shaped[4], f64),
+];
+
+/// The level columns revision 3's surprise explorer fills, or fills differently from revision 2 (a run with
+/// `hac.surprise.freeze_lewis` equals HAC-E-SNN's in every other column).
+pub const SURPRISE_COLUMNS: [&str; 8] = [
+    "clark_loss",
+    "clark_held_out",
+    "lewis_objective",
+    "gauss_disagreement",
+    "disagreement_ratio",
+    "surprise_explorer",
+    "surprise_other",
+    "lewis_entropy",
 ];
 
 /// HAC's greedy success (`success_hac`).
@@ -304,6 +329,7 @@ mod tests {
             mode_shares: [0.25, 0.5, 0.25],
             perturbation: 0.125,
             surprise: [0.5, 0.25, 0.0625],
+            shaped: [0.125, 1.5, 0.25, 0.75, 0.875],
         };
         let eval = EvalResult {
             success_hac: 0.5,
@@ -319,19 +345,21 @@ mod tests {
 
     #[test]
     fn the_csv_has_the_historical_header_and_formats() {
-        // The file format of every run folder written so far: it must not change.
+        // The file format of every run folder written so far: its columns keep their names, order and formats,
+        // and new ones (revision 3's) come after them.
         assert_eq!(
             MetricsRow::csv_header(1),
             "train_episodes,env_steps,wall_s,success_hac,success_final_l2,mean_return,mean_steps,train_success,\
              success_task,task_return,task_measure,critic_loss_0,actor_loss_0,mean_q_0,buffer_0,mode_test_0,\
-             mode_explore_0,mode_free_0,perturbation_0,clark_loss_0,clark_held_out_0,lewis_objective_0"
+             mode_explore_0,mode_free_0,perturbation_0,clark_loss_0,clark_held_out_0,lewis_objective_0,\
+             gauss_disagreement_0,disagreement_ratio_0,surprise_explorer_0,surprise_other_0,lewis_entropy_0"
         );
         let mut r = example();
         r.levels.truncate(1);
         assert_eq!(
             r.csv(),
             "20,400,1.500,0.5000,0.2500,-20.500,30.250,0.1000,0.7500,12.5000,3.2500,0.500000,-1.250000,-3.500000,7,\
-             0.2500,0.5000,0.2500,0.12500,0.500000,0.250000,0.062500"
+             0.2500,0.5000,0.2500,0.12500,0.500000,0.250000,0.062500,0.125000,1.5000,0.250000,0.750000,0.8750"
         );
     }
 
@@ -360,6 +388,20 @@ mod tests {
         // A required column missing: no rows.
         assert!(parse_metrics(&text.replace("mean_steps", "other"), 2).is_empty());
         assert!(parse_metrics(&text.replace("buffer_1", "other"), 2).is_empty());
+        // A file from before revision 3's columns reads them as NaN (nothing measured).
+        let new = ["gauss_disagreement", "disagreement_ratio", "surprise_explorer", "surprise_other", "lewis_entropy"];
+        let header = MetricsRow::csv_header(2);
+        let keep: Vec<bool> =
+            header.split(',').map(|c| !new.iter().any(|n| c.strip_prefix(n).is_some_and(|i| i.starts_with('_')))).collect();
+        let strip = |line: &str| -> String {
+            line.split(',').zip(&keep).filter(|(_, k)| **k).map(|(v, _)| v).collect::<Vec<_>>().join(",")
+        };
+        let old = format!("{}\n{}\n", strip(&header), strip(&r.csv()));
+        assert!(!old.contains("lewis_entropy"));
+        let back = parse_metrics(&old, 2);
+        assert_eq!(back.len(), 1, "{old}");
+        assert!(back[0].levels.iter().all(|l| l.shaped.iter().all(|v| v.is_nan())), "{:?}", back[0].levels);
+        assert_eq!(back[0].levels[1].surprise, [0.5, 0.25, 0.0625]);
         // A malformed line is skipped.
         assert!(parse_metrics(&text.replace(",400,", ",4x0,"), 2).is_empty());
     }

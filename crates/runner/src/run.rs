@@ -35,7 +35,9 @@ struct LevelSections {
     ddpg: [Vec<u8>; 4],
     /// The replay buffer's rows.
     replay: Vec<u8>,
-    /// Lewis, Clark and their Adam states (empty for a level without a surprise explorer).
+    /// Lewis, Clark and their Adam states (empty for a level without a surprise explorer). Revision 3's
+    /// explorer: Lewis and his Adam state, the `K` Clarks and theirs, the running statistics, streams and
+    /// sums, and the executed training rows.
     surprise: [Vec<u8>; 4],
     /// Clark's held-out rows (empty without a surprise explorer).
     held_out: Vec<u8>,
@@ -553,6 +555,9 @@ impl Trainer {
                 sp.held_out.read_from(&s.held_out).map_err(|e| corrupt(format!("level {i} held-out: {e}")))?;
                 sp.stored = h.surprise_stored.get(i).copied().unwrap_or(0);
             }
+            if let Some(x) = &mut level.shaped {
+                x.load_bytes(&s.surprise, &s.held_out).map_err(|e| corrupt(format!("level {i} surprise: {e}")))?;
+            }
             level.rng = h.level_rngs[i].clone();
         }
         self.coord.set_rngs(h.agent_rngs);
@@ -659,13 +664,21 @@ impl Trainer {
             .zip(&explore)
             .map(|(l, x)| {
                 let s = l.take_stats();
-                let surprise = match &mut l.surprise {
-                    Some(sp) => {
+                let (surprise, shaped) = match (&mut l.surprise, &mut l.shaped) {
+                    (Some(sp), _) => {
                         let held = sp.held_out_error(&mut held_rng).unwrap_or(f32::NAN);
                         let st = sp.nets.take_stats();
-                        [st.clark_loss, f64::from(held), st.lewis_objective]
+                        ([st.clark_loss, f64::from(held), st.lewis_objective], [0.0; 5])
                     }
-                    None => [0.0; 3],
+                    (None, Some(x)) => {
+                        let held = x.held_out_error().unwrap_or(f64::NAN);
+                        let m = x.take_stats().means();
+                        (
+                            [m.clark_loss, held, m.lewis_disagreement],
+                            [m.gauss_disagreement, m.ratio, m.surprise_explorer, m.surprise_other, m.entropy],
+                        )
+                    }
+                    (None, None) => ([0.0; 3], [0.0; 5]),
                 };
                 LevelRow {
                     critic_loss: s.critic_loss,
@@ -675,6 +688,7 @@ impl Trainer {
                     mode_shares: x.mode_shares(),
                     perturbation: x.mean_perturbation(),
                     surprise,
+                    shaped,
                 }
             })
             .collect();
@@ -743,6 +757,9 @@ impl Trainer {
             if let Some(sp) = &l.surprise {
                 level.surprise = sp.nets.to_bytes()?;
                 level.held_out = rows(&sp.held_out)?;
+            }
+            if let Some(x) = &l.shaped {
+                (level.surprise, level.held_out) = x.to_bytes();
             }
             sections.extend(level.into_sections());
         }
