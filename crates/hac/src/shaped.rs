@@ -1027,3 +1027,350 @@ impl<'a> Reader<'a> {
         Ok(f64::from_bits(self.u64()?))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hacesak_env::make_rng;
+
+    const SD: usize = 3;
+    const AD: usize = 2;
+    const GD: usize = 2;
+
+    fn spec(shape: Shape) -> ShapedSpec {
+        ShapedSpec {
+            state: SD,
+            action: AD,
+            goal: GD,
+            // Unequal ranges and offsets, so that a per-dimension mistake shows.
+            low: vec![-1.0, -0.25],
+            high: vec![1.0, 0.75],
+            sigma: 0.3,
+            hidden: vec![32, 32],
+            ensemble: 4,
+            lr: 1e-3,
+            batch_size: 128,
+            shape,
+            shift: 1.0,
+            freeze_lewis: false,
+            held_out_fraction: 0.1,
+            capacity: 20_000,
+        }
+    }
+
+    fn explorer(shape: Shape, seed: u64) -> ShapedSurprise {
+        ShapedSurprise::new(spec(shape), &mut make_rng(seed, 0, 0), make_rng(seed, 1, 0), make_rng(seed, 2, 0))
+    }
+
+    /// A fixed nonlinear system with dimensions of different scales: `s′ = s + f(s, a)`, the change 10× larger
+    /// in the first dimension; the actions in the level's range.
+    fn transition(rng: &mut Rng) -> ([f32; SD], [f32; AD], [f32; SD]) {
+        let s = [rng.random_range(-5.0..5.0f32), rng.random_range(-1.0..1.0f32), rng.random_range(0.0..2.0f32)];
+        let a = [rng.random_range(-1.0..1.0f32), rng.random_range(-0.25..0.75f32)];
+        let s2 = [
+            s[0] + 3.0 * (a[0] + 0.2 * s[1]).tanh(),
+            s[1] + 0.3 * (2.0 * a[1] - 0.5).sin() * s[2],
+            s[2] + 0.1 * a[0] * a[1],
+        ];
+        (s, a, s2)
+    }
+
+    fn feed(x: &mut ShapedSurprise, n: usize, seed: u64) {
+        let mut rng = make_rng(seed, 9, 0);
+        for j in 0..n {
+            let (s, a, s2) = transition(&mut rng);
+            let chooser = if j % 3 == 0 { Chooser::Uniform } else { Chooser::Explorer };
+            x.record(&ExecutedRow { s: &s, a: &a, s2: &s2, g: &[0.5, -0.5], chooser, truncated: j % 50 == 7 });
+        }
+    }
+
+    /// A greedy "policy" for rows of `[s, g]`: a fixed smooth function inside the range.
+    fn greedy(inputs: &[f32], n: usize, out: &mut Vec<f32>) {
+        out.clear();
+        for r in inputs.chunks_exact(SD + GD).take(n) {
+            out.push(0.8 * (0.3 * r[0] - r[3]).tanh());
+            out.push(0.25 + 0.4 * (r[1] + r[4]).tanh());
+        }
+    }
+
+    #[test]
+    fn m_is_one_at_zero_and_its_squares_average_one() {
+        for d in 1..=40 {
+            let z = vec![0.0f32; d];
+            let (mut m, mut p) = (vec![0.0; d], vec![0.0; d]);
+            scales(&z, &mut m, &mut p);
+            assert!(m.iter().all(|&v| v == 1.0), "d = {d}: {m:?}");
+            assert!((normalised_entropy(&p) - 1.0).abs() < 1e-6);
+        }
+        let mut rng = make_rng(1, 0, 0);
+        for d in 1..=12 {
+            for _ in 0..200 {
+                let z: Vec<f32> = (0..d).map(|_| rng.random_range(-6.0..6.0f32)).collect();
+                let (mut m, mut p) = (vec![0.0; d], vec![0.0; d]);
+                scales(&z, &mut m, &mut p);
+                let mean_sq = m.iter().map(|v| v * v).sum::<f32>() / d as f32;
+                assert!((mean_sq - 1.0).abs() < 1e-5, "d = {d}, z = {z:?}: mean m² = {mean_sq}");
+            }
+        }
+        // All the noise on one axis: entropy 0.
+        let (mut m, mut p) = (vec![0.0; 3], vec![0.0; 3]);
+        scales(&[80.0, 0.0, 0.0], &mut m, &mut p);
+        assert!(normalised_entropy(&p) < 1e-3 && (m[0] - 3f32.sqrt()).abs() < 1e-5, "{m:?}");
+    }
+
+    #[test]
+    fn lewis_starts_neutral_so_the_explorer_starts_as_the_gaussian_one() {
+        for shape in [Shape::Scale, Shape::ScaleShift] {
+            let mut x = explorer(shape, 3);
+            feed(&mut x, 500, 1);
+            let mut rng = make_rng(4, 0, 0);
+            let inputs: Vec<f32> = (0..50 * (SD + AD)).map(|_| rng.random_range(-3.0..3.0f32)).collect();
+            let mut out = Vec::new();
+            x.propose(&inputs, 50, &mut out);
+            assert_eq!(out.len(), 50 * 2 * AD);
+            for row in out.chunks_exact(2 * AD) {
+                assert_eq!(row, [1.0, 1.0, 0.0, 0.0], "{shape:?}");
+            }
+        }
+    }
+
+    /// The held-out rows are routed by their own draw at the configured share, never reach the training rows
+    /// or the running statistics, and Clark never trains on them: a run whose held-out rows differ trains to
+    /// the same weights.
+    #[test]
+    fn the_held_out_set_is_never_trained_on() {
+        let mut x = explorer(Shape::Scale, 5);
+        feed(&mut x, 4000, 2);
+        let (held, train) = (x.held_out_rows().len(), x.train_rows().len());
+        assert_eq!(held + train, 4000);
+        assert!((300..500).contains(&held), "a share of 0.1 gives {held} of 4000");
+        assert_eq!(x.running().0.count() as usize, train);
+        // The same training rows with other held-out rows: identical training.
+        let mut y = x.clone();
+        let mut rng = make_rng(7, 0, 0);
+        let mut other = RowBuffer::new(SD, AD, GD, x.held.capacity());
+        for _ in 0..held {
+            let (s, a, s2) = transition(&mut rng);
+            other.push(&ExecutedRow { s: &s, a: &a, s2: &s2, g: &[9.0, 9.0], chooser: Chooser::Test, truncated: false });
+        }
+        y.held = other;
+        for _ in 0..30 {
+            x.train_step(&greedy).unwrap();
+            y.train_step(&greedy).unwrap();
+        }
+        assert_eq!(x.clark_weights(), y.clark_weights());
+        assert_eq!(x.lewis_weights(), y.lewis_weights());
+        assert_ne!(x.held_out_error(), y.held_out_error());
+    }
+
+    /// Clark's ensemble learns the dynamics: its held-out error (normalised units) falls well below its start.
+    #[test]
+    fn clarks_held_out_error_falls_with_training() {
+        let mut x = explorer(Shape::Scale, 6);
+        feed(&mut x, 6000, 3);
+        let e0 = x.held_out_error().unwrap();
+        for _ in 0..600 {
+            x.train_step(&greedy).unwrap();
+        }
+        let e1 = x.held_out_error().unwrap();
+        eprintln!("Clark's held-out error: {e0:.4} -> {e1:.4}");
+        assert!(e1 < 0.2 * e0 && e1 < 0.2, "{e0} -> {e1}");
+        let st = x.take_stats();
+        assert_eq!(st.steps, 600);
+        assert!(st.clark_loss > 0.0 && st.surprise_explorer.1 > 0 && st.surprise_other.1 > 0);
+    }
+
+    /// Lewis's gradient is the gradient of `−mean D(s, a_e)` (checked against central differences in every one
+    /// of his output-layer parameters, both shapes, with rows at the bounds where the clip stops it).
+    #[test]
+    fn lewis_gradient_matches_finite_differences() {
+        for shape in [Shape::Scale, Shape::ScaleShift] {
+            let mut x = explorer(shape, 8);
+            feed(&mut x, 2000, 4);
+            for _ in 0..50 {
+                x.train_step(&greedy).unwrap();
+            }
+            // Move Lewis off zero so that the softmax and tanh are not at their symmetric point.
+            let mut rng = make_rng(11, 0, 0);
+            for p in x.lewis.params_mut() {
+                *p += rng.random_range(-0.3..0.3f32);
+            }
+            let n = 64;
+            let mut s = Vec::new();
+            let mut a = Vec::new();
+            for _ in 0..n {
+                let (sr, ar, _) = transition(&mut rng);
+                s.extend(sr);
+                a.extend(ar);
+            }
+            let eps: Vec<f32> = (0..n * AD).map(|_| StandardNormal.sample(&mut rng)).collect();
+            let grads = x.clone().lewis_gradient(&s, &a, &eps, n).unwrap().unwrap();
+            let objective = |y: &ShapedSurprise| -> f64 {
+                let mut y = y.clone();
+                let before = y.stats.lewis_disagreement;
+                y.spec.freeze_lewis = true;
+                y.lewis_gradient(&s, &a, &eps, n).unwrap();
+                -(y.stats.lewis_disagreement - before)
+            };
+            let out_layer = DenseNet::param_count(&x.lewis.sizes()[..x.lewis.sizes().len() - 1]);
+            let scale = grads[out_layer..].iter().fold(0.0f32, |m, g| m.max(g.abs())) as f64;
+            assert!(scale > 1e-6, "{shape:?}: Lewis's gradient is {scale} at most");
+            let mut worst = 0.0f64;
+            for j in out_layer..x.lewis.params().len() {
+                let h = 1e-2f32;
+                let (mut up, mut down) = (x.clone(), x.clone());
+                up.lewis.params_mut()[j] += h;
+                down.lewis.params_mut()[j] -= h;
+                let fd = (objective(&up) - objective(&down)) / (2.0 * f64::from(h));
+                // Relative to the gradient's scale: f32 differences of small entries are noise.
+                worst = worst.max((fd - f64::from(grads[j])).abs() / scale);
+            }
+            let n_out = x.lewis.params().len() - out_layer;
+            eprintln!("{shape:?}: {n_out} output-layer parameters, worst error {worst:.4} of the largest gradient");
+            assert!(worst < 0.03, "{shape:?}: worst error {worst} of the gradient's scale {scale}");
+        }
+    }
+
+    /// Against a fixed trained ensemble, a few hundred Lewis steps make his proposals reach a higher
+    /// disagreement than the Gaussian ones of the same states and `ε`.
+    #[test]
+    fn lewis_beats_gaussian_noise_against_a_fixed_trained_clark() {
+        for shape in [Shape::Scale, Shape::ScaleShift] {
+            let mut x = explorer(shape, 9);
+            feed(&mut x, 3000, 5);
+            // Clark trained with Lewis at his start (the Gaussian explorer), then fixed.
+            x.spec.freeze_lewis = true;
+            for _ in 0..300 {
+                x.train_step(&greedy).unwrap();
+            }
+            x.spec.freeze_lewis = false;
+            let clarks: Vec<Vec<f32>> = x.clark_weights().into_iter().map(<[f32]>::to_vec).collect();
+            x.take_stats();
+            let ratio = |x: &mut ShapedSurprise| {
+                let st = x.take_stats();
+                st.lewis_disagreement / st.gauss_disagreement
+            };
+            // Lewis alone: his gradient steps only, the ensemble fixed.
+            let mut first = f64::NAN;
+            for step in 0..400 {
+                let (sd, ad, gd) = (SD, AD, GD);
+                let b = 128;
+                let (s, _, _, g, _) = x.draw(b);
+                let eps: Vec<f32> = (0..b * ad).map(|_| StandardNormal.sample(&mut x.train_rng)).collect();
+                let mut sg = Vec::new();
+                for r in 0..b {
+                    sg.extend_from_slice(&s[r * sd..(r + 1) * sd]);
+                    sg.extend_from_slice(&g[r * gd..(r + 1) * gd]);
+                }
+                let mut a = Vec::new();
+                greedy(&sg, b, &mut a);
+                let grads = x.lewis_gradient(&s, &a, &eps, b).unwrap().unwrap();
+                x.opt_lewis.step(x.lewis.params_mut(), &grads, x.spec.lr);
+                if step == 0 || step == 349 {
+                    first = if step == 0 { ratio(&mut x) } else { first };
+                    x.take_stats();
+                }
+            }
+            let last = ratio(&mut x);
+            let now: Vec<Vec<f32>> = x.clark_weights().into_iter().map(<[f32]>::to_vec).collect();
+            assert_eq!(now, clarks, "Lewis's steps leave the ensemble as it was");
+            eprintln!("{shape:?}: disagreement ratio Lewis / Gaussian {first:.3} at the start, {last:.3} over the last steps");
+            assert!((first - 1.0).abs() < 0.01, "{shape:?}: Lewis starts as the Gaussian explorer: {first}");
+            assert!(last > 1.02, "{shape:?}: ratio {last}");
+        }
+    }
+
+    /// One training step: Lewis's update is computed through the ensemble as it was before the step (equal to
+    /// Lewis's gradient alone on a copy whose Clarks never step), and each Clark's update is the one it takes
+    /// alone (Lewis's path adds nothing to it).
+    #[test]
+    fn neither_network_sees_the_others_step() {
+        let mut x = explorer(Shape::ScaleShift, 12);
+        feed(&mut x, 2000, 6);
+        for _ in 0..20 {
+            x.train_step(&greedy).unwrap();
+        }
+        // Reproduce one step by hand on a copy, from the same draws.
+        let mut y = x.clone();
+        x.train_step(&greedy).unwrap();
+        let b = y.spec.batch_size.min(y.train.len());
+        let batches: Vec<_> = (0..y.clarks.len()).map(|_| y.draw(b)).collect();
+        let (ls, _, _, lg, _) = y.draw(b);
+        let eps: Vec<f32> = (0..b * AD).map(|_| StandardNormal.sample(&mut y.train_rng)).collect();
+        let mut sg = Vec::new();
+        for r in 0..b {
+            sg.extend_from_slice(&ls[r * SD..(r + 1) * SD]);
+            sg.extend_from_slice(&lg[r * GD..(r + 1) * GD]);
+        }
+        let mut a = Vec::new();
+        greedy(&sg, b, &mut a);
+        let grads = y.lewis_gradient(&ls, &a, &eps, b).unwrap().unwrap();
+        y.opt_lewis.step(y.lewis.params_mut(), &grads, y.spec.lr);
+        assert_eq!(x.lewis_weights(), y.lewis_weights(), "Lewis stepped through the ensemble as it was");
+        // Each Clark alone on his minibatch (a fresh explorer's Lewis would change nothing here).
+        let mut z = y.clone();
+        z.lewis.zero_output_layer();
+        for (k, (s, a_exec, s2, _, mask)) in batches.iter().enumerate() {
+            let xin = z.inputs(s, a_exec, b);
+            let t = z.targets(s, s2);
+            let mut tape = Tape::default();
+            let pred = z.clarks[k].forward_train(&xin, b, &mut tape).to_vec();
+            let live: f32 = mask.iter().sum();
+            let d: Vec<f32> =
+                pred.iter().zip(&t).enumerate().map(|(j, (p, t))| 2.0 * (p - t) * mask[j / SD] / (live * SD as f32)).collect();
+            let mut g = vec![0.0; z.clarks[k].params().len()];
+            z.clarks[k].backward(&xin, &mut tape, &d, Some(&mut g), None);
+            z.opt_clarks[k].step(z.clarks[k].params_mut(), &g, z.spec.lr);
+        }
+        assert_eq!(x.clark_weights(), z.clark_weights(), "each Clark took his own step only");
+    }
+
+    #[test]
+    fn frozen_lewis_keeps_his_output_while_clark_trains() {
+        let mut s = spec(Shape::ScaleShift);
+        s.freeze_lewis = true;
+        let mut x = ShapedSurprise::new(s, &mut make_rng(1, 0, 0), make_rng(1, 1, 0), make_rng(1, 2, 0));
+        feed(&mut x, 1000, 7);
+        let (l0, c0) = (x.lewis_weights().to_vec(), x.clark_weights().concat());
+        for _ in 0..20 {
+            x.train_step(&greedy).unwrap();
+        }
+        assert_eq!(x.lewis_weights(), &l0[..]);
+        assert_ne!(x.clark_weights().concat(), c0);
+        let m = x.take_stats().means();
+        assert!((m.ratio - 1.0).abs() < 1e-9 && (m.entropy - 1.0).abs() < 1e-9, "{m:?}");
+    }
+
+    #[test]
+    fn state_round_trips_and_damage_is_refused() {
+        let mut x = explorer(Shape::ScaleShift, 13);
+        feed(&mut x, 1500, 8);
+        for _ in 0..10 {
+            x.train_step(&greedy).unwrap();
+        }
+        let (parts, held) = x.to_bytes();
+        let mut y = explorer(Shape::ScaleShift, 99);
+        y.load_bytes(&parts, &held).unwrap();
+        assert_eq!(y.lewis_weights(), x.lewis_weights());
+        assert_eq!(y.raw_stats(), x.raw_stats());
+        // Resumed, both go on identically (streams, Adam moments, rows and statistics restored).
+        for _ in 0..5 {
+            x.train_step(&greedy).unwrap();
+            y.train_step(&greedy).unwrap();
+        }
+        feed(&mut x, 10, 9);
+        feed(&mut y, 10, 9);
+        assert_eq!(x.to_bytes(), y.to_bytes());
+        let before = y.to_bytes();
+        for k in 0..4 {
+            let mut bad = parts.clone();
+            bad[k].truncate(bad[k].len() / 2 + 1);
+            assert!(y.load_bytes(&bad, &held).is_err(), "section {k} cut short");
+            assert_eq!(y.to_bytes(), before, "a refused load changes nothing");
+        }
+        let mut bad = parts.clone();
+        bad[0][8..16].copy_from_slice(&u64::MAX.to_le_bytes());
+        assert!(y.load_bytes(&bad, &held).is_err(), "a length past the bytes present");
+        assert!(y.load_bytes(&parts, &held[..held.len() - 3]).is_err(), "held-out rows cut mid-row");
+    }
+}
