@@ -34,7 +34,9 @@ use rand::RngExt;
 
 use hacesak_runner::checkpoint::write_atomic;
 use hacesak_runner::config::RunConfig;
-use hacesak_runner::metrics::{MetricsRow, RUN_COLUMNS, SUCCESS_FINAL_L2, SUCCESS_HAC, SUCCESS_TASK, parse_metrics};
+use hacesak_runner::metrics::{
+    LevelRow, MetricsRow, RUN_COLUMNS, SUCCESS_FINAL_L2, SUCCESS_HAC, SUCCESS_TASK, parse_metrics,
+};
 
 /// The variant the report compares every other with.
 pub const REFERENCE: &str = "hac-e-sak";
@@ -254,18 +256,23 @@ const PALETTE: [RGBColor; 8] = [
     RGBColor(127, 127, 127),
 ];
 
-/// A run's variant as the report names it: runs of the other revision of the exploration rule than the
-/// default ([`hacesak_runner::config::DEFAULT_REVISION`]) are kept apart as `NAME (rev R)` (`docs/algorithm.md` §5).
+/// The label suffix of a surprise explorer's run under revision 2, the literal reading of §4.2.
+pub const READING_2: &str = " (under reading 2)";
+
+/// A run's variant as the report names it (`docs/algorithm.md` §5): a run whose explorer is not surprise is
+/// the same method under revisions 2 and 3 (they explore identically), so both pool under the variant's name;
+/// a surprise explorer's run under revision 2 is `NAME (under reading 2)`; a run under revision 1 is
+/// `NAME (rev 1)`.
 ///
 /// A run whose exploration settings depart from its task's preset for that revision (the ablations of
 /// [`exploration_departures`]) is labelled with them too, `NAME [key=value, …]`, so that an ablation is never
 /// pooled with the variant it changes.
 pub fn variant_label(cfg: &RunConfig) -> String {
-    let r = cfg.hac.exploration_revision;
-    let mut label = if r == hacesak_runner::config::DEFAULT_REVISION {
-        cfg.variant.clone()
-    } else {
-        format!("{} (rev {r})", cfg.variant)
+    let surprise = cfg.hac.explorer == hacesak_hac::explore::ExplorerKind::Surprise;
+    let mut label = match cfg.hac.exploration_revision {
+        1 => format!("{} (rev 1)", cfg.variant),
+        2 if surprise => format!("{}{READING_2}", cfg.variant),
+        _ => cfg.variant.clone(),
     };
     let departures = exploration_departures(cfg);
     if !departures.is_empty() {
@@ -274,9 +281,10 @@ pub fn variant_label(cfg: &RunConfig) -> String {
     label
 }
 
-/// The exploration settings (`hac.perturb_prob`, `hac.sync_fallback`, `hac.surprise.output`,
-/// `hac.surprise.clark_on`) in which `cfg` departs from the preset of its task, levels and revision, as
-/// `key=value`: the settings that make a run of a variant a different method (`docs/algorithm.md` §3–4).
+/// The exploration settings in which `cfg` departs from the preset of its task, levels and revision, as
+/// `key=value`: `hac.perturb_prob` and `hac.sync_fallback`, and for a surprise explorer every `hac.surprise.*`
+/// setting (they change nothing for another explorer) — the settings that make a run of a variant a different
+/// method (`docs/algorithm.md` §3–4).
 pub fn exploration_departures(cfg: &RunConfig) -> Vec<String> {
     fn text<T: serde::Serialize>(v: &T) -> String {
         toml::Value::try_from(v).map(|v| v.to_string().trim_matches('"').to_string()).unwrap_or_default()
@@ -290,11 +298,18 @@ pub fn exploration_departures(cfg: &RunConfig) -> Vec<String> {
     if h.sync_fallback != p.sync_fallback {
         out.push(format!("sync_fallback={}", text(&h.sync_fallback)));
     }
-    if h.surprise.output != p.surprise.output {
-        out.push(format!("surprise.output={}", text(&h.surprise.output)));
-    }
-    if h.surprise.clark_on != p.surprise.clark_on {
-        out.push(format!("surprise.clark_on={}", text(&h.surprise.clark_on)));
+    if h.explorer == hacesak_hac::explore::ExplorerKind::Surprise {
+        let table = |c: &hacesak_hac::config::SurpriseConfig| match toml::Value::try_from(c) {
+            Ok(toml::Value::Table(t)) => t,
+            _ => toml::Table::new(),
+        };
+        let (mine, preset) = (table(&h.surprise), table(&p.surprise));
+        // In the struct's order (the file's), which reads as the keys are documented.
+        for (k, v) in &mine {
+            if preset.get(k) != Some(v) {
+                out.push(format!("surprise.{k}={}", v.to_string().trim_matches('"')));
+            }
+        }
     }
     out
 }
@@ -697,6 +712,7 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
         let _ = writeln!(md);
     }
     speed_and_claims(&mut md, &runs, &tasks);
+    game(&mut md, &runs, &tasks);
     let _ = writeln!(md, "## Plots\n");
     for t in &tasks {
         for (name, _, _) in metrics.iter().filter(|m| applies(m.0, t)) {
@@ -707,6 +723,78 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
     write_atomic(&p, md.as_bytes()).map_err(io)?;
     files.push(p);
     Ok(ReportSummary { runs: runs.len(), tasks, files, png_skipped: !png })
+}
+
+/// The adversarial game of revision 3's surprise explorer (`docs/algorithm.md` §4.1), per task, variant and
+/// level, from the explorer's metrics columns: over the first and the last third of each run's evaluations
+/// (means over the rows, then over the runs), Clark's held-out error, the ratio of the disagreement at Lewis's
+/// proposals to the Gaussian proposals' of the same states and `ε`, the realised surprise of the rows the
+/// explorer chose and of the others, and the entropy of `softmax(z)` over `ln d` (1: unshaped).
+fn game(md: &mut String, runs: &[RunData], tasks: &[String]) {
+    let mut rows = String::new();
+    let mut labels: Vec<&str> = runs.iter().map(|r| r.variant.as_str()).collect();
+    labels.sort_unstable();
+    labels.dedup();
+    for t in tasks {
+        for label in &labels {
+            let group: Vec<&RunData> = runs
+                .iter()
+                .filter(|r| {
+                    &r.env == t
+                        && r.variant == *label
+                        && r.rows.iter().any(|x| x.levels.iter().any(|l| l.shaped[4].is_finite() && l.shaped[4] != 0.0))
+                })
+                .collect();
+            let Some(k) = group.first().map(|r| r.rows.first().map_or(0, |x| x.levels.len())) else { continue };
+            for level in 0..k {
+                // Per run, the means of a column over its first and last third of rows (finite values only).
+                let thirds = |get: &dyn Fn(&LevelRow) -> f64| -> (f64, f64) {
+                    let (mut early, mut late) = (Vec::new(), Vec::new());
+                    for r in &group {
+                        let v: Vec<f64> = r
+                            .rows
+                            .iter()
+                            .filter_map(|x| x.levels.get(level))
+                            .map(get)
+                            .filter(|v| v.is_finite())
+                            .collect();
+                        let third = v.len().div_ceil(3).max(1);
+                        if v.len() >= 2 {
+                            early.push(v[..third].iter().sum::<f64>() / third as f64);
+                            late.push(v[v.len() - third..].iter().sum::<f64>() / third as f64);
+                        }
+                    }
+                    (mean_std(&early).0, mean_std(&late).0)
+                };
+                let cell = |(a, b): (f64, f64), d: usize| format!("{a:.d$} → {b:.d$}");
+                let _ = writeln!(
+                    rows,
+                    "| {t} | {label} | {level} | {} | {} | {} | {} | {} | {} |",
+                    group.len(),
+                    cell(thirds(&|l| l.surprise[1]), 3),
+                    cell(thirds(&|l| l.shaped[1]), 3),
+                    cell(thirds(&|l| l.shaped[2]), 3),
+                    cell(thirds(&|l| l.shaped[3]), 3),
+                    cell(thirds(&|l| l.shaped[4]), 2),
+                );
+            }
+        }
+    }
+    if !rows.is_empty() {
+        let _ = writeln!(
+            md,
+            "## The adversarial game (revision 3's surprise explorer)\n\nPer level, the mean over runs of each \
+             run's mean over its first third of evaluations → its last third (normalised units): Clark's error on \
+             held-out executed rows; the disagreement at Lewis's proposals over the Gaussian proposals' of the same \
+             states and ε (> 1: Lewis finds where the ensemble disagrees); the realised surprise (the ensemble \
+             mean's error when a row is recorded) of the rows Lewis's explorer chose and of the others (uniform, \
+             greedy fallback, tested); the entropy of softmax(z) over ln d (1: the Gaussian explorer's even \
+             noise, 0: all of it on one axis). \"Gradually becomes predictable\" reads as the realised surprise \
+             of Lewis's rows falling.\n\n\
+             | task | variant | level | runs | Clark held-out | disagreement ratio | surprise, Lewis's rows | surprise, other rows | entropy |\n\
+             |---|---|---:|---:|---:|---:|---:|---:|---:|\n{rows}"
+        );
+    }
 }
 
 /// A finished run's scores on its success measure ([`judged_success`]): final success, the area under its curve
@@ -915,10 +1003,22 @@ fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
             comparison_cells(&c)
         );
     };
+    // Under reading 2 only the surprise explorer explored differently: its other side is the variant pooled over
+    // revisions 2 and 3.
+    let is_surprise = |x: &str| {
+        hacesak_runner::variants::find(x).is_some_and(|v| v.explorer == hacesak_hac::explore::ExplorerKind::Surprise)
+    };
+    let side = |x: &str, suffix: &str| {
+        if suffix.starts_with(READING_2) && !is_surprise(x) { x.to_string() } else { format!("{x}{suffix}") }
+    };
     for (claim, pairs) in CLAIMS {
         for suffix in &suffixes {
             for (a, b) in pairs.iter() {
-                let (a, b) = (format!("{a}{suffix}"), format!("{b}{suffix}"));
+                // A pair without a surprise explorer is the same under both readings: it is read once.
+                if suffix.starts_with(READING_2) && !is_surprise(a) && !is_surprise(b) {
+                    continue;
+                }
+                let (a, b) = (side(a, suffix), side(b, suffix));
                 let both: Vec<&str> = tasks.iter().map(String::as_str).filter(|t| has(t, &a) && has(t, &b)).collect();
                 let claim = format!("{claim}{suffix}");
                 for t in &both {
@@ -995,32 +1095,54 @@ mod tests {
     use super::*;
 
     #[test]
-    fn runs_of_revision_1_are_kept_apart() {
-        let resolve = |sets: Vec<String>| RunConfig::resolve(&hacesak_runner::Overrides { sets, ..Default::default() });
-        let cfg = resolve(vec!["variant=hac-e-sak".into()]).unwrap();
-        assert_eq!(variant_label(&cfg), "hac-e-sak", "the default revision");
-        let other = 3 - hacesak_runner::config::DEFAULT_REVISION;
-        let cfg = resolve(vec!["variant=hac-e-sak".into(), format!("hac.exploration_revision={other}")]).unwrap();
-        assert_eq!(variant_label(&cfg), format!("hac-e-sak (rev {other})"));
+    fn revisions_are_kept_apart_where_they_explore_differently() {
+        let resolve = |sets: &[&str]| {
+            let sets = sets.iter().map(|s| s.to_string()).collect();
+            RunConfig::resolve(&hacesak_runner::Overrides { sets, ..Default::default() }).unwrap()
+        };
+        assert_eq!(variant_label(&resolve(&["variant=hac-e-sak"])), "hac-e-sak", "the default revision");
+        let r = |v: &str, rev: u8| {
+            variant_label(&resolve(&[&format!("variant={v}"), &format!("hac.exploration_revision={rev}")]))
+        };
+        assert_eq!(r("hac-e-sak", 2), "hac-e-sak (under reading 2)");
+        assert_eq!(r("hac-e-ak", 2), "hac-e-ak (under reading 2)");
+        // The other explorers explore identically under revisions 2 and 3: one method, pooled.
+        for v in ["hac-2l", "hac-3l", "hac-e-snn", "hac-e-son", "hac-e-on"] {
+            assert_eq!((r(v, 2), r(v, 3)), (v.to_string(), v.to_string()));
+            assert_eq!(r(v, 1), format!("{v} (rev 1)"));
+        }
+        assert_eq!(r("hac-e-sak", 1), "hac-e-sak (rev 1)");
     }
 
     #[test]
     fn ablations_are_labelled_with_the_settings_they_change() {
-        let cfg = |sets: &[&str]| {
-            let mut all = vec!["variant=hac-e-snn".to_string(), "env=point-four-rooms".to_string()];
+        let cfg = |variant: &str, sets: &[&str]| {
+            let mut all = vec![format!("variant={variant}"), "env=point-four-rooms".to_string()];
             all.extend(sets.iter().map(|s| s.to_string()));
             RunConfig::resolve(&hacesak_runner::Overrides { sets: all, ..Default::default() }).unwrap()
         };
         let rev = |r: u8| format!("hac.exploration_revision={r}");
-        for r in [1, 2] {
-            assert!(exploration_departures(&cfg(&[&rev(r)])).is_empty(), "revision {r}'s own preset");
+        for r in [1, 2, 3] {
+            for v in ["hac-e-snn", "hac-e-sak"] {
+                assert!(exploration_departures(&cfg(v, &[&rev(r)])).is_empty(), "revision {r}'s own preset");
+            }
         }
-        let c = cfg(&[&rev(2), "hac.sync_fallback=greedy", "hac.perturb_prob=[0.5]"]);
+        let c = cfg("hac-e-snn", &[&rev(2), "hac.sync_fallback=greedy", "hac.perturb_prob=[0.5]"]);
         assert_eq!(exploration_departures(&c), ["perturb_prob=[0.5]", "sync_fallback=greedy"]);
-        let c = cfg(&[&rev(2), "hac.surprise.output=perturbation", "hac.surprise.clark_on=executed"]);
-        assert_eq!(exploration_departures(&c), ["surprise.output=perturbation", "surprise.clark_on=executed"]);
-        assert!(variant_label(&c).ends_with(" [surprise.output=perturbation, surprise.clark_on=executed]"));
-        assert!(variant_label(&c).starts_with("hac-e-snn"));
+        let c = cfg("hac-e-sak", &[&rev(2), "hac.surprise.output=perturbation", "hac.surprise.clark_on=executed"]);
+        assert_eq!(exploration_departures(&c), ["surprise.clark_on=executed", "surprise.output=perturbation"]);
+        assert!(variant_label(&c).ends_with(" [surprise.clark_on=executed, surprise.output=perturbation]"));
+        assert!(variant_label(&c).starts_with("hac-e-sak (under reading 2)"));
+        // Every hac.surprise.* setting that departs from the preset is named, for a surprise explorer only.
+        let c = cfg(
+            "hac-e-sak",
+            &["hac.surprise.shape=scale-shift", "hac.surprise.steps_per_update=0", "hac.surprise.lr=1e-4"],
+        );
+        let d = exploration_departures(&c);
+        for k in ["surprise.shape=scale-shift", "surprise.steps_per_update=0", "surprise.lr=0.0001"] {
+            assert!(d.iter().any(|x| x == k), "{k} in {d:?}");
+        }
+        assert!(exploration_departures(&cfg("hac-e-snn", &["hac.surprise.ensemble=3"])).is_empty());
     }
 
     #[test]

@@ -7,9 +7,9 @@ use crate::config::HacConfig;
 use crate::coordinator::{CoordSpec, LevelSpec, Levels, Transition};
 use crate::explore::{ActionSpace, ExploreParams, ExplorerKind, LewisOutput, SyncFallback};
 use crate::levels::ExecutedRow;
-use crate::shaped::{ShapedProposer, ShapedSpec, ShapedSurprise};
 use crate::nets::{ActorCopy, Ddpg, NetError, NetSpec, UpdateStats};
 use crate::replay::{Batch, Dims, ReplayBuffer, hac_capacity_of};
+use crate::shaped::{ShapedProposer, ShapedSpec, ShapedSurprise};
 use crate::surprise::{LewisCopy, Surprise, SurpriseSpec};
 
 /// Random stream of network initialisation.
@@ -448,14 +448,11 @@ impl LaggedActor {
     pub fn flush_into(&mut self, agent: &mut Agent) {
         for t in self.staged.drain(..) {
             match t.executed {
-                None => agent.store(
-                    t.level,
-                    Transition { s: &t.s, a: &t.a, r: t.r, s2: &t.s2, g: &t.g, terminal: t.terminal },
-                ),
-                Some((chooser, truncated)) => agent.record(
-                    t.level,
-                    ExecutedRow { s: &t.s, a: &t.a, s2: &t.s2, g: &t.g, chooser, truncated },
-                ),
+                None => agent
+                    .store(t.level, Transition { s: &t.s, a: &t.a, r: t.r, s2: &t.s2, g: &t.g, terminal: t.terminal }),
+                Some((chooser, truncated)) => {
+                    agent.record(t.level, ExecutedRow { s: &t.s, a: &t.a, s2: &t.s2, g: &t.g, chooser, truncated })
+                }
             }
         }
     }
@@ -691,7 +688,9 @@ mod tests {
     fn params_of(l: &Level) -> usize {
         l.nets.weights().len()
             + l.surprise.as_ref().map_or(0, |s| s.nets.lewis_weights().len())
-            + l.shaped.as_ref().map_or(0, |x| x.lewis_weights().len() + x.clark_weights().iter().map(|c| c.len()).sum::<usize>())
+            + l.shaped
+                .as_ref()
+                .map_or(0, |x| x.lewis_weights().len() + x.clark_weights().iter().map(|c| c.len()).sum::<usize>())
     }
 
     #[test]
@@ -735,7 +734,8 @@ mod tests {
                     assert_eq!(la.buffer.get(k), lb.buffer.get(k), "{explorer:?}: transition {k}");
                 }
                 assert_eq!(la.surprise.as_ref().map(|s| s.stored), lb.surprise.as_ref().map(|s| s.stored));
-                let rows = |l: &Level| l.shaped.as_ref().map(|x| (x.train_rows().to_bytes(), x.held_out_rows().to_bytes()));
+                let rows =
+                    |l: &Level| l.shaped.as_ref().map(|x| (x.train_rows().to_bytes(), x.held_out_rows().to_bytes()));
                 assert_eq!(rows(la), rows(lb), "{explorer:?}: executed rows");
             }
             b.act(0, &x, 4, &mut after);

@@ -28,7 +28,9 @@ pub mod limits {
 /// Why a revision-2 key of `[hac.surprise]` is refused under revision 3.
 pub fn revision_2_only(key: &str) -> String {
     let why = match key {
-        "output" => "Lewis shapes the Gaussian noise under revision 3 (hac.surprise.shape), he does not propose actions",
+        "output" => {
+            "Lewis shapes the Gaussian noise under revision 3 (hac.surprise.shape), he does not propose actions"
+        }
         "clark_on" => "Clark learns from executed transitions only under revision 3",
         _ => "revision 3 routes executed rows to a truly held-out set (hac.surprise.held_out_fraction)",
     };
@@ -446,21 +448,27 @@ impl HacConfig {
             ("shift", sc.shift.is_some()),
             ("freeze_lewis", sc.freeze_lewis.is_some()),
         ];
-        let present2 =
-            [("held_out_every", sc.held_out_every.is_some()), ("clark_on", sc.clark_on.is_some()), ("output", sc.output.is_some())];
+        let present2 = [
+            ("held_out_every", sc.held_out_every.is_some()),
+            ("clark_on", sc.clark_on.is_some()),
+            ("output", sc.output.is_some()),
+        ];
         if r3 && let Some((k, _)) = present2.iter().find(|(_, p)| *p) {
             return Err(InvalidValue::new(key(&format!("surprise.{k}")), revision_2_only(k)));
         }
         if !r3 && let Some((k, _)) = present3.iter().find(|(_, p)| *p) {
-            return Err(InvalidValue::new(key(&format!("surprise.{k}")), revision_3_only(k, self.exploration_revision)));
+            return Err(InvalidValue::new(
+                key(&format!("surprise.{k}")),
+                revision_3_only(k, self.exploration_revision),
+            ));
         }
-        if let Some(k) = sc.ensemble {
-            if !(2..=limits::ENSEMBLE).contains(&k) {
-                return Err(InvalidValue::new(
-                    key("surprise.ensemble"),
-                    format!("{k} is not in 2..={} (a disagreement needs two members)", limits::ENSEMBLE),
-                ));
-            }
+        if let Some(k) = sc.ensemble
+            && !(2..=limits::ENSEMBLE).contains(&k)
+        {
+            return Err(InvalidValue::new(
+                key("surprise.ensemble"),
+                format!("{k} is not in 2..={} (a disagreement needs two members)", limits::ENSEMBLE),
+            ));
         }
         if let Some(f) = sc.held_out_fraction
             && !(f.is_finite() && (0.0..1.0).contains(&f))

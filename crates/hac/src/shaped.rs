@@ -285,14 +285,13 @@ impl RowBuffer {
     /// Adds a row, replacing the oldest when full.
     pub fn push(&mut self, r: &ExecutedRow<'_>) {
         let w = self.stride();
-        let vals = r
-            .s
-            .iter()
-            .chain(r.a)
-            .chain(r.s2)
-            .chain(r.g)
-            .copied()
-            .chain([f32::from(r.chooser.code()), if r.truncated { 1.0 } else { 0.0 }]);
+        let vals =
+            r.s.iter()
+                .chain(r.a)
+                .chain(r.s2)
+                .chain(r.g)
+                .copied()
+                .chain([f32::from(r.chooser.code()), if r.truncated { 1.0 } else { 0.0 }]);
         if self.len < self.cap {
             self.data.extend(vals);
             self.len += 1;
@@ -314,7 +313,14 @@ impl RowBuffer {
         let (a, rest) = rest.split_at(self.action);
         let (s2, rest) = rest.split_at(self.state);
         let (g, rest) = rest.split_at(self.goal);
-        StoredRow { s, a, s2, g, chooser: Chooser::from_code(rest[0] as u8).unwrap_or_default(), truncated: rest[1] > 0.5 }
+        StoredRow {
+            s,
+            a,
+            s2,
+            g,
+            chooser: Chooser::from_code(rest[0] as u8).unwrap_or_default(),
+            truncated: rest[1] > 0.5,
+        }
     }
 
     /// Bytes its rows would take at capacity.
@@ -466,7 +472,15 @@ struct Norm<'a> {
 }
 
 /// Lewis's proposals for `n` rows of `[s, a]` (see [`ShapedProposer::propose`]).
-fn propose_rows(lewis: &DenseNet, norm: &Norm<'_>, shape: Shape, kappa: f32, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
+fn propose_rows(
+    lewis: &DenseNet,
+    norm: &Norm<'_>,
+    shape: Shape,
+    kappa: f32,
+    inputs: &[f32],
+    n: usize,
+    out: &mut Vec<f32>,
+) {
     let ad = norm.half.len();
     let x = normalise_rows(inputs, n, norm.s_mean.len(), norm.s_mean, norm.s_std, norm.half, norm.centre);
     let z = lewis.forward(&x, n);
@@ -515,6 +529,19 @@ struct Work {
     d_in: Vec<f32>,
     grads: Vec<f32>,
     preds: Vec<Vec<f32>>,
+}
+
+/// The level's greedy actions for rows of `[s, g]` (a training step's `a = π(s, g)`).
+pub type Greedy<'a> = &'a dyn Fn(&[f32], usize, &mut Vec<f32>);
+
+/// Training rows of one minibatch: `s, a, s′, g` and a mask that is 0 for rows cut short.
+#[derive(Debug, Default)]
+struct Drawn {
+    s: Vec<f32>,
+    a: Vec<f32>,
+    s2: Vec<f32>,
+    g: Vec<f32>,
+    mask: Vec<f32>,
 }
 
 /// Clark's ensemble, Lewis and their training state, for one level.
@@ -672,8 +699,11 @@ impl ShapedSurprise {
     pub fn record(&mut self, row: &ExecutedRow<'_>) {
         if !row.truncated {
             let e = f64::from(self.mean_errors(row.s, row.a, row.s2, 1)[0]);
-            let slot =
-                if row.chooser == Chooser::Explorer { &mut self.stats.surprise_explorer } else { &mut self.stats.surprise_other };
+            let slot = if row.chooser == Chooser::Explorer {
+                &mut self.stats.surprise_explorer
+            } else {
+                &mut self.stats.surprise_other
+            };
             slot.0 += e;
             slot.1 += 1;
         }
@@ -711,32 +741,31 @@ impl ShapedSurprise {
         Some(e.iter().map(|&v| f64::from(v)).sum::<f64>() / n as f64)
     }
 
-    /// `n` training rows drawn uniformly (with replacement) from the training stream: `(s, a, s′, g, mask)`,
-    /// the mask 0 for rows cut short.
-    fn draw(&mut self, n: usize) -> (Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>, Vec<f32>) {
-        let (mut s, mut a, mut s2, mut g, mut mask) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    /// `n` training rows drawn uniformly (with replacement) from the training stream.
+    fn draw(&mut self, n: usize) -> Drawn {
+        let mut d = Drawn::default();
         for _ in 0..n {
             let r = self.train.get(self.train_rng.random_range(0..self.train.len()));
-            s.extend_from_slice(r.s);
-            a.extend_from_slice(r.a);
-            s2.extend_from_slice(r.s2);
-            g.extend_from_slice(r.g);
-            mask.push(if r.truncated { 0.0 } else { 1.0 });
+            d.s.extend_from_slice(r.s);
+            d.a.extend_from_slice(r.a);
+            d.s2.extend_from_slice(r.s2);
+            d.g.extend_from_slice(r.g);
+            d.mask.push(if r.truncated { 0.0 } else { 1.0 });
         }
-        (s, a, s2, g, mask)
+        d
     }
 
     /// One training step (see the module doc). `greedy` gives the level's current greedy actions for rows of
     /// `[s, g]`. Returns `false` without training rows (nothing drawn, nothing changed).
-    pub fn train_step(&mut self, greedy: &dyn Fn(&[f32], usize, &mut Vec<f32>)) -> Result<bool, NetError> {
+    pub fn train_step(&mut self, greedy: Greedy<'_>) -> Result<bool, NetError> {
         if self.train.is_empty() {
             return Ok(false);
         }
         let (sd, ad, gd) = (self.spec.state, self.spec.action, self.spec.goal);
         let b = self.spec.batch_size.min(self.train.len()).max(1);
         // Draw order: the K members' minibatches, Lewis's minibatch, then his ε.
-        let clark_batches: Vec<_> = (0..self.clarks.len()).map(|_| self.draw(b)).collect();
-        let (ls, _, _, lg, _) = self.draw(b);
+        let clark_batches: Vec<Drawn> = (0..self.clarks.len()).map(|_| self.draw(b)).collect();
+        let Drawn { s: ls, g: lg, .. } = self.draw(b);
         let eps: Vec<f32> = (0..b * ad).map(|_| StandardNormal.sample(&mut self.train_rng)).collect();
         // Lewis's gradient through the ensemble as it is before this step.
         let mut sg = Vec::with_capacity(b * (sd + gd));
@@ -751,7 +780,7 @@ impl ShapedSurprise {
         let mut loss_sum = 0.0f64;
         let mut w = std::mem::take(&mut self.work);
         w.clark.resize_with(self.clarks.len(), Tape::default);
-        for (k, (s, a_exec, s2, _, mask)) in clark_batches.iter().enumerate() {
+        for (k, Drawn { s, a: a_exec, s2, mask, .. }) in clark_batches.iter().enumerate() {
             let live: f32 = mask.iter().sum();
             if live == 0.0 {
                 continue;
@@ -867,16 +896,14 @@ impl ShapedSurprise {
         w.d_out.clear();
         w.d_out.resize(n * ow, 0.0);
         for r in 0..n {
+            let rows = r * ad..(r + 1) * ad;
+            let gm: Vec<f32> = rows.clone().map(|q| if inside[q] { g_ae[q] * sigma * eps[q] } else { 0.0 }).collect();
             let mut dot = 0.0f32;
-            let mut gm = vec![0.0f32; ad];
-            for j in 0..ad {
-                let q = r * ad + j;
-                gm[j] = if inside[q] { g_ae[q] * sigma * eps[q] } else { 0.0 };
-                dot += gm[j] * m[q];
+            for (g, mq) in gm.iter().zip(&m[rows.clone()]) {
+                dot += g * mq;
             }
-            for j in 0..ad {
-                let q = r * ad + j;
-                w.d_out[r * ow + j] = 0.5 * (gm[j] * m[q] - p[q] * dot);
+            for (j, (q, g)) in rows.zip(&gm).enumerate() {
+                w.d_out[r * ow + j] = 0.5 * (g * m[q] - p[q] * dot);
                 if scale_shift {
                     let gw = if inside[q] { g_ae[q] * sigma * kappa * (1.0 - t[q] * t[q]) } else { 0.0 };
                     w.d_out[r * ow + ad + j] = gw;
@@ -1151,7 +1178,14 @@ mod tests {
         let mut other = RowBuffer::new(SD, AD, GD, x.held.capacity());
         for _ in 0..held {
             let (s, a, s2) = transition(&mut rng);
-            other.push(&ExecutedRow { s: &s, a: &a, s2: &s2, g: &[9.0, 9.0], chooser: Chooser::Test, truncated: false });
+            other.push(&ExecutedRow {
+                s: &s,
+                a: &a,
+                s2: &s2,
+                g: &[9.0, 9.0],
+                chooser: Chooser::Test,
+                truncated: false,
+            });
         }
         y.held = other;
         for _ in 0..30 {
@@ -1216,14 +1250,14 @@ mod tests {
             let scale = grads[out_layer..].iter().fold(0.0f32, |m, g| m.max(g.abs())) as f64;
             assert!(scale > 1e-6, "{shape:?}: Lewis's gradient is {scale} at most");
             let mut worst = 0.0f64;
-            for j in out_layer..x.lewis.params().len() {
+            for (j, g) in grads.iter().enumerate().skip(out_layer) {
                 let h = 1e-2f32;
                 let (mut up, mut down) = (x.clone(), x.clone());
                 up.lewis.params_mut()[j] += h;
                 down.lewis.params_mut()[j] -= h;
                 let fd = (objective(&up) - objective(&down)) / (2.0 * f64::from(h));
                 // Relative to the gradient's scale: f32 differences of small entries are noise.
-                worst = worst.max((fd - f64::from(grads[j])).abs() / scale);
+                worst = worst.max((fd - f64::from(*g)).abs() / scale);
             }
             let n_out = x.lewis.params().len() - out_layer;
             eprintln!("{shape:?}: {n_out} output-layer parameters, worst error {worst:.4} of the largest gradient");
@@ -1255,7 +1289,7 @@ mod tests {
             for step in 0..400 {
                 let (sd, ad, gd) = (SD, AD, GD);
                 let b = 128;
-                let (s, _, _, g, _) = x.draw(b);
+                let Drawn { s, g, .. } = x.draw(b);
                 let eps: Vec<f32> = (0..b * ad).map(|_| StandardNormal.sample(&mut x.train_rng)).collect();
                 let mut sg = Vec::new();
                 for r in 0..b {
@@ -1274,7 +1308,9 @@ mod tests {
             let last = ratio(&mut x);
             let now: Vec<Vec<f32>> = x.clark_weights().into_iter().map(<[f32]>::to_vec).collect();
             assert_eq!(now, clarks, "Lewis's steps leave the ensemble as it was");
-            eprintln!("{shape:?}: disagreement ratio Lewis / Gaussian {first:.3} at the start, {last:.3} over the last steps");
+            eprintln!(
+                "{shape:?}: disagreement ratio Lewis / Gaussian {first:.3} at the start, {last:.3} over the last steps"
+            );
             assert!((first - 1.0).abs() < 0.01, "{shape:?}: Lewis starts as the Gaussian explorer: {first}");
             assert!(last > 1.02, "{shape:?}: ratio {last}");
         }
@@ -1294,8 +1330,8 @@ mod tests {
         let mut y = x.clone();
         x.train_step(&greedy).unwrap();
         let b = y.spec.batch_size.min(y.train.len());
-        let batches: Vec<_> = (0..y.clarks.len()).map(|_| y.draw(b)).collect();
-        let (ls, _, _, lg, _) = y.draw(b);
+        let batches: Vec<Drawn> = (0..y.clarks.len()).map(|_| y.draw(b)).collect();
+        let Drawn { s: ls, g: lg, .. } = y.draw(b);
         let eps: Vec<f32> = (0..b * AD).map(|_| StandardNormal.sample(&mut y.train_rng)).collect();
         let mut sg = Vec::new();
         for r in 0..b {
@@ -1310,14 +1346,18 @@ mod tests {
         // Each Clark alone on his minibatch (a fresh explorer's Lewis would change nothing here).
         let mut z = y.clone();
         z.lewis.zero_output_layer();
-        for (k, (s, a_exec, s2, _, mask)) in batches.iter().enumerate() {
+        for (k, Drawn { s, a: a_exec, s2, mask, .. }) in batches.iter().enumerate() {
             let xin = z.inputs(s, a_exec, b);
             let t = z.targets(s, s2);
             let mut tape = Tape::default();
             let pred = z.clarks[k].forward_train(&xin, b, &mut tape).to_vec();
             let live: f32 = mask.iter().sum();
-            let d: Vec<f32> =
-                pred.iter().zip(&t).enumerate().map(|(j, (p, t))| 2.0 * (p - t) * mask[j / SD] / (live * SD as f32)).collect();
+            let d: Vec<f32> = pred
+                .iter()
+                .zip(&t)
+                .enumerate()
+                .map(|(j, (p, t))| 2.0 * (p - t) * mask[j / SD] / (live * SD as f32))
+                .collect();
             let mut g = vec![0.0; z.clarks[k].params().len()];
             z.clarks[k].backward(&xin, &mut tape, &d, Some(&mut g), None);
             z.opt_clarks[k].step(z.clarks[k].params_mut(), &g, z.spec.lr);

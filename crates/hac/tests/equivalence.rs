@@ -25,8 +25,8 @@ use rand::RngExt;
 use hacesak_env::{BatchEnv, Env, Rng, Task, TaskSpec, goal_reached, make_rng};
 use hacesak_hac::coordinator::STREAM_AGENT;
 use hacesak_hac::explore::{ActionSpace, Chooser, ExploreParams, ExplorerKind, LewisOutput};
-use hacesak_hac::levels::ExecutedRow;
 use hacesak_hac::hindsight::HerSequence;
+use hacesak_hac::levels::ExecutedRow;
 use hacesak_hac::{CoordSpec, EpisodeResult, IterHac, LevelSpec, Levels, Transition};
 use rand_distr::{Distribution, StandardNormal};
 
@@ -967,7 +967,11 @@ fn explore_configs() -> Vec<Cfg> {
         Cfg { x: Xp { lewis: LewisOutput::Shape, ..sync(Surprise, 0.8, false) }, ..cfg(2, 6, 30) },
         Cfg { x: Xp { lewis: LewisOutput::Shape, ..sync(Surprise, 0.6, true) }, ..cfg(3, 4, 30) },
         Cfg { x: Xp { lewis: LewisOutput::Shape, kind: Surprise, ..HAC }, ..cfg(2, 5, 30) },
-        Cfg { x: Xp { lewis: LewisOutput::Shape, ..sync(Surprise, 0.8, false) }, terminate_on_goal: false, ..cfg(2, 5, 30) },
+        Cfg {
+            x: Xp { lewis: LewisOutput::Shape, ..sync(Surprise, 0.8, false) },
+            terminate_on_goal: false,
+            ..cfg(2, 5, 30)
+        },
         Cfg { x: sync(Gaussian, 0.8, false), terminate_on_goal: false, ..cfg(2, 5, 30) },
         Cfg { x: sync(Ou, 0.8, true), ..cfg(1, 0, 20) },
         Cfg { x: Xp { kind: Ou, ..HAC }, ..cfg(2, 5, 30) },
@@ -1044,15 +1048,19 @@ fn executed_rows_are_one_per_decision_with_the_action_taken() {
         let spec = coord_spec(&task, &c, true);
         for seed in [2u64, 5] {
             let (rec, _) = run_iter(&task, &spec, 1, seed, 0, 10);
-            let acts: Vec<usize> = (0..c.k).map(|l| rec.log.iter().filter(|e| matches!(e, Ev::Act(x, _, _) if *x == l)).count()).collect();
             for l in 0..c.k {
                 let rows = rec.executed(l);
-                assert_eq!(rows.len(), acts[l], "{c:?}: level {l}: one executed row per decision");
+                let decisions = rec.log.iter().filter(|e| matches!(e, Ev::Act(x, _, _) if *x == l)).count();
+                assert_eq!(rows.len(), decisions, "{c:?}: level {l}: one executed row per decision");
                 for (r, ch, t) in &rows {
                     *choosers.entry(*ch).or_insert(0usize) += 1;
                     truncated += usize::from(*t);
                     assert!(l > 0 || !t, "a primitive step is never cut short");
-                    let (lo, hi) = if l == 0 { (&task.spec.action_low, &task.spec.action_high) } else { (&task.spec.subgoal_low, &task.spec.subgoal_high) };
+                    let (lo, hi) = if l == 0 {
+                        (&task.spec.action_low, &task.spec.action_high)
+                    } else {
+                        (&task.spec.subgoal_low, &task.spec.subgoal_high)
+                    };
                     assert!(r.a.iter().zip(lo).zip(hi).all(|((a, lo), hi)| a >= lo && a <= hi), "{r:?}");
                 }
                 // Where the child missed its subgoal, the hindsight action (where the child ended up) and the

@@ -544,13 +544,10 @@ fn mark_revision_1(t: &mut Table) {
 fn surprise_keys_of(user: &Table, revision: u8) -> Result<(), ConfigError> {
     use hacesak_hac::config::{REVISION_2_SURPRISE_KEYS, REVISION_3_SURPRISE_KEYS, revision_2_only, revision_3_only};
     let Some(Value::Table(sc)) = user.get("hac").and_then(|h| h.get("surprise")) else { return Ok(()) };
-    let (others, why): (&[&str], &dyn Fn(&str) -> String) = if revision >= 3 {
-        (&REVISION_2_SURPRISE_KEYS, &revision_2_only)
-    } else {
-        (&REVISION_3_SURPRISE_KEYS, &|k| revision_3_only(k, revision))
-    };
+    let others: &[&str] = if revision >= 3 { &REVISION_2_SURPRISE_KEYS } else { &REVISION_3_SURPRISE_KEYS };
     match others.iter().find(|k| sc.contains_key(**k)) {
-        Some(k) => Err(invalid(&format!("hac.surprise.{k}"), why(k))),
+        Some(k) if revision >= 3 => Err(invalid(&format!("hac.surprise.{k}"), revision_2_only(k))),
+        Some(k) => Err(invalid(&format!("hac.surprise.{k}"), revision_3_only(k, revision))),
         None => Ok(()),
     }
 }
@@ -1093,9 +1090,13 @@ mod tests {
             assert!(e.contains("hac.surprise.") && e.contains("literal reading") && e.contains("revision = 2"), "{e}");
         }
         for k in ["ensemble=3", "held_out_fraction=0.1", "shape=\"scale-shift\"", "shift=0.5", "freeze_lewis=true"] {
-            let e = RunConfig::resolve(&sets(&["variant=hac-e-sak", "hac.exploration_revision=2", &format!("hac.surprise.{k}")]))
-                .unwrap_err()
-                .to_string();
+            let e = RunConfig::resolve(&sets(&[
+                "variant=hac-e-sak",
+                "hac.exploration_revision=2",
+                &format!("hac.surprise.{k}"),
+            ]))
+            .unwrap_err()
+            .to_string();
             assert!(e.contains("belongs to revision 3") && e.contains("revision 2"), "{e}");
         }
         let c = RunConfig::resolve(&sets(&[

@@ -391,8 +391,10 @@ mod tests {
         // A file from before revision 3's columns reads them as NaN (nothing measured).
         let new = ["gauss_disagreement", "disagreement_ratio", "surprise_explorer", "surprise_other", "lewis_entropy"];
         let header = MetricsRow::csv_header(2);
-        let keep: Vec<bool> =
-            header.split(',').map(|c| !new.iter().any(|n| c.strip_prefix(n).is_some_and(|i| i.starts_with('_')))).collect();
+        let keep: Vec<bool> = header
+            .split(',')
+            .map(|c| !new.iter().any(|n| c.strip_prefix(n).is_some_and(|i| i.starts_with('_'))))
+            .collect();
         let strip = |line: &str| -> String {
             line.split(',').zip(&keep).filter(|(_, k)| **k).map(|(v, _)| v).collect::<Vec<_>>().join(",")
         };

@@ -33,7 +33,9 @@ fn run(name: &str, sets: &[&str]) -> (Vec<String>, Vec<Vec<String>>) {
 
 /// The columns but `wall_s` and the surprise explorer's own.
 fn comparable(header: &[String], rows: &[Vec<String>]) -> Vec<Vec<(String, String)>> {
-    let own = |c: &str| c == "wall_s" || SURPRISE_COLUMNS.iter().any(|s| c.strip_prefix(s).is_some_and(|r| r.starts_with('_')));
+    let own = |c: &str| {
+        c == "wall_s" || SURPRISE_COLUMNS.iter().any(|s| c.strip_prefix(s).is_some_and(|r| r.starts_with('_')))
+    };
     rows.iter()
         .map(|r| header.iter().zip(r).filter(|(h, _)| !own(h)).map(|(h, v)| (h.clone(), v.clone())).collect())
         .collect()
@@ -62,7 +64,10 @@ fn with_lewis_frozen_hac_e_sak_is_hac_e_snn() {
         let clark = column(&hk, &sak, "clark_held_out_0");
         assert!(clark.iter().any(|v| v.is_finite() && *v > 0.0), "{env}: Clark's held-out error {clark:?}");
         let ratio: Vec<f64> = column(&hk, &sak, "disagreement_ratio_0").into_iter().filter(|v| v.is_finite()).collect();
-        assert!(!ratio.is_empty() && ratio.iter().all(|r| (r - 1.0).abs() < 1e-3), "{env}: frozen Lewis's ratio {ratio:?}");
+        assert!(
+            !ratio.is_empty() && ratio.iter().all(|r| (r - 1.0).abs() < 1e-3),
+            "{env}: frozen Lewis's ratio {ratio:?}"
+        );
         // Without the switch, Lewis learns and the runs part.
         let (hl, live) = run(&format!("sak-live-{env}"), &[&common[..], &["variant=hac-e-sak"]].concat());
         assert_ne!(comparable(&hs, &snn), comparable(&hl, &live), "{env}: a learning Lewis changes the run");
@@ -75,8 +80,10 @@ fn revision_3_repeats_revision_2_where_the_explorer_is_not_surprise() {
     for variant in ["hac-2l", "hac-e-son"] {
         let common = ["env=point-four-rooms", "train.episodes=20"];
         let v = format!("variant={variant}");
-        let (h2, r2) = run(&format!("r2-{variant}"), &[&common[..], &[v.as_str(), "hac.exploration_revision=2"]].concat());
-        let (h3, r3) = run(&format!("r3-{variant}"), &[&common[..], &[v.as_str(), "hac.exploration_revision=3"]].concat());
+        let (h2, r2) =
+            run(&format!("r2-{variant}"), &[&common[..], &[v.as_str(), "hac.exploration_revision=2"]].concat());
+        let (h3, r3) =
+            run(&format!("r3-{variant}"), &[&common[..], &[v.as_str(), "hac.exploration_revision=3"]].concat());
         assert_eq!((comparable(&h2, &r2), h2), (comparable(&h3, &r3), h3), "{variant}");
     }
 }
@@ -86,8 +93,10 @@ fn revision_3_repeats_revision_2_where_the_explorer_is_not_surprise() {
 #[test]
 fn clarks_held_out_error_falls_on_each_cheap_task() {
     for (env, episodes) in [("point-four-rooms", "60"), ("pendulum", "30")] {
-        let (h, rows) =
-            run(&format!("clark-{env}"), &[&format!("env={env}"), "variant=hac-e-sak", &format!("train.episodes={episodes}")]);
+        let (h, rows) = run(
+            &format!("clark-{env}"),
+            &[&format!("env={env}"), "variant=hac-e-sak", &format!("train.episodes={episodes}")],
+        );
         let e: Vec<f64> = column(&h, &rows, "clark_held_out_0").into_iter().filter(|v| v.is_finite()).collect();
         eprintln!("{env}: Clark's held-out error, level 0, at each evaluation: {e:?}");
         assert!(e.len() >= 2 && e[e.len() - 1] < 0.5 * e[0], "{env}: {e:?}");
