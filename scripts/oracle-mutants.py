@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
-"""Deliberately injected bugs in the exploration rule (docs/algorithm.md §3) against the tests of hacesak-hac.
+"""Deliberately injected bugs in the exploration rule (docs/algorithm.md §3-4) against the tests of hacesak-hac.
 
-Issue 14 asks that the recursive oracle (crates/hac/tests/equivalence.rs) catch injected mode-inheritance bugs.
+Issue 14 asks that the recursive oracle (crates/hac/tests/equivalence.rs) catch injected mode-inheritance bugs;
+issue 29 adds revision 3's surprise explorer and per-dimension mistakes (the oracle's toy task gives its
+action and subgoal dimensions unequal ranges and offsets).
 Each mutant below is a small edit of explore.rs, the coordinator or agent.rs. The script applies them one at a
 time in a git worktree of HEAD (the checkout here is never touched), runs `cargo test --release -p hacesak-hac`
 there, records which tests fail and undoes the edit. A mutant that no test catches is reported as such, and
@@ -24,6 +26,7 @@ WORK = pathlib.Path("/tmp/hacesak-mutants")
 EXPLORE = "crates/hac/src/explore.rs"
 COORD = "crates/hac/src/coordinator.rs"
 AGENT = "crates/hac/src/agent.rs"
+SHAPED = "crates/hac/src/shaped.rs"
 
 # (name, what it breaks, file, [(text, replacement), ...]). Each text must occur exactly once in its file.
 MUTANTS = [
@@ -34,8 +37,8 @@ MUTANTS = [
      "a synchronized explorer decision hands its child Free (no sub-hierarchy is ever put in Explore)", EXPLORE,
      [("} else if p.sync && act == Act::Explorer {", "} else if false && p.sync && act == Act::Explorer {")]),
     ("test-child-free", "a level in Test hands its child Free (Test does not propagate down)", EXPLORE,
-     [("return Decision { perturbed: false, child: Mode::Test };",
-       "return Decision { perturbed: false, child: Mode::Free };")]),
+     [("return Decision { perturbed: false, chosen: Chooser::Test, child: Mode::Test };",
+       "return Decision { perturbed: false, chosen: Chooser::Test, child: Mode::Free };")]),
     ("explore-beats-test", "a drawn test loses to inherited Explore (\"Test wins\" broken)", EXPLORE,
      [("let child = if tested {\n        Mode::Test\n    } else if p.sync && act == Act::Explorer {\n"
        "        Mode::Explore",
@@ -68,10 +71,39 @@ MUTANTS = [
     ("uniform-hands-explore", "a synchronized level's uniform fallback puts its child in Explore too", EXPLORE,
      [("} else if p.sync && act == Act::Explorer {", "} else if p.sync && act != Act::Greedy {")]),
     ("lewis-as-perturbation", "Lewis's output is taken as a perturbation of the greedy action, not as the action",
-     COORD, [("ExplorerKind::Surprise if surprise && spec.explore.lewis_action =>",
-              "ExplorerKind::Surprise if surprise && !spec.explore.lewis_action =>")]),
+     COORD, [("(ExplorerKind::Surprise, LewisOutput::Action) => Noise::Action(row(&self.lewis_out, r, ad)),",
+              "(ExplorerKind::Surprise, LewisOutput::Action) => Noise::Surprise(row(&self.lewis_out, r, ad)),")]),
     ("ou-not-advanced", "the OU process is never advanced (its state stays at its reset value)", EXPLORE,
      [("state[d] += -p.ou_theta * state[d] + space.sigma * z;", "let _ = z;")]),
+    # Revision 3's surprise explorer (docs/algorithm.md §4.1, issue 29).
+    ("clark-on-hindsight", "revision 3: the executed rows (Clark's data) hold the hindsight action, not the one taken",
+     COORD, [("        let a = row(&l.action, e, ad);\n        levels.record(",
+              "        let a: &[f32] = ha;\n        levels.record(")]),
+    ("held-out-trained-on", "revision 3: held-out rows go to the training rows too (Clark trains on them)", SHAPED,
+     [("            self.held.push(row);\n            return;",
+       "            self.held.push(row);\n            self.train.push(row);\n            return;")]),
+    ("m-not-averaging-1", "revision 3: the noise scales are sqrt(softmax(z)), whose squares average 1/d, not 1",
+     SHAPED, [("*mj = (d * *pj / sum).sqrt();", "*mj = (*pj / sum).sqrt();")]),
+    ("lewis-sees-new-clark", "revision 3: Lewis's step is computed through the Clarks after their step", SHAPED,
+     [("        let lewis_grads = self.lewis_gradient(&ls, &a, &eps, b)?;\n", ""),
+      ("        self.work = w;\n        if let Some(g) = lewis_grads {",
+       "        self.work = w;\n        let lewis_grads = self.lewis_gradient(&ls, &a, &eps, b)?;\n"
+       "        if let Some(g) = lewis_grads {")]),
+    ("training-draw-on-env-stream",
+     "revision 3: a draw of the explorer's (the held-out routing) is made on the environment's stream", EXPLORE,
+     [("                *x += space.noise_std[d] * u;\n            }\n",
+       "                *x += space.noise_std[d] * u;\n            }\n            let _route: f64 = rng.random();\n")]),
+    # Per-dimension mistakes: one dimension's range used for all (the oracle's task has unequal ranges).
+    ("ou-scale-dim0", "OU noise scaled by dimension 0's half-range in every dimension", EXPLORE,
+     [("*x += space.half[d] * state[d];", "*x += space.half[0] * state[d];")]),
+    ("gauss-scale-dim0", "Gaussian noise drawn with dimension 0's scale in every dimension", EXPLORE,
+     [("                *x += space.noise_std[d] * z;", "                *x += space.noise_std[0] * z;")]),
+    ("uniform-range-dim0", "uniform actions drawn over dimension 0's range in every dimension", EXPLORE,
+     [("*x = rng.random_range(space.low[d]..=space.high[d]);", "*x = rng.random_range(space.low[0]..=space.high[0]);")]),
+    ("shaped-scale-dim0", "revision 3: Lewis's shaped noise scaled by dimension 0's half-range in every dimension",
+     EXPLORE, [("                *x += space.noise_std[d] * u;", "                *x += space.noise_std[0] * u;")]),
+    ("clip-dim0", "actions clipped to dimension 0's bounds in every dimension", EXPLORE,
+     [("        *x = x.clamp(space.low[d], space.high[d]);", "        *x = x.clamp(space.low[0], space.high[0]);")]),
 ]
 
 

@@ -1,10 +1,14 @@
 #!/usr/bin/env bash
 # Checks that the current build repeats kept runs exactly: each run of docs/revision2/run-data named below is
 # trained again from its own config.toml for its first EPISODES episodes, and every metrics.csv row up to
-# there must equal the kept one in every column but the wall-clock one. For refactors that must not change
-# behaviour (issue 18).
+# there must equal the kept one in every column both files have but the wall-clock one (a newer build writes
+# columns an older one did not). For refactors that must not change behaviour (issue 18).
 #   scripts/repeat-check.sh [EPISODES] [SWEEP/RUN ...]   (default: 100 episodes, four runs covering Gaussian,
 #                                                          OU and surprise exploration, 2 and 3 levels)
+# REVISION=3 trains each run instead from its task, variant and seed under revision 3 of the exploration rule
+# (the default), after checking that the configuration this gives differs from the kept one only in
+# hac.exploration_revision and the surprise explorer's keys: revision 3 must repeat a kept revision-2 run of a
+# variant whose explorer is not surprise bit for bit (issue 29).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 episodes=${1:-100}
@@ -22,15 +26,31 @@ for r in "${runs[@]}"; do
   kept=docs/revision2/run-data/$r
   [ -f "$kept/config.toml" ] || { echo "repeat-check: no kept run $kept" >&2; exit 2; }
   dir=$out/$(basename "$r")
-  "$bin" train --config "$kept/config.toml" --episodes "$episodes" --out "$dir" >/dev/null 2>&1
+  if [ "${REVISION:-}" = 3 ]; then
+    IFS=_ read -r env _ variant _ seed <<<"$(basename "$r")"
+    "$bin" train --env "$env" --variant "$variant" --seed "$seed" --episodes "$episodes" --out "$dir" >/dev/null 2>&1
+    python3 - "$kept/config.toml" "$dir/config.toml" <<'PY' || { echo "repeat-check: $r: configurations differ" >&2; fail=1; continue; }
+import sys, tomllib
+kept, new = (tomllib.load(open(p, "rb")) for p in sys.argv[1:3])
+for c in (kept, new):
+    c["train"].pop("episodes")
+    c["hac"].pop("exploration_revision")
+    c["hac"].pop("surprise")
+if kept != new:
+    sys.exit(f"the configurations differ beyond the revision: {kept} vs {new}")
+PY
+  else
+    "$bin" train --config "$kept/config.toml" --episodes "$episodes" --out "$dir" >/dev/null 2>&1
+  fi
   # Drop the wall-clock column (the third) and keep the rows the shorter run has.
   if python3 - "$kept/metrics.csv" "$dir/metrics.csv" <<'PY'
 import csv, sys
 kept, new = (list(csv.reader(open(p))) for p in sys.argv[1:3])
-strip = lambda rows: [[c for i, c in enumerate(row) if rows[0][i] != "wall_s"] for row in rows]
+shared = [h for h in new[0] if h in kept[0] and h != "wall_s"]
+if [h for h in kept[0] if h != "wall_s" and h not in shared]:
+    sys.exit(f"the new run lacks columns of the kept one: {[h for h in kept[0] if h not in new[0]]}")
+strip = lambda rows: [[row[rows[0].index(h)] for h in shared] for row in rows]
 kept, new = strip(kept), strip(new)
-if kept[0] != new[0]:
-    sys.exit(f"header differs:\n  {kept[0]}\n  {new[0]}")
 for row in new[1:]:
     match = [k for k in kept[1:] if k[0] == row[0]]
     if not match:

@@ -370,22 +370,22 @@ pub struct LewisBench {
     pub macs_ratio: f64,
     /// One Lewis/Clark training step on a minibatch of `hac.surprise.batch_size`, µs (median).
     pub step_us: f64,
+    /// Revision 3: recording one executed row (its realised surprise through the ensemble, the routing, the
+    /// running statistics), µs (median); NaN under revision 2.
+    pub record_us: f64,
 }
 
 /// Measures [`LewisBench`] on level 0 of the networks `cfg` builds (a surprise variant) for `n` rows.
 pub fn lewis_cost(cfg: &RunConfig, n: usize, reps: usize) -> Result<LewisBench, RunError> {
     let mut t = Trainer::detached(cfg.clone())?;
     let level = &mut t.agent_mut().levels[0];
+    if level.shaped.is_some() {
+        return shaped_cost(level, cfg, n, reps);
+    }
     let Some(sp) = level.surprise.as_mut() else {
         return Err(RunError::Folder(format!("variant `{}` has no surprise explorer", cfg.variant)));
     };
     let (ns, ss) = (level.nets.spec().clone(), sp.nets.spec().clone());
-    let macs = |input: usize, hidden: &[usize], out: usize| {
-        let mut sizes = vec![input];
-        sizes.extend_from_slice(hidden);
-        sizes.push(out);
-        sizes.windows(2).map(|w| w[0] * w[1]).sum::<usize>() as f64
-    };
     let (wa, wl) = (ns.state + ns.goal, ss.state + ss.action);
     let xa: Vec<f32> = (0..n * wa).map(|i| ((i % 7) as f32) * 0.1).collect();
     let xl: Vec<f32> = (0..n * wl).map(|i| ((i % 5) as f32) * 0.1).collect();
@@ -429,6 +429,80 @@ pub fn lewis_cost(cfg: &RunConfig, n: usize, reps: usize) -> Result<LewisBench, 
         time_ratio: lewis_us / actor_us,
         macs_ratio: macs(wl, &ss.hidden, ss.action) / macs(wa, &ns.hidden, ns.action),
         step_us: median(steps),
+        record_us: f64::NAN,
+    })
+}
+
+/// Multiply-adds of one row through a network of these widths.
+fn macs(input: usize, hidden: &[usize], out: usize) -> f64 {
+    let mut sizes = vec![input];
+    sizes.extend_from_slice(hidden);
+    sizes.push(out);
+    sizes.windows(2).map(|w| w[0] * w[1]).sum::<usize>() as f64
+}
+
+/// [`LewisBench`] of revision 3's explorer on `level`: Lewis's proposals, recording an executed row, and one
+/// training step (the `K` Clarks' steps and Lewis's, with the level's actor for the greedy actions) on made-up
+/// rows (the costs do not depend on them).
+fn shaped_cost(level: &mut hacesak_hac::Level, cfg: &RunConfig, n: usize, reps: usize) -> Result<LewisBench, RunError> {
+    use hacesak_hac::explore::Chooser;
+    use hacesak_hac::levels::ExecutedRow;
+    use rand::RngExt;
+    let ns = level.nets.spec().clone();
+    let Some(x) = level.shaped.as_mut() else {
+        return Err(RunError::Folder(format!("variant `{}` has no surprise explorer", cfg.variant)));
+    };
+    let xs = x.spec().clone();
+    let (sd, ad, gd) = (xs.state, xs.action, xs.goal);
+    let mut rng = hacesak_env::make_rng(cfg.seed, hacesak_env::streams::BENCH, 1);
+    let mut row = || {
+        let s: Vec<f32> = (0..sd).map(|_| rng.random_range(-1.0..1.0f32)).collect();
+        let s2: Vec<f32> = (0..sd).map(|_| rng.random_range(-1.0..1.0f32)).collect();
+        let a: Vec<f32> = xs.low.iter().zip(&xs.high).map(|(l, h)| rng.random_range(*l..*h)).collect();
+        let g: Vec<f32> = (0..gd).map(|_| rng.random_range(-1.0..1.0f32)).collect();
+        (s, a, s2, g)
+    };
+    let rows: Vec<_> = (0..xs.batch_size.max(1) * 4).map(|_| row()).collect();
+    let mut records = Vec::new();
+    for (k, (s, a, s2, g)) in rows.iter().enumerate() {
+        let t0 = Instant::now();
+        x.record(&ExecutedRow { s, a, s2, g, chooser: Chooser::Explorer, truncated: false });
+        if k >= 10 {
+            records.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    let (wa, wl) = (ns.state + ns.goal, sd + ad);
+    let xa: Vec<f32> = (0..n * wa).map(|i| ((i % 7) as f32) * 0.1).collect();
+    let xl: Vec<f32> = (0..n * wl).map(|i| ((i % 5) as f32) * 0.1).collect();
+    let mut out = Vec::new();
+    let mut time = |f: &mut dyn FnMut(&mut Vec<f32>)| {
+        let t0 = Instant::now();
+        f(&mut out);
+        t0.elapsed().as_secs_f64() * 1e6
+    };
+    let nets = &level.nets;
+    for _ in 0..20 {
+        time(&mut |o| nets.act(&xa, n, o));
+        time(&mut |o| x.propose(&xl, n, o));
+    }
+    let actor_us = median((0..reps).map(|_| time(&mut |o| nets.act(&xa, n, o))).collect());
+    let lewis_us = median((0..reps).map(|_| time(&mut |o| x.propose(&xl, n, o))).collect());
+    let mut steps = Vec::new();
+    for k in 0..(reps / 4).max(10) {
+        let t0 = Instant::now();
+        x.train_step(&|i, m, o| nets.act(i, m, o))?;
+        if k >= 3 {
+            steps.push(t0.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    Ok(LewisBench {
+        n,
+        actor_us,
+        lewis_us,
+        time_ratio: lewis_us / actor_us,
+        macs_ratio: macs(wl, &xs.hidden, 2 * ad) / macs(wa, &ns.hidden, ns.action),
+        step_us: median(steps),
+        record_us: median(records),
     })
 }
 

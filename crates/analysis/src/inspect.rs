@@ -51,6 +51,85 @@ pub struct LevelHealth {
     pub mean_q: f64,
     /// Mean greedy action over the sample, per component (a dead actor's one command).
     pub mean_action: Vec<f32>,
+    /// Revision 3's surprise explorer, where the level has one.
+    pub surprise: Option<ExplorerHealth>,
+}
+
+/// The state of a level's revision-3 surprise explorer (`docs/algorithm.md` §4.1) at a checkpoint.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ExplorerHealth {
+    /// Executed rows Clark trains on.
+    pub train_rows: usize,
+    /// Held-out executed rows.
+    pub held_out_rows: usize,
+    /// Share of the training rows each chooser made: the explorer, uniform, the greedy fallback, `Test`.
+    pub choosers: [f64; 4],
+    /// Clark's error on the held-out rows (normalised units).
+    pub held_out_error: f64,
+    /// On sampled training states with their goals and the greedy action: the disagreement at Lewis's
+    /// proposals over the Gaussian ones of the same `ε`.
+    pub disagreement_ratio: f64,
+    /// The entropy of `softmax(z)` over `ln d` there (1: unshaped).
+    pub entropy: f64,
+    /// The mean per-axis noise scale `m` there, per action dimension.
+    pub mean_scale: Vec<f32>,
+}
+
+/// [`ExplorerHealth`] of a level's explorer, on [`SAMPLE_STATES`] training rows drawn from `rng`.
+fn explorer_health(level: &Level, rng: &mut hacesak_env::Rng) -> Option<ExplorerHealth> {
+    use rand_distr::{Distribution, StandardNormal};
+    let x = level.shaped.as_ref()?;
+    let rows = x.train_rows();
+    let spec = x.spec();
+    let (sd, ad) = (spec.state, spec.action);
+    let mut choosers = [0.0f64; 4];
+    for k in 0..rows.len() {
+        choosers[usize::from(rows.get(k).chooser.code()).min(3)] += 1.0 / rows.len() as f64;
+    }
+    let n = if rows.is_empty() { 0 } else { SAMPLE_STATES };
+    let (mut s, mut sg) = (Vec::new(), Vec::new());
+    for _ in 0..n {
+        let r = rows.get(rng.random_range(0..rows.len()));
+        s.extend_from_slice(r.s);
+        sg.extend_from_slice(r.s);
+        sg.extend_from_slice(r.g);
+    }
+    let mut a = Vec::new();
+    level.nets.act(&sg, n, &mut a);
+    let mut sa = Vec::with_capacity(n * (sd + ad));
+    for r in 0..n {
+        sa.extend_from_slice(&s[r * sd..(r + 1) * sd]);
+        sa.extend_from_slice(&a[r * ad..(r + 1) * ad]);
+    }
+    let mut shaping = Vec::new();
+    x.propose(&sa, n, &mut shaping);
+    let (half, sigma) = (spec.half(), spec.sigma);
+    let (mut a_e, mut a_g) = (a.clone(), a.clone());
+    let (mut entropy, mut mean_scale) = (0.0f64, vec![0.0f32; ad]);
+    for r in 0..n {
+        let (m, shift) = shaping[r * 2 * ad..(r + 1) * 2 * ad].split_at(ad);
+        let p: Vec<f32> = m.iter().map(|v| v * v / ad as f32).collect();
+        entropy += hacesak_hac::shaped::normalised_entropy(&p) / n as f64;
+        for j in 0..ad {
+            let eps: f32 = StandardNormal.sample(rng);
+            let q = r * ad + j;
+            let std = half[j] * sigma;
+            a_e[q] = (a[q] + std * (m[j] * eps + shift[j])).clamp(spec.low[j], spec.high[j]);
+            a_g[q] = (a[q] + std * eps).clamp(spec.low[j], spec.high[j]);
+            mean_scale[j] += m[j] / n as f32;
+        }
+    }
+    let mean = |v: Vec<f32>| v.iter().map(|&x| f64::from(x)).sum::<f64>() / v.len().max(1) as f64;
+    let (dl, dg) = (mean(x.disagreement_at(&s, &a_e, n)), mean(x.disagreement_at(&s, &a_g, n)));
+    Some(ExplorerHealth {
+        train_rows: rows.len(),
+        held_out_rows: x.held_out_rows().len(),
+        choosers,
+        held_out_error: x.held_out_error().unwrap_or(f64::NAN),
+        disagreement_ratio: if dg > 0.0 { dl / dg } else { f64::NAN },
+        entropy: if n == 0 { f64::NAN } else { entropy },
+        mean_scale,
+    })
 }
 
 impl LevelHealth {
@@ -135,6 +214,7 @@ pub fn level_health(index: usize, level: &Level, horizon: usize, seed: u64) -> L
         let q = level.nets.q_values(&qin, rows);
         mean_q = q.iter().map(|&v| f64::from(v)).sum::<f64>() / rows as f64;
     }
+    let surprise = explorer_health(level, &mut make_rng(seed, hacesak_env::streams::INSPECT, 100 + index as u64));
     LevelHealth {
         level: index,
         buffer: n,
@@ -144,6 +224,7 @@ pub fn level_health(index: usize, level: &Level, horizon: usize, seed: u64) -> L
         goal_sensitivity,
         mean_q,
         mean_action,
+        surprise,
     }
 }
 

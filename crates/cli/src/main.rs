@@ -467,8 +467,19 @@ fn print_bench_section(s: &bench::Section) {
             for l in &x.lewis {
                 println!(
                     "hac-e-sak level 0, {} rows: actor {:.2} µs, Lewis {:.2} µs ({:.2}x; multiply-adds {:.2}x); one \
-                     Lewis/Clark step on {} transitions {:.0} µs",
-                    l.n, l.actor_us, l.lewis_us, l.time_ratio, l.macs_ratio, x.surprise_batch, l.step_us
+                     Lewis/Clark step on {} transitions {:.0} µs{}",
+                    l.n,
+                    l.actor_us,
+                    l.lewis_us,
+                    l.time_ratio,
+                    l.macs_ratio,
+                    x.surprise_batch,
+                    l.step_us,
+                    if l.record_us.is_finite() {
+                        format!("; recording one executed row {:.2} µs", l.record_us)
+                    } else {
+                        String::new()
+                    }
                 );
             }
         }
@@ -684,6 +695,24 @@ fn inspect_cmd(run_dir: PathBuf, json: bool) -> Result<()> {
                 String::new()
             }
         );
+    }
+    for h in &health {
+        if let Some(x) = &h.surprise {
+            let [e, u, g, t] = x.choosers;
+            println!(
+                "level {} surprise explorer (revision 3): {} training and {} held-out executed rows (explorer {e:.2}, \
+                 uniform {u:.2}, greedy fallback {g:.2}, test {t:.2}); Clark's held-out error {:.4}; on sampled \
+                 states, disagreement at Lewis's proposals / Gaussian ones {:.3}, entropy of the shaping {:.2}, \
+                 mean noise scale per axis {:?}",
+                h.level,
+                x.train_rows,
+                x.held_out_rows,
+                x.held_out_error,
+                x.disagreement_ratio,
+                x.entropy,
+                x.mean_scale.iter().map(|v| (v * 100.0).round() / 100.0).collect::<Vec<_>>()
+            );
+        }
     }
     Ok(())
 }
