@@ -36,8 +36,16 @@ for c in (kept, new):
     c["train"].pop("episodes")
     c["hac"].pop("exploration_revision")
     c["hac"].pop("surprise")
-if kept != new:
-    sys.exit(f"the configurations differ beyond the revision: {kept} vs {new}")
+# Keys the kept file has (keys added since it was written have their old meaning by default).
+def diff(k, n, path=""):
+    for key, v in k.items():
+        if isinstance(v, dict):
+            yield from diff(v, n.get(key, {}), f"{path}{key}.")
+        elif n.get(key) != v:
+            yield f"{path}{key}: {v!r} kept, {n.get(key)!r} now"
+d = list(diff(kept, new))
+if d:
+    sys.exit(f"the configurations differ beyond the revision: {d}")
 PY
   else
     "$bin" train --config "$kept/config.toml" --episodes "$episodes" --out "$dir" >/dev/null 2>&1

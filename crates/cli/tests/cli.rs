@@ -269,7 +269,19 @@ fn overlapped_updates_are_deterministic_resume_exactly_and_only_lag_the_policy()
         let frozen = ["--set", "hac.lr_actor=1e-30", "--set", "hac.lr_critic=1e-30", "--set", "hac.surprise.lr=1e-30"];
         let f_serial = run("f-serial", 12, &frozen);
         let f_overlap = run("f-overlap", 12, &[&frozen[..], &OVERLAP[..]].concat());
-        let update_stats = ["critic_loss", "actor_loss", "mean_q", "clark_loss", "clark_held_out", "lewis_objective"];
+        // (Revision 3's explorer: its training steps' statistics too; the realised surprise of the rows, measured
+        // when they are recorded, must not move.)
+        let update_stats = [
+            "critic_loss",
+            "actor_loss",
+            "mean_q",
+            "clark_loss",
+            "clark_held_out",
+            "lewis_objective",
+            "gauss_disagreement",
+            "disagreement_ratio",
+            "lewis_entropy",
+        ];
         let env_side = |d: &Path| {
             let text = std::fs::read_to_string(d.join("metrics.csv")).unwrap();
             let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
