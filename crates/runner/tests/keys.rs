@@ -99,6 +99,22 @@ fn probe(t: &Trainer, key: &str) -> Option<Value> {
             let (h, g) = (top.horizon, spec.her_goals);
             int(agent_levels.last()?.buffer.capacity() / ((1 + g) * h + h / 3))
         }
+        k if k.starts_with("hac.surprise.") && agent_levels[0].shaped.is_some() => {
+            let x = agent_levels[0].shaped.as_ref()?;
+            let xs = x.spec();
+            match &k["hac.surprise.".len()..] {
+                "hidden" => value(&xs.hidden),
+                "lr" => Value::Float(xs.lr),
+                "batch_size" => int(xs.batch_size),
+                "steps_per_update" => int(agent_levels[0].shaped_steps),
+                "ensemble" => int(x.clark_weights().len()),
+                "held_out_fraction" => Value::Float(xs.held_out_fraction),
+                "shape" => value(xs.shape),
+                "shift" => Value::Float(f64::from(xs.shift)),
+                "freeze_lewis" => Value::Boolean(xs.freeze_lewis),
+                _ => return None,
+            }
+        }
         k if k.starts_with("hac.surprise.") => {
             let sp = agent_levels[0].surprise.as_ref()?;
             match &k["hac.surprise.".len()..] {
@@ -147,7 +163,8 @@ fn changed(key: &str, v: &Value) -> (Value, Vec<String>) {
         "hac.horizons" => Some((value(vec![7, 9]), vec![])),
         "hac.perturb_prob" => Some((value(vec![0.25, 0.75]), vec![])),
         "hac.surprise.hidden" => Some((value(vec![16, 8]), vec![])),
-        "hac.surprise.clark_on" => Some((Value::String("executed".into()), vec![])),
+        "hac.surprise.clark_on" => Some((Value::String("executed".into()), ctx(&["hac.exploration_revision=2"]))),
+        "hac.surprise.shape" => Some((Value::String("scale-shift".into()), vec![])),
         "hac.surprise.output" => Some((Value::String("perturbation".into()), ctx(&["hac.exploration_revision=2"]))),
         "env.ring.noise_scaling" | "env.highway.noise_scaling" => Some((Value::String("per-step".into()), vec![])),
         "env.highway.length" => Some((Value::Float(3000.0), vec![])),
@@ -194,7 +211,14 @@ fn toml_text(v: &Value) -> String {
 #[test]
 fn every_key_of_the_schema_reaches_the_component_that_uses_it() {
     // Each context adds keys of its own: the traffic roads' parameters, the surprise explorer's.
-    let contexts: [&[&str]; 4] = [&[], &["env=ring"], &["env=highway"], &["variant=hac-e-sak"]];
+    // Revision 3's surprise explorer by default, revision 2's with its keys.
+    let contexts: [&[&str]; 5] = [
+        &[],
+        &["env=ring"],
+        &["env=highway"],
+        &["variant=hac-e-sak"],
+        &["variant=hac-e-sak", "hac.exploration_revision=2"],
+    ];
     let mut checked = Vec::new();
     for base in contexts {
         let base: Vec<String> = base.iter().map(|s| s.to_string()).collect();
@@ -243,7 +267,8 @@ fn the_variant_and_the_seed_reach_the_agent() {
         let spec = t.coordinator().spec();
         assert_eq!(spec.levels.len(), v.levels, "{}", v.name);
         assert!(spec.levels.iter().all(|l| l.explore.sync == v.sync && l.explore.kind == v.explorer), "{}", v.name);
-        let surprise = t.agent().levels[0].surprise.is_some();
+        let l = &t.agent().levels[0];
+        let surprise = l.surprise.is_some() || l.shaped.is_some();
         assert_eq!(surprise, v.explorer == hacesak_hac::explore::ExplorerKind::Surprise, "{}", v.name);
     }
     let weights = |seed: u64| build(&[format!("seed={seed}")]).agent().levels[0].nets.weights();
