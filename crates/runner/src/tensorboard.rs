@@ -10,7 +10,7 @@
 //! | `eval/mean_return`, `eval/mean_steps`, `eval/task_return`, `eval/task_measure` | greedy return, length, the task's own return and measure (`task_measure` only where finite) |
 //! | `train/success` | success of the training episodes since the previous evaluation |
 //! | `train/env_steps`, `train/wall_s` | training environment steps and seconds so far |
-//! | `level{i}/{column}` | level `i`'s columns of `metrics.csv` (`critic_loss`, `actor_loss`, `mean_q`, `buffer`, `mode_test`, `mode_explore`, `mode_free`, `perturbation`, `clark_loss`, `clark_held_out`, `lewis_objective`; non-finite values are left out) |
+//! | `level{i}/{column}` | level `i`'s columns of `metrics.csv` (`critic_loss`, `actor_loss`, `mean_q`, `buffer`, `mode_test`, `mode_explore`, `mode_free`, `perturbation`, `clark_loss`, `clark_held_out`, `lewis_objective`, and revision 3's `gauss_disagreement`, `disagreement_ratio`, `surprise_explorer`, `surprise_other`, `lewis_entropy`; non-finite values are left out) |
 //!
 //! The format: a sequence of records `length (u64 LE), masked CRC-32C of length, data, masked CRC-32C of data`,
 //! each data an `Event` protocol buffer (`wall_time`, `step`, and a `Summary` of `simple_value`s); the first

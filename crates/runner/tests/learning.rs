@@ -17,8 +17,9 @@ fn train(sets: &[&str]) -> Vec<(usize, f64)> {
 }
 
 /// Each variant on point-four-rooms with the task's default budget (300 episodes, one environment), seed 0,
-/// under the default revision of the exploration rule (2): the best greedy evaluation reaches `bar` and the last
-/// one has not collapsed below 0.6. These runs are exactly seed 0 of `experiments/revision2/variants.toml`.
+/// under the default revision of the exploration rule (3): the best greedy evaluation reaches `bar` and the last
+/// one has not collapsed below 0.6. For the variants whose explorer is not surprise these runs are exactly seed
+/// 0 of `experiments/revision2/variants.toml` (revision 3 repeats them bit for bit).
 fn learns_point_four_rooms(variant: &str, bar: f64) {
     let curve = train(&["env=point-four-rooms", &format!("variant={variant}"), "seed=0"]);
     eprintln!("point-four-rooms {variant} seed 0: {curve:?}");
@@ -39,11 +40,12 @@ fn hac_3l_learns_point_four_rooms() {
     learns_point_four_rooms("hac-3l", 0.8);
 }
 
-/// Ignored under revision 2 (the default): seed 0 stalls, best greedy success 0.23 in 300 episodes, while seeds
-/// 1–4 of the protocol reach 0.89–0.97 (docs/results.md, "Exploration revision 2"). The bar is not lowered to
-/// pass and another seed is not picked; run it with `cargo test --release -- --ignored`.
+/// Ignored under revisions 2 and 3 (which explore identically here): seed 0 stalls, best greedy success 0.23 in
+/// 300 episodes, while seeds 1–4 of the protocol reach 0.89–0.97 (docs/results.md, "Exploration revision 2").
+/// The bar is not lowered to pass and another seed is not picked; run it with `cargo test --release --
+/// --ignored`.
 #[test]
-#[ignore = "revision 2: seed 0 stalls at 0.23 (seeds 1-4: 0.89-0.97); docs/results.md"]
+#[ignore = "revisions 2 and 3: seed 0 stalls at 0.23 (seeds 1-4: 0.89-0.97); docs/results.md"]
 fn hac_e_snn_learns_point_four_rooms() {
     learns_point_four_rooms("hac-e-snn", 0.8);
 }
@@ -57,11 +59,10 @@ fn hac_e_son_learns_point_four_rooms() {
     learns_point_four_rooms("hac-e-son", 0.6);
 }
 
-/// Ignored under revision 2 (the default): Lewis proposing the action itself, seed 0 reaches 0.32 in 300
-/// episodes on the native networks (0.35 on the burn networks before them; docs/results.md, "Exploration
-/// revision 2", has seeds 0–4). Not lowered, not re-seeded.
+/// Under revision 3 (the default, shape `scale`) seed 0 reaches 0.83 (last evaluation 0.81), measured before
+/// this test was turned on again. Under revision 2 (Lewis proposing the action itself) it reached 0.32 and the
+/// test was ignored (docs/results.md, "Exploration revision 2").
 #[test]
-#[ignore = "revision 2: seed 0 reaches 0.32 in 300 episodes (native Lewis/Clark); docs/results.md"]
 fn hac_e_sak_learns_point_four_rooms() {
     learns_point_four_rooms("hac-e-sak", 0.8);
 }
@@ -71,10 +72,9 @@ fn hac_e_on_learns_point_four_rooms() {
     learns_point_four_rooms("hac-e-on", 0.8);
 }
 
-/// Ignored under revision 2 (the default), as `hac_e_sak_learns_point_four_rooms`: seed 0 reaches 0.35 in 300
-/// episodes on the native networks (0.36 on the burn networks before them).
+/// Under revision 3 (the default, shape `scale`) seed 0 reaches 0.89 (last evaluation 0.89), measured before
+/// this test was turned on again; under revision 2 it reached 0.35 and the test was ignored.
 #[test]
-#[ignore = "revision 2: seed 0 reaches 0.35 in 300 episodes (native Lewis/Clark); docs/results.md"]
 fn hac_e_ak_learns_point_four_rooms() {
     learns_point_four_rooms("hac-e-ak", 0.8);
 }
