@@ -286,6 +286,7 @@ mod tests {
             goal_sensitivity: 0.001,
             mean_q: -20.0,
             mean_action: vec![1.0],
+            surprise: None,
         };
         assert!(h.dead_actor());
         h.goal_sensitivity = 0.2;

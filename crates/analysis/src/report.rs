@@ -585,6 +585,41 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
         }
     }
 
+    // The adversarial game over training: per task and label of revision 3's surprise explorer, its run of
+    // the lowest seed.
+    let mut game_pictures = Vec::new();
+    for task in &tasks {
+        let mut shown: Vec<&str> = Vec::new();
+        let mut task_runs: Vec<&RunData> = runs.iter().filter(|r| &r.env == task && is_game_run(r)).collect();
+        task_runs.sort_by_key(|r| r.seed);
+        for r in task_runs {
+            if shown.contains(&r.variant.as_str()) {
+                continue;
+            }
+            shown.push(&r.variant);
+            let name: String =
+                r.variant.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect();
+            let stem = out.join(format!("{task}-{name}-game"));
+            let k = r.rows.first().map_or(0, |x| x.levels.len()).max(1);
+            let size = (1000, 300 * k as u32);
+            let svg_path = stem.with_extension("svg");
+            {
+                let area = SVGBackend::new(&svg_path, size).into_drawing_area();
+                draw_game(area, r).map_err(ReportError::Io)?;
+            }
+            files.push(svg_path.clone());
+            if png {
+                let png_path = stem.with_extension("png");
+                {
+                    let area = BitMapBackend::new(&png_path, size).into_drawing_area();
+                    draw_game(area, r).map_err(ReportError::Io)?;
+                }
+                files.push(png_path);
+            }
+            game_pictures.push((task.clone(), r.variant.clone(), r.seed, svg_path));
+        }
+    }
+
     // Final success of finished runs, per task and variant.
     let variants: Vec<String> = {
         let mut v: Vec<String> = runs.iter().map(|r| r.variant.clone()).collect();
@@ -713,6 +748,10 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
     }
     speed_and_claims(&mut md, &runs, &tasks);
     game(&mut md, &runs, &tasks);
+    for (task, variant, seed, path) in &game_pictures {
+        let file = path.file_name().map(|f| f.to_string_lossy().to_string()).unwrap_or_default();
+        let _ = writeln!(md, "{task}, {variant}, seed {seed}, over training:\n\n![]({file})\n");
+    }
     let _ = writeln!(md, "## Plots\n");
     for t in &tasks {
         for (name, _, _) in metrics.iter().filter(|m| applies(m.0, t)) {
@@ -723,6 +762,108 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
     write_atomic(&p, md.as_bytes()).map_err(io)?;
     files.push(p);
     Ok(ReportSummary { runs: runs.len(), tasks, files, png_skipped: !png })
+}
+
+/// Whether a run's metrics hold revision 3's surprise explorer's columns (its entropy is measured, never 0 for
+/// a run that trained at all).
+fn is_game_run(r: &RunData) -> bool {
+    r.rows.iter().any(|x| x.levels.iter().any(|l| l.shaped[4].is_finite() && l.shaped[4] != 0.0))
+}
+
+/// One run's adversarial game over training, one row of two panels per level: on a log scale, Clark's held-out
+/// error and the realised surprise of the rows Lewis's explorer chose and of the others; on a linear one, the
+/// disagreement ratio (Lewis's proposals over the Gaussian ones) and the entropy of the shaping.
+fn draw_game<DB: DrawingBackend>(area: DrawingArea<DB, Shift>, run: &RunData) -> Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    area.fill(&WHITE).map_err(err)?;
+    let k = run.rows.first().map_or(0, |x| x.levels.len());
+    let xmax = run.rows.iter().map(|r| r.train_episodes as f64).fold(1.0, f64::max);
+    let rows = area.split_evenly((k.max(1), 2));
+    type Get = fn(&LevelRow) -> f64;
+    let left: [(&str, Get, RGBColor); 3] = [
+        ("Clark's held-out error", |l| l.surprise[1], PALETTE[0]),
+        ("realised surprise, Lewis's rows", |l| l.shaped[2], PALETTE[4]),
+        ("realised surprise, other rows", |l| l.shaped[3], PALETTE[7]),
+    ];
+    let right: [(&str, Get, RGBColor); 2] = [
+        ("disagreement ratio, Lewis / Gaussian", |l| l.shaped[1], PALETTE[6]),
+        ("entropy of the shaping", |l| l.shaped[4], PALETTE[2]),
+    ];
+    for level in 0..k {
+        let series = |get: Get| -> Vec<(f64, f64)> {
+            run.rows
+                .iter()
+                .filter_map(|r| r.levels.get(level).map(|l| (r.train_episodes as f64, get(l))))
+                .filter(|p| p.1.is_finite())
+                .collect()
+        };
+        let pos: Vec<f64> = left.iter().flat_map(|(_, g, _)| series(*g)).map(|p| p.1).filter(|v| *v > 0.0).collect();
+        let (lo, hi) = pos.iter().fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(*v), b.max(*v)));
+        let (lo, hi) = if pos.is_empty() { (1e-3, 1.0) } else { (lo * 0.8, hi * 1.25) };
+        let title = format!("{} seed {}, level {level}", run.variant, run.seed);
+        let mut chart = ChartBuilder::on(&rows[2 * level])
+            .caption(format!("{title}: errors (log scale)"), ("sans-serif", 15))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0..xmax, (lo..hi).log_scale())
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("training episodes")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_labels(5)
+            .draw()
+            .map_err(err)?;
+        for (name, get, col) in left {
+            let pts: Vec<(f64, f64)> = series(get).into_iter().filter(|p| p.1 > 0.0).collect();
+            chart
+                .draw_series(LineSeries::new(pts, col.stroke_width(2)))
+                .map_err(err)?
+                .label(name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col.stroke_width(2)));
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(err)?;
+        let top = right.iter().flat_map(|(_, g, _)| series(*g)).map(|p| p.1).fold(1.2f64, f64::max);
+        let mut chart = ChartBuilder::on(&rows[2 * level + 1])
+            .caption(format!("{title}: the shaping"), ("sans-serif", 15))
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(40)
+            .build_cartesian_2d(0.0..xmax, 0.0..top)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_desc("training episodes")
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_labels(5)
+            .draw()
+            .map_err(err)?;
+        for (name, get, col) in right {
+            chart
+                .draw_series(LineSeries::new(series(get), col.stroke_width(2)))
+                .map_err(err)?
+                .label(name)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col.stroke_width(2)));
+        }
+        chart
+            .draw_series(DashedLineSeries::new([(0.0, 1.0), (xmax, 1.0)], 5, 4, BLACK.mix(0.4).stroke_width(1)))
+            .map_err(err)?;
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.3))
+            .position(SeriesLabelPosition::LowerRight)
+            .draw()
+            .map_err(err)?;
+    }
+    area.present().map_err(err)
 }
 
 /// The adversarial game of revision 3's surprise explorer (`docs/algorithm.md` §4.1), per task, variant and
