@@ -1101,6 +1101,27 @@ fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
             fmt_count(median_pass(&steps)),
         );
     }
+    // Each variant over all the tasks it has finished runs on: the IQM over every run (stratified intervals).
+    let mut pooled: BTreeMap<&str, Vec<&String>> = BTreeMap::new();
+    for (task, variant) in groups.keys() {
+        pooled.entry(variant.as_str()).or_default().push(task);
+    }
+    for (variant, ts) in pooled.iter().filter(|(_, ts)| ts.len() > 1) {
+        let per = |f: fn(&Scores) -> f64| -> Vec<Vec<f64>> {
+            ts.iter()
+                .map(|t| groups[&((*t).clone(), variant.to_string())].iter().map(f).filter(|v| v.is_finite()).collect())
+                .collect()
+        };
+        let n: usize = ts.iter().map(|t| groups[&((*t).clone(), variant.to_string())].len()).sum();
+        let names: Vec<&str> = ts.iter().map(|t| t.as_str()).collect();
+        let _ = writeln!(
+            md,
+            "| all of {} | {variant} | {n} | {} | {} | | | | |",
+            names.join(", "),
+            fmt_ci(iqm_ci(&per(|s| s.last), 0)),
+            fmt_ci(iqm_ci(&per(|s| s.area), 0)),
+        );
+    }
     let _ = writeln!(md);
     // The claims: for each pair, variants of one label suffix (one revision and set of exploration settings).
     let labels: Vec<&str> = {
