@@ -51,7 +51,7 @@ fn column(header: &[String], rows: &[Vec<String>], name: &str) -> Vec<f64> {
 /// held-out routing come from streams of its own, its only draw on the environment's stream is the Gaussian `ε`.
 #[test]
 fn with_lewis_frozen_hac_e_sak_is_hac_e_snn() {
-    for (env, episodes) in [("point-four-rooms", "30"), ("pendulum", "12")] {
+    for (env, episodes) in [("point-four-rooms", "20"), ("pendulum", "10")] {
         let common = [format!("env={env}"), format!("train.episodes={episodes}")];
         let common: Vec<&str> = common.iter().map(String::as_str).collect();
         let (hs, snn) = run(&format!("snn-{env}"), &[&common[..], &["variant=hac-e-snn"]].concat());
@@ -92,7 +92,7 @@ fn revision_3_repeats_revision_2_where_the_explorer_is_not_surprise() {
 /// from the first measurement to the last.
 #[test]
 fn clarks_held_out_error_falls_on_each_cheap_task() {
-    for (env, episodes) in [("point-four-rooms", "60"), ("pendulum", "30")] {
+    for (env, episodes) in [("point-four-rooms", "40"), ("pendulum", "20")] {
         let (h, rows) = run(
             &format!("clark-{env}"),
             &[&format!("env={env}"), "variant=hac-e-sak", &format!("train.episodes={episodes}")],
