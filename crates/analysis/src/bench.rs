@@ -387,22 +387,8 @@ pub fn lewis_cost(cfg: &RunConfig, n: usize, reps: usize) -> Result<LewisBench, 
     };
     let (ns, ss) = (level.nets.spec().clone(), sp.nets.spec().clone());
     let (wa, wl) = (ns.state + ns.goal, ss.state + ss.action);
-    let xa: Vec<f32> = (0..n * wa).map(|i| ((i % 7) as f32) * 0.1).collect();
-    let xl: Vec<f32> = (0..n * wl).map(|i| ((i % 5) as f32) * 0.1).collect();
-    let mut out = Vec::new();
-    let mut time = |f: &mut dyn FnMut(&mut Vec<f32>)| {
-        let t0 = Instant::now();
-        f(&mut out);
-        t0.elapsed().as_secs_f64() * 1e6
-    };
-    let nets = &level.nets;
     let lewis = &sp.nets;
-    for _ in 0..20 {
-        time(&mut |o| nets.act(&xa, n, o));
-        time(&mut |o| lewis.propose(&xl, n, o));
-    }
-    let actor_us = median((0..reps).map(|_| time(&mut |o| nets.act(&xa, n, o))).collect());
-    let lewis_us = median((0..reps).map(|_| time(&mut |o| lewis.propose(&xl, n, o))).collect());
+    let (actor_us, lewis_us) = actor_and_lewis_us(&level.nets, &|x, m, o| lewis.propose(x, m, o), (wa, wl), n, reps);
     // A minibatch of the explorer's size, of made-up transitions (the step's cost does not depend on them).
     let bs = cfg.hac.surprise.batch_size.max(1);
     let mut rng = hacesak_env::make_rng(cfg.seed, hacesak_env::streams::BENCH, 1);
@@ -431,6 +417,32 @@ pub fn lewis_cost(cfg: &RunConfig, n: usize, reps: usize) -> Result<LewisBench, 
         step_us: median(steps),
         record_us: f64::NAN,
     })
+}
+
+/// Median µs of one actor call and one Lewis call (`propose`) on `n` made-up rows of widths `(actor, Lewis)`,
+/// after 20 warm-up calls each.
+fn actor_and_lewis_us(
+    nets: &hacesak_hac::nets::Ddpg,
+    propose: hacesak_hac::shaped::Greedy<'_>,
+    (wa, wl): (usize, usize),
+    n: usize,
+    reps: usize,
+) -> (f64, f64) {
+    let xa: Vec<f32> = (0..n * wa).map(|i| ((i % 7) as f32) * 0.1).collect();
+    let xl: Vec<f32> = (0..n * wl).map(|i| ((i % 5) as f32) * 0.1).collect();
+    let mut out = Vec::new();
+    let mut time = |f: &mut dyn FnMut(&mut Vec<f32>)| {
+        let t0 = Instant::now();
+        f(&mut out);
+        t0.elapsed().as_secs_f64() * 1e6
+    };
+    for _ in 0..20 {
+        time(&mut |o| nets.act(&xa, n, o));
+        time(&mut |o| propose(&xl, n, o));
+    }
+    let actor_us = median((0..reps).map(|_| time(&mut |o| nets.act(&xa, n, o))).collect());
+    let lewis_us = median((0..reps).map(|_| time(&mut |o| propose(&xl, n, o))).collect());
+    (actor_us, lewis_us)
 }
 
 /// Multiply-adds of one row through a network of these widths.
@@ -472,21 +484,8 @@ fn shaped_cost(level: &mut hacesak_hac::Level, cfg: &RunConfig, n: usize, reps: 
         }
     }
     let (wa, wl) = (ns.state + ns.goal, sd + ad);
-    let xa: Vec<f32> = (0..n * wa).map(|i| ((i % 7) as f32) * 0.1).collect();
-    let xl: Vec<f32> = (0..n * wl).map(|i| ((i % 5) as f32) * 0.1).collect();
-    let mut out = Vec::new();
-    let mut time = |f: &mut dyn FnMut(&mut Vec<f32>)| {
-        let t0 = Instant::now();
-        f(&mut out);
-        t0.elapsed().as_secs_f64() * 1e6
-    };
     let nets = &level.nets;
-    for _ in 0..20 {
-        time(&mut |o| nets.act(&xa, n, o));
-        time(&mut |o| x.propose(&xl, n, o));
-    }
-    let actor_us = median((0..reps).map(|_| time(&mut |o| nets.act(&xa, n, o))).collect());
-    let lewis_us = median((0..reps).map(|_| time(&mut |o| x.propose(&xl, n, o))).collect());
+    let (actor_us, lewis_us) = actor_and_lewis_us(nets, &|i, m, o| x.propose(i, m, o), (wa, wl), n, reps);
     let mut steps = Vec::new();
     for k in 0..(reps / 4).max(10) {
         let t0 = Instant::now();

@@ -240,23 +240,6 @@ pub struct RowBuffer {
     next: usize,
 }
 
-/// One stored executed row, borrowed.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StoredRow<'a> {
-    /// State at the attempt's start.
-    pub s: &'a [f32],
-    /// Executed action.
-    pub a: &'a [f32],
-    /// State at the attempt's end.
-    pub s2: &'a [f32],
-    /// Goal pursued.
-    pub g: &'a [f32],
-    /// Who chose the action.
-    pub chooser: Chooser,
-    /// Cut short by the episode's end.
-    pub truncated: bool,
-}
-
 impl RowBuffer {
     /// An empty buffer of `cap` rows.
     pub fn new(state: usize, action: usize, goal: usize, cap: usize) -> Self {
@@ -304,7 +287,7 @@ impl RowBuffer {
     }
 
     /// Row `k`, oldest first.
-    pub fn get(&self, k: usize) -> StoredRow<'_> {
+    pub fn get(&self, k: usize) -> ExecutedRow<'_> {
         let w = self.stride();
         let start = if self.len < self.cap { 0 } else { self.next };
         let i = (start + k) % self.cap;
@@ -313,7 +296,7 @@ impl RowBuffer {
         let (a, rest) = rest.split_at(self.action);
         let (s2, rest) = rest.split_at(self.state);
         let (g, rest) = rest.split_at(self.goal);
-        StoredRow {
+        ExecutedRow {
             s,
             a,
             s2,
@@ -531,7 +514,8 @@ struct Work {
     preds: Vec<Vec<f32>>,
 }
 
-/// The level's greedy actions for rows of `[s, g]` (a training step's `a = π(s, g)`).
+/// A batched network call for `n` rows (the level's greedy actions for rows of `[s, g]` in a training step's
+/// `a = π(s, g)`).
 pub type Greedy<'a> = &'a dyn Fn(&[f32], usize, &mut Vec<f32>);
 
 /// Training rows of one minibatch: `s, a, s′, g` and a mask that is 0 for rows cut short.
