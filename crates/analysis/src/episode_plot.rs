@@ -170,6 +170,8 @@ impl Canvas {
             enc.set_color(png::ColorType::Rgb);
             enc.set_depth(png::BitDepth::Eight);
             let err = |e: png::EncodingError| RunError::Folder(format!("{}: PNG encoding: {e}", path.display()));
+            let (key, text) = hacesak_runner::files::PNG_MARK;
+            enc.add_text_chunk(key.into(), text.into()).map_err(err)?;
             let mut writer = enc.write_header().map_err(err)?;
             writer.write_image_data(&self.rgb).map_err(err)?;
         }
@@ -197,6 +199,7 @@ fn arena(env: &str) -> Option<(f32, Boxes)> {
 /// Draws `trace` into a PNG at `path`: with axes in the task's units, a legend and a title naming the task, the
 /// run, the seed and the outcome; without a system font (DejaVu or Liberation Sans), the same picture bare.
 pub fn write_png(trace: &EpisodeTrace, path: &Path) -> Result<(), RunError> {
+    check_png_output(path)?;
     let font = crate::report::font_ready();
     match arena(&trace.env) {
         Some((cage, walls)) if font => top_down_chart(trace, cage, &walls)?.png(path),
@@ -204,6 +207,13 @@ pub fn write_png(trace: &EpisodeTrace, path: &Path) -> Result<(), RunError> {
         None if font => traces_chart(trace)?.png(path),
         None => traces(trace).png(path),
     }
+}
+
+/// Refuses a picture's output path where something other than a picture of hacesak's is
+/// ([`hacesak_runner::files::check_output_file`]).
+pub(crate) fn check_png_output(path: &Path) -> Result<(), RunError> {
+    hacesak_runner::files::check_output_file(path, &hacesak_runner::files::is_our_png)
+        .map_err(|e| RunError::Folder(e.to_string()))
 }
 
 fn title(trace: &EpisodeTrace) -> String {

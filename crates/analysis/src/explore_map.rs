@@ -107,6 +107,7 @@ pub fn record(cfg: &RunConfig) -> Result<VisitMap, RunError> {
 /// its coverage) under it, a colour scale of visits, and `title` above. Without a system font (DejaVu or
 /// Liberation Sans) the panels are drawn bare, 8-pixel grey gaps between them.
 pub fn write_png(path: &Path, maps: &[(String, VisitMap)], title: &str) -> Result<(), RunError> {
+    crate::episode_plot::check_png_output(path)?;
     if crate::report::font_ready() {
         return charts(maps, title)?.png(path);
     }
@@ -129,6 +130,8 @@ pub fn write_png(path: &Path, maps: &[(String, VisitMap)], title: &str) -> Resul
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         let err = |e: png::EncodingError| RunError::Folder(format!("{}: PNG encoding: {e}", path.display()));
+        let (key, text) = hacesak_runner::files::PNG_MARK;
+        enc.add_text_chunk(key.into(), text.into()).map_err(err)?;
         let mut writer = enc.write_header().map_err(err)?;
         writer.write_image_data(&rgb).map_err(err)?;
     }

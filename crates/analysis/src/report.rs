@@ -34,9 +34,7 @@ use rand::RngExt;
 
 use hacesak_runner::checkpoint::write_atomic;
 use hacesak_runner::config::RunConfig;
-use hacesak_runner::metrics::{
-    LevelRow, MetricsRow, RUN_COLUMNS, SUCCESS_FINAL_L2, SUCCESS_HAC, SUCCESS_TASK, parse_metrics,
-};
+use hacesak_runner::metrics::{LevelRow, MetricsRow, RUN_COLUMNS, SUCCESS_FINAL_L2, SUCCESS_HAC, SUCCESS_TASK};
 
 /// The variant the report compares every other with.
 pub const REFERENCE: &str = "hac-e-sak";
@@ -122,6 +120,19 @@ pub struct RunData {
 
 /// Finds every run folder under `root` (the folder itself, its children and grandchildren).
 pub fn collect(root: &Path) -> Result<Vec<RunData>, ReportError> {
+    collect_all(root).map(|(runs, _)| runs)
+}
+
+/// Whether a row's greedy success values are shares (finite, in `[0, 1]`).
+fn success_in_range(r: &MetricsRow) -> bool {
+    [r.eval.success_hac, r.eval.success_task, r.eval.success_final_l2, r.train_success]
+        .iter()
+        .all(|v| (0.0..=1.0).contains(v))
+}
+
+/// [`collect`], and the runs left out with why (a `metrics.csv` that does not read, or a success that is not a
+/// share), each also said on standard error.
+pub fn collect_all(root: &Path) -> Result<(Vec<RunData>, Vec<String>), ReportError> {
     let mut dirs = Vec::new();
     let mut stack = vec![(root.to_path_buf(), 0)];
     while let Some((d, depth)) = stack.pop() {
@@ -141,16 +152,34 @@ pub fn collect(root: &Path) -> Result<Vec<RunData>, ReportError> {
     }
     dirs.sort();
     let mut runs = Vec::new();
+    let mut skipped = Vec::new();
     for dir in dirs {
-        let text = std::fs::read_to_string(dir.join("config.toml"))
-            .map_err(|e| ReportError::Io(format!("{}: {e}", dir.display())))?;
+        let text = hacesak_runner::files::read_text(&dir.join("config.toml"), hacesak_runner::files::MAX_TEXT_BYTES)
+            .map_err(|e| ReportError::Io(e.to_string()))?;
         let Ok(cfg) = RunConfig::from_toml(&dir.display().to_string(), &text) else {
             // A folder whose configuration no longer loads is reported, not fatal.
             eprintln!("report: skipping {}: its config.toml does not load", dir.display());
             continue;
         };
-        let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap_or_default();
-        let rows = parse_metrics(&metrics, cfg.levels);
+        let path = dir.join("metrics.csv");
+        let rows = hacesak_runner::files::read_run_file(&path, hacesak_runner::run::metrics_cap(&cfg))
+            .map_err(|e| hacesak_runner::files::io_reason(&e))
+            .and_then(|b| String::from_utf8(b).map_err(|_| "not UTF-8 text".to_string()))
+            .and_then(|t| hacesak_runner::metrics::parse_metrics_strict(&t, cfg.levels))
+            .and_then(|rows| match rows.iter().position(|r| !success_in_range(r)) {
+                Some(i) => Err(format!("line {}: a success outside [0, 1] (NaN or infinite?)", i + 2)),
+                None => Ok(rows),
+            });
+        let rows = match rows {
+            Ok(rows) => rows,
+            Err(why) => {
+                // Left out of every table and curve, and said so: a damaged file must not pass for a run
+                // with fewer evaluations.
+                eprintln!("report: skipping {}: {why}", path.display());
+                skipped.push(format!("{}: {why}", path.display()));
+                continue;
+            }
+        };
         let finished = hacesak_runner::run::summary_finished(&dir);
         runs.push(RunData {
             dir,
@@ -164,7 +193,7 @@ pub fn collect(root: &Path) -> Result<Vec<RunData>, ReportError> {
     if runs.is_empty() {
         return Err(ReportError::Empty(root.display().to_string()));
     }
-    Ok(runs)
+    Ok((runs, skipped))
 }
 
 /// `scipy.stats.trim_mean(x, 0.25)`: the mean after cutting `⌊n/4⌋` values from each end.
@@ -383,12 +412,21 @@ fn curves(runs: &[&RunData], metric: Metric, steps: bool) -> Vec<Curve> {
             let mut grid: Vec<f64> = seeds.iter().flatten().map(|p| p.0).filter(|x| *x <= reach).collect();
             grid.sort_by(f64::total_cmp);
             grid.dedup();
+            // Each seed's latest evaluation at or before x, by a cursor per seed that only moves forward (the
+            // rows are in training order), so that the band costs rows + grid, not their product.
+            let mut at = vec![0usize; seeds.len()];
             let band = grid
                 .iter()
                 .map(|&x| {
                     let vals: Vec<f64> = seeds
                         .iter()
-                        .filter_map(|s| s.iter().rev().find(|p| p.0 <= x).map(|p| p.1))
+                        .zip(at.iter_mut())
+                        .filter_map(|(s, i)| {
+                            while *i < s.len() && s[*i].0 <= x {
+                                *i += 1;
+                            }
+                            i.checked_sub(1).map(|j| s[j].1)
+                        })
                         .filter(|v| v.is_finite())
                         .collect();
                     let (m, sd) = if vals.is_empty() { (f64::NAN, 0.0) } else { mean_std(&vals) };
@@ -501,6 +539,37 @@ fn fmt_ci(v: (f64, f64, f64)) -> String {
     if v.0.is_nan() { "–".into() } else { format!("{:.2} [{:.2}, {:.2}]", v.0, v.1, v.2) }
 }
 
+/// The report's folder when none is given: `root/report`, or, when `root` is itself a run folder (which a
+/// reader never writes into), `NAME-report` in the current folder.
+pub fn default_out(root: &Path) -> PathBuf {
+    if root.join("config.toml").is_file() {
+        let name = root.canonicalize().ok().and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()));
+        PathBuf::from(format!("{}-report", name.unwrap_or_else(|| "run".into())))
+    } else {
+        root.join("report")
+    }
+}
+
+/// Whether `name` is a file the report writes (`report.md`, `evaluations.csv`, its pictures).
+fn report_file(name: &str) -> bool {
+    name == "report.md" || name == "evaluations.csv" || name.ends_with(".svg") || name.ends_with(".png")
+}
+
+/// Takes `out` as the report's folder: new, empty, or holding nothing but a report's files and marked as one
+/// (or, written by a build before the marker, with a `report.md` of the report's own heading), so that a
+/// report never replaces a file of the user's.
+fn claim_report_dir(out: &Path) -> Result<(), ReportError> {
+    let older_report = |dir: &Path| {
+        let mut head = String::new();
+        std::fs::File::open(dir.join("report.md"))
+            .and_then(|f| std::io::Read::read_to_string(&mut std::io::Read::take(f, 64), &mut head))
+            .is_ok()
+            && head.starts_with("# Report: ")
+    };
+    hacesak_runner::files::claim_output_dir_by(out, &report_file, &older_report)
+        .map_err(|e| ReportError::Io(format!("{e} (report --out)")))
+}
+
 /// Aggregates the runs under `root` into `out` (default `root/report`).
 pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportError> {
     report_with(root, out, &[])
@@ -509,9 +578,9 @@ pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportEr
 /// [`report`] with `baselines` drawn on the plots of the task's own success of their tasks and listed in
 /// `report.md`.
 pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> Result<ReportSummary, ReportError> {
-    let runs = collect(root)?;
-    let out = out.map(Path::to_path_buf).unwrap_or_else(|| root.join("report"));
-    std::fs::create_dir_all(&out).map_err(|e| ReportError::Io(format!("{}: cannot create: {e}", out.display())))?;
+    let (runs, skipped) = collect_all(root)?;
+    let out = out.map(Path::to_path_buf).unwrap_or_else(|| default_out(root));
+    claim_report_dir(&out)?;
     let io = |e: hacesak_runner::checkpoint::CheckpointError| ReportError::Io(e.to_string());
     let mut files = Vec::new();
 
@@ -647,6 +716,17 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
         tasks.len(),
         variants.len()
     );
+    if !skipped.is_empty() {
+        let _ = writeln!(
+            md,
+            "**Left out** ({}: their results do not read, so they are in no table or curve):\n",
+            skipped.len()
+        );
+        for s in &skipped {
+            let _ = writeln!(md, "- {s}");
+        }
+        md.push('\n');
+    }
     // The compute spent: each run's training clock at its last evaluation (evaluations excluded).
     let hours = |t: Option<&String>| {
         runs.iter()

@@ -95,7 +95,8 @@ enum Cmd {
     PlotEpisode {
         /// The run folder (its latest checkpoint is used).
         run_dir: PathBuf,
-        /// The PNG to write (default: RUN_DIR/episode.png).
+        /// The PNG to write (default: NAME-episode.png in the current folder, NAME the run folder's name; a
+        /// reader writes nothing into a run folder).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Seed of the evaluation episode (default: the run's seed: its first evaluation episode).
@@ -149,7 +150,8 @@ enum Cmd {
     Report {
         /// A sweep's folder, or any folder holding run folders.
         runs_dir: PathBuf,
-        /// Output folder (default: RUNS_DIR/report).
+        /// Output folder (default: RUNS_DIR/report; for a single run folder, NAME-report in the current folder;
+        /// an existing folder must be empty or a report's own).
         #[arg(long)]
         out: Option<PathBuf>,
         /// Reference controllers to draw on the plots of the task's own success: a CSV file with the header
@@ -364,9 +366,20 @@ pub(crate) fn train_with(mut t: Trainer, cancel: Arc<AtomicBool>) -> Result<()> 
 fn bench_cmd(c: ConfigArgs, tasks: Vec<String>, ns: Vec<usize>, json: Option<PathBuf>) -> Result<()> {
     let tasks = if tasks.is_empty() { vec!["pendulum".to_string(), "point-four-rooms".to_string()] } else { tasks };
     let plan = bench::Plan { tasks, ns, episodes: c.episodes, threads: c.threads.unwrap_or(1) };
+    // A file at --json is replaced only when it is an earlier bench's output.
+    let earlier_bench = |head: &[u8]| {
+        let head = String::from_utf8_lossy(head);
+        head.starts_with('[')
+            && ["\"Task\": {", "\"RingSimulation\": {", "\"HighwaySimulation\": {", "\"Explorers\": {"]
+                .iter()
+                .any(|k| head.contains(k))
+    };
+    if let Some(p) = &json {
+        hacesak_runner::files::check_output_file(p, &earlier_bench)?;
+    }
     let sections = bench::run(&overrides(&c)?, &plan, &mut print_bench_section)?;
     if let Some(p) = json {
-        std::fs::write(&p, serde_json::to_string_pretty(&sections)?)
+        hacesak_runner::files::write_atomic(&p, serde_json::to_string_pretty(&sections)?.as_bytes())
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
     Ok(())
@@ -487,6 +500,8 @@ fn print_bench_section(s: &bench::Section) {
 }
 
 fn explore_cmd(mut c: ConfigArgs, out: PathBuf) -> Result<()> {
+    // Checked before anything trains: a path that may not be written is said at once.
+    hacesak_runner::files::check_output_file(&out, &hacesak_runner::files::is_our_png)?;
     if c.episodes.is_none() {
         c.episodes = Some(50);
     }
@@ -719,8 +734,13 @@ fn inspect_cmd(run_dir: PathBuf, json: bool) -> Result<()> {
 
 /// `hacesak plot-episode`: one greedy episode's picture.
 fn plot_episode_cmd(run_dir: PathBuf, out: Option<PathBuf>, seed: Option<u64>) -> Result<()> {
+    let out = out.unwrap_or_else(|| {
+        let name = run_dir.canonicalize().ok().and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()));
+        PathBuf::from(format!("{}-episode.png", name.unwrap_or_else(|| "run".into())))
+    });
+    // Checked before the episode is played: a path that may not be written is said at once.
+    hacesak_runner::files::check_output_file(&out, &hacesak_runner::files::is_our_png)?;
     let trace = hacesak_analysis::episode_plot::record(&run_dir, seed)?;
-    let out = out.unwrap_or_else(|| run_dir.join("episode.png"));
     hacesak_analysis::episode_plot::write_png(&trace, &out)?;
     println!(
         "{}: one greedy episode, {} steps, {}; subgoals set: {}; picture: {}",

@@ -116,12 +116,18 @@ fn plot_episode_draws_a_trained_run_on_mujoco_and_native_tasks() {
             .output()
             .unwrap();
         assert!(o.status.success(), "{env}: {}", String::from_utf8_lossy(&o.stderr));
-        let o = bin().arg("plot-episode").arg(&out).output().unwrap();
+        // The default picture goes to the current folder, under the run's name; nothing is written into the run.
+        let cwd = tmp(&format!("plot-{env}-cwd"));
+        std::fs::create_dir_all(&cwd).unwrap();
+        let o = bin().current_dir(&cwd).arg("plot-episode").arg(&out).output().unwrap();
         let text = String::from_utf8_lossy(&o.stdout);
         assert!(o.status.success(), "{env}: {}", String::from_utf8_lossy(&o.stderr));
         assert!(text.contains("one greedy episode") && text.contains("level 1"), "{text}");
-        let png = std::fs::read(out.join("episode.png")).unwrap();
+        let name = out.file_name().unwrap().to_string_lossy().into_owned();
+        let png = std::fs::read(cwd.join(format!("{name}-episode.png"))).unwrap();
         assert_eq!(&png[1..4], b"PNG", "{env}");
+        assert!(!out.join("episode.png").exists(), "{env}: a reader writes nothing into the run folder");
+        let _ = std::fs::remove_dir_all(&cwd);
 
         // `inspect` reads the same run and writes nothing.
         let before = std::fs::read(out.join("checkpoint.bin")).unwrap();

@@ -5,7 +5,6 @@
 //! buffer's rows), and a CRC-32 of everything before it. A truncated or altered file fails the length or CRC
 //! check and is reported as corrupt; nothing is loaded from it.
 
-use std::io::Write;
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
@@ -90,29 +89,10 @@ impl PendingStats {
     }
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file in the same folder, flushed and synced, then renamed.
-/// On any error the temporary file is removed, so a full disk leaves nothing behind but the previous version.
+/// Writes `bytes` to `path` atomically ([`crate::files::write_atomic`]: never through a link or over
+/// anything but a regular file; a full disk leaves nothing behind but the previous version).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
-    let io = |err| CheckpointError::Io { path: path.display().to_string(), err };
-    let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
-    let written = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        drop(f);
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = written {
-        // Whatever went wrong (no space, a rename refused), the temporary file is not left behind.
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io(e));
-    }
-    if let Some(dir) = path.parent()
-        && let Ok(d) = std::fs::File::open(dir)
-    {
-        let _ = d.sync_all();
-    }
-    Ok(())
+    crate::files::write_atomic(path, bytes).map_err(|err| CheckpointError::Io { path: path.display().to_string(), err })
 }
 
 /// Encodes a checkpoint.
@@ -167,9 +147,14 @@ pub fn decode(path: &Path, bytes: &[u8]) -> Result<(Header, Vec<Vec<u8>>), Check
     Ok((header, sections))
 }
 
-/// Reads and verifies a checkpoint file.
-pub fn read(path: &Path) -> Result<(Header, Vec<Vec<u8>>), CheckpointError> {
-    let bytes = std::fs::read(path).map_err(|err| CheckpointError::Io { path: path.display().to_string(), err })?;
+/// Reads and verifies a checkpoint file of at most `max` bytes (a regular file, never read through a link).
+pub fn read(path: &Path, max: u64) -> Result<(Header, Vec<Vec<u8>>), CheckpointError> {
+    let bytes = crate::files::read_run_file(path, max).map_err(|err| match err.kind() {
+        std::io::ErrorKind::InvalidData => {
+            CheckpointError::Corrupt { path: path.display().to_string(), msg: err.to_string() }
+        }
+        _ => CheckpointError::Io { path: path.display().to_string(), err },
+    })?;
     decode(path, &bytes)
 }
 

@@ -285,35 +285,43 @@ fn read_into<R>(columns: &[Column<R>], at: &[Option<usize>], f: &[&str], row: &m
 /// `success_task` and `task_return` then repeat `success_hac` and `mean_return`, `task_measure` is NaN, and a
 /// level's missing exploration columns are 0.
 pub fn parse_metrics(text: &str, k: usize) -> Vec<MetricsRow> {
-    let mut lines = text.lines();
-    let Some(header) = lines.next() else { return Vec::new() };
+    rows_of(text, k).map(|rows| rows.filter_map(|(_, r)| r.ok()).collect()).unwrap_or_default()
+}
+
+/// [`parse_metrics`] for a file that must be whole (a run's own, on resume): the first line that does not read
+/// as a row, or a header without the required columns, is an error naming its line (1-based).
+pub fn parse_metrics_strict(text: &str, k: usize) -> Result<Vec<MetricsRow>, String> {
+    let rows = rows_of(text, k)
+        .ok_or_else(|| format!("line 1: not the header of a {k}-level metrics.csv (a required column is missing)"))?;
+    rows.map(|(i, r)| r.map_err(|why| format!("line {}: {why}", i + 1))).collect()
+}
+
+/// The rows of a `metrics.csv` with their line numbers (0-based) and, for a line that does not read, why; `None`
+/// when the header lacks a required column.
+fn rows_of(text: &str, k: usize) -> Option<impl Iterator<Item = (usize, Result<MetricsRow, String>)> + '_> {
+    let mut lines = text.lines().enumerate();
+    let (_, header) = lines.next()?;
     let names: Vec<&str> = header.split(',').collect();
-    let Some(run_at) = locate(&RUN_COLUMNS, &names, "") else { return Vec::new() };
-    let Some(level_at) = (0..k).map(|i| locate(&LEVEL_COLUMNS, &names, &format!("_{i}"))).collect::<Option<Vec<_>>>()
-    else {
-        return Vec::new();
-    };
-    lines
-        .filter_map(|line| {
-            let f: Vec<&str> = line.split(',').collect();
-            if f.len() != names.len() {
-                return None;
-            }
-            let mut row = MetricsRow {
-                train_episodes: 0,
-                env_steps: 0,
-                wall_s: 0.0,
-                eval: EvalResult::default(),
-                train_success: 0.0,
-                levels: vec![LevelRow::default(); k],
-            };
-            read_into(&RUN_COLUMNS, &run_at, &f, &mut row)?;
-            for (l, at) in row.levels.iter_mut().zip(&level_at) {
-                read_into(&LEVEL_COLUMNS, at, &f, l)?;
-            }
-            Some(row)
-        })
-        .collect()
+    let run_at = locate(&RUN_COLUMNS, &names, "")?;
+    let level_at = (0..k).map(|i| locate(&LEVEL_COLUMNS, &names, &format!("_{i}"))).collect::<Option<Vec<_>>>()?;
+    Some(lines.map(move |(i, line)| {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != names.len() {
+            return (i, Err(format!("{} fields where the header has {}", f.len(), names.len())));
+        }
+        let mut row = MetricsRow {
+            train_episodes: 0,
+            env_steps: 0,
+            wall_s: 0.0,
+            eval: EvalResult::default(),
+            train_success: 0.0,
+            levels: vec![LevelRow::default(); k],
+        };
+        let read = read_into(&RUN_COLUMNS, &run_at, &f, &mut row).and_then(|()| {
+            row.levels.iter_mut().zip(&level_at).try_for_each(|(l, at)| read_into(&LEVEL_COLUMNS, at, &f, l))
+        });
+        (i, read.map(|()| row).ok_or_else(|| "a field that does not read as its column's number".to_string()))
+    }))
 }
 
 #[cfg(test)]

@@ -23,6 +23,7 @@ use crate::checkpoint::{self, CheckpointError, Header, write_atomic};
 use crate::config::{ConfigError, RunConfig, invalid};
 use crate::files::{FileError, FolderLock, MAX_TEXT_BYTES, io_reason, is_empty_dir, read_text};
 pub use crate::metrics::{EvalResult, LevelRow, MetricsRow, parse_metrics};
+use crate::metrics::{LEVEL_COLUMNS, RUN_COLUMNS, parse_metrics_strict};
 
 /// Random stream of training environments.
 pub const STREAM_ENV_TRAIN: u64 = hacesak_env::streams::ENV_TRAIN;
@@ -446,8 +447,8 @@ impl Trainer {
         let mut t = Self::build(cfg, dir)?;
         t.lock = Some(lock);
         let ckpt = t.dir.join("checkpoint.bin");
-        if ckpt.exists() {
-            let (h, sections) = checkpoint::read(&ckpt)?;
+        if std::fs::symlink_metadata(&ckpt).is_ok() {
+            let (h, sections) = checkpoint::read(&ckpt, t.checkpoint_cap())?;
             if let Some(n) = episodes
                 && n < h.train_episodes
             {
@@ -468,9 +469,7 @@ impl Trainer {
             // again would replace results that cannot be made again, so it is refused.
             let finished = summary_finished(&t.dir);
             let first_ckpt = next_checkpoint(0, t.cfg.train.checkpoint_every);
-            let reached = std::fs::read_to_string(t.dir.join("metrics.csv"))
-                .map(|m| parse_metrics(&m, t.cfg.levels).iter().map(|r| r.train_episodes).max().unwrap_or(0))
-                .unwrap_or(0);
+            let reached = t.read_metrics()?.iter().map(|r| r.train_episodes).max().unwrap_or(0);
             if finished || reached >= first_ckpt {
                 return Err(RunError::Folder(format!(
                     "{}: no checkpoint to resume from, but its results reach {} ({reached} episodes); they are \
@@ -498,13 +497,13 @@ impl Trainer {
         let cfg = Self::read_config(dir)?;
         let mut t = Self::build(cfg, dir.to_path_buf())?;
         let ckpt = t.dir.join("checkpoint.bin");
-        if !ckpt.exists() {
+        if std::fs::symlink_metadata(&ckpt).is_err() {
             return Err(RunError::Folder(format!(
                 "{}: no checkpoint yet (the run has not reached its first checkpoint)",
                 dir.display()
             )));
         }
-        let (h, sections) = checkpoint::read(&ckpt)?;
+        let (h, sections) = checkpoint::read(&ckpt, t.checkpoint_cap())?;
         t.restore(&ckpt, h, sections)?;
         Ok(t)
     }
@@ -522,6 +521,9 @@ impl Trainer {
     fn restore(&mut self, path: &Path, h: Header, sections: Vec<Vec<u8>>) -> Result<(), RunError> {
         let k = self.agent.levels.len();
         let corrupt = |msg: String| CheckpointError::Corrupt { path: path.display().to_string(), msg };
+        let mut sections = sections;
+        // The metrics rows up to the checkpoint (absent in files of older builds, whose rows come from metrics.csv).
+        let metrics = (sections.len() == LevelSections::COUNT * k + 1).then(|| sections.pop()).flatten();
         if sections.len() != LevelSections::COUNT * k
             || h.level_rngs.len() != k
             || h.agent_rngs.len() != self.coord.len()
@@ -542,6 +544,16 @@ impl Trainer {
             ))
             .into());
         }
+        self.check_header(&h).map_err(|msg| corrupt(format!("its header {msg}")))?;
+        // A metrics.csv that does not read is refused even where the checkpoint has the rows: it is left as it is.
+        let on_disk = self.read_metrics()?;
+        let rows = match metrics {
+            Some(bytes) => {
+                let text = String::from_utf8(bytes).map_err(|_| corrupt("its metrics rows are not UTF-8".into()))?;
+                parse_metrics_strict(&text, k).map_err(|e| corrupt(format!("its metrics rows: {e}")))?
+            }
+            None => on_disk,
+        };
         let mut sections = sections.into_iter();
         for (i, level) in self.agent.levels.iter_mut().enumerate() {
             let s = LevelSections::take(&mut sections);
@@ -581,11 +593,101 @@ impl Trainer {
         }
         self.next_ckpt = next_checkpoint(h.train_episodes, self.cfg.train.checkpoint_every);
         // Keep the metrics rows up to the checkpoint; later rows will be produced again.
-        let mpath = self.dir.join("metrics.csv");
-        if let Ok(text) = std::fs::read_to_string(&mpath) {
-            self.rows = parse_metrics(&text, k).into_iter().filter(|r| r.train_episodes <= h.train_episodes).collect();
-        }
+        self.rows = rows.into_iter().filter(|r| r.train_episodes <= h.train_episodes).collect();
         Ok(())
+    }
+
+    /// Checks a checkpoint header's counters against each other and this run's configuration, so that a file
+    /// with a valid CRC but impossible values (altered, or of another run) is refused instead of trained on.
+    fn check_header(&self, h: &Header) -> Result<(), String> {
+        let n = self.coord.len();
+        let c = &self.cfg.train;
+        let max_steps = (h.train_episodes as u64)
+            .saturating_add(n as u64)
+            .saturating_mul(self.task.spec().max_actions.max(1) as u64);
+        let max_pending = if c.overlap_updates { self.cfg.hac.updates_per_episode.saturating_mul(n) } else { 0 };
+        let problems = [
+            (
+                h.train_episodes > c.episodes,
+                format!("says {} episodes, past the run's budget of {}", h.train_episodes, c.episodes),
+            ),
+            (
+                h.env_steps < h.train_episodes as u64 || h.env_steps > max_steps,
+                format!(
+                    "says {} steps for {} episodes (between {} and {max_steps} are possible)",
+                    h.env_steps, h.train_episodes, h.train_episodes
+                ),
+            ),
+            (!(h.wall_s.is_finite() && h.wall_s >= 0.0), format!("says {} s of training", h.wall_s)),
+            (
+                h.next_eval <= h.train_episodes || h.next_eval > h.train_episodes.saturating_add(c.eval_every),
+                format!(
+                    "says the next evaluation is at episode {} (after {} episodes, every {}: it must be in ({}, {}])",
+                    h.next_eval,
+                    h.train_episodes,
+                    c.eval_every,
+                    h.train_episodes,
+                    h.train_episodes.saturating_add(c.eval_every)
+                ),
+            ),
+            (
+                h.train_window.0 > h.train_window.1 || h.train_window.1 > h.train_episodes,
+                format!(
+                    "says {} successes in {} training episodes since the last evaluation (of {} in all)",
+                    h.train_window.0, h.train_window.1, h.train_episodes
+                ),
+            ),
+            (
+                h.pending_updates > max_pending,
+                format!(
+                    "says {} updates are due, more than the {max_pending} one round can ask for \
+                     (hac.updates_per_episode × train.envs, with train.overlap_updates)",
+                    h.pending_updates
+                ),
+            ),
+            (
+                h.surprise_stored.iter().any(|&s| s > h.env_steps),
+                format!("says more transitions stored ({:?}) than steps taken ({})", h.surprise_stored, h.env_steps),
+            ),
+        ];
+        match problems.into_iter().find(|(bad, _)| *bad) {
+            Some((_, msg)) => Err(msg),
+            None => Ok(()),
+        }
+    }
+
+    /// The largest checkpoint this run can write: its buffers at capacity and its networks with their
+    /// optimiser states ([`hacesak_hac::agent::memory_bytes`]), twice over, plus the header and metrics rows.
+    fn checkpoint_cap(&self) -> u64 {
+        let need = hacesak_hac::agent::memory_bytes(&self.cfg.hac, self.task.spec()).total();
+        need.saturating_mul(2).saturating_add(self.metrics_cap()).saturating_add(64 << 20)
+    }
+
+    fn metrics_cap(&self) -> u64 {
+        metrics_cap(&self.cfg)
+    }
+
+    /// The run's `metrics.csv` (none: no rows), refused with the line that does not read: a resumed run keeps
+    /// every row it wrote, or says why not and leaves the file as it is.
+    fn read_metrics(&self) -> Result<Vec<MetricsRow>, RunError> {
+        let path = self.dir.join("metrics.csv");
+        let bytes = match crate::files::read_run_file(&path, self.metrics_cap()) {
+            Ok(b) => b,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+            Err(e) => return Err(folder_err(&path, "cannot be read", &e)),
+        };
+        let damaged = |why: String| {
+            RunError::Folder(format!(
+                "{}: {why}; the file is left as it is (repair or remove that line to resume)",
+                path.display()
+            ))
+        };
+        let text = String::from_utf8(bytes).map_err(|e| {
+            let at = e.utf8_error().valid_up_to();
+            let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1;
+            damaged(format!("line {line}: not UTF-8 text (byte {at})"))
+        })?;
+        parse_metrics_strict(&text, self.agent.levels.len()).map_err(damaged)
     }
 
     /// Observes the state of every active training environment after every step (exploration maps).
@@ -716,23 +818,27 @@ impl Trainer {
         Ok(())
     }
 
-    fn write_results(&self, finished: bool) -> Result<(), RunError> {
-        if self.dir.as_os_str().is_empty() {
-            return Ok(());
-        }
-        let k = self.agent.levels.len();
-        let mut csv = MetricsRow::csv_header(k);
+    /// The metrics rows so far as `metrics.csv`'s text.
+    fn metrics_csv(&self) -> String {
+        let mut csv = MetricsRow::csv_header(self.agent.levels.len());
         csv.push('\n');
         for r in &self.rows {
             csv.push_str(&r.csv());
             csv.push('\n');
         }
-        write_atomic(&self.dir.join("metrics.csv"), csv.as_bytes())?;
+        csv
+    }
+
+    fn write_results(&self, finished: bool) -> Result<(), RunError> {
+        if self.dir.as_os_str().is_empty() {
+            return Ok(());
+        }
+        write_atomic(&self.dir.join("metrics.csv"), self.metrics_csv().as_bytes())?;
         let title = format!("{} / {} / seed {}", self.cfg.env, self.cfg.variant, self.cfg.seed);
         write_atomic(&self.dir.join("curve.svg"), crate::plot::curve_svg(&self.rows, &title).as_bytes())?;
         let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64());
         let tb = self.dir.join("tb");
-        std::fs::create_dir_all(&tb).map_err(|e| RunError::Folder(format!("{}: cannot create: {e}", tb.display())))?;
+        crate::files::make_subdir(&tb).map_err(|e| folder_err(&tb, "cannot create", &e))?;
         let events = crate::tensorboard::event_file(&self.rows, now - self.wall_s);
         write_atomic(&tb.join(crate::tensorboard::FILE_NAME), &events)?;
         let json = serde_json::to_string_pretty(&self.summary(finished)).unwrap_or_default();
@@ -763,6 +869,9 @@ impl Trainer {
             }
             sections.extend(level.into_sections());
         }
+        // The metrics rows so far: the checkpoint is written before the results of its evaluation, and a run
+        // killed between the two resumes with every row.
+        sections.push(self.metrics_csv().into_bytes());
         let header = Header {
             train_episodes: self.train_episodes,
             env_steps: self.env_steps,
@@ -876,18 +985,25 @@ impl Trainer {
                 });
                 last_report = Instant::now();
             }
-            let mut wrote = false;
-            if evals && (self.train_episodes >= self.next_eval || self.train_episodes == total) {
-                self.evaluate_and_write(self.train_episodes == total, on_event)?;
-                wrote = true;
+            let eval_due = evals && (self.train_episodes >= self.next_eval || self.train_episodes == total);
+            if eval_due {
+                self.eval_row()?;
+                self.next_eval = self.train_episodes + self.cfg.train.eval_every;
             }
             let stop = self.cancelled() && self.train_episodes < total;
-            if evals && (stop || self.train_episodes >= self.next_ckpt || self.train_episodes == total) {
-                if !wrote {
-                    self.write_results(false)?;
-                }
+            let ckpt_due = evals && (stop || self.train_episodes >= self.next_ckpt || self.train_episodes == total);
+            // The checkpoint first, then the results: a run killed at any point between them, or while writing
+            // either, resumes (from this checkpoint, which holds the new row, or from the one before, whose
+            // episodes the results do not yet pass).
+            if ckpt_due {
                 self.checkpoint()?;
                 self.next_ckpt = next_checkpoint(self.train_episodes, self.cfg.train.checkpoint_every);
+            }
+            if eval_due || ckpt_due {
+                self.write_results(self.train_episodes == total)?;
+            }
+            if eval_due && let Some(r) = self.rows.last() {
+                on_event(Event::Eval(r));
             }
             if stop {
                 return Err(RunError::Interrupted {
@@ -957,11 +1073,19 @@ impl Trainer {
 /// Whether the `summary.json` in run folder `dir` says the run finished (false when it is missing, does not
 /// parse, or lacks the field; read loosely, so summaries of older builds count too).
 pub fn summary_finished(dir: &Path) -> bool {
-    std::fs::read_to_string(dir.join("summary.json"))
-        .ok()
+    crate::files::read_small(&dir.join("summary.json"), MAX_TEXT_BYTES)
         .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
         .and_then(|v| v.get("finished").and_then(serde_json::Value::as_bool))
         .unwrap_or(false)
+}
+
+/// The largest `metrics.csv` a run of `cfg` writes: a row per evaluation, of at most 48 bytes a column (the bound
+/// a reader checks before it reads one).
+pub fn metrics_cap(cfg: &RunConfig) -> u64 {
+    let c = &cfg.train;
+    let rows = (c.episodes / c.eval_every.max(1)) as u64 + 4;
+    let columns = (RUN_COLUMNS.len() + cfg.levels * LEVEL_COLUMNS.len()) as u64;
+    rows.saturating_add(1).saturating_mul(columns.saturating_mul(48)).saturating_add(4096)
 }
 
 /// The first multiple of `every` above `episodes` (`every = 0`: none; the run then checkpoints only at its end).

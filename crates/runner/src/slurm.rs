@@ -111,7 +111,7 @@ pub fn queue(out: &Path) -> Result<HashMap<String, String>, SweepError> {
 /// [`queue`] with the job id and array index of each task.
 fn live_tasks(out: &Path) -> Result<Vec<(String, usize, String, String)>, SweepError> {
     let jobs = out.join("slurm").join("jobs.tsv");
-    let Ok(text) = std::fs::read_to_string(&jobs) else { return Ok(Vec::new()) };
+    let Some(text) = crate::files::read_small(&jobs, 16 << 20) else { return Ok(Vec::new()) };
     let mut names: HashMap<String, Vec<String>> = HashMap::new();
     for line in text.lines() {
         let Some((job, script)) = line.split_once('\t') else { continue };
@@ -160,7 +160,7 @@ pub fn is_running(state: &str) -> bool {
 
 /// The run names of a batch script written by [`submit`] (its `runs=(…)` line).
 fn read_runs(script: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(script).unwrap_or_default();
+    let text = crate::files::read_small(script, crate::files::MAX_TEXT_BYTES).unwrap_or_default();
     text.lines()
         .find_map(|l| l.strip_prefix("runs=(").and_then(|l| l.strip_suffix(')')))
         .map(|l| l.split_whitespace().map(|s| s.trim_matches('\'').to_string()).collect())
@@ -226,11 +226,7 @@ pub fn submit(
     // A private copy of the binary: rebuilding while tasks wait in the queue cannot mix two builds in one
     // experiment.
     let bin = dir.join(format!("hacesak-{stamp}"));
-    let tmp = dir.join(format!(".hacesak-{stamp}.tmp"));
-    std::fs::copy(&exe, &tmp).and_then(|_| std::fs::rename(&tmp, &bin)).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        io("cannot copy the hacesak binary here", &bin, &e)
-    })?;
+    crate::files::copy_executable(&exe, &bin).map_err(|e| io("cannot copy the hacesak binary here", &bin, &e))?;
     let mut arrays = Vec::new();
     let mut k = 0;
     for ((time, cpus), runs) in groups {
@@ -249,11 +245,7 @@ pub fn submit(
                     return Err(SweepError::Io(format!("sbatch gave no job id (it printed {id:?})")));
                 }
                 let jobs = dir.join("jobs.tsv");
-                let mut f = std::fs::OpenOptions::new()
-                    .create(true)
-                    .append(true)
-                    .open(&jobs)
-                    .map_err(|e| io("cannot write", &jobs, &e))?;
+                let mut f = crate::files::open_append(&jobs).map_err(|e| io("cannot write", &jobs, &e))?;
                 let name = script.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
                 std::io::Write::write_all(&mut f, format!("{id}\t{name}\n").as_bytes())
                     .map_err(|e| io("cannot write", &jobs, &e))?;
@@ -412,14 +404,14 @@ pub fn status(exp: &Experiment, slurm: bool) -> Result<Vec<RunStatus>, SweepErro
     let queued = if slurm { queue(&out)? } else { HashMap::new() };
     let mut rows = Vec::new();
     for r in &exp.runs {
-        let summary = std::fs::read_to_string(r.dir.join("summary.json"))
-            .ok()
+        let summary = crate::files::read_small(&r.dir.join("summary.json"), crate::files::MAX_TEXT_BYTES)
             .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
         let get = |k: &str| summary.as_ref().and_then(|v| v.get(k)).cloned();
         let episodes = get("train_episodes").and_then(|v| v.as_u64()).unwrap_or(0) as usize;
         let success = get("final_success_hac").and_then(|v| v.as_f64());
         let finished = get("finished").and_then(|v| v.as_bool()).unwrap_or(false);
-        let log = std::fs::read_to_string(out.join("logs").join(format!("{}.log", r.name))).unwrap_or_default();
+        let log =
+            crate::files::read_small(&out.join("logs").join(format!("{}.log", r.name)), 64 << 20).unwrap_or_default();
         let lines: Vec<&str> = log.lines().filter(|l| !l.trim().is_empty()).collect();
         let last = lines.last().copied().unwrap_or("");
         let failed = last.starts_with("error:") && !last.contains("interrupted after");

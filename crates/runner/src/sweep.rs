@@ -311,7 +311,7 @@ pub enum RunState {
 /// Where `run` stands, checking that an existing folder holds this run's configuration.
 pub fn state(run: &PlannedRun) -> Result<RunState, SweepError> {
     let cfg_path = run.dir.join("config.toml");
-    let Ok(text) = std::fs::read_to_string(&cfg_path) else {
+    let Some(text) = crate::files::read_small(&cfg_path, crate::files::MAX_TEXT_BYTES) else {
         // Nothing of ours there; a folder with other contents is never touched.
         if !crate::files::is_empty_dir(&run.dir) {
             return Err(SweepError::Conflict {
@@ -402,7 +402,7 @@ fn spawn(exe: &Path, run: &PlannedRun, resume: bool, log: &Path) -> Result<Child
     } else {
         cmd.args(&run.args);
     }
-    let err = std::fs::OpenOptions::new().create(true).append(true).open(log).map_err(io)?;
+    let err = crate::files::open_append(log).map_err(io)?;
     cmd.env(PROGRESS_ENV, "1").env("RAYON_NUM_THREADS", "1").stdout(Stdio::piped()).stderr(err);
     // SAFETY: prctl and setpgid are async-signal-safe. The first asks the kernel to kill the child when this
     // process dies; the second gives the child a process group of its own, so that a Ctrl-C in the terminal
@@ -461,7 +461,7 @@ pub fn run(
             let mut child = spawn(exe, r, resume, &log)?;
             let stdout = child.stdout.take().ok_or_else(|| SweepError::Io("no stdout from a run".into()))?;
             let tx = tx.clone();
-            let log_file = std::fs::OpenOptions::new().create(true).append(true).open(&log);
+            let log_file = crate::files::open_append(&log);
             std::thread::spawn(move || {
                 let mut log_file = log_file.ok();
                 for line in BufReader::new(stdout).lines().map_while(Result::ok) {
@@ -501,8 +501,7 @@ pub fn run(
                 let Some(mut child) = running.remove(&i) else { continue };
                 let status = child.wait().map_err(|e| SweepError::Io(format!("waiting for a run: {e}")))?;
                 let r = &exp.runs[i];
-                let summary = std::fs::read_to_string(r.dir.join("summary.json"))
-                    .ok()
+                let summary = crate::files::read_small(&r.dir.join("summary.json"), crate::files::MAX_TEXT_BYTES)
                     .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
                 let get = |k: &str| summary.as_ref().and_then(|v| v.get(k)).cloned();
                 let finished = get("finished").and_then(|v| v.as_bool()).unwrap_or(false);
