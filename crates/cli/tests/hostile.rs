@@ -91,7 +91,22 @@ fn sizes_beyond_their_bounds_are_refused_before_anything_is_allocated() {
 fn an_endless_config_file_is_cut_off_and_a_pipe_still_works() {
     let out = tmp("config");
     let o = out.to_str().unwrap();
-    refused(&run(&["train", "--config", "/dev/zero", "--out", o]), &["/dev/zero", "larger than"]);
+    refused(&run(&["train", "--config", "/dev/zero", "--out", o]), &["/dev/zero", "is a device"]);
+    // An endless pipe is cut at the bound.
+    let mut child = bin()
+        .args(["train", "--config", "/dev/stdin", "--out", o])
+        .stdin(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    let feeder = std::thread::spawn(move || {
+        use std::io::Write;
+        let chunk = vec![b'#'; 1 << 16];
+        while stdin.write_all(&chunk).is_ok() {}
+    });
+    refused(&child.wait_with_output().unwrap(), &["/dev/stdin", "larger than"]);
+    feeder.join().unwrap();
     refused(&run(&["train", "--config", "/tmp", "--out", o]), &["/tmp", "is a folder"]);
     refused(&run(&["train", "--config", "/no/such.toml", "--out", o]), &["/no/such.toml", "no such file"]);
     // A pipe (`--config <(...)` in a shell).
@@ -233,4 +248,324 @@ fn errors_name_the_key_and_the_value_and_say_each_cause_once() {
     assert!(!e.contains("os error"), "{e}");
     refused(&run(&["eval", "/no/such/run"]), &["/no/such/run", "no such run folder"]);
     let _ = std::fs::remove_dir_all(&r);
+}
+
+/// The names a run writes, each at its own or its temporary name, where a link may be planted.
+const RUN_FILE_LINKS: &[&str] = &[
+    ".hacesak.lock",
+    "metrics.csv.tmp",
+    "checkpoint.bin.tmp",
+    "config.toml.tmp",
+    "summary.json.tmp",
+    "curve.svg.tmp",
+    "checkpoint.bin",
+    "metrics.csv",
+    "summary.json",
+    "curve.svg",
+    "tb",
+];
+
+fn is_link(p: &Path) -> bool {
+    std::fs::symlink_metadata(p).is_ok_and(|m| m.file_type().is_symlink())
+}
+
+#[test]
+fn no_run_file_is_written_through_a_link() {
+    let base = tmp("links");
+    std::fs::create_dir_all(&base).unwrap();
+    let victim = base.join("victim");
+    let u = base.join("u");
+    assert!(train(&u, 4).status.success());
+    let pristine = base.join("pristine");
+    std::fs::rename(&u, &pristine).unwrap();
+    for name in RUN_FILE_LINKS {
+        let _ = std::fs::remove_dir_all(&u);
+        copy_dir(&pristine, &u);
+        std::fs::write(&victim, b"precious").unwrap();
+        let at = u.join(name);
+        if at.is_dir() {
+            std::fs::remove_dir_all(&at).unwrap();
+        } else {
+            let _ = std::fs::remove_file(&at);
+        }
+        let to = if *name == "tb" { base.clone() } else { victim.clone() };
+        std::os::unix::fs::symlink(&to, &at).unwrap();
+        let o = bin().args(["train", "--resume"]).arg(&u).args(["--episodes", "6"]).output().unwrap();
+        // The last line is the error (the run may have started training before it came to the file).
+        let err = String::from_utf8_lossy(&o.stderr).trim().lines().last().unwrap_or("").to_string();
+        assert!(!o.status.success() && err.contains(name) && err.contains("symbolic link"), "{name}: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert_eq!(std::fs::read(&victim).unwrap(), b"precious", "{name}: {err}");
+        assert!(is_link(&at), "{name}: the link is left as it is");
+        for f in ["checkpoint.bin", "metrics.csv", "config.toml"] {
+            assert!(*name == f || !is_link(&u.join(f)), "{name}: {f} became a link");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let dst = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &dst);
+        } else {
+            std::fs::copy(e.path(), dst).unwrap();
+        }
+    }
+}
+
+fn mkfifo(p: &Path) {
+    let c = std::ffi::CString::new(p.as_os_str().as_encoded_bytes()).unwrap();
+    // SAFETY: a NUL-terminated path we own.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o644) }, 0, "mkfifo {}", p.display());
+}
+
+/// A character device (as root, like CI: a copy of /dev/null's node) or, without root, a named pipe: either is
+/// something that no output may replace.
+fn special_file(p: &Path) -> &'static str {
+    let c = std::ffi::CString::new(p.as_os_str().as_encoded_bytes()).unwrap();
+    // SAFETY: a NUL-terminated path we own; makedev(1, 3) is /dev/null's device number.
+    if unsafe { libc::mknod(c.as_ptr(), libc::S_IFCHR | 0o666, libc::makedev(1, 3)) } == 0 {
+        "is a device"
+    } else {
+        mkfifo(p);
+        "is a named pipe"
+    }
+}
+
+fn is_regular(p: &Path) -> bool {
+    std::fs::symlink_metadata(p).is_ok_and(|m| m.file_type().is_file())
+}
+
+#[test]
+fn outputs_replace_neither_devices_nor_the_users_files_and_readers_write_nothing_into_a_run() {
+    let base = tmp("outputs");
+    std::fs::create_dir_all(&base).unwrap();
+    let u = base.join("u");
+    assert!(train(&u, 2).status.success());
+    let before: Vec<_> = {
+        let mut v: Vec<_> = std::fs::read_dir(&u).unwrap().map(|e| e.unwrap().file_name()).collect();
+        v.sort();
+        v
+    };
+    // A device or a pipe at --out.
+    let dev = base.join("dev");
+    let kind = special_file(&dev);
+    for args in [
+        vec!["plot-episode".to_string(), u.display().to_string(), "--out".into(), dev.display().to_string()],
+        vec!["explore".into(), "--episodes".into(), "1".into(), "--out".into(), dev.display().to_string()],
+        vec!["bench".into(), "--episodes".into(), "1".into(), "--json".into(), dev.display().to_string()],
+    ] {
+        let o = bin().args(&args).output().unwrap();
+        refused(&o, &["dev", kind]);
+        assert!(!is_regular(&dev), "{args:?}: replaced");
+    }
+    // A file of the user's at --out is left as it is; a picture of ours is replaced.
+    let mine = base.join("mine.png");
+    std::fs::write(&mine, b"\x89PNG\r\n\x1a\nthe user's").unwrap();
+    let o = bin().arg("plot-episode").arg(&u).arg("--out").arg(&mine).output().unwrap();
+    refused(&o, &["mine.png", "not written by hacesak"]);
+    assert_eq!(std::fs::read(&mine).unwrap(), b"\x89PNG\r\n\x1a\nthe user's");
+    let ours = base.join("ours.png");
+    for _ in 0..2 {
+        let o = bin().arg("plot-episode").arg(&u).arg("--out").arg(&ours).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    // The report: a folder of the user's, or `/`, is refused; the default for a run folder is outside it.
+    let theirs = base.join("theirs");
+    std::fs::create_dir_all(&theirs).unwrap();
+    std::fs::write(theirs.join("report.md"), b"my notes").unwrap();
+    refused(&bin().arg("report").arg(&u).arg("--out").arg(&theirs).output().unwrap(), &["theirs", "did not write"]);
+    assert_eq!(std::fs::read(theirs.join("report.md")).unwrap(), b"my notes");
+    assert!(!theirs.join("evaluations.csv").exists());
+    refused(&run(&["report", u.to_str().unwrap(), "--out", "/"]), &["did not write"]);
+    for _ in 0..2 {
+        let o = bin().current_dir(&base).arg("report").arg(&u).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    assert!(base.join("u-report/report.md").is_file());
+    // plot-episode's default goes to the current folder.
+    let o = bin().current_dir(&base).arg("plot-episode").arg(&u).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(base.join("u-episode.png").is_file());
+    let mut after: Vec<_> = std::fs::read_dir(&u).unwrap().map(|e| e.unwrap().file_name()).collect();
+    after.sort();
+    assert_eq!(before, after, "readers wrote into the run folder");
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// A run of [`TINY`] killed (SIGKILL) at `point` (`HACESAK_KILL_AT`) and then resumed to its budget: its
+/// metrics, but for the wall clock, against the uninterrupted run's.
+fn killed_and_resumed(base: &Path, point: &str, reference: &str) -> Result<(), String> {
+    let d = base.join(point.replace(':', "-"));
+    let o = bin()
+        .arg("train")
+        .args(TINY)
+        .args(["--episodes", "4", "--out"])
+        .arg(&d)
+        .env(hacesak_runner::files::FAILPOINT_VAR, point)
+        .output()
+        .unwrap();
+    use std::os::unix::process::ExitStatusExt;
+    if o.status.signal() != Some(libc::SIGKILL) {
+        return Err(format!("{point}: the run was not killed there ({})", o.status));
+    }
+    {
+        let mut r = bin().args(["train", "--resume"]).arg(&d).output().unwrap();
+        let said = String::from_utf8_lossy(&r.stderr).to_string();
+        if !r.status.success() && said.contains("holds no run yet") {
+            // Killed before its config.toml was written: the folder counts as empty, and the same command
+            // trains it.
+            r = bin().arg("train").args(TINY).args(["--episodes", "4", "--out"]).arg(&d).output().unwrap();
+        }
+        if !r.status.success() {
+            return Err(format!("{point}: resume failed: {}", String::from_utf8_lossy(&r.stderr)));
+        }
+    }
+    let m = std::fs::read_to_string(d.join("metrics.csv")).map_err(|e| format!("{point}: metrics.csv: {e}"))?;
+    if without_wall_clock(&m) != reference {
+        return Err(format!("{point}: metrics differ from the uninterrupted run's:\n{m}"));
+    }
+    let left: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect();
+    if !left.is_empty() {
+        return Err(format!("{point}: temporary files left after the resumed run ended: {left:?}"));
+    }
+    Ok(())
+}
+
+/// A metrics.csv without its wall-clock column.
+fn without_wall_clock(m: &str) -> String {
+    let wall = m.lines().next().unwrap_or("").split(',').position(|c| c == "wall_s").unwrap_or(usize::MAX);
+    m.lines()
+        .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != wall).map(|(_, f)| f).collect::<Vec<_>>().join(","))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn a_kill_at_any_write_up_to_past_the_first_checkpoint_leaves_a_folder_that_resumes_to_the_same_metrics() {
+    let base = tmp("kills");
+    std::fs::create_dir_all(&base).unwrap();
+    let r = base.join("reference");
+    assert!(bin().arg("train").args(TINY).args(["--episodes", "4", "--out"]).arg(&r).status().unwrap().success());
+    let reference = without_wall_clock(&std::fs::read_to_string(r.join("metrics.csv")).unwrap());
+    // Writes up to the first checkpoint's results: config.toml; the results of episode 0 (metrics.csv,
+    // curve.svg, TensorBoard, summary.json); checkpoint.bin at episode 2, then its results: 10 writes.
+    let points: Vec<String> =
+        ["create", "write", "rename", "renamed"].iter().flat_map(|p| (1..=11).map(move |n| format!("{p}:{n}"))).collect();
+    let failures: Vec<String> = std::thread::scope(|s| {
+        let chunks: Vec<_> = points
+            .chunks(points.len().div_ceil(2))
+            .map(|c| {
+                let (base, reference) = (&base, &reference);
+                s.spawn(move || c.iter().filter_map(|p| killed_and_resumed(base, p, reference).err()).collect::<Vec<_>>())
+            })
+            .collect();
+        chunks.into_iter().flat_map(|h| h.join().unwrap()).collect()
+    });
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+#[test]
+fn a_damaged_metrics_csv_is_refused_on_resume_naming_its_line_and_left_as_it_is() {
+    let u = tmp("metrics");
+    assert!(train(&u, 4).status.success());
+    let good = std::fs::read(u.join("metrics.csv")).unwrap();
+    let lines = good.iter().filter(|&&b| b == b'\n').count();
+    for (extra, why) in [(&b"garbage\n"[..], "fields"), (&b"\xff"[..], "not UTF-8")] {
+        let bad = [good.as_slice(), extra].concat();
+        std::fs::write(u.join("metrics.csv"), &bad).unwrap();
+        let o = bin().args(["train", "--resume"]).arg(&u).args(["--episodes", "6"]).output().unwrap();
+        refused(&o, &["metrics.csv", &format!("line {}", lines + 1), why]);
+        assert_eq!(std::fs::read(u.join("metrics.csv")).unwrap(), bad, "left as it is");
+    }
+    std::fs::write(u.join("metrics.csv"), &good).unwrap();
+    let o = bin().args(["train", "--resume"]).arg(&u).args(["--episodes", "6"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let _ = std::fs::remove_dir_all(&u);
+}
+
+#[test]
+fn checkpoint_headers_with_impossible_counters_are_refused() {
+    use hacesak_runner::checkpoint;
+    let u = tmp("header");
+    assert!(train(&u, 4).status.success());
+    let path = u.join("checkpoint.bin");
+    let good = std::fs::read(&path).unwrap();
+    let (h, sections) = checkpoint::decode(&path, &good).unwrap();
+    let cases: Vec<(&str, checkpoint::Header)> = vec![
+        ("steps", checkpoint::Header { env_steps: u64::MAX, ..h.clone() }),
+        ("successes", checkpoint::Header { train_window: (usize::MAX, 0), ..h.clone() }),
+        ("next evaluation", checkpoint::Header { next_eval: 0, ..h.clone() }),
+        ("updates are due", checkpoint::Header { pending_updates: 1_000_000_000_000_000, ..h.clone() }),
+        ("budget", checkpoint::Header { train_episodes: 1 << 40, ..h.clone() }),
+        ("s of training", checkpoint::Header { wall_s: -1.0, ..h.clone() }),
+    ];
+    for (what, bad) in cases {
+        // The CRC is valid: only the counters are wrong.
+        let bytes = checkpoint::encode(bad, &sections);
+        std::fs::write(&path, &bytes).unwrap();
+        let o = bin().args(["train", "--resume"]).arg(&u).output().unwrap();
+        refused(&o, &["checkpoint.bin", "corrupt checkpoint", what]);
+        assert_eq!(std::fs::read(&path).unwrap(), bytes, "{what}: left as it is");
+    }
+    let _ = std::fs::remove_dir_all(&u);
+}
+
+#[test]
+fn run_files_that_are_links_pipes_or_too_large_are_refused_without_reading_them() {
+    let u = tmp("runfiles");
+    assert!(train(&u, 4).status.success());
+    let ck = u.join("checkpoint.bin");
+    let good = std::fs::read(&ck).unwrap();
+    // A sparse checkpoint far larger than this run can write, refused by its size.
+    std::fs::remove_file(&ck).unwrap();
+    std::fs::File::create(&ck).unwrap().set_len(6 << 30).unwrap();
+    refused(&run(&["train", "--resume", u.to_str().unwrap()]), &["checkpoint.bin", "more than"]);
+    refused(&run(&["eval", u.to_str().unwrap()]), &["checkpoint.bin", "more than"]);
+    std::fs::remove_file(&ck).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", &ck).unwrap();
+    refused(&run(&["train", "--resume", u.to_str().unwrap()]), &["checkpoint.bin", "symbolic link"]);
+    std::fs::remove_file(&ck).unwrap();
+    std::fs::write(&ck, &good).unwrap();
+    let m = u.join("metrics.csv");
+    std::fs::remove_file(&m).unwrap();
+    mkfifo(&m);
+    refused(&run(&["train", "--resume", u.to_str().unwrap(), "--episodes", "6"]), &["metrics.csv", "named pipe"]);
+    std::fs::remove_file(&m).unwrap();
+    std::os::unix::fs::symlink("/dev/zero", &m).unwrap();
+    refused(&run(&["train", "--resume", u.to_str().unwrap(), "--episodes", "6"]), &["metrics.csv", "symbolic link"]);
+    let _ = std::fs::remove_dir_all(&u);
+}
+
+#[test]
+fn a_pipe_with_no_writer_is_refused_instead_of_waited_on() {
+    let base = tmp("fifo");
+    std::fs::create_dir_all(&base).unwrap();
+    let f = base.join("fifo");
+    mkfifo(&f);
+    let fs = f.to_str().unwrap().to_string();
+    let u = base.join("u");
+    std::thread::scope(|s| {
+        let runs = [
+            vec!["train".to_string(), "--config".into(), fs.clone(), "--out".into(), u.display().to_string()],
+            vec!["sweep".into(), fs.clone()],
+            vec!["report".into(), base.display().to_string(), "--baselines".into(), fs.clone()],
+        ];
+        for args in runs {
+            s.spawn(move || {
+                let o = bin().args(&args).output().unwrap();
+                refused(&o, &["fifo", "gave nothing"]);
+            });
+        }
+    });
+    let _ = std::fs::remove_dir_all(&base);
 }

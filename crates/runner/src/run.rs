@@ -424,7 +424,14 @@ impl Trainer {
             return Err(RunError::Folder(format!("{}: no such run folder", dir.display())));
         }
         let cfg_path = dir.join("config.toml");
-        if !cfg_path.exists() {
+        if std::fs::symlink_metadata(&cfg_path).is_err() {
+            if is_empty_dir(dir) {
+                return Err(RunError::Folder(format!(
+                    "{}: holds no run yet (stopped before it wrote its config.toml); train it again with the \
+                     command that made it",
+                    dir.display()
+                )));
+            }
             return Err(RunError::Folder(format!("{}: not a run folder (it has no config.toml)", dir.display())));
         }
         let text = read_text(&cfg_path, MAX_TEXT_BYTES)?;
