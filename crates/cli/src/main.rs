@@ -236,7 +236,14 @@ fn overrides(c: &ConfigArgs) -> Result<Overrides> {
         o.file = Some((p.display().to_string(), text));
     }
     let s = |v: &str| toml::Value::String(v.to_string());
-    let i = |v: u64| toml::Value::Integer(v.min(i64::MAX as u64) as i64);
+    // A number beyond its key's limit is refused naming the flag, never clamped (a seed beyond the largest
+    // would have run another seed).
+    let i = |flag: &str, v: u64, max: u64, what: &str| {
+        if v > max {
+            bail!("--{flag} {v}: more than the {what}, {max}");
+        }
+        Ok(toml::Value::Integer(i64::try_from(v).context("an integer beyond TOML's")?))
+    };
     if let Some(v) = &c.env {
         o.flags.push(("env".into(), s(v)));
     }
@@ -244,16 +251,19 @@ fn overrides(c: &ConfigArgs) -> Result<Overrides> {
         o.flags.push(("variant".into(), s(v)));
     }
     if let Some(v) = c.seed {
-        o.flags.push(("seed".into(), i(v)));
+        o.flags.push(("seed".into(), i("seed", v, hacesak_runner::config::MAX_SEED, "largest seed")?));
     }
+    let limit = |n: usize| n as u64;
     if let Some(v) = c.episodes {
-        o.flags.push(("train.episodes".into(), i(v as u64)));
+        let max = limit(hacesak_runner::config::MAX_EPISODES);
+        o.flags.push(("train.episodes".into(), i("episodes", v as u64, max, "limit")?));
     }
     if let Some(v) = c.envs {
-        o.flags.push(("train.envs".into(), i(v as u64)));
+        o.flags.push(("train.envs".into(), i("envs", v as u64, limit(hacesak_runner::config::MAX_ENVS), "limit")?));
     }
     if let Some(v) = c.threads {
-        o.flags.push(("train.threads".into(), i(v as u64)));
+        let max = limit(hacesak_runner::config::MAX_THREADS);
+        o.flags.push(("train.threads".into(), i("threads", v as u64, max, "limit")?));
     }
     o.sets = c.sets.clone();
     Ok(o)
@@ -750,7 +760,8 @@ fn main() -> ExitCode {
     match run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // One line of bounded length, whatever the error quotes.
+            eprintln!("error: {}", hacesak_runner::config::one_line(&format!("{e:#}")));
             let interrupted = matches!(e.downcast_ref::<RunError>(), Some(RunError::Interrupted { .. }))
                 || matches!(
                     e.downcast_ref::<hacesak_runner::sweep::SweepError>(),

@@ -23,17 +23,17 @@ use crate::variants::{self, Variant};
 /// A configuration error, naming the key at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    /// A key not in the schema.
-    #[error("unknown config key `{0}`")]
+    /// A key not in the schema (quoted cut to [`MAX_QUOTED`] characters).
+    #[error("unknown config key `{}`", quote(.0))]
     UnknownKey(String),
     /// A value of the wrong type or outside its range.
     #[error(transparent)]
     Invalid(#[from] InvalidValue),
     /// A `--set` that is not `key=value`.
-    #[error("`--set {0}`: expected key=value")]
+    #[error("`--set {}`: expected key=value", quote(.0))]
     BadSet(String),
-    /// The TOML could not be parsed.
-    #[error("config {origin}: {msg}")]
+    /// The TOML could not be parsed (one line, of bounded length: see [`toml_message`]).
+    #[error("config {origin}: {}", one_line(msg))]
     Parse {
         /// Where it came from.
         origin: String,
@@ -42,10 +42,74 @@ pub enum ConfigError {
     },
 }
 
-/// A [`ConfigError::Invalid`] naming `key`.
+/// A [`ConfigError::Invalid`] naming `key` (the message on one line, of bounded length: [`one_line`]).
 pub fn invalid(key: &str, msg: impl Into<String>) -> ConfigError {
-    ConfigError::Invalid(InvalidValue::new(key, msg))
+    ConfigError::Invalid(InvalidValue::new(quote(key), one_line(&msg.into())))
 }
+
+/// The most characters of a key or value of the user's that an error message quotes; the rest is cut.
+pub const MAX_QUOTED: usize = 80;
+/// The most characters of one error message; the rest is cut.
+pub const MAX_MESSAGE: usize = 1_000;
+
+/// `s` as an error message quotes it: cut to [`MAX_QUOTED`] characters, saying how long it was.
+pub fn quote(s: &str) -> String {
+    let n = s.chars().count();
+    if n <= MAX_QUOTED {
+        return s.to_string();
+    }
+    // The whole quote fits in MAX_QUOTED, so that quoting it again leaves it as it is.
+    let tail = format!("… ({n} characters)");
+    let head: String = s.chars().take(MAX_QUOTED - tail.chars().count()).collect();
+    format!("{head}{tail}")
+}
+
+/// `msg` as one line of bounded length: its lines joined by spaces, every backquoted span cut by [`quote`],
+/// and the whole cut to [`MAX_MESSAGE`] characters.
+pub fn one_line(msg: &str) -> String {
+    let flat = msg.lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ");
+    let mut out = String::with_capacity(flat.len().min(MAX_MESSAGE + 16));
+    for (i, part) in flat.split('`').enumerate() {
+        if i > 0 {
+            out.push('`');
+        }
+        // The odd parts are quoted (an unclosed last quote included).
+        if i % 2 == 1 { out.push_str(&quote(part)) } else { out.push_str(part) }
+    }
+    if out.chars().count() > MAX_MESSAGE {
+        out = out.chars().take(MAX_MESSAGE).collect::<String>() + "…";
+    }
+    out
+}
+
+/// A TOML parse or deserialization error of `text` on one line: where (line and column, and the key of that
+/// line when it has one), and the parser's message, bounded ([`one_line`]); the input is not echoed. An integer
+/// beyond TOML's range says the range.
+pub fn toml_message(text: &str, e: &toml::de::Error) -> String {
+    let mut msg = one_line(e.message());
+    if msg.contains("value was too large") || msg.contains("value was too small") {
+        msg.push_str(&format!("; an integer is from {} to {}", i64::MIN, i64::MAX));
+    }
+    let Some(span) = e.span() else { return msg };
+    let start = span.start.min(text.len());
+    let start = (0..=start).rev().find(|i| text.is_char_boundary(*i)).unwrap_or(0);
+    let line_start = text[..start].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[..start].matches('\n').count() + 1;
+    let column = text[line_start..start].chars().count() + 1;
+    // The key of the `key = value` line at fault, unless the message names it.
+    let line_text = text[line_start..].lines().next().unwrap_or("");
+    let key = line_text
+        .split_once('=')
+        .map(|(k, _)| quote(k.trim()))
+        .filter(|k| !k.is_empty() && !k.starts_with(['[', '#']) && !msg.contains(&format!("`{k}`")))
+        .map(|k| format!(" (`{k}`)"))
+        .unwrap_or_default();
+    format!("line {line}, column {column}{key}: {msg}")
+}
+
+/// The most a seed may be (`seed`, `--seed`, an experiment's `seeds`): the largest TOML integer, as a run's
+/// `config.toml` stores it.
+pub const MAX_SEED: u64 = i64::MAX as u64;
 
 /// The revision of the exploration rule a new run gets (`hac.exploration_revision`): revision 3, the method
 /// (`docs/algorithm.md` §3–5: revision 2's synchronized rule with §4.1's surprise explorer). Revision 2 (the
@@ -372,7 +436,8 @@ fn merge(base: &mut Table, over: &Table, prefix: &str) -> Result<(), ConfigError
                         return Err(invalid(&key, format!("{i} is negative; expected a non-negative integer")));
                     }
                     (a, b) if a.type_str() != b.type_str() => {
-                        return Err(invalid(&key, format!("expected {}, got {} `{b}`", a.type_str(), b.type_str())));
+                        let got = quote(&b.to_string());
+                        return Err(invalid(&key, format!("expected {}, got {} `{got}`", a.type_str(), b.type_str())));
                     }
                     _ => v.clone(),
                 };
@@ -382,7 +447,8 @@ fn merge(base: &mut Table, over: &Table, prefix: &str) -> Result<(), ConfigError
     Ok(())
 }
 
-/// Parses one `key=value`; the value is read as TOML, or as a plain string if that fails.
+/// Parses one `key=value`; the value is read as TOML, or as a plain string if that fails. An integer beyond
+/// TOML's range is refused (it would otherwise be taken for a string), saying the range.
 pub fn parse_set(s: &str) -> Result<(Vec<String>, Value), ConfigError> {
     let (k, v) = s.split_once('=').ok_or_else(|| ConfigError::BadSet(s.into()))?;
     let k = k.trim();
@@ -390,6 +456,18 @@ pub fn parse_set(s: &str) -> Result<(Vec<String>, Value), ConfigError> {
         return Err(ConfigError::BadSet(s.into()));
     }
     let v = v.trim();
+    let digits = v.strip_prefix(['-', '+']).unwrap_or(v).replace('_', "");
+    if !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()) && v.replace('_', "").parse::<i64>().is_err() {
+        let v = quote(v);
+        return Err(invalid(
+            k,
+            if k == "seed" && !v.starts_with('-') {
+                format!("{v} is more than the largest seed, {MAX_SEED}")
+            } else {
+                format!("{v} is out of range: an integer is from {} to {}", i64::MIN, i64::MAX)
+            },
+        ));
+    }
     let value = match format!("x = {v}").parse::<Table>() {
         Ok(mut t) => t.remove("x").unwrap_or(Value::String(v.into())),
         Err(_) => Value::String(v.into()),
@@ -579,6 +657,72 @@ fn insert_setting(t: &mut Table, path: &[String], v: Value) {
     }
 }
 
+/// The dotted paths of the values (not tables) in `t`.
+fn leaf_paths(t: &Table, prefix: &str, out: &mut Vec<String>) {
+    for (k, v) in t {
+        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+        match v {
+            Value::Table(sub) => leaf_paths(sub, &key, out),
+            _ => out.push(key),
+        }
+    }
+}
+
+/// The value at a dotted `path` of `t`, mutable.
+fn leaf_mut<'a>(t: &'a mut Table, path: &str) -> Option<&'a mut Value> {
+    let (head, rest) = match path.split_once('.') {
+        Some((h, r)) => (h, Some(r)),
+        None => (path, None),
+    };
+    match (t.get_mut(head)?, rest) {
+        (Value::Table(sub), Some(rest)) => leaf_mut(sub, rest),
+        (v, None) => Some(v),
+        _ => None,
+    }
+}
+
+/// A road's check that relates two keys (`control_min < control_max`, `success_window ≤ horizon`) names one
+/// of them, which may not be the one the user wrote: when the key named is not among the user's `env.ring.*`
+/// or `env.highway.*` keys, the user's key whose preset value (from `presets`, the schema of `env`) makes the
+/// road valid is named instead, with the same message.
+fn blame_written_key(e: ConfigError, user: &Table, presets: &Table, cfg: &RunConfig) -> ConfigError {
+    let ConfigError::Invalid(InvalidValue { key, msg }) = &e else { return e };
+    for road in ["ring", "highway"] {
+        let prefix = format!("env.{road}.");
+        let Some(named) = key.strip_prefix(&prefix) else { continue };
+        let (Some(Value::Table(given)), Some(Value::Table(preset))) =
+            (user.get("env").and_then(|v| v.get(road)), presets.get(road))
+        else {
+            continue;
+        };
+        let mut written = Vec::new();
+        leaf_paths(given, "", &mut written);
+        if written.iter().any(|w| w == named) {
+            return e;
+        }
+        let current = match road {
+            "ring" => cfg.env.ring.as_ref().and_then(|p| Value::try_from(p).ok()),
+            _ => cfg.env.highway.as_ref().and_then(|p| Value::try_from(p).ok()),
+        };
+        let Some(Value::Table(current)) = current else { return e };
+        let valid = |t: Table| match road {
+            "ring" => RingTaskParams::deserialize(Value::Table(t)).is_ok_and(|p| p.validate().is_ok()),
+            _ => HighwayTaskParams::deserialize(Value::Table(t)).is_ok_and(|p| p.validate().is_ok()),
+        };
+        let mut preset = preset.clone();
+        for w in written {
+            let mut trial = current.clone();
+            if let (Some(default), Some(slot)) = (leaf_mut(&mut preset, &w), leaf_mut(&mut trial, &w)) {
+                *slot = default.clone();
+                if valid(trial) {
+                    return invalid(&format!("{prefix}{w}"), msg.clone());
+                }
+            }
+        }
+    }
+    e
+}
+
 /// What the user gave: a config file's text (if any), flag values and `--set` strings.
 #[derive(Debug, Clone, Default)]
 pub struct Overrides {
@@ -595,8 +739,9 @@ impl RunConfig {
     pub fn resolve(o: &Overrides) -> Result<Self, ConfigError> {
         let mut user = Table::new();
         if let Some((origin, text)) = &o.file {
-            user =
-                text.parse::<Table>().map_err(|e| ConfigError::Parse { origin: origin.clone(), msg: e.to_string() })?;
+            user = text
+                .parse::<Table>()
+                .map_err(|e| ConfigError::Parse { origin: origin.clone(), msg: toml_message(text, &e) })?;
             mark_revision_1(&mut user);
             mark_ring_formulation(&mut user);
         }
@@ -720,10 +865,11 @@ impl RunConfig {
             let h = Value::try_from(HighwayTaskParams::default()).map_err(|e| invalid("env.highway", e.to_string()))?;
             env_table.insert("highway".into(), h);
         }
+        let presets = env_table.clone();
         table.insert("env".into(), Value::Table(env_table));
         merge(&mut table, &user, "")?;
         let cfg: RunConfig = deserialize(Value::Table(table), "")?;
-        cfg.validate()?;
+        cfg.validate().map_err(|e| blame_written_key(e, &user, &presets, &cfg))?;
         Ok(cfg)
     }
 
@@ -798,7 +944,7 @@ impl RunConfig {
     pub fn from_toml(origin: &str, text: &str) -> Result<Self, ConfigError> {
         let mut table = text
             .parse::<Table>()
-            .map_err(|e| ConfigError::Parse { origin: origin.into(), msg: e.message().to_string() })?;
+            .map_err(|e| ConfigError::Parse { origin: origin.into(), msg: toml_message(text, &e) })?;
         mark_revision_1(&mut table);
         mark_ring_formulation(&mut table);
         let cfg: RunConfig = deserialize(Value::Table(table), "").map_err(|e| match e {
@@ -1037,7 +1183,7 @@ mod tests {
             ("env.highway.end_sped=1", "`env.highway.end_sped`"),
             ("env.highway.length=-1", "env.highway.length"),
             ("env.highway.av_share=2", "env.highway.av_share"),
-            ("env.highway.control_max=9000", "env.highway.control_min"),
+            ("env.highway.control_max=9000", "env.highway.control_max"),
         ] {
             let e = RunConfig::resolve(&sets(&["env=highway", set])).unwrap_err().to_string();
             assert!(e.contains(key), "{set}: {e}");
@@ -1183,6 +1329,43 @@ mod tests {
         assert!(e.contains("`env.bogus`"), "{e}");
         let e = RunConfig::resolve(&sets(&["env.model=3"])).unwrap_err().to_string();
         assert!(e.contains("env.model"), "{e}");
+    }
+
+    /// A road's check relating two keys names the one the user wrote; a seed beyond the largest is refused
+    /// naming the limit; TOML errors are one line of bounded length saying where (issue 30, F14–F16).
+    #[test]
+    fn errors_name_the_key_written_and_stay_one_short_line() {
+        let err = |s: &[&str]| RunConfig::resolve(&sets(s)).unwrap_err().to_string();
+        for (env, set, key) in [
+            ("env=ring", "env.ring.sub_threshold=-1", "`env.ring.sub_threshold`"),
+            ("env=ring", "env.ring.length_max=10", "`env.ring.length_max`"),
+            ("env=ring", "env.ring.length_min=100", "`env.ring.length_min`"),
+            ("env=highway", "env.highway.sub_threshold=0", "`env.highway.sub_threshold`"),
+            ("env=highway", "env.highway.control_max=9000", "`env.highway.control_max`"),
+            ("env=highway", "env.highway.horizon=10", "`env.highway.horizon`"),
+        ] {
+            let e = err(&[env, set]);
+            assert!(e.contains(key), "{set}: {e}");
+        }
+        let e = err(&["seed=18446744073709551615"]);
+        assert!(e.contains("`seed`") && e.contains(&MAX_SEED.to_string()), "{e}");
+        assert_eq!(RunConfig::resolve(&sets(&[&format!("seed={MAX_SEED}")])).unwrap().seed, MAX_SEED);
+        let file = |text: &str| Overrides { file: Some(("f.toml".into(), text.into())), ..Default::default() };
+        let e = RunConfig::resolve(&file("[hac]\nhorizon = = 3\n")).unwrap_err().to_string();
+        assert_eq!(e, "config f.toml: line 2, column 11 (`horizon`): extra `=`, expected nothing");
+        let long = "k".repeat(900_000);
+        for text in [format!("{long} = = 1\n"), format!("[hac]\n{long} = 1\n")] {
+            let e = RunConfig::resolve(&file(&text)).unwrap_err().to_string();
+            assert!(e.len() < 300 && e.lines().count() == 1 && e.contains("characters)"), "{}", &e[..e.len().min(300)]);
+        }
+        let e = err(&[&format!("hac.hidden=[{}", "1,".repeat(100_000))]);
+        assert!(e.len() < 300 && e.contains("`hac.hidden`"), "{}", &e[..e.len().min(300)]);
+        // The bounds themselves: a cut quote is cut no further, and a message is one line.
+        let q = quote(&long);
+        assert!(q.chars().count() <= MAX_QUOTED && q.ends_with("(900000 characters)"), "{q}");
+        assert_eq!(quote(&q), q);
+        assert_eq!(one_line("a\n  b\n\nc `short`"), "a b c `short`");
+        assert_eq!(one_line(&"x".repeat(5_000)).chars().count(), MAX_MESSAGE + 1);
     }
 
     #[test]

@@ -39,7 +39,7 @@ use std::sync::mpsc;
 
 use serde::Deserialize;
 
-use crate::config::{ConfigError, Overrides, RunConfig};
+use crate::config::{ConfigError, MAX_SEED, Overrides, RunConfig};
 
 /// The environment variable that makes `hacesak train` print `@episodes N` lines for a sweep's progress bar.
 pub const PROGRESS_ENV: &str = "HACESAK_SWEEP_PROGRESS";
@@ -105,11 +105,68 @@ pub enum SweepError {
     },
 }
 
-#[derive(Debug, Deserialize)]
-#[serde(untagged)]
+/// `seeds = N` or `seeds = [S, …]`, each seed from 0 to [`MAX_SEED`]; a wrong value is refused saying what
+/// `seeds` takes (not serde's "untagged enum").
+#[derive(Debug)]
 enum Seeds {
     Count(u64),
     List(Vec<u64>),
+}
+
+/// What `seeds` takes, for its error messages.
+const SEEDS_FORM: &str = "a count (seeds = 3) or a list of seeds (seeds = [0, 5, 9])";
+
+impl<'de> Deserialize<'de> for Seeds {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Form;
+        impl<'de> serde::de::Visitor<'de> for Form {
+            type Value = Seeds;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                write!(f, "`seeds`: {SEEDS_FORM}")
+            }
+            fn visit_i64<E: serde::de::Error>(self, n: i64) -> Result<Seeds, E> {
+                u64::try_from(n)
+                    .map(Seeds::Count)
+                    .map_err(|_| E::custom(format!("`seeds = {n}`: a count cannot be negative; give {SEEDS_FORM}")))
+            }
+            fn visit_u64<E: serde::de::Error>(self, n: u64) -> Result<Seeds, E> {
+                Ok(Seeds::Count(n))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut a: A) -> Result<Seeds, A::Error> {
+                let mut v = Vec::new();
+                while let Some(Seed(s)) = a.next_element()? {
+                    v.push(s);
+                }
+                Ok(Seeds::List(v))
+            }
+        }
+        d.deserialize_any(Form)
+    }
+}
+
+/// One seed of a `seeds` list: from 0 to [`MAX_SEED`].
+struct Seed(u64);
+
+impl<'de> Deserialize<'de> for Seed {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct One;
+        impl<'de> serde::de::Visitor<'de> for One {
+            type Value = Seed;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                write!(f, "a seed of `seeds` (an integer from 0 to {MAX_SEED})")
+            }
+            fn visit_i64<E: serde::de::Error>(self, n: i64) -> Result<Seed, E> {
+                u64::try_from(n).map(Seed).map_err(|_| E::custom(format!("`seeds`: the seed {n} is negative")))
+            }
+            fn visit_u64<E: serde::de::Error>(self, n: u64) -> Result<Seed, E> {
+                if n > MAX_SEED {
+                    return Err(E::custom(format!("`seeds`: the seed {n} is more than the largest seed, {MAX_SEED}")));
+                }
+                Ok(Seed(n))
+            }
+        }
+        d.deserialize_any(One)
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -182,7 +239,7 @@ impl Experiment {
     /// [`Experiment::load`] from text.
     pub fn parse(origin: &str, text: &str, out: Option<&Path>) -> Result<Self, SweepError> {
         let bad = |msg: String| SweepError::Experiment { path: origin.into(), msg };
-        let f: ExperimentFile = toml::from_str(text).map_err(|e| bad(e.message().to_string()))?;
+        let f: ExperimentFile = toml::from_str(text).map_err(|e| bad(crate::config::toml_message(text, &e)))?;
         if f.name.is_empty() || f.name.contains(['/', '\\']) {
             return Err(bad(format!("`name` must be a plain folder name, got {:?}", f.name)));
         }
@@ -246,6 +303,7 @@ impl Experiment {
                     let flags = vec![
                         ("env".to_string(), toml::Value::String(t.env.clone())),
                         ("variant".into(), toml::Value::String(v.clone())),
+                        // At most MAX_SEED (`Seed`), so it fits.
                         ("seed".into(), toml::Value::Integer(seed as i64)),
                         ("train.episodes".into(), toml::Value::Integer(t.episodes as i64)),
                         ("train.threads".into(), toml::Value::Integer(1)),
@@ -636,11 +694,22 @@ set = ["train.eval_every=3"]
             (SMALL.replace("episodes = 4", "episodes = 0"), "at least 1"),
             (SMALL.replace("seeds = 2", "seeds = [1, 1]"), "repeats a seed"),
             (SMALL.replace("name = \"t\"", "name = \"a/b\""), "plain folder name"),
+            // A seed beyond the largest was taken as -1 (TOML's integer) and called negative; a wrong `seeds`
+            // was "untagged enum Seeds".
+            (
+                SMALL.replace("seeds = 2", "seeds = [18446744073709551615]"),
+                "more than the largest seed, 9223372036854775807",
+            ),
+            (SMALL.replace("seeds = 2", "seeds = -1"), "`seeds = -1`: a count cannot be negative"),
+            (SMALL.replace("seeds = 2", "seeds = [0, -1]"), "`seeds`: the seed -1 is negative"),
+            (SMALL.replace("seeds = 2", "seeds = \"2\""), "line 4, column 9"),
         ];
         for (text, want) in cases {
             let e = Experiment::parse("x.toml", &text, None).unwrap_err().to_string();
-            assert!(e.contains(want), "want {want:?} in: {e}");
+            assert!(e.contains(want) && !e.contains("untagged"), "want {want:?} in: {e}");
         }
+        let e = Experiment::parse("x", &SMALL.replace("seeds = 2", "seeds = [9223372036854775807]"), None).unwrap();
+        assert_eq!(e.runs[0].cfg.seed, MAX_SEED);
     }
 
     #[test]

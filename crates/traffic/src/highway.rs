@@ -237,9 +237,20 @@ impl HighwayParams {
             return Err(bad("highway.inflow", format!("{} vehicles per hour is more than one per 0.1 s", self.inflow)));
         }
         let end = self.length + self.ghost_length;
-        if !(self.control_min >= 0.0 && self.control_min < self.control_max && self.control_max <= end) {
+        // Each bound's own range names it; their order names the lower one (the configuration names the key
+        // the user wrote, if that is the other).
+        let key = if !(self.control_min.is_finite() && self.control_min >= 0.0) {
+            Some("highway.control_min")
+        } else if !(self.control_max.is_finite() && self.control_max <= end) {
+            Some("highway.control_max")
+        } else if self.control_min >= self.control_max {
+            Some("highway.control_min")
+        } else {
+            None
+        };
+        if let Some(key) = key {
             return Err(bad(
-                "highway.control_min",
+                key,
                 format!(
                     "need 0 ≤ control_min < control_max ≤ {end} (the road's end), got {} and {}",
                     self.control_min, self.control_max
@@ -1038,7 +1049,9 @@ mod tests {
         let cases = [
             (HighwayParams { length: -5.0, ..Default::default() }, "highway.length"),
             (HighwayParams { av_share: 1.5, ..Default::default() }, "highway.av_share"),
-            (HighwayParams { control_max: 5000.0, ..Default::default() }, "highway.control_min"),
+            (HighwayParams { control_max: 5000.0, ..Default::default() }, "highway.control_max"),
+            (HighwayParams { control_min: -1.0, ..Default::default() }, "highway.control_min"),
+            (HighwayParams { control_min: 2400.0, ..Default::default() }, "highway.control_min"),
             (HighwayParams { inflow: f64::NAN, ..Default::default() }, "highway.inflow"),
             (HighwayParams { inflow: 1e6, ..Default::default() }, "highway.inflow"),
             (HighwayParams { horizon: 0, ..Default::default() }, "highway.horizon"),

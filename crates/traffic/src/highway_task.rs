@@ -113,8 +113,14 @@ impl HighwayTaskParams {
         if !(self.target_speed.is_finite() && self.target_speed >= 0.0) {
             return Err(bad("highway.target_speed", "must be non-negative"));
         }
-        if self.end_thresholds.iter().chain([&self.sub_threshold]).any(|t| !(t.is_finite() && *t > 0.0)) {
-            return Err(bad("highway.end_thresholds", "thresholds must be positive"));
+        if self.end_thresholds.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
+            return Err(bad(
+                "highway.end_thresholds",
+                format!("{:?}: thresholds must be positive", self.end_thresholds),
+            ));
+        }
+        if !(self.sub_threshold.is_finite() && self.sub_threshold > 0.0) {
+            return Err(bad("highway.sub_threshold", format!("{} must be positive", self.sub_threshold)));
         }
         if !(self.sub_max.is_finite() && self.sub_max > 0.0) {
             return Err(bad("highway.sub_max", "the largest subgoal speed must be positive"));
@@ -126,7 +132,8 @@ impl HighwayTaskParams {
             return Err(bad("highway.end_goal", "\"window-mean\" is a ring option; use \"mean-std\" or \"mean\""));
         }
         if self.success_window == 0 || self.success_window > self.highway.horizon {
-            return Err(bad("highway.success_window", format!("must be in 1..={}", self.highway.horizon)));
+            let (w, h) = (self.success_window, self.highway.horizon);
+            return Err(bad("highway.success_window", format!("success_window = {w} must be in 1..=horizon ({h})")));
         }
         for (k, v) in [("success_min_speed", self.success_min_speed), ("success_max_std", self.success_max_std)] {
             if !(v.is_finite() && v >= 0.0) {

@@ -241,8 +241,11 @@ impl RingTaskParams {
         if self.ring.avs == 0 {
             return Err(bad("ring.avs", "the task needs at least one AV to act"));
         }
-        if self.end_thresholds.iter().chain([&self.sub_threshold]).any(|t| !(t.is_finite() && *t > 0.0)) {
-            return Err(bad("ring.end_thresholds", "thresholds must be positive"));
+        if self.end_thresholds.iter().any(|t| !(t.is_finite() && *t > 0.0)) {
+            return Err(bad("ring.end_thresholds", format!("{:?}: thresholds must be positive", self.end_thresholds)));
+        }
+        if !(self.sub_threshold.is_finite() && self.sub_threshold > 0.0) {
+            return Err(bad("ring.sub_threshold", format!("{} must be positive", self.sub_threshold)));
         }
         if !(self.sub_max.is_finite() && self.sub_max > 0.0) {
             return Err(bad("ring.sub_max", "the largest subgoal speed must be positive"));
@@ -256,7 +259,8 @@ impl RingTaskParams {
             }
         }
         if self.success_window == 0 || self.success_window > self.ring.horizon {
-            return Err(bad("ring.success_window", format!("must be in 1..={}", self.ring.horizon)));
+            let (w, h) = (self.success_window, self.ring.horizon);
+            return Err(bad("ring.success_window", format!("success_window = {w} must be in 1..=horizon ({h})")));
         }
         if !(self.success_fraction.is_finite() && self.success_fraction > 0.0) {
             return Err(bad("ring.success_fraction", "must be positive"));
