@@ -30,13 +30,28 @@ fn value_error(msg: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(msg.to_string())
 }
 
-/// A run's error as Python's: configuration and parameter errors are the caller's (`ValueError`).
+/// A run's error as Python's: configuration and parameter errors are the caller's (`ValueError`). The
+/// runner's advice in command-line words (`--resume`, `hacesak train --resume DIR`) is given in Python's
+/// (`resume=`).
 fn run_error(e: RunError) -> PyErr {
+    let msg = python_words(&e.to_string());
     match e {
-        RunError::Config(_) | RunError::Env(_) => value_error(e),
-        RunError::Interrupted { .. } => PyKeyboardInterrupt::new_err(e.to_string()),
-        other => PyRuntimeError::new_err(other.to_string()),
+        RunError::Config(_) | RunError::Env(_) => value_error(msg),
+        RunError::Interrupted { .. } => PyKeyboardInterrupt::new_err(msg),
+        _ => PyRuntimeError::new_err(msg),
     }
+}
+
+/// `msg` with the command line's words for resuming a run replaced by `hacesak.train`'s.
+fn python_words(msg: &str) -> String {
+    let mut m =
+        msg.replace("use --resume to continue a run", "pass resume=THAT_FOLDER to hacesak.train to continue a run");
+    if let Some((head, tail)) = m.split_once("resume with `hacesak train --resume ")
+        && let Some((dir, rest)) = tail.split_once('`')
+    {
+        m = format!("{head}resume with `hacesak.train(resume={dir:?})`{rest}");
+    }
+    m
 }
 
 /// A Python value as a TOML value (for `--set`-like settings), naming `key` when it has no TOML form.
@@ -705,6 +720,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<VecCore>()?;
     m.add_class::<Policy>()?;
     m.add("EXIT_INTERRUPTED", hacesak_runner::run::EXIT_INTERRUPTED)?;
+    m.add("MAX_ENVS", MAX_ENVS)?;
+    m.add("MAX_THREADS", MAX_THREADS)?;
     m.add("STREAM_ENV_TRAIN", hacesak_env::streams::ENV_TRAIN)?;
     m.add("STREAM_ENV_EVAL", hacesak_env::streams::ENV_EVAL)?;
     Ok(())

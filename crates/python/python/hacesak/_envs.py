@@ -31,6 +31,28 @@ def _fresh_seed() -> int:
     return int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
 
 
+class ResetNeeded(gym.error.ResetNeeded, RuntimeError):
+    """``step`` before the first ``reset`` (Gymnasium's ``ResetNeeded``; also a ``RuntimeError``)."""
+
+
+class ClosedEnvironmentError(gym.error.ClosedEnvironmentError, RuntimeError):
+    """``step`` or ``reset`` after ``close`` (Gymnasium's ``ClosedEnvironmentError``; also a ``RuntimeError``)."""
+
+
+def _count(what: str, value: Any, low: int, high: int | None = None) -> int:
+    """``value`` as an int of at least ``low`` (and at most ``high``), else ``ValueError`` naming ``what``."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{what}: {value!r}, expected an int")
+    v = int(value)
+    if v < low or (high is not None and v > high):
+        bounds = f"from {low} to {high}" if high is not None else f"of at least {low}"
+        raise ValueError(f"{what}: {v}, expected an int {bounds}")
+    return v
+
+
+_MAX_SEED = 2**64 - 1
+
+
 class _Buffers:
     """The arrays the Rust side writes into, allocated once."""
 
@@ -90,12 +112,15 @@ class HacesakVectorEnv(VectorEnv):
         stream: int = _core.STREAM_ENV_TRAIN,
         **params: Any,
     ):
+        # Checked here, so that a negative or huge count is a ValueError naming it, not a bare OverflowError.
+        num_envs = _count("num_envs", num_envs, 1, _core.MAX_ENVS)
+        threads = _count("threads", threads, 1, _core.MAX_THREADS)
+        seed = _fresh_seed() if seed is None else _count("seed", seed, 0, _MAX_SEED)
         params = _nest(params)
         self.spec_dict = _core.task_spec(name, params)
         self.name = name
-        self._core = _core.VecCore(
-            name, num_envs, _fresh_seed() if seed is None else seed, params, threads, train_goals, True, stream
-        )
+        self._core = _core.VecCore(name, num_envs, seed, params, threads, train_goals, True, stream)
+        self._needs_reset = True
         self.num_envs = num_envs
         self.single_observation_space, self.single_action_space = _spaces(self.spec_dict)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -105,16 +130,27 @@ class HacesakVectorEnv(VectorEnv):
         self._copy = copy
         self._actions = np.zeros((num_envs, self.spec_dict["action_dim"]), np.float32)
 
+    def _check_open(self, what: str) -> None:
+        if self._core is None:
+            raise ClosedEnvironmentError(
+                f"{what}: this {self.name} vector environment is closed; make a new one (hacesak.make_vec)"
+            )
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._check_open("reset")
         if seed is not None:
             if not isinstance(seed, (int, np.integer)) or seed < 0:
                 raise ValueError(f"seed: {seed!r}, expected a non-negative int (one seed for all instances)")
             self._np_random, _ = gym.utils.seeding.np_random(int(seed))
         b = self._b
         self._core.reset(b.obs, b.achieved, b.desired, None if seed is None else int(seed))
+        self._needs_reset = False
         return b.observation(self._copy), {}
 
     def step(self, actions):
+        self._check_open("step")
+        if self._needs_reset:
+            raise ResetNeeded("step: call reset() before the first step (Gymnasium's order)")
         a = np.asarray(actions)
         if a.shape != self._actions.shape:
             raise ValueError(f"actions: shape {a.shape}, expected {self._actions.shape} (num_envs x action_dim)")
@@ -152,10 +188,12 @@ class HacesakEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, name: str, seed: int | None = None, train_goals: bool = True, **params: Any):
+        seed = _fresh_seed() if seed is None else _count("seed", seed, 0, _MAX_SEED)
         params = _nest(params)
         self.spec_dict = _core.task_spec(name, params)
         self.name = name
-        self._core = _core.VecCore(name, 1, _fresh_seed() if seed is None else seed, params, 1, train_goals, False)
+        self._core = _core.VecCore(name, 1, seed, params, 1, train_goals, False)
+        self._needs_reset = True
         self.observation_space, self.action_space = _spaces(self.spec_dict)
         self._thresholds = np.asarray(self.spec_dict["end_goal_thresholds"], np.float32)
         self._b = _Buffers(1, self.spec_dict)
@@ -165,15 +203,24 @@ class HacesakEnv(gym.Env):
         b = self._b
         return {"observation": b.obs[0].copy(), "achieved_goal": b.achieved[0].copy(), "desired_goal": b.desired[0].copy()}
 
+    def _check_open(self, what: str) -> None:
+        if self._core is None:
+            raise ClosedEnvironmentError(f"{what}: this {self.name} environment is closed; make a new one (hacesak.make)")
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        self._check_open("reset")
+        if seed is not None:
+            seed = _count("seed", seed, 0, _MAX_SEED)
         super().reset(seed=seed)
-        if seed is not None and seed < 0:
-            raise ValueError(f"seed: {seed}, expected a non-negative int")
         b = self._b
         self._core.reset(b.obs, b.achieved, b.desired, seed)
+        self._needs_reset = False
         return self._obs(), {}
 
     def step(self, action):
+        self._check_open("step")
+        if self._needs_reset:
+            raise ResetNeeded("step: call reset() before the first step (Gymnasium's order)")
         a = np.asarray(action)
         if a.shape != self._actions.shape[1:]:
             raise ValueError(f"action: shape {a.shape}, expected {self._actions.shape[1:]}")
@@ -188,6 +235,11 @@ class HacesakEnv(gym.Env):
             info["task_success"] = bool(b.task_success[0])
             info["task_return"] = float(b.task_return[0])
         return self._obs(), float(b.reward[0]), bool(b.terminated[0]), bool(b.truncated[0]), info
+
+    def close(self):
+        """Frees the task; ``step`` and ``reset`` then raise :class:`ClosedEnvironmentError`."""
+        self._core = None
+        super().close()
 
     def compute_reward(self, achieved_goal, desired_goal, info=None) -> np.ndarray:
         """HAC's reward for goal pairs (any leading shape): 0 where reached within the thresholds, else -1."""
