@@ -65,7 +65,7 @@ pub fn quote(s: &str) -> String {
 }
 
 /// `msg` as one line of bounded length: its lines joined by spaces, every backquoted span cut by [`quote`],
-/// and the whole cut to [`MAX_MESSAGE`] characters.
+/// and the whole cut to about [`MAX_MESSAGE`] characters in its middle (its end often says what to do).
 pub fn one_line(msg: &str) -> String {
     let flat = msg.lines().map(str::trim).filter(|l| !l.is_empty()).collect::<Vec<_>>().join(" ");
     let mut out = String::with_capacity(flat.len().min(MAX_MESSAGE + 16));
@@ -76,8 +76,12 @@ pub fn one_line(msg: &str) -> String {
         // The odd parts are quoted (an unclosed last quote included).
         if i % 2 == 1 { out.push_str(&quote(part)) } else { out.push_str(part) }
     }
-    if out.chars().count() > MAX_MESSAGE {
-        out = out.chars().take(MAX_MESSAGE).collect::<String>() + "…";
+    let n = out.chars().count();
+    if n > MAX_MESSAGE {
+        let keep_end = MAX_MESSAGE / 5;
+        let head: String = out.chars().take(MAX_MESSAGE - keep_end).collect();
+        let tail: String = out.chars().skip(n - keep_end).collect();
+        out = format!("{head} … {tail}");
     }
     out
 }
@@ -1365,7 +1369,8 @@ mod tests {
         assert!(q.chars().count() <= MAX_QUOTED && q.ends_with("(900000 characters)"), "{q}");
         assert_eq!(quote(&q), q);
         assert_eq!(one_line("a\n  b\n\nc `short`"), "a b c `short`");
-        assert_eq!(one_line(&"x".repeat(5_000)).chars().count(), MAX_MESSAGE + 1);
+        let cut = one_line(&format!("{} see the log", "x".repeat(5_000)));
+        assert!(cut.chars().count() == MAX_MESSAGE + 3 && cut.ends_with("see the log"), "{cut}");
     }
 
     #[test]
