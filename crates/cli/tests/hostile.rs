@@ -458,14 +458,18 @@ fn a_kill_at_any_write_up_to_past_the_first_checkpoint_leaves_a_folder_that_resu
     let reference = without_wall_clock(&std::fs::read_to_string(r.join("metrics.csv")).unwrap());
     // Writes up to the first checkpoint's results: config.toml; the results of episode 0 (metrics.csv,
     // curve.svg, TensorBoard, summary.json); checkpoint.bin at episode 2, then its results: 10 writes.
-    let points: Vec<String> =
-        ["create", "write", "rename", "renamed"].iter().flat_map(|p| (1..=11).map(move |n| format!("{p}:{n}"))).collect();
+    let points: Vec<String> = ["create", "write", "rename", "renamed"]
+        .iter()
+        .flat_map(|p| (1..=11).map(move |n| format!("{p}:{n}")))
+        .collect();
     let failures: Vec<String> = std::thread::scope(|s| {
         let chunks: Vec<_> = points
             .chunks(points.len().div_ceil(2))
             .map(|c| {
                 let (base, reference) = (&base, &reference);
-                s.spawn(move || c.iter().filter_map(|p| killed_and_resumed(base, p, reference).err()).collect::<Vec<_>>())
+                s.spawn(move || {
+                    c.iter().filter_map(|p| killed_and_resumed(base, p, reference).err()).collect::<Vec<_>>()
+                })
             })
             .collect();
         chunks.into_iter().flat_map(|h| h.join().unwrap()).collect()
@@ -568,4 +572,38 @@ fn a_pipe_with_no_writer_is_refused_instead_of_waited_on() {
         }
     });
     let _ = std::fs::remove_dir_all(&base);
+}
+
+#[test]
+fn the_report_says_which_runs_it_leaves_out_and_never_tables_a_success_that_is_not_a_share() {
+    let base = tmp("report-damaged");
+    let good = base.join("good");
+    assert!(train(&good, 2).status.success());
+    let m = std::fs::read_to_string(good.join("metrics.csv")).unwrap();
+    // One run whose metrics.csv has a garbage line, one whose last success is NaN.
+    for (name, text) in [
+        ("garbled", format!("{m}garbage\n")),
+        ("nan", {
+            let mut lines: Vec<String> = m.lines().map(String::from).collect();
+            let at = lines[0].split(',').position(|c| c == "success_final_l2").unwrap();
+            let last = lines.len() - 1;
+            let mut f: Vec<String> = lines[last].split(',').map(String::from).collect();
+            f[at] = "NaN".into();
+            lines[last] = f.join(",");
+            lines.join("\n") + "\n"
+        }),
+    ] {
+        let d = base.join(name);
+        copy_dir(&good, &d);
+        std::fs::write(d.join("metrics.csv"), text).unwrap();
+    }
+    let out = tmp("report-damaged-out");
+    let o = bin().arg("report").arg(&base).arg("--out").arg(&out).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("garbled/metrics.csv: line") && err.contains("nan/metrics.csv: line"), "{err}");
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("Runs: 1 ") && md.contains("**Left out** (2"), "{md}");
+    let _ = std::fs::remove_dir_all(&base);
+    let _ = std::fs::remove_dir_all(&out);
 }
