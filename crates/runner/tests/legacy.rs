@@ -20,7 +20,7 @@ fn burn_checkpoints_evaluate_but_do_not_resume() {
 
     // Rewrite every level's actor and critic sections as the burn networks of an older build would have.
     let path = dir.join("checkpoint.bin");
-    let (header, mut sections) = checkpoint::read(&path).unwrap();
+    let (header, mut sections) = checkpoint::read(&path, u64::MAX).unwrap();
     let levels = t.agent_mut().levels.len();
     let per = sections.len() / levels;
     let mut rng = hacesak_env::make_rng(11, 0, 0);
