@@ -161,6 +161,8 @@ pub struct IterHac {
     prims: Vec<f32>,
     proj: Vec<Vec<f32>>,
     reached: Vec<bool>,
+    /// The hindsight action of an ended attempt, as wide as the widest level's action space.
+    hindsight: Vec<f32>,
     /// Time spent per phase.
     pub timing: Timing,
 }
@@ -173,7 +175,6 @@ impl IterHac {
         let task = env.task().spec();
         let k = spec.levels.len();
         assert!(k >= 1, "at least one level");
-        assert!(spec.levels.iter().all(|l| l.space.dim() <= 64), "action and subgoal dimensions up to 64");
         let sd = task.state_dim;
         let lv = spec
             .levels
@@ -213,6 +214,7 @@ impl IterHac {
             prims: vec![0.0; n * task.action_dim],
             proj: spec.levels.iter().map(|l| vec![0.0; l.goal_dim]).collect(),
             reached: vec![false; k],
+            hindsight: vec![0.0; spec.levels.iter().map(|l| l.space.dim()).max().unwrap_or(0)],
             timing: Timing::default(),
             spec,
         }
@@ -546,8 +548,7 @@ impl IterHac {
         let (ad, gd, sd) = (spec.space.dim(), spec.goal_dim, self.state_dim);
         let (lo, hi) = self.lv.split_at_mut(i);
         let l = &mut hi[0];
-        let mut ha = [0f32; 64];
-        let ha = &mut ha[..ad];
+        let ha = &mut self.hindsight[..ad];
         ha.copy_from_slice(if i == 0 || self.reached[i - 1] { row(&l.action, e, ad) } else { &self.proj[i - 1] });
         let s = row(&l.s_start, e, sd);
         let g = row(&l.goal, e, gd);

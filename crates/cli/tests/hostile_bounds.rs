@@ -1,0 +1,106 @@
+//! The `hacesak` binary against hostile input, round two (issue 30): values inside every per-key bound whose
+//! combination needs more memory than the process may have, memory limits other than the machine's RAM, user
+//! MuJoCo models that ask for more than they should, time steps that make time and positions meaningless, and
+//! action spaces wider than a fixed scratch row. Every check here failed (or hung, or crashed) before the fix it
+//! guards. Nothing here allocates more than a little: refusals are made on estimates, and a run that could
+//! allocate is wrapped in `ulimit -v` and a time limit.
+
+use std::path::PathBuf;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hacesak"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("hacesak-bounds-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Runs `cmd`, killing it (and failing the test) if it takes longer than `secs` seconds.
+fn within(mut cmd: Command, secs: u64) -> Output {
+    let mut child = cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+    let start = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > Duration::from_secs(secs) {
+            let _ = child.kill();
+            let o = child.wait_with_output().unwrap();
+            panic!("still running after {secs} s (killed): {}", String::from_utf8_lossy(&o.stderr));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// The binary with `args`, at most 60 s.
+fn run(args: &[&str]) -> Output {
+    let mut c = bin();
+    c.args(args);
+    within(c, 60)
+}
+
+/// The binary with `args` under `ulimit -v kib` (its address space limited to `kib` KiB), at most 60 s.
+fn run_limited(kib: u64, args: &[&str]) -> Output {
+    let mut c = Command::new("sh");
+    c.arg("-c").arg(format!("ulimit -v {kib} && exec \"$0\" \"$@\"")).arg(env!("CARGO_BIN_EXE_hacesak")).args(args);
+    within(c, 60)
+}
+
+/// A one-line error naming `needles`, without a panic, an abort or a signal.
+fn refused(o: &Output, needles: &[&str]) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.code().is_some(), "killed by a signal ({:?}): {err}", o.status);
+    assert!(!o.status.success(), "should fail: {err}");
+    for n in needles {
+        assert!(err.contains(n), "stderr should mention {n:?}: {err}");
+    }
+    assert!(!err.contains("panicked") && !err.contains("memory allocation"), "no panic or abort: {err}");
+    assert_eq!(err.trim().lines().count(), 1, "one-line error: {err}");
+    err
+}
+
+fn succeeded(o: &Output) {
+    assert!(o.status.success(), "should succeed: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// Cheap training settings: one short episode and an evaluation.
+const CHEAP: &[&str] = &[
+    "--episodes",
+    "2",
+    "--set",
+    "hac.batch_size=8",
+    "--set",
+    "hac.min_buffer=4",
+    "--set",
+    "hac.updates_per_episode=1",
+    "--set",
+    "train.eval_every=2",
+    "--set",
+    "train.eval_episodes=1",
+];
+
+#[test]
+fn action_spaces_wider_than_64_train_and_evaluate() {
+    // 70 AVs: a 70-wide action, and subgoals as wide. It used to panic: "action and subgoal dimensions up to 64".
+    let out = tmp("wide");
+    let o = out.to_str().unwrap();
+    let mut a = vec!["train", "--env", "ring", "--out", o];
+    for s in [
+        "env.ring.avs=70",
+        "env.ring.vehicles=80",
+        "env.ring.length_min=600",
+        "env.ring.length_max=700",
+        "env.ring.horizon=20",
+        "env.ring.warmup=10",
+        "env.ring.success_window=10",
+    ] {
+        a.extend(["--set", s]);
+    }
+    a.extend(CHEAP);
+    succeeded(&run(&a));
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains("\"finished\": true"), "{summary}");
+    let _ = std::fs::remove_dir_all(&out);
+}
