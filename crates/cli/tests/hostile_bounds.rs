@@ -104,3 +104,25 @@ fn action_spaces_wider_than_64_train_and_evaluate() {
     assert!(summary.contains("\"finished\": true"), "{summary}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn the_memory_check_heeds_the_address_space_limit() {
+    let out = tmp("rlimit-as");
+    let o = out.to_str().unwrap();
+    // About 3.3 GiB of surprise networks: within this machine's memory, not within a 1 GB `ulimit -v`, where it
+    // used to abort on an allocation.
+    let e = refused(
+        &run_limited(
+            1_000_000,
+            &["train", "--variant", "hac-e-sak", "--set", "hac.surprise.hidden=[4096,4096]", "--out", o],
+        ),
+        &["hac.surprise.hidden", "RLIMIT_AS", "GiB"],
+    );
+    assert!(e.contains("ulimit -v"), "{e}");
+    assert!(!out.exists(), "a refused run leaves no folder");
+    // What fits is not refused under the same limit.
+    let mut a = vec!["train", "--variant", "hac-e-sak", "--out", o];
+    a.extend(CHEAP);
+    succeeded(&run_limited(1_000_000, &a));
+    let _ = std::fs::remove_dir_all(&out);
+}

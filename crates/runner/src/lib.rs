@@ -5,6 +5,7 @@
 pub mod checkpoint;
 pub mod config;
 pub mod files;
+pub mod memory;
 pub mod metrics;
 pub mod plot;
 pub mod run;

@@ -22,6 +22,7 @@ use hacesak_hac::{Agent, EpisodeResult, IterHac, coord_spec};
 use crate::checkpoint::{self, CheckpointError, Header, write_atomic};
 use crate::config::{ConfigError, RunConfig, invalid};
 use crate::files::{FileError, FolderLock, MAX_TEXT_BYTES, io_reason, is_empty_dir, read_text};
+use crate::memory::MemoryBudget;
 pub use crate::metrics::{EvalResult, LevelRow, MetricsRow, parse_metrics};
 
 /// Random stream of training environments.
@@ -278,16 +279,11 @@ fn folder_err(dir: &Path, what: &str, e: &std::io::Error) -> RunError {
     RunError::Folder(format!("{}: {what}: {}", dir.display(), io_reason(e)))
 }
 
-/// The machine's physical memory in bytes, if it can be read.
-fn physical_memory() -> Option<u64> {
-    // SAFETY: sysconf only reads system constants.
-    let (pages, size) = unsafe { (libc::sysconf(libc::_SC_PHYS_PAGES), libc::sysconf(libc::_SC_PAGESIZE)) };
-    (pages > 0 && size > 0).then(|| (pages as u64).saturating_mul(size as u64))
-}
-
 /// Refuses a configuration whose buffers and networks ([`hacesak_hac::agent::memory_bytes`]) would need more
-/// than `limit` bytes, naming the keys that size them; nothing has been allocated yet.
-pub fn check_memory(cfg: &RunConfig, task: &dyn Task, limit: u64) -> Result<(), ConfigError> {
+/// than the `budget` ([`crate::memory::memory_budget`]), naming the keys that size them and the limit that
+/// binds; nothing has been allocated yet.
+pub fn check_memory(cfg: &RunConfig, task: &dyn Task, budget: &MemoryBudget) -> Result<(), ConfigError> {
+    let limit = budget.bytes;
     let need = hacesak_hac::agent::memory_bytes(&cfg.hac, task.spec());
     // The environments' side: states, goals and the coordinator's per-level rows of every training and
     // evaluation environment (a generous 16 state-sized rows each).
@@ -301,12 +297,12 @@ pub fn check_memory(cfg: &RunConfig, task: &dyn Task, limit: u64) -> Result<(), 
             "train.envs",
             format!(
                 "{} training and {} evaluation environments of {} state values would need {:.1} GiB, more than \
-                 this machine's {:.1} GiB of memory",
+                 {}",
                 cfg.train.envs,
                 cfg.train.eval_envs,
                 spec.state_dim,
                 gib(env_bytes),
-                gib(limit)
+                budget.describe()
             ),
         ));
     }
@@ -345,11 +341,7 @@ pub fn check_memory(cfg: &RunConfig, task: &dyn Task, limit: u64) -> Result<(), 
     };
     Err(invalid(
         key,
-        format!(
-            "{what}; with everything else {:.1} GiB, more than this machine's {:.1} GiB of memory",
-            gib(need.total()),
-            gib(limit)
-        ),
+        format!("{what}; with everything else {:.1} GiB, more than {}", gib(need.total()), budget.describe()),
     ))
 }
 
@@ -357,8 +349,8 @@ impl Trainer {
     fn build(cfg: RunConfig, dir: PathBuf) -> Result<Self, RunError> {
         cfg.validate()?;
         let task = cfg.env.make()?;
-        if let Some(limit) = physical_memory() {
-            check_memory(&cfg, task.as_ref(), limit)?;
+        if let Some(budget) = crate::memory::memory_budget() {
+            check_memory(&cfg, task.as_ref(), &budget)?;
         }
         let agent = Agent::new(&cfg.hac, task.spec(), cfg.seed);
         let batch = BatchEnv::new(task.clone(), cfg.train.envs, cfg.seed, STREAM_ENV_TRAIN, cfg.train.threads)?;
