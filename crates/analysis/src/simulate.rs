@@ -345,10 +345,10 @@ pub fn simulate(
     steps: Option<usize>,
     out: &Path,
 ) -> Result<SimSummary, RunError> {
-    let (horizon, key) = match driver {
+    let (horizon, key, vehicles) = match driver {
         Driver::Controller(_) => match road {
-            Road::Ring(p) => (p.ring.horizon, "env.ring.horizon"),
-            Road::Highway(p) => (p.highway.horizon, "env.highway.horizon"),
+            Road::Ring(p) => (p.ring.horizon, "env.ring.horizon", Fleet::Ring(p.ring.vehicles)),
+            Road::Highway(p) => (p.highway.horizon, "env.highway.horizon", Fleet::Highway(Box::new(p.highway.clone()))),
         },
         Driver::Policy(dir) => {
             let path = dir.join("config.toml");
@@ -356,9 +356,13 @@ pub fn simulate(
             let cfg = hacesak_runner::config::RunConfig::from_toml(&path.display().to_string(), &text)?;
             match cfg.env.name.as_str() {
                 hacesak_traffic::highway_task::NAME => {
-                    (cfg.env.highway.unwrap_or_default().highway.horizon, "env.highway.horizon")
+                    let p = cfg.env.highway.unwrap_or_default().highway;
+                    (p.horizon, "env.highway.horizon", Fleet::Highway(Box::new(p)))
                 }
-                _ => (cfg.env.ring.unwrap_or_default().ring.horizon, "env.ring.horizon"),
+                _ => {
+                    let p = cfg.env.ring.unwrap_or_default().ring;
+                    (p.horizon, "env.ring.horizon", Fleet::Ring(p.vehicles))
+                }
             }
         }
     };
@@ -374,6 +378,7 @@ pub fn simulate(
         }
         Some(s) => s,
     };
+    check_memory(steps, &vehicles)?;
     // Refused before anything runs; made and marked only once there is something to write.
     hacesak_runner::files::check_output_dir(out, &FILES)?;
     let mut rec = Recorder::new();
@@ -424,6 +429,60 @@ pub fn simulate(
         time_space(&rec.frames, length).png(&png)?;
     }
     Ok(summary)
+}
+
+/// Bytes [`simulate`] holds per vehicle and recorded step: the trajectory's CSV row (at most 64 characters,
+/// in a string that may have twice its length reserved) and the diagram's position, speed and AV flag.
+const BYTES_PER_VEHICLE_STEP: u64 = 2 * 64 + 17;
+
+/// Bytes it holds per recorded step besides: the frame's three vectors and the two speed statistics.
+const BYTES_PER_STEP: u64 = 3 * 24 + 16;
+
+/// The vehicles of the road simulated.
+enum Fleet {
+    /// A ring's vehicles.
+    Ring(usize),
+    /// A highway's, which come and go.
+    Highway(Box<hacesak_traffic::highway::HighwayParams>),
+}
+
+impl Fleet {
+    /// The most vehicles on the road at once in `steps` steps after the warm-up (a highway holds no more than
+    /// fit end to end, nor than its inflow sends in that time), and the key that sets them.
+    fn most(&self, steps: usize) -> (usize, &'static str) {
+        match self {
+            Fleet::Ring(n) => (*n, "env.ring.vehicles"),
+            Fleet::Highway(p) => {
+                let on_road = p.end() / p.vehicle_length + 1.0;
+                let sent = p.inflow / 3600.0 * p.dt * (p.warmup as f64 + steps as f64) + 1.0;
+                // Saturating: a float beyond usize::MAX converts to usize::MAX.
+                (on_road.min(sent).ceil() as usize, "env.highway.inflow")
+            }
+        }
+    }
+}
+
+/// What recording `steps` steps of the `fleet`'s vehicles holds ([`BYTES_PER_VEHICLE_STEP`]), refused past
+/// the memory this process may use ([`hacesak_runner::memory::memory_budget`], the check `train` makes),
+/// naming `--steps` and the key that sets the vehicles.
+fn check_memory(steps: usize, fleet: &Fleet) -> Result<(), RunError> {
+    let (n, key) = fleet.most(steps);
+    let need =
+        (steps as u64).saturating_mul((n as u64).saturating_mul(BYTES_PER_VEHICLE_STEP).saturating_add(BYTES_PER_STEP));
+    let Some(budget) = hacesak_runner::memory::memory_budget() else { return Ok(()) };
+    if need <= budget.bytes {
+        return Ok(());
+    }
+    Err(hacesak_runner::config::invalid(
+        "--steps",
+        format!(
+            "{steps} steps of up to {n} vehicles would hold {:.1} GiB of trajectory and diagram, more than {} \
+             (fewer --steps, or fewer vehicles: {key})",
+            need as f64 / f64::from(1u32 << 30),
+            budget.describe()
+        ),
+    )
+    .into())
 }
 
 /// Who drove, for the diagram's title.

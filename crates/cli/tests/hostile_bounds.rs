@@ -126,3 +126,45 @@ fn the_memory_check_heeds_the_address_space_limit() {
     succeeded(&run_limited(1_000_000, &a));
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn simulate_refuses_what_it_would_hold_past_the_memory_check() {
+    let out = tmp("sim-memory");
+    let o = out.to_str().unwrap();
+    // Every value within its bound; the trajectory of 10⁶ steps of 10⁴ vehicles is over a terabyte. It used to
+    // grow until the allocator gave up (here at the 1 GB limit, an abort).
+    let e = refused(
+        &run_limited(
+            1_000_000,
+            &[
+                "simulate",
+                "--out",
+                o,
+                "--steps",
+                "1000000",
+                "--set",
+                "env.ring.horizon=1000000",
+                "--set",
+                "env.ring.vehicles=10000",
+                "--set",
+                "env.ring.length_min=60000",
+                "--set",
+                "env.ring.length_max=60000",
+            ],
+        ),
+        &["--steps", "env.ring.vehicles", "GiB"],
+    );
+    assert!(e.contains("memory"), "{e}");
+    // The highway: its vehicles are bounded by its inflow.
+    refused(
+        &run_limited(
+            1_000_000,
+            &["simulate", "--env", "highway", "--out", o, "--steps", "1000000", "--set", "env.highway.horizon=1000000"],
+        ),
+        &["--steps", "env.highway.inflow", "GiB"],
+    );
+    assert!(!out.exists(), "nothing was simulated");
+    // What fits runs under the same limit.
+    succeeded(&run_limited(1_000_000, &["simulate", "--out", o, "--steps", "50"]));
+    let _ = std::fs::remove_dir_all(&out);
+}
