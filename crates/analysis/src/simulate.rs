@@ -514,13 +514,37 @@ fn speed_colour(v: f64, top: f64) -> [u8; 3] {
     if t < 0.5 { [220, (440.0 * t) as u8, 40] } else { [(220.0 * (2.0 - 2.0 * t)) as u8, 220, 40] }
 }
 
+/// `v` where it is a finite positive number, else `or`.
+fn positive_or(v: f64, or: f64) -> f64 {
+    if v.is_finite() && v > 0.0 { v } else { or }
+}
+
+/// The top speed drawn: the highest finite speed, at least 1 m/s.
+fn top_speed(frames: &[Frame]) -> f64 {
+    frames.iter().flat_map(|f| f.v.iter().copied()).filter(|v| v.is_finite()).fold(1.0f64, f64::max)
+}
+
+/// The diagram's axis ranges, each finite and positive: the time drawn (s) and the road's length (m).
+/// Anything else (an infinite or NaN time step or length) is drawn on a unit range.
+fn chart_ranges(rec: &Recorder, length: f64) -> (f64, f64) {
+    /// Plotters lays out its ticks over ranges it can count in; past this it does not finish.
+    const LIMIT: f64 = 1e15;
+    let t_end = rec.frames.len().max(1) as f64 * rec.dt;
+    let fit = |v: f64| if positive_or(v, 0.0) > 0.0 && v <= LIMIT { v } else { 1.0 };
+    (fit(t_end), fit(length))
+}
+
 fn time_space(frames: &[Frame], length: f64) -> Canvas {
     let (w, h) = (frames.len().clamp(200, 1500), 400usize);
     let mut c = Canvas::new(w, h);
-    let top = frames.iter().flat_map(|f| f.v.iter().copied()).fold(1.0f64, f64::max);
+    let top = top_speed(frames);
+    let length = positive_or(length, 1.0);
     for (k, f) in frames.iter().enumerate() {
         let x = (k * w / frames.len().max(1)) as isize;
         for ((p, v), av) in f.x.iter().zip(&f.v).zip(&f.av) {
+            if !p.is_finite() {
+                continue;
+            }
             let y = (h as f64 - 1.0 - p / length * (h as f64 - 1.0)) as isize;
             let col = if *av { [0, 0, 0] } else { speed_colour(*v, top) };
             for d in 0..2 {
@@ -538,8 +562,10 @@ fn time_space_chart(rec: &Recorder, length: f64, title: &str) -> Result<Canvas, 
     let frames = &rec.frames;
     let (w, h) = (1200usize, 540usize);
     let mut buf = vec![255u8; w * h * 3];
-    let top = frames.iter().flat_map(|f| f.v.iter().copied()).fold(1.0f64, f64::max);
-    let t_end = frames.len().max(1) as f64 * rec.dt;
+    let top = top_speed(frames);
+    let (t_end, length) = chart_ranges(rec, length);
+    // Each step's width: the recorded step where the time range is the recorded one.
+    let dt = t_end / frames.len().max(1) as f64;
     let rgb = |c: [u8; 3]| RGBColor(c[0], c[1], c[2]);
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w as u32, h as u32)).into_drawing_area();
@@ -564,11 +590,15 @@ fn time_space_chart(rec: &Recorder, length: f64, title: &str) -> Result<Canvas, 
         // Humans first, AVs on top.
         for av_pass in [false, true] {
             let points = frames.iter().enumerate().flat_map(|(k, f)| {
-                let t = (k + 1) as f64 * rec.dt;
-                f.x.iter().zip(&f.v).zip(&f.av).filter(move |(_, av)| **av == av_pass).map(move |((x, v), _)| {
-                    let col = if av_pass { BLACK } else { rgb(speed_colour(*v, top)) };
-                    Rectangle::new([(t, *x), (t + rec.dt, (x + length / 400.0).min(length))], col.filled())
-                })
+                let t = (k + 1) as f64 * dt;
+                f.x.iter()
+                    .zip(&f.v)
+                    .zip(&f.av)
+                    .filter(move |((x, _), av)| **av == av_pass && (0.0..=length).contains(*x))
+                    .map(move |((x, v), _)| {
+                        let col = if av_pass { BLACK } else { rgb(speed_colour(*v, top)) };
+                        Rectangle::new([(t, *x), (t + dt, (x + length / 400.0).min(length))], col.filled())
+                    })
             });
             chart.draw_series(points).map_err(err)?;
         }
@@ -599,4 +629,40 @@ fn time_space_chart(rec: &Recorder, length: f64, title: &str) -> Result<Canvas, 
         root.present().map_err(err)?;
     }
     Ok(Canvas::from_rgb(w, h, buf))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn recorder(dt: f64, x: f64, v: f64) -> Recorder {
+        let mut r = Recorder::new();
+        for _ in 0..3 {
+            r.push(dt, &[0, 1], vec![x, 1.0], &[v, 1.0], &[0.0, 0.0], &[false, true], (v, 0.0));
+        }
+        r
+    }
+
+    /// Times, positions and speeds that are infinite, NaN or huge are drawn (or left out) in bounded time; the
+    /// chart used to hang inside plotters on an infinite or huge range.
+    #[test]
+    fn the_diagrams_survive_non_finite_and_huge_ranges() {
+        for (dt, x, v, length) in [
+            (1e308, 1.0, 1.0, 250.0),
+            (f64::INFINITY, 1.0, 1.0, 250.0),
+            (f64::NAN, f64::NAN, f64::NAN, f64::NAN),
+            (0.2, f64::INFINITY, f64::INFINITY, f64::INFINITY),
+            (0.2, 1e300, 1e300, 1e300),
+            (1e-300, -1e300, -1.0, 0.0),
+        ] {
+            let r = recorder(dt, x, v);
+            let start = std::time::Instant::now();
+            // The chart needs a system font (without one, simulate draws only the plain diagram).
+            if crate::report::font_ready() {
+                time_space_chart(&r, length, "t").unwrap();
+            }
+            time_space(&r.frames, length);
+            assert!(start.elapsed().as_secs() < 10, "{dt} {x} {v} {length}: {:?}", start.elapsed());
+        }
+    }
 }

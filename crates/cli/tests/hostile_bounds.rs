@@ -168,3 +168,48 @@ fn simulate_refuses_what_it_would_hold_past_the_memory_check() {
     succeeded(&run_limited(1_000_000, &["simulate", "--out", o, "--steps", "50"]));
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn time_steps_that_make_time_or_positions_meaningless_are_refused() {
+    let out = tmp("dt");
+    let o = out.to_str().unwrap();
+    // dt = 1e308 used to hang inside plotters on the ring and abort on a 4 GiB allocation on the highway.
+    for road in ["ring", "highway"] {
+        for dt in ["1e308", "11", "1e-9"] {
+            let set = format!("env.{road}.dt={dt}");
+            let key = format!("env.{road}.dt");
+            refused(
+                &run_limited(1_000_000, &["simulate", "--env", road, "--out", o, "--steps", "20", "--set", &set]),
+                &[&key, dt],
+            );
+            refused(&run_limited(1_000_000, &["train", "--env", road, "--out", o, "--set", &set]), &[&key]);
+        }
+    }
+    // A highway so long that positions along it stop being finite.
+    refused(
+        &run_limited(
+            1_000_000,
+            &[
+                "simulate",
+                "--env",
+                "highway",
+                "--out",
+                o,
+                "--steps",
+                "20",
+                "--set",
+                "env.highway.length=1e308",
+                "--set",
+                "env.highway.ghost_length=1e308",
+            ],
+        ),
+        &["env.highway.length"],
+    );
+    assert!(!out.exists(), "nothing was simulated");
+    // Within the bounds, both roads still simulate.
+    for (road, dt) in [("ring", "10"), ("highway", "0.001")] {
+        let set = format!("env.{road}.dt={dt}");
+        succeeded(&run_limited(1_000_000, &["simulate", "--env", road, "--out", o, "--steps", "20", "--set", &set]));
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}

@@ -237,6 +237,17 @@ impl HighwayParams {
             return Err(bad("highway.inflow", format!("{} vehicles per hour is more than one per 0.1 s", self.inflow)));
         }
         let end = self.length + self.ghost_length;
+        if end > crate::MAX_ROAD_LENGTH {
+            return Err(bad(
+                "highway.length",
+                format!(
+                    "{} m with a ghost edge of {} m is more than the limit {} m",
+                    self.length,
+                    self.ghost_length,
+                    crate::MAX_ROAD_LENGTH
+                ),
+            ));
+        }
         if !(self.control_min >= 0.0 && self.control_min < self.control_max && self.control_max <= end) {
             return Err(bad(
                 "highway.control_min",
@@ -249,6 +260,7 @@ impl HighwayParams {
         if !(self.command_gain.is_finite() && self.command_gain > 0.0 && self.command_gain <= 1.0) {
             return Err(bad("highway.command_gain", format!("{} must be in (0, 1]", self.command_gain)));
         }
+        crate::check_dt("highway", self.dt)?;
         crate::check_steps("highway", self.horizon, self.warmup, self.frames, self.frame_every)?;
         self.idm.validate("highway.idm")
     }

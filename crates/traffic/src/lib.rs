@@ -26,6 +26,30 @@ pub const MAX_FRAMES: usize = 1_000;
 /// The most vehicles on a ring (the report's has 22).
 pub const MAX_RING_VEHICLES: usize = 10_000;
 
+/// The shortest time step (s) of a road: below it `v / dt` and `(limit − v) / dt` of the AVs' low-speed shift
+/// and the failsafes grow without meaning (Flow's steps are 0.1–0.5 s).
+pub const MIN_DT: f64 = 1e-3;
+/// The longest time step (s): past it a step is no simulation of driving, and it bounds an episode's time
+/// (`MAX_DT` × 2 `MAX_STEPS` = 2·10⁷ s, so times and positions stay finite) and a highway's departures per step.
+pub const MAX_DT: f64 = 10.0;
+/// The longest highway, with its ghost edge (m): positions along it stay finite and drawable.
+pub const MAX_ROAD_LENGTH: f64 = 1e7;
+
+/// Checks a road's time step (`ROAD.dt`): a number in [[`MIN_DT`], [`MAX_DT`]].
+pub(crate) fn check_dt(road: &str, dt: f64) -> Result<(), InvalidValue> {
+    if (MIN_DT..=MAX_DT).contains(&dt) {
+        Ok(())
+    } else {
+        // 1e308 as written, not as 309 digits.
+        let v = if dt.is_finite() && dt != 0.0 && !(1e-4..1e6).contains(&dt.abs()) {
+            format!("{dt:e}")
+        } else {
+            format!("{dt}")
+        };
+        Err(bad(&format!("{road}.dt"), format!("{v} s must be in [{MIN_DT}, {MAX_DT}] s")))
+    }
+}
+
 /// Checks a road's step counts, naming the parameter (`ROAD.KEY`): `horizon`, `frames` and `frame_every` at
 /// least 1, and all of them (`warmup` too) within their limits.
 pub(crate) fn check_steps(

@@ -189,6 +189,7 @@ impl RingParams {
         if !(self.command_gain.is_finite() && self.command_gain > 0.0 && self.command_gain <= 1.0) {
             return Err(bad("ring.command_gain", format!("{} must be in (0, 1]", self.command_gain)));
         }
+        crate::check_dt("ring", self.dt)?;
         crate::check_steps("ring", self.horizon, self.warmup, self.frames, self.frame_every)?;
         if self.vehicles > crate::MAX_RING_VEHICLES {
             return Err(bad(
