@@ -213,3 +213,68 @@ fn time_steps_that_make_time_or_positions_meaningless_are_refused() {
         let _ = std::fs::remove_dir_all(&out);
     }
 }
+
+/// The shipped UR5 model with `asset` (elements of `<asset>`) and `top` (elements of `<mujoco>`) added.
+fn ur5_with(asset: &str, top: &str) -> String {
+    let xml = include_str!("../../mujoco/models/ur5-reacher.xml");
+    xml.replacen("<worldbody>", &format!("<asset>{asset}</asset>\n  {top}\n  <worldbody>"), 1)
+}
+
+#[test]
+fn a_users_mujoco_model_is_bounded_before_mujoco_allocates_it() {
+    let dir = tmp("mjcf");
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("run");
+    let o = out.to_str().unwrap();
+    let model = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        format!("env.model={}", p.display())
+    };
+    let train = |set: &str| run_limited(1_000_000, &["train", "--env", "ur5-reacher", "--out", o, "--set", set]);
+    // A 10⁵ × 10⁵ height field: 40 GB of samples. MuJoCo died on it with SIGSEGV.
+    let set = model("hfield.xml", &ur5_with(r#"<hfield name="h" nrow="100000" ncol="100000" size="1 1 1 1"/>"#, ""));
+    refused(&train(&set), &["env.model", "hfield", "nrow"]);
+    // An include that never ends (a pipe): MuJoCo blocked reading it.
+    let fifo = dir.join("fifo.xml");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let set = model("fifo.xml.main", &ur5_with("", r#"<include file="fifo.xml"/>"#));
+    refused(&train(&set), &["env.model", "fifo.xml", "not a regular file"]);
+    // Asset files that are not regular files, and a PNG whose header says 10⁵ × 10⁵ pixels.
+    let set = model("mesh.xml", &ur5_with(r#"<mesh name="m" file="/dev/zero"/>"#, ""));
+    refused(&train(&set), &["env.model", "mesh", "/dev/zero", "not a regular file"]);
+    let mut png = b"\x89PNG\r\n\x1a\n\0\0\0\x0dIHDR".to_vec();
+    png.extend(100_000u32.to_be_bytes());
+    png.extend(100_000u32.to_be_bytes());
+    png.extend([8, 6, 0, 0, 0, 0, 0, 0, 0]);
+    std::fs::write(dir.join("big.png"), png).unwrap();
+    let set = model("png.xml", &ur5_with(r#"<texture name="t" type="2d" file="big.png"/>"#, ""));
+    refused(&train(&set), &["env.model", "texture", "big.png", "pixels"]);
+    // Sizes MuJoCo would allocate: the arena, a built-in texture, a nested include's height field.
+    let set = model("memory.xml", &ur5_with("", r#"<size memory="64G"/>"#));
+    refused(&train(&set), &["env.model", "memory=\"64G\""]);
+    let set = model(
+        "tex.xml",
+        &ur5_with(r#"<texture name="t" type="2d" builtin="checker" width="100000" height="100000"/>"#, ""),
+    );
+    refused(&train(&set), &["env.model", "texture", "width"]);
+    std::fs::write(
+        dir.join("inner.xml"),
+        r#"<mujoco><asset><hfield name="h" nrow="20000" ncol="20000" size="1 1 1 1"/></asset></mujoco>"#,
+    )
+    .unwrap();
+    std::fs::write(dir.join("outer.xml"), r#"<mujoco><include file="inner.xml"/></mujoco>"#).unwrap();
+    let set = model("nested.xml", &ur5_with("", r#"<include file="outer.xml"/>"#));
+    refused(&train(&set), &["env.model", "outer.xml", "inner.xml", "nrow"]);
+    assert!(!out.exists(), "a refused run leaves no folder");
+    // Within the bounds: a small height field, a small arena and an include still load and train.
+    std::fs::write(dir.join("small.xml"), r#"<mujoco><size memory="8M"/></mujoco>"#).unwrap();
+    let set = model(
+        "fine.xml",
+        &ur5_with(r#"<hfield name="h" nrow="10" ncol="10" size="1 1 1 1"/>"#, r#"<include file="small.xml"/>"#),
+    );
+    let mut a = vec!["train", "--env", "ur5-reacher", "--out", o, "--set", &set];
+    a.extend(CHEAP);
+    succeeded(&run_limited(2_000_000, &a));
+    let _ = std::fs::remove_dir_all(&dir);
+}

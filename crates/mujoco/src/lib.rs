@@ -13,7 +13,8 @@
 //! and one actuator on each driven joint, with no other degrees of freedom or actuators. Joints and actuators
 //! are looked up by name, so a model may order them differently; the state is always
 //! `[qpos of the joints in the robot's order, qvel likewise]` and action `j` always drives the robot's `j`-th
-//! driven joint.
+//! driven joint. Before MuJoCo reads a user's file, [`scan::check_model`] bounds what it asks for (included
+//! and asset files, height fields, textures, `<size memory>`).
 //!
 //! Each environment owns one `MjData`; the compiled model is shared. `reset` follows HAC's `reset_sim`: clear
 //! the data (`mj_resetData`, so time and warm starts do not carry over, unlike HAC), write the sampled
@@ -28,6 +29,7 @@ use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 
 pub mod ant;
+pub mod scan;
 pub mod ur5;
 
 /// The MuJoCo version this crate is built for (`mj_version()`).
@@ -230,6 +232,8 @@ impl<R: Robot> MjTask<R> {
         if let Some(msg) = msg {
             return Err(MujocoError::Load { origin, msg: msg.into() });
         }
+        // What the model asks for, before MuJoCo allocates it.
+        scan::check_model(path).map_err(|msg| MujocoError::Load { origin: origin.clone(), msg })?;
         Self::build(robot, origin, |p| MjModel::from_xml(p))
     }
 
