@@ -84,7 +84,7 @@ pub fn read_text(path: &Path, max: u64) -> Result<String, FileError> {
     } else if let Some(why) = not_a_file(&kind) {
         return Err(err(why.into()));
     } else {
-        f.take(max + 1).read_to_end(&mut bytes).map_err(|e| err(io_reason(&e)))?;
+        f.take(max.saturating_add(1)).read_to_end(&mut bytes).map_err(|e| err(io_reason(&e)))?;
     }
     if bytes.len() as u64 > max {
         return Err(err(format!("larger than {max} bytes; this is not a configuration file")));
@@ -270,7 +270,7 @@ pub fn read_run_file(path: &Path, max: u64) -> std::io::Result<Vec<u8>> {
         return Err(too_big(meta.len().to_string()));
     }
     let mut bytes = Vec::with_capacity(meta.len() as usize);
-    f.take(max + 1).read_to_end(&mut bytes)?;
+    f.take(max.saturating_add(1)).read_to_end(&mut bytes)?;
     if bytes.len() as u64 > max {
         return Err(too_big("more".into()));
     }

@@ -601,8 +601,10 @@ impl Trainer {
     fn check_header(&self, h: &Header) -> Result<(), String> {
         let n = self.coord.len();
         let c = &self.cfg.train;
-        let max_steps = (h.train_episodes as u64)
-            .saturating_add(n as u64)
+        // Every finished episode took at most the task's budget of steps, and each resume (at most one per
+        // checkpoint, so per finished episode, and one more) dropped at most `n` episodes in flight.
+        let max_steps = (h.train_episodes as u64 + 1)
+            .saturating_mul(n as u64 + 1)
             .saturating_mul(self.task.spec().max_actions.max(1) as u64);
         let max_pending = if c.overlap_updates { self.cfg.hac.updates_per_episode.saturating_mul(n) } else { 0 };
         let problems = [
