@@ -543,7 +543,6 @@ impl Trainer {
             ))
             .into());
         }
-        self.check_header(&h).map_err(|msg| corrupt(format!("its header {msg}")))?;
         // A metrics.csv that does not read is refused even where the checkpoint has the rows: it is left as it is.
         let on_disk = self.read_metrics()?;
         let rows = match metrics {
@@ -553,6 +552,8 @@ impl Trainer {
             }
             None => on_disk,
         };
+        let evaluated = rows.iter().any(|r| r.train_episodes == h.train_episodes);
+        self.check_header(&h, evaluated).map_err(|msg| corrupt(format!("its header {msg}")))?;
         let mut sections = sections.into_iter();
         for (i, level) in self.agent.levels.iter_mut().enumerate() {
             let s = LevelSections::take(&mut sections);
@@ -598,7 +599,8 @@ impl Trainer {
 
     /// Checks a checkpoint header's counters against each other and this run's configuration, so that a file
     /// with a valid CRC but impossible values (altered, or of another run) is refused instead of trained on.
-    fn check_header(&self, h: &Header) -> Result<(), String> {
+    /// `evaluated`: whether the run's rows hold an evaluation at the checkpoint's episode.
+    fn check_header(&self, h: &Header, evaluated: bool) -> Result<(), String> {
         let n = self.coord.len();
         let c = &self.cfg.train;
         // Every finished episode took at most the task's budget of steps, and each resume (at most one per
@@ -621,14 +623,12 @@ impl Trainer {
             ),
             (!(h.wall_s.is_finite() && h.wall_s >= 0.0), format!("says {} s of training", h.wall_s)),
             (
-                h.next_eval <= h.train_episodes || h.next_eval > h.train_episodes.saturating_add(c.eval_every),
+                (evaluated && h.next_eval <= h.train_episodes)
+                    || h.next_eval > h.train_episodes.saturating_add(c.eval_every),
                 format!(
-                    "says the next evaluation is at episode {} (after {} episodes, every {}: it must be in ({}, {}])",
-                    h.next_eval,
-                    h.train_episodes,
-                    c.eval_every,
-                    h.train_episodes,
-                    h.train_episodes.saturating_add(c.eval_every)
+                    "says the next evaluation is at episode {} after {} episodes, evaluated every {} (it must come \
+                     after the last one, at most {} episodes on)",
+                    h.next_eval, h.train_episodes, c.eval_every, c.eval_every
                 ),
             ),
             (
