@@ -75,7 +75,7 @@ child's whole attempt sequence:
            Independent (HAC): with probability ρ (hac.random_action) a uniform action, else the explorer's.
 Level 0 never acts greedily in training outside Test. This is the default. Revision 1, the first reading
 (greedy fallback at every level, Explore drawing ρ, γ = 0.5, Lewis's bounded perturbations), is kept for
-the runs made under it and selected with --set hac.exploration_revision=1 (README, \"Which revision runs\").";
+the runs made under it and selected with --set hac.exploration_revision=1 (docs/guide/variants.md, \"Which revision runs\").";
 
 /// All variant names.
 pub fn names() -> Vec<&'static str> {
