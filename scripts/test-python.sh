@@ -9,8 +9,8 @@ cd "$(dirname "$0")/.."
 command -v python3 >/dev/null || { echo "test-python: python3 (3.10 or newer, with venv) is required" >&2; exit 1; }
 venv=target/py-venv
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
-"$venv/bin/python" -m pip install -q --upgrade pip >/dev/null
-# The README's install command, with the test extras.
+# The README's install command, with the test extras, by the pip that `python3 -m venv` gave (not upgraded: that
+# pip must build the package too, MuJoCo's library included).
 "$venv/bin/python" -m pip install -q './crates/python[test]'
 cd crates/python/tests
 exec ../../../"$venv"/bin/python -m pytest -q -p no:cacheprovider "$@"

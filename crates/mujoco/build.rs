@@ -20,9 +20,9 @@ fn main() {
         let ok = Command::new("bash").arg(&script).status().map(|s| s.success()).unwrap_or(false);
         if !ok || !dir.join("libmujoco.so.3.17.0").is_file() {
             panic!(
-                "MuJoCo 3.17.0 is missing and `{}` could not fetch it (it needs python3 with pip and access to \
-                 PyPI). Run it by hand to see why, or set MUJOCO_DYNAMIC_LINK_DIR to the absolute path of a \
-                 folder holding MuJoCo 3.17.0's libmujoco.so and rebuild.",
+                "MuJoCo 3.17.0 is missing and `{}` could not fetch it (it needs python3 and access to PyPI). \
+                 Run it by hand to see why, or set MUJOCO_DYNAMIC_LINK_DIR to the absolute path of a folder holding \
+                 MuJoCo 3.17.0's libmujoco.so and rebuild.",
                 script.display()
             );
         }
