@@ -4,8 +4,8 @@
 # Idempotent, and safe to run several times at once (cargo runs tests in parallel): one copy installs while
 # holding a lock on this script file, the others wait for it. Needs apt-get as root, or sudo without a password.
 # Exit status: 0 when SUMO is there; 77 when it is missing and cannot be installed here (not root, no sudo
-# without a password): the tests that need it then say so and skip, unless HACESAK_REQUIRE_SUMO=1 (CI);
-# 1 when an installation failed.
+# without a password): the tests that need it (the slow tier's, crates/traffic/tests/sumo.rs) then fail with a
+# message saying so; 1 when an installation failed.
 set -euo pipefail
 have() { command -v sumo >/dev/null && [ -d /usr/share/sumo/tools/traci ]; }
 have && exit 0

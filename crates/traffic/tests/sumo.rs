@@ -9,7 +9,9 @@
 //!   2 000–3 000 (once the stop-and-go wave has formed; at 1 000 steps it is still forming and the spread
 //!   varies more between seeds than between simulators) must agree within 10 % averaged over 4 seeds.
 //!
-//! SUMO comes from Debian (`scripts/setup-sumo.sh`, which the test runs).
+//! SUMO comes from Debian (`scripts/setup-sumo.sh`, which the test runs). These tests are in the slow tier
+//! (`#[ignore]`d in the default `cargo test`; `scripts/test-slow.sh` and CI run them): where SUMO is missing
+//! and cannot be installed they fail, never pass without having compared anything.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -24,18 +26,17 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// Installs SUMO if it is missing (`scripts/setup-sumo.sh`, safe to run from several tests at once). Returns
-/// false, after saying so, when SUMO is missing and this user cannot install it (the script's status 77: not
-/// root, no sudo without a password): the comparison is then skipped, unless `HACESAK_REQUIRE_SUMO=1` (CI).
-/// Any other failure fails the test.
-fn ensure_sumo() -> bool {
+/// Installs SUMO if it is missing (`scripts/setup-sumo.sh`, safe to run from several tests at once). Any
+/// failure fails the test, also the script's status 77 (SUMO missing, and this user cannot install it: not
+/// root, no sudo without a password): a comparison that did not run is not a pass.
+fn ensure_sumo() {
     let status = Command::new("bash").arg(root().join("scripts/setup-sumo.sh")).status();
     match status.map(|s| s.code()) {
-        Ok(Some(0)) => true,
-        Ok(Some(77)) if std::env::var("HACESAK_REQUIRE_SUMO").as_deref() != Ok("1") => {
-            eprintln!("SKIPPED: SUMO is not installed and cannot be installed without root (scripts/setup-sumo.sh)");
-            false
-        }
+        Ok(Some(0)) => {}
+        Ok(Some(77)) => panic!(
+            "SUMO is not installed and cannot be installed without root: as root, run scripts/setup-sumo.sh (or \
+             apt-get install sumo sumo-tools); this comparison with SUMO did not run"
+        ),
         other => panic!("scripts/setup-sumo.sh failed ({other:?}): the SUMO comparison needs Debian's sumo package"),
     }
 }
@@ -99,10 +100,9 @@ fn max_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> (f64, f64) {
 }
 
 #[test]
+#[ignore = "slow tier: SUMO 1.15 through TraCI, the ring over 1 000 steps, a few seconds once SUMO is installed"]
 fn noiseless_ring_matches_sumo() {
-    if !ensure_sumo() {
-        return;
-    }
+    ensure_sumo();
     let s = sumo(230.0, 0.0, 0, STEPS);
     assert_eq!(s.rows.len(), STEPS + 1);
     assert!((s.circumference - 230.4).abs() < 1e-6, "SUMO's circumference {}", s.circumference);
@@ -130,10 +130,9 @@ fn stats(rows: &[Vec<f64>]) -> (f64, f64) {
 }
 
 #[test]
+#[ignore = "slow tier: SUMO 1.15 through TraCI, 4 noisy rings of 3 000 steps, about 20 s"]
 fn noisy_ring_statistics_match_sumo() {
-    if !ensure_sumo() {
-        return;
-    }
+    ensure_sumo();
     let (mut ms, mut ss, mut mn, mut sn) = (0.0, 0.0, 0.0, 0.0);
     let seeds = 4;
     for seed in 0..seeds {
@@ -196,10 +195,9 @@ fn highway_stats(rows: &[(f64, f64)]) -> (f64, f64) {
 }
 
 #[test]
+#[ignore = "slow tier: SUMO 1.15 through TraCI, 3 highway runs of 2 000 steps, about a minute"]
 fn highway_statistics_match_sumo() {
-    if !ensure_sumo() {
-        return;
-    }
+    ensure_sumo();
     // Without noise: one run each.
     let (ms, ss) = highway_stats(&sumo_highway(0.0, 0, 2000));
     let (mn, sn) = highway_stats(&native_highway(0.0, 0, 2000));

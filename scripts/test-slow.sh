@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# The slow test tier (README, "Tests"): what the default `cargo test --release --workspace` leaves out.
+#   cargo   the workspace's `#[ignore = "slow tier: …"]` tests: the learning bars (crates/runner/tests/learning.rs,
+#           about 10 minutes on 2 cores) and the SUMO comparisons (crates/traffic/tests/sumo.rs, installing SUMO
+#           from Debian as root; without root they fail, they do not skip); the bars known to fail today
+#           (`known_failing_*`, `#[ignore = "known failing: …"]` with their measured values) are skipped
+#   python  the Python package's pytest suite (scripts/test-python.sh)
+#   sb3     Stable-Baselines3's HER on the environments (scripts/test-sb3.sh; PyTorch from PyPI)
+#   slurm   the cluster tests (scripts/test-slurm.sh) against the Slurm cluster that answers `sinfo`, or, where
+#           none does, a local one that this script brings up and takes down (scripts/slurm-local.sh, root)
+# usage: scripts/test-slow.sh [cargo] [python] [sb3] [slurm]   (default: all four, in this order; stops at the
+#        first part that fails, with its status)
+# A part whose real component is missing (SUMO, PyPI, Slurm) fails; none is counted as passed without running.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+parts=("$@")
+[ ${#parts[@]} -gt 0 ] || parts=(cargo python sb3 slurm)
+for p in "${parts[@]}"; do
+  case "$p" in
+    cargo | python | sb3 | slurm) ;;
+    *) echo "test-slow: unknown part '$p' (cargo, python, sb3, slurm)" >&2; exit 2 ;;
+  esac
+done
+for p in "${parts[@]}"; do
+  echo "test-slow: $p" >&2
+  t=$(date +%s)
+  case "$p" in
+    cargo) cargo test --release --workspace -- --ignored --skip known_failing_ ;;
+    python) scripts/test-python.sh ;;
+    sb3) scripts/test-sb3.sh ;;
+    slurm)
+      if sinfo -h >/dev/null 2>&1; then
+        scripts/test-slurm.sh
+      else
+        scripts/slurm-local.sh up
+        rc=0
+        scripts/test-slurm.sh || rc=$?
+        scripts/slurm-local.sh down || true
+        [ "$rc" = 0 ] || exit "$rc"
+      fi
+      ;;
+  esac
+  echo "test-slow: $p passed in $(($(date +%s) - t)) s" >&2
+done
