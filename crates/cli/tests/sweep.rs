@@ -257,6 +257,7 @@ fn a_rerun_never_deletes_the_users_files() {
 /// SIGINT or SIGTERM to a sweep: it starts nothing more, its running runs stop at their next episode's end with
 /// a checkpoint, and it exits with status 75; run again, it ends with the results of an uninterrupted sweep.
 #[test]
+#[ignore = "slow tier: three sweeps of 4 pendulum runs of 60 episodes (reference, SIGINT, SIGTERM), about 85 s on one core"]
 fn an_interrupted_sweep_stops_its_runs_with_checkpoints_and_resumes_to_the_same_results() {
     let base = tmp("sigint");
     let slower =

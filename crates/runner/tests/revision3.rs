@@ -91,6 +91,7 @@ fn revision_3_repeats_revision_2_where_the_explorer_is_not_surprise() {
 /// Clark's ensemble learns each cheap task's dynamics in a short run: its error on held-out executed rows falls
 /// from the first measurement to the last.
 #[test]
+#[ignore = "slow tier: a learning bar for Clark, 60 episodes of hac-e-sak on the two cheap tasks, about 40 s on one core"]
 fn clarks_held_out_error_falls_on_each_cheap_task() {
     for (env, episodes) in [("point-four-rooms", "40"), ("pendulum", "20")] {
         let (h, rows) = run(
