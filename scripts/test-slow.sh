@@ -8,8 +8,8 @@
 #   sb3     Stable-Baselines3's HER on the environments (scripts/test-sb3.sh; PyTorch from PyPI)
 #   slurm   the cluster tests (scripts/test-slurm.sh) against the Slurm cluster that answers `sinfo`, or, where
 #           none does, a local one that this script brings up and takes down (scripts/slurm-local.sh, root)
-# usage: scripts/test-slow.sh [cargo] [python] [sb3] [slurm]   (default: all four, in this order; stops at the
-#        first part that fails, with its status)
+# usage: scripts/test-slow.sh [cargo] [python] [sb3] [slurm]   (default: all four, in this order; stops after the
+#        first part that fails, with its status; the cargo part runs every test binary before it fails)
 # A part whose real component is missing (SUMO, PyPI, Slurm) fails; none is counted as passed without running.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,7 +25,7 @@ for p in "${parts[@]}"; do
   echo "test-slow: $p" >&2
   t=$(date +%s)
   case "$p" in
-    cargo) cargo test --release --workspace -- --ignored --skip known_failing_ ;;
+    cargo) cargo test --release --workspace --no-fail-fast -- --ignored --skip known_failing_ ;;
     python) scripts/test-python.sh ;;
     sb3) scripts/test-sb3.sh ;;
     slurm)
