@@ -100,7 +100,7 @@ fn max_diff(a: &[Vec<f64>], b: &[Vec<f64>]) -> (f64, f64) {
 }
 
 #[test]
-#[ignore = "slow tier: SUMO 1.15 (installed as root), one ring of 1 000 steps; the three SUMO tests about 4 minutes"]
+#[ignore = "slow tier: SUMO 1.15 (installed as root), one ring of 1 000 steps, 17 s measured"]
 fn noiseless_ring_matches_sumo() {
     ensure_sumo();
     let s = sumo(230.0, 0.0, 0, STEPS);
@@ -130,7 +130,7 @@ fn stats(rows: &[Vec<f64>]) -> (f64, f64) {
 }
 
 #[test]
-#[ignore = "slow tier: SUMO 1.15 (installed as root), 4 rings of 3 000 steps; the three SUMO tests about 4 minutes"]
+#[ignore = "slow tier: SUMO 1.15 (installed as root), 4 rings of 3 000 steps, 180 s measured under load"]
 fn noisy_ring_statistics_match_sumo() {
     ensure_sumo();
     let (mut ms, mut ss, mut mn, mut sn) = (0.0, 0.0, 0.0, 0.0);
@@ -195,7 +195,7 @@ fn highway_stats(rows: &[(f64, f64)]) -> (f64, f64) {
 }
 
 #[test]
-#[ignore = "slow tier: SUMO 1.15 (installed as root), 3 highways of 2 000 steps; the three SUMO tests about 4 minutes"]
+#[ignore = "slow tier: SUMO 1.15 (installed as root), 3 highways of 2 000 steps, 385 s measured under load"]
 fn highway_statistics_match_sumo() {
     ensure_sumo();
     // Without noise: one run each.
