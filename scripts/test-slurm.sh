@@ -117,9 +117,9 @@ same_runs "$work/long-local" "$out"
 fi
 
 if want 3; then
-echo "3. time limit: --time 1 (minute), SIGUSR1 50 s before it"
+echo "3. time limit: --time 1 (minute), SIGUSR1 (and the task's own timer) 20 s before it"
 out=$work/timelimit
-"$bin" sweep "$work/long.toml" --out "$out" --slurm --time 1 --lead 50 | sed 's/^/  /'
+"$bin" sweep "$work/long.toml" --out "$out" --slurm --time 1 --lead 20 | sed 's/^/  /'
 wait_done "$work/long.toml" "$out" 900
 requeues=$(grep -c "near the time limit; requeued" "$out"/logs/slurm-*.out || true)
 [ "$requeues" -ge 1 ] || fail "the run never reached its time limit (it should span several allocations)"
@@ -153,5 +153,5 @@ echo "$status" | grep -qE '^point-four-rooms__hac-2l__0 +failed' || fail "the ba
 echo "$status" | grep -q '    | error:' || fail "no log tail for the failed run"
 fi
 
-rm -rf "$work"
+[ -n "${SLURM_TEST_KEEP:-}" ] && echo "test-slurm: its files are kept in $work (SLURM_TEST_KEEP)" || rm -rf "$work"
 echo "slurm tests: passed ($tests)"

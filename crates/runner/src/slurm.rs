@@ -14,7 +14,10 @@
 //! it, it passes one SIGTERM to the run, which writes a checkpoint at its next episode's end and exits with
 //! status 75 ([`crate::run::EXIT_INTERRUPTED`]), and then requeues its own task (`scontrol requeue`: Slurm does
 //! not requeue a job that reached its limit by itself), so a run longer than the partition allows finishes over
-//! several allocations. A SIGTERM from Slurm itself (`scancel`, preemption, `scontrol requeue`) reaches the run
+//! several allocations. Slurm sends that warning at its periodic checks, up to a minute early, and one sent
+//! before the script is ready for it is lost, so the script also sets its own timer (SIGUSR2), `lead` seconds
+//! before the end of the time `squeue` says the task has left; whichever comes first stops the run, once, and
+//! the task's Slurm log says which. A SIGTERM from Slurm itself (`scancel`, preemption, `scontrol requeue`) reaches the run
 //! directly (Slurm signals every process of the job); the script then only waits for the run's checkpoint.
 //!
 //! Submitting again submits only the runs that are not finished, not pending or running in Slurm (the jobs in
@@ -298,8 +301,8 @@ fn batch_script(
     let _ = writeln!(
         s,
         "# Written by `hacesak sweep --slurm`: one array task = one run of the experiment, which starts it, or\n\
-         # resumes it from its checkpoint. SIGUSR1 (sent {lead} s before the time limit): the run checkpoints and\n\
-         # exits with status 75, and the task requeues itself.",
+         # resumes it from its checkpoint. SIGUSR1 from Slurm or the task's own timer ({lead} s before the time\n\
+         # limit, whichever comes first): the run checkpoints and exits with status 75, and the task requeues itself.",
         lead = opts.lead_s
     );
     let quoted: Vec<String> = runs.iter().map(|r| quote(r)).collect();
@@ -307,30 +310,60 @@ fn batch_script(
     let _ = writeln!(s, "run=${{runs[$SLURM_ARRAY_TASK_ID]}}");
     let _ = writeln!(s, "out={}", quote(&out.display().to_string()));
     let _ = writeln!(s, "export RAYON_NUM_THREADS={cpus}");
+    // The traps come before the run starts: a SIGUSR1 that came first would end the script (bash's default).
+    s.push_str(
+        r#"requeue=0
+child=""
+# Near the limit (SIGUSR1 from Slurm, SIGUSR2 from the task's own timer): one SIGTERM to the run, never a
+# second (it would end the run before its checkpoint).
+near_limit() {
+  [ "$requeue" -eq 1 ] && return
+  requeue=1
+  echo "$(date -u +%FT%TZ) task $SLURM_ARRAY_TASK_ID ($run): $1, $(squeue -h -j "$SLURM_JOB_ID" -o %L 2>/dev/null | head -n 1) left: the run checkpoints and stops"
+  [ -n "$child" ] && kill -TERM "$child" 2>/dev/null
+}
+trap 'near_limit "SIGUSR1 from Slurm"' USR1
+trap 'near_limit "the task'"'"'s own timer"' USR2
+trap ':' TERM
+"#,
+    );
     let _ = writeln!(
         s,
         "{} sweep {} --out \"$out\" --run-one \"$run\" >> \"$out/logs/$run.log\" 2>&1 &",
         quote(&exe.display().to_string()),
         quote(&exp.display().to_string())
     );
-    s.push_str(
-        r#"child=$!
-requeue=0
-trap 'requeue=1; kill -TERM "$child" 2>/dev/null' USR1
-trap ':' TERM
+    let tail = r#"child=$!
+[ "$requeue" -eq 1 ] && kill -TERM "$child" 2>/dev/null
+# Slurm sends its --signal warning up to a minute early, at its periodic checks, and one sent before this
+# script is ready is lost (the run would then be killed at the limit without requeueing). So the task also sets
+# its own timer from the time it has left (squeue's %L: [D-][H:]M:S, or UNLIMITED), `lead` seconds before the end.
+left=$(squeue -h -j "$SLURM_JOB_ID" -o %L 2>/dev/null | head -n 1)
+timer=""
+if [[ $left =~ ^(([0-9]+)-)?(([0-9]+):)?(([0-9]+):)?([0-9]+)$ ]]; then
+  d=${BASH_REMATCH[2]:-0} a=${BASH_REMATCH[4]:-} b=${BASH_REMATCH[6]:-} c=${BASH_REMATCH[7]}
+  if [ -n "$b" ]; then h=$a m=$b; elif [ -n "$a" ]; then h=0 m=$a; else h=0 m=0; fi
+  secs=$((10#$d * 86400 + 10#$h * 3600 + 10#$m * 60 + 10#$c))
+  wake=$((secs - LEAD))
+  [ "$wake" -lt 1 ] && wake=1
+  # Its sleep is ended with it, and holds none of the script's output open.
+  (trap 'kill "$s" 2>/dev/null; exit 0' TERM; sleep "$wake" & s=$!; wait "$s" && kill -USR2 $$) >/dev/null 2>&1 &
+  timer=$!
+fi
 # `wait` returns early when a trapped signal arrives; wait again until the run has ended.
 while :; do
   wait "$child"; status=$?
   kill -0 "$child" 2>/dev/null || break
 done
+[ -n "$timer" ] && kill "$timer" 2>/dev/null
 echo "$(date -u +%FT%TZ) task $SLURM_ARRAY_TASK_ID ($run): exit $status"
 if [ "$status" -eq 75 ] && [ "$requeue" -eq 1 ]; then
   echo "$(date -u +%FT%TZ) task $SLURM_ARRAY_TASK_ID ($run): near the time limit; requeued"
   scontrol requeue "${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}"
 fi
 exit "$status"
-"#,
-    );
+"#;
+    s.push_str(&tail.replace("LEAD", &opts.lead_s.to_string()));
     s
 }
 
@@ -499,6 +532,68 @@ mod tests {
         std::fs::write(&p, &s).unwrap();
         assert_eq!(read_runs(&p), runs, "the runs read back by array index");
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// Runs the batch script with stand-ins for `squeue` (says `left`), `scontrol` (records its arguments) and the
+    /// run (`run_body`, a shell script); returns the script's output and what `scontrol` was asked.
+    fn run_script(left: &str, lead_s: u32, run_body: &str) -> (String, String) {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = std::env::temp_dir().join(format!(
+            "hacesak-slurm-script-{}-{}",
+            std::process::id(),
+            left.replace(':', "_")
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("bin")).unwrap();
+        std::fs::create_dir_all(dir.join("out/logs")).unwrap();
+        let exe = |name: &str, body: &str| {
+            let p = dir.join("bin").join(name);
+            std::fs::write(&p, format!("#!/bin/sh\n{body}\n")).unwrap();
+            std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
+            p
+        };
+        exe("squeue", &format!("echo '{left}'"));
+        exe("scontrol", &format!("echo \"$@\" >> '{}'", dir.join("scontrol.txt").display()));
+        let run = exe("hacesak", run_body);
+        let opts = SlurmOptions { lead_s, ..Default::default() };
+        let runs = vec!["r0".to_string()];
+        let script = batch_script("t", &runs, &run, Path::new("/x.toml"), &dir.join("out"), None, 1, &opts);
+        let sb = dir.join("a.sbatch");
+        std::fs::write(&sb, script).unwrap();
+        let path = format!("{}:{}", dir.join("bin").display(), std::env::var("PATH").unwrap_or_default());
+        let o = Command::new("bash")
+            .arg(&sb)
+            .env("PATH", path)
+            .env("SLURM_ARRAY_TASK_ID", "0")
+            .env("SLURM_JOB_ID", "12")
+            .env("SLURM_ARRAY_JOB_ID", "11")
+            .output()
+            .unwrap();
+        let asked = std::fs::read_to_string(dir.join("scontrol.txt")).unwrap_or_default();
+        let _ = std::fs::remove_dir_all(&dir);
+        (String::from_utf8_lossy(&o.stdout).into_owned(), asked)
+    }
+
+    #[test]
+    fn the_task_stops_and_requeues_itself_by_its_own_timer() {
+        // No SIGUSR1 from Slurm here: 3 s left, lead 2 s, so the script's own timer fires after 1 s; the run gets
+        // one SIGTERM (a second one would make this stand-in exit 1), checkpoints (75) and the task requeues.
+        // Without a timer the stand-in ends by itself after 10 s with status 0, and the test fails.
+        let run = "n=0\ntrap 'n=$((n+1)); [ $n -gt 1 ] && exit 1; stop=1' TERM\nstop=0\ni=0\n\
+                   while [ $stop -eq 0 ] && [ $i -lt 100 ]; do sleep 0.1; i=$((i+1)); done\n\
+                   [ $stop -eq 1 ] && exit 75\nexit 0";
+        let (out, asked) = run_script("0:03", 2, run);
+        assert!(out.contains("(r0): exit 75"), "{out}");
+        assert!(out.contains("near the time limit; requeued"), "{out}");
+        assert!(out.contains("(r0): the task's own timer, 0:03 left: the run checkpoints"), "{out}");
+        assert_eq!(asked.trim(), "requeue 11_0");
+        // Days and hours in squeue's answer: the timer is far away, the run ends first, nothing requeues.
+        let (out, asked) = run_script("1-02:03:04", 2, "sleep 0.2; exit 0");
+        assert!(out.contains("(r0): exit 0"), "{out}");
+        assert!(!out.contains("requeued") && asked.is_empty(), "{out} {asked}");
+        // A run that checkpoints and stops for another reason (status 75 without the warning): no requeue.
+        let (out, asked) = run_script("UNLIMITED", 2, "exit 75");
+        assert!(out.contains("(r0): exit 75") && !out.contains("requeued") && asked.is_empty(), "{out}");
     }
 
     #[test]
