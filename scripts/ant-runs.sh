@@ -2,7 +2,7 @@
 # The issue-4 Ant runs: 2-level HAC, the preset (1 500 episodes), seeds 0-2 on ant-reacher and ant-four-rooms,
 # into runs/ant/TASK__hac-2l__S (logs runs/ant/TASK-S.log), JOBS at a time (default 2), at the lowest priority.
 # Resumable: finished runs are skipped, interrupted ones resume from their checkpoints. Afterwards:
-#   target/release/hacesak report runs/ant --out docs/ant
+#   target/release/hacesak report runs/ant --out docs/research/revision1-ant
 # usage: scripts/ant-runs.sh [JOBS]   (needs target/release/hacesak: cargo build --release)
 set -euo pipefail
 cd "$(dirname "$0")/.."

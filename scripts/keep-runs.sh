@@ -2,15 +2,16 @@
 # Keeps the small files of finished runs (config.toml, metrics.csv, summary.json) in the repository, so that
 # a long protocol carried over several sessions on fresh machines loses nothing, and its tables can be made
 # again from the repository alone.
-#   scripts/keep-runs.sh save [SWEEP...]     runs/SWEEP/RUN → docs/revision2/run-data/SWEEP/RUN (finished runs only)
+#   scripts/keep-runs.sh save [SWEEP...]     runs/SWEEP/RUN → docs/data/revision2/SWEEP/RUN (finished runs only)
 #   scripts/keep-runs.sh restore [SWEEP...]  the reverse, for run folders that do not exist yet: `hacesak sweep`
 #                                            then counts them finished and skips them
 # SWEEP defaults to every sweep folder named revision2-* (under runs/ to save, under the store to restore).
-# KEEP_STORE=DIR keeps them in DIR instead (issue 17: KEEP_STORE=docs/traffic-runs).
+# The store is a folder of docs/data/ (docs/data/README.md): docs/data/revision2 by default; KEEP_STORE=DIR keeps
+# them in DIR instead (revision 3: KEEP_STORE=docs/data/revision3; issue 17: KEEP_STORE=docs/data/traffic).
 # Files already in place are never overwritten: a file that differs is reported and left as it is.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-store=${KEEP_STORE:-docs/revision2/run-data}
+store=${KEEP_STORE:-docs/data/revision2}
 mode=${1:?usage: scripts/keep-runs.sh save|restore [SWEEP...]}
 shift
 case $mode in

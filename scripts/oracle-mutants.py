@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Deliberately injected bugs in the exploration rule (docs/algorithm.md §3-4) against the tests of hacesak-hac.
+"""Deliberately injected bugs in the exploration rule (docs/reference/algorithm.md §3-4) against the tests of hacesak-hac.
 
 Issue 14 asks that the recursive oracle (crates/hac/tests/equivalence.rs) catch injected mode-inheritance bugs;
 issue 29 adds revision 3's surprise explorer and per-dimension mistakes (the oracle's toy task gives its
@@ -75,7 +75,7 @@ MUTANTS = [
               "(ExplorerKind::Surprise, LewisOutput::Action) => Noise::Surprise(row(&self.lewis_out, r, ad)),")]),
     ("ou-not-advanced", "the OU process is never advanced (its state stays at its reset value)", EXPLORE,
      [("state[d] += -p.ou_theta * state[d] + space.sigma * z;", "let _ = z;")]),
-    # Revision 3's surprise explorer (docs/algorithm.md §4.1, issue 29).
+    # Revision 3's surprise explorer (docs/reference/algorithm.md §4.1, issue 29).
     ("clark-on-hindsight", "revision 3: the executed rows (Clark's data) hold the hindsight action, not the one taken",
      COORD, [("        let a = row(&l.action, e, ad);\n        levels.record(",
               "        let a: &[f32] = ha;\n        levels.record(")]),

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Checks that the current build repeats kept runs exactly: each run of docs/revision2/run-data named below is
+# Checks that the current build repeats kept runs exactly: each run of docs/data/revision2 named below is
 # trained again from its own config.toml for its first EPISODES episodes, and every metrics.csv row up to
 # there must equal the kept one in every column both files have but the wall-clock one (a newer build writes
 # columns an older one did not). For refactors that must not change behaviour (issue 18).
@@ -23,7 +23,7 @@ bin=${CARGO_TARGET_DIR:-target}/release/hacesak
 out=$(mktemp -d "${TMPDIR:-/tmp}/repeat-check.XXXXXX")
 fail=0
 for r in "${runs[@]}"; do
-  kept=docs/revision2/run-data/$r
+  kept=docs/data/revision2/$r
   [ -f "$kept/config.toml" ] || { echo "repeat-check: no kept run $kept" >&2; exit 2; }
   dir=$out/$(basename "$r")
   if [ "${REVISION:-}" = 3 ]; then

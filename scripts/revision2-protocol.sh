@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Issue 14's protocol under revision 2, resumable across sessions and machines. Each step skips what is finished:
-# finished runs are kept in the repository (docs/revision2/run-data, scripts/keep-runs.sh) and restored here
+# finished runs are kept in the repository (docs/data/revision2, scripts/keep-runs.sh) and restored here
 # first, so a fresh clone goes on where the last one stopped.
 #   1. the seven variants x seeds 0-4, then 5-9, on point-four-rooms and pendulum (experiments/revision2/variants.toml)
 #   2. the five Figure-3 methods on ur5-reacher, seeds 0-4
@@ -35,7 +35,7 @@ for f in experiments/revision2/ablation-*.toml; do
   sweep "$f"
 done
 sweep experiments/revision2/variants.toml --task ur5-reacher --seed 5-9
-[ -f docs/revision2/coverage.tsv ] && [ ! -f runs/revision2-coverage.tsv ] && cp docs/revision2/coverage.tsv runs/revision2-coverage.tsv
+[ -f docs/research/revision2-coverage.tsv ] && [ ! -f runs/revision2-coverage.tsv ] && cp docs/research/revision2-coverage.tsv runs/revision2-coverage.tsv
 scripts/coverage.sh runs/revision2-coverage.tsv 10 "$jobs"
-cp runs/revision2-coverage.tsv docs/revision2/coverage.tsv
+cp runs/revision2-coverage.tsv docs/research/revision2-coverage.tsv
 echo "revision2-protocol: done; scripts/revision2-report.sh makes the tables"

@@ -1,20 +1,20 @@
 #!/usr/bin/env python3
-"""Puts the generated revision-2 tables into docs/results.md, between markers `<!-- rev2:NAME -->` and
+"""Puts the generated revision-2 tables into docs/results/README.md, between markers `<!-- rev2:NAME -->` and
 `<!-- /rev2:NAME -->`, so that the tables there are always the script's, never typed in:
-  speed      the report's "Learning speed" table   (docs/revision2/report/report.md)
+  speed      the report's "Learning speed" table   (docs/results/revision2-report/report.md)
   claims     the report's claims table
   verdicts   the report's verdicts, per claim and task
   ablations  the report's ablation table
   final      the report's final success_hac table
-  coverage   docs/revision2/coverage.md
+  coverage   docs/research/revision2-coverage.md
   explore    scripts/explore-stats.py on the variants' point-four-rooms runs
 usage: scripts/revision2-tables.py   (run by scripts/revision2-report.sh)"""
 import re
 import subprocess
 import sys
 
-REPORT = "docs/revision2/report/report.md"
-RESULTS = "docs/results.md"
+REPORT = "docs/results/revision2-report/report.md"
+RESULTS = "docs/results/README.md"
 
 
 def section_table(md, heading):
@@ -43,9 +43,11 @@ def main():
         "claims": section_table(md, "The report's claims"),
         "verdicts": section_table(md, "Verdicts"),
         "ablations": section_table(md, "Ablations"),
-        "coverage": open("docs/revision2/coverage.md").read().strip(),
+        # the table alone, without the research-note banner above it
+        "coverage": "\n".join(l for l in open("docs/research/revision2-coverage.md").read().splitlines()
+                              if l.startswith("|")),
         "explore": subprocess.run(
-            ["scripts/explore-stats.py", "docs/revision2/run-data/revision2-variants", "point-four-rooms"],
+            ["scripts/explore-stats.py", "docs/data/revision2/revision2-variants", "point-four-rooms"],
             check=True, capture_output=True, text=True).stdout.strip(),
     }
     text = open(RESULTS).read()

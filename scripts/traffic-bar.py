@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """What hand-designed AV controllers reach on a traffic task, over seeds, as a markdown table
-(docs/traffic-bar.md).
+(docs/research/traffic-bar.md).
 
 usage: scripts/traffic-bar.py ENV SEEDS CONTROLLER... [--set KEY=VALUE]... [--csv FILE] [--baselines FILE]
   ENV          ring or highway

@@ -1,5 +1,5 @@
 #!/bin/bash
-# Issue 17's quick health screen of a traffic formulation (docs/traffic-formulation.md): a 50-episode hac-2l run
+# Issue 17's quick health screen of a traffic formulation (docs/research/traffic-formulation.md): a 50-episode hac-2l run
 # per screening seed (SEEDS, default "100 101 102"), then `hacesak inspect` of its last checkpoint (a dead actor:
 # saturated and blind to its goal). ENV=highway screens the highway (default: ring); HACESAK_BIN picks the binary.
 #   scripts/traffic-formulation-quick.sh NAME [--set KEY=VALUE ...]

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The exploration protocol of docs/results.md: every variant × seeds 0..4 on point-four-rooms and pendulum with
+# The exploration protocol of docs/results/README.md: every variant × seeds 0..4 on point-four-rooms and pendulum with
 # the default budgets, JOBS runs at a time (default 2), then coverage of the first 50 training episodes for every
 # variant and seed. Finished runs are skipped, so running it again only does what is missing.
 # usage: scripts/variants-protocol.sh [JOBS]   (runs go to runs/curves/, coverage to runs/coverage.tsv)

@@ -4,12 +4,12 @@ scripts/variants-protocol.sh), greedy success_hac mean ± std over seeds against
 environment steps, as markdown tables on stdout and as SVG plots (mean line, ± 1 std band, one colour per
 variant); and coverage of the first 50 training episodes from runs/coverage.tsv.
 
-usage: scripts/variants-report.py [OUT_DIR]   (SVGs go to OUT_DIR, default docs/)
+usage: scripts/variants-report.py [OUT_DIR]   (SVGs go to OUT_DIR, default docs/results/img/)
 Only finished runs count. Against environment steps, a run's success at S steps is that of its last evaluation
 made at or before S training steps."""
 import csv, glob, json, os, statistics, sys
 
-out_dir = sys.argv[1] if len(sys.argv) > 1 else "docs"
+out_dir = sys.argv[1] if len(sys.argv) > 1 else "docs/results/img"
 COLOURS = {"hac-2l": "#1f77b4", "hac-3l": "#17becf", "hac-e-snn": "#2ca02c", "hac-e-son": "#bcbd22",
            "hac-e-sak": "#d62728", "hac-e-on": "#9467bd", "hac-e-ak": "#ff7f0e"}
 ORDER = list(COLOURS)

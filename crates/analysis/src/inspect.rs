@@ -15,7 +15,7 @@
 //! A level whose actor is saturated and barely depends on its goal (`saturated > 0.95`, `goal_sensitivity <
 //! 0.01`) has a *dead actor*: its tanh outputs sit at the bounds, where the gradient of the tanh is almost zero,
 //! so the actor's updates can hardly move it again. This is how the Ant Four Rooms seed 0 low level failed
-//! (docs/results.md).
+//! (docs/results/README.md).
 
 use std::path::Path;
 
@@ -55,7 +55,7 @@ pub struct LevelHealth {
     pub surprise: Option<ExplorerHealth>,
 }
 
-/// The state of a level's revision-3 surprise explorer (`docs/algorithm.md` §4.1) at a checkpoint.
+/// The state of a level's revision-3 surprise explorer (`docs/reference/algorithm.md` §4.1) at a checkpoint.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ExplorerHealth {
     /// Executed rows Clark trains on.

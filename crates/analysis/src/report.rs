@@ -288,7 +288,7 @@ const PALETTE: [RGBColor; 8] = [
 /// The label suffix of a surprise explorer's run under revision 2, the literal reading of §4.2.
 pub const READING_2: &str = " (under reading 2)";
 
-/// A run's variant as the report names it (`docs/algorithm.md` §5): a run whose explorer is not surprise is
+/// A run's variant as the report names it (`docs/reference/algorithm.md` §5): a run whose explorer is not surprise is
 /// the same method under revisions 2 and 3 (they explore identically), so both pool under the variant's name;
 /// a surprise explorer's run under revision 2 is `NAME (under reading 2)`; a run under revision 1 is
 /// `NAME (rev 1)`.
@@ -313,7 +313,7 @@ pub fn variant_label(cfg: &RunConfig) -> String {
 /// The exploration settings in which `cfg` departs from the preset of its task, levels and revision, as
 /// `key=value`: `hac.perturb_prob` and `hac.sync_fallback`, and for a surprise explorer every `hac.surprise.*`
 /// setting (they change nothing for another explorer) — the settings that make a run of a variant a different
-/// method (`docs/algorithm.md` §3–4).
+/// method (`docs/reference/algorithm.md` §3–4).
 pub fn exploration_departures(cfg: &RunConfig) -> Vec<String> {
     fn text<T: serde::Serialize>(v: &T) -> String {
         toml::Value::try_from(v).map(|v| v.to_string().trim_matches('"').to_string()).unwrap_or_default()
@@ -946,7 +946,7 @@ fn draw_game<DB: DrawingBackend>(area: DrawingArea<DB, Shift>, run: &RunData) ->
     area.present().map_err(err)
 }
 
-/// The adversarial game of revision 3's surprise explorer (`docs/algorithm.md` §4.1), per task, variant and
+/// The adversarial game of revision 3's surprise explorer (`docs/reference/algorithm.md` §4.1), per task, variant and
 /// level, from the explorer's metrics columns: over the first and the last third of each run's evaluations
 /// (means over the rows, then over the runs), Clark's held-out error, the ratio of the disagreement at Lewis's
 /// proposals to the Gaussian proposals' of the same states and `ε`, the realised surprise of the rows the

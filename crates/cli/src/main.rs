@@ -129,7 +129,7 @@ enum Cmd {
         /// `human` (all-human driving), `hold`, `follower-stopper[=U]`, `pi-saturation`, `proportional[=U[,K[,T]]]`,
         /// `idm[=T]`, each but human and hold with an optional `@av` (through the road's own ±max_accel, the
         /// learned AV's interface) or `@A` (±A m/s²); U in m/s or `0.9x` (× v_eq); or `all` (human, hold and
-        /// follower-stopper, each into its own folder). See `docs/traffic-bar.md`.
+        /// follower-stopper, each into its own folder). See `docs/research/traffic-bar.md`.
         #[arg(long, default_value = "human")]
         controller: String,
         /// Seed of the episode (the first evaluation episode of a run with this seed).

@@ -510,7 +510,7 @@ impl Levels for Agent {
     }
 
     /// Every transition goes to the level's replay buffer; a surprise explorer's held-out set gets a copy of
-    /// every `held_out_every`-th (`docs/algorithm.md` §4), so surprise variants learn from the same data as the
+    /// every `held_out_every`-th (`docs/reference/algorithm.md` §4), so surprise variants learn from the same data as the
     /// others. Under revision 1 the held-out transitions were taken out of the buffer instead.
     fn store(&mut self, level: usize, t: Transition<'_>) {
         let revision_1 = self.cfg.exploration_revision == 1;

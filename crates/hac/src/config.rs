@@ -43,12 +43,12 @@ pub fn revision_2_only(key: &str) -> String {
 /// Why a revision-3 key of `[hac.surprise]` is refused under an earlier revision.
 pub fn revision_3_only(key: &str, revision: u8) -> String {
     format!(
-        "`{key}` belongs to revision 3 of the surprise explorer (docs/algorithm.md §4.1), and this configuration \
+        "`{key}` belongs to revision 3 of the surprise explorer (docs/reference/algorithm.md §4.1), and this configuration \
          is revision {revision}; remove it, or use hac.exploration_revision = 3"
     )
 }
 
-/// HAC hyperparameters [HAC §1.4–1.11], `docs/algorithm.md` §5. Defaults are HAC's common values; per-task presets
+/// HAC hyperparameters [HAC §1.4–1.11], `docs/reference/algorithm.md` §5. Defaults are HAC's common values; per-task presets
 /// override horizon, noise, ρ, G and `episodes_to_store`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -93,18 +93,18 @@ pub struct HacConfig {
     /// `−mean Q + λ·mean(a²)`, `a` the action in units of its half-range, as OpenAI Baselines' HER DDPG does
     /// (there λ = 1) against actors that saturate at a bound. 0, HAC's own update, is the default.
     pub action_l2: f64,
-    /// Synchronized exploration (`docs/algorithm.md` §3); `false` is HAC's independent exploration.
+    /// Synchronized exploration (`docs/reference/algorithm.md` §3); `false` is HAC's independent exploration.
     pub sync: bool,
     /// The explorer of every level: `gaussian`, `ou` or `surprise`.
     pub explorer: ExplorerKind,
     /// `γ_i`, the probability that a synchronized `Free` level takes its explorer's action (its child then
     /// explores too): one value for every level, or one per level (bottom first). Default `1 − ρ` of the task's
-    /// preset (`docs/algorithm.md` §3).
+    /// preset (`docs/reference/algorithm.md` §3).
     pub perturb_prob: Vec<f64>,
     /// What a synchronized `Free` level does when it does not explore: `random` (HAC's uniform random action,
     /// the default) or `greedy` (the greedy action, at levels above 0 only; an ablation).
     pub sync_fallback: SyncFallback,
-    /// The reading of the exploration rule (`docs/algorithm.md` §3–5): 3, the method (revision 2's
+    /// The reading of the exploration rule (`docs/reference/algorithm.md` §3–5): 3, the method (revision 2's
     /// synchronized rule with §4.1's surprise explorer); 2, the literal reading of the surprise explorer;
     /// 1, the first reading of the synchronized rule, which runs made before it keep (a `config.toml` without
     /// this key means 1).
@@ -115,7 +115,7 @@ pub struct HacConfig {
     pub surprise: SurpriseConfig,
 }
 
-/// Settings of the adversarial surprise explorer's Lewis and Clark (`docs/algorithm.md` §4). Keys of one
+/// Settings of the adversarial surprise explorer's Lewis and Clark (`docs/reference/algorithm.md` §4). Keys of one
 /// revision only are `None` under the other (and absent from its `config.toml`); giving one there is refused.
 /// A key missing from a file reads as `None` (not as the revision-3 default), so that a revision-2 file stays
 /// one.

@@ -1,4 +1,4 @@
-//! IterHAC (`docs/algorithm.md` §2, seed Alg. 1): HAC's recursion turned into explicit per-environment state,
+//! IterHAC (`docs/reference/algorithm.md` §2, seed Alg. 1): HAC's recursion turned into explicit per-environment state,
 //! so one coordinator advances `n` environments in lock-step and evaluates each level's policy once per step,
 //! batched over the environments that need a decision from it.
 //!

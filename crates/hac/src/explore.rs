@@ -1,9 +1,9 @@
-//! How a level turns its greedy action into the action it takes: exploration modes (`docs/algorithm.md` §3)
+//! How a level turns its greedy action into the action it takes: exploration modes (`docs/reference/algorithm.md` §3)
 //! and explorers (§4).
 //!
 //! Every level has a [`Mode`] for the whole attempt sequence of its current goal, set by its parent when the
 //! goal is emitted (the top level: [`Mode::Free`] in training, [`Mode::Test`] in evaluation). Revision 2 of
-//! `docs/algorithm.md` §3 (the method; a run selects it with `hac.exploration_revision = 2`):
+//! `docs/reference/algorithm.md` §3 (the method; a run selects it with `hac.exploration_revision = 2`):
 //! - `Test`: greedy; the emitted subgoal puts the child in `Test` too.
 //! - `Explore` (synchronized only): every decision is the explorer's action, never a uniform random one; the
 //!   child inherits `Explore` (unless a test is drawn).
@@ -69,7 +69,7 @@ pub enum ExplorerKind {
     Gaussian,
     /// `a + b ⊙ x`, `x ← x − θ x + σ ε`, one process per environment and level, reset at episode start.
     Ou,
-    /// Knowledge-based adversarial surprise (Lewis and Clark, `docs/algorithm.md` §4.1).
+    /// Knowledge-based adversarial surprise (Lewis and Clark, `docs/reference/algorithm.md` §4.1).
     Surprise,
 }
 
@@ -120,13 +120,13 @@ pub struct ExploreParams {
     /// A synchronized `Free` level's fallback is the greedy action (`hac.sync_fallback = greedy`; levels above
     /// 0 only); otherwise HAC's uniform random action.
     pub greedy_fallback: bool,
-    /// The reading of `docs/algorithm.md` §3 the level follows: 2 (the method), or 1 (runs made before it).
+    /// The reading of `docs/reference/algorithm.md` §3 the level follows: 2 (the method), or 1 (runs made before it).
     pub revision: u8,
-    /// What a surprise explorer's Lewis gives for a decision (the reading of `docs/algorithm.md` §4).
+    /// What a surprise explorer's Lewis gives for a decision (the reading of `docs/reference/algorithm.md` §4).
     pub lewis: LewisOutput,
 }
 
-/// What a surprise explorer's Lewis gives for a decision, by the reading of `docs/algorithm.md` §4.
+/// What a surprise explorer's Lewis gives for a decision, by the reading of `docs/reference/algorithm.md` §4.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum LewisOutput {
     /// A bounded perturbation `δ ∈ [−1, 1]^d` of the greedy action, `a + σ b ⊙ δ` (revision 1; revision 2's

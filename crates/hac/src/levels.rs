@@ -4,7 +4,7 @@
 use crate::explore::Chooser;
 use crate::replay::Transition;
 
-/// One decision of a level as it was executed (`docs/algorithm.md` §4.1, revision 3): recorded when its attempt
+/// One decision of a level as it was executed (`docs/reference/algorithm.md` §4.1, revision 3): recorded when its attempt
 /// ended, never hindsight-relabelled.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ExecutedRow<'a> {

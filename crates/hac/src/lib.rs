@@ -1,6 +1,6 @@
 //! IterHAC: Hierarchical Actor-Critic (Levy et al. 2019) as an iterative, batched coordinator.
 //!
-//! - [`coordinator`]: the control flow (`docs/algorithm.md` §2), readable top to bottom;
+//! - [`coordinator`]: the control flow (`docs/reference/algorithm.md` §2), readable top to bottom;
 //! - [`explore`]: exploration modes and how a level perturbs its action (Gaussian, OU, surprise);
 //! - [`shaped`]: the adversarial surprise explorer of revision 3 (Clark's ensemble, Lewis's noise shaping);
 //! - [`surprise`]: the Lewis/Clark networks of revision 2's literal reading;

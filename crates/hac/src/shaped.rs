@@ -1,4 +1,4 @@
-//! The knowledge-based adversarial surprise explorer of revision 3 (`docs/algorithm.md` §4.1), one per level.
+//! The knowledge-based adversarial surprise explorer of revision 3 (`docs/reference/algorithm.md` §4.1), one per level.
 //!
 //! - **Executed rows** `(s, a_exec, s′, g, chooser, truncated)`, one per decision of the level, recorded when
 //!   its attempt ends ([`ExecutedRow`]); never hindsight-relabelled. Each goes, by a draw of the explorer's own

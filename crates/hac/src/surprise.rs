@@ -1,4 +1,4 @@
-//! The knowledge-based adversarial surprise explorer of one level (`docs/algorithm.md` §4, seed Alg. 3).
+//! The knowledge-based adversarial surprise explorer of one level (`docs/reference/algorithm.md` §4, seed Alg. 3).
 //!
 //! - *Clark* `C(s, a) → ŝ′ − s` predicts the change of state the level's action causes (level 0: one primitive
 //!   step; above: one subgoal attempt).
@@ -49,7 +49,7 @@ pub struct SurpriseSpec {
 }
 
 /// Lewis's output layer is drawn from `U(±LEWIS_OUTPUT_BOUND / √fan_in)` when it proposes actions, so that
-/// its proposals spread over the level's range from the start (`docs/algorithm.md` §4; measured in the test
+/// its proposals spread over the level's range from the start (`docs/reference/algorithm.md` §4; measured in the test
 /// `lewis_proposals_spread_over_the_range_from_the_start`).
 pub const LEWIS_OUTPUT_BOUND: f32 = 10.0;
 
@@ -69,7 +69,7 @@ pub enum SurpriseOutput {
 #[serde(rename_all = "lowercase")]
 pub enum ClarkActions {
     /// Lewis's perturbed actions `A_e`, against the next state the stored action produced, as
-    /// `docs/algorithm.md` §4 specifies (the default). Clark then learns to undo Lewis.
+    /// `docs/reference/algorithm.md` §4 specifies (the default). Clark then learns to undo Lewis.
     #[default]
     Perturbed,
     /// The stored (executed) actions: Clark is a plain forward model and Lewis seeks the perturbations that
@@ -518,7 +518,7 @@ mod tests {
         Surprise::new(spec, &mut make_rng(0, 0, 0))
     }
 
-    /// `docs/algorithm.md` §4's bar: over a batch of states, each dimension of Lewis's proposed actions has a
+    /// `docs/reference/algorithm.md` §4's bar: over a batch of states, each dimension of Lewis's proposed actions has a
     /// standard deviation of at least 0.3 of the half-range at initialisation. Measured on the shapes of the
     /// tasks' levels (state 2 with actions in ±1 or subgoals in ±8; the Ant's state 29 with 8 actions in ±1
     /// or 5-dimensional subgoals), inputs drawn over the ranges.
@@ -652,7 +652,7 @@ mod tests {
         assert!(st.lewis_objective > 0.0 && st.clark_loss > 0.0);
         // In the joint game Clark is trained on Lewis's perturbed actions, so it adapts to them: on this data
         // Lewis's perturbations end *less* surprising than random ones of the same size (printed, not asserted;
-        // see docs/results.md).
+        // see docs/results/README.md).
         let (e_lewis, e_rand) = surprise_vs_random(&x, &held, &mut rng);
         eprintln!("joint game: Clark's held-out error under Lewis {e_lewis:.5}, under random {e_rand:.5}");
         // The joint game drives Lewis's tanh into saturation (δ at ±1 almost everywhere), where its gradient

@@ -1,4 +1,4 @@
-//! Equivalence of IterHAC with the recursive HAC of [HAC §1.3] (`docs/algorithm.md` §2), on a deterministic toy
+//! Equivalence of IterHAC with the recursive HAC of [HAC §1.3] (`docs/reference/algorithm.md` §2), on a deterministic toy
 //! task, and rule checks of the transitions the coordinator stores.
 //!
 //! - A toy task: a 2-D integrator (`state = [x, y, tag]`, `tag` a per-episode random constant that names the
@@ -7,7 +7,7 @@
 //! - Fixed linear policies per level (`a = clip(W·[s, g] + b)`), plain Rust, behind a [`Levels`] recorder that
 //!   logs every policy query and every stored transition, in order.
 //! - A recursive reference of HAC's `train_level` ([`Reference`]), drawing from the same random streams as the
-//!   coordinator, with its own implementation of the exploration rule of `docs/algorithm.md` §3 (revision 2:
+//!   coordinator, with its own implementation of the exploration rule of `docs/reference/algorithm.md` §3 (revision 2:
 //!   modes inherited over whole attempt sequences, both fallbacks, the draw order, Gaussian, OU and a surprise
 //!   explorer whose Lewis is a fixed function behind the recorder), sharing nothing with `explore.rs` but the
 //!   random stream; only the hindsight index picker is the crate's.
@@ -514,7 +514,7 @@ struct Reference<'a> {
     end_attempts: Vec<usize>,
 }
 
-/// A level's mode for one attempt sequence (`docs/algorithm.md` §3), the reference's own.
+/// A level's mode for one attempt sequence (`docs/reference/algorithm.md` §3), the reference's own.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum RMode {
     Test,
@@ -635,7 +635,7 @@ impl<'a> Reference<'a> {
         }
     }
 
-    /// One decision of level `i` in `mode`, written from `docs/algorithm.md` §3 (revision 2) and §4: turns the
+    /// One decision of level `i` in `mode`, written from `docs/reference/algorithm.md` §3 (revision 2) and §4: turns the
     /// greedy `a` into the action taken and returns the mode the emitted subgoal hands to the child.
     /// - `Test`: greedy, the child in `Test`; no draws.
     /// - Independent: with probability `ρ` a uniform action, else the explorer's; the child `Free`.
@@ -951,7 +951,7 @@ fn configs() -> Vec<Cfg> {
     ]
 }
 
-/// The exploration variants of `docs/algorithm.md` §3–4 on hierarchies of 1–3 levels: synchronized with each
+/// The exploration variants of `docs/reference/algorithm.md` §3–4 on hierarchies of 1–3 levels: synchronized with each
 /// explorer and both fallbacks, and the independent OU and surprise ablations.
 fn explore_configs() -> Vec<Cfg> {
     use ExplorerKind::{Gaussian, Ou, Surprise};

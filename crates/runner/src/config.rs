@@ -116,7 +116,7 @@ pub fn toml_message(text: &str, e: &toml::de::Error) -> String {
 pub const MAX_SEED: u64 = i64::MAX as u64;
 
 /// The revision of the exploration rule a new run gets (`hac.exploration_revision`): revision 3, the method
-/// (`docs/algorithm.md` §3–5: revision 2's synchronized rule with §4.1's surprise explorer). Revision 2 (the
+/// (`docs/reference/algorithm.md` §3–5: revision 2's synchronized rule with §4.1's surprise explorer). Revision 2 (the
 /// literal reading of the surprise explorer) and revision 1 (the first reading of the synchronized rule; a
 /// `config.toml` without the key) are kept for the runs made under them and selectable by the key.
 pub const DEFAULT_REVISION: u8 = 3;
@@ -299,7 +299,7 @@ pub struct RunConfig {
 /// 50 (UR5) or 100 (Ant) training episodes as HAC's schedule, and budgets of 600 (UR5) and 1 500 (Ant)
 /// training episodes. A level count HAC does not define (4 levels) reuses the 3-level horizon.
 ///
-/// The exploration settings follow the revision of the rule (`docs/algorithm.md` §3–5): revisions 2 and 3 take
+/// The exploration settings follow the revision of the rule (`docs/reference/algorithm.md` §3–5): revisions 2 and 3 take
 /// `γ = 1 − ρ`, the uniform fallback and each task's update start, and differ only in the surprise explorer
 /// (revision 3: Clark's ensemble and Lewis shaping the noise, §4.1; revision 2: Lewis proposing actions);
 /// revision 1 its own values (`γ = 0.5`, the greedy fallback, Lewis's perturbations, updates from more than
@@ -408,7 +408,7 @@ pub fn preset(env: &str, levels: usize, revision: u8) -> (HacConfig, TrainConfig
         h.min_buffer = 256;
     } else {
         // A synchronized `Free` level explores with probability `1 − ρ`, so that it makes HAC's per-decision
-        // choice (`docs/algorithm.md` §3).
+        // choice (`docs/reference/algorithm.md` §3).
         h.perturb_prob = vec![1.0 - h.random_action];
         h.sync_fallback = hacesak_hac::explore::SyncFallback::Random;
         // Updates start as in each task's reference code (§5): once the buffer holds a whole batch (HAC's root
@@ -552,7 +552,7 @@ where
 }
 
 /// The training settings that are part of a ring formulation ([`RingTaskParams::formulation`]): formulation 2's
-/// action penalty of 1 and learning rates 10⁻⁴ for every actor and critic (`docs/traffic-formulation.md`,
+/// action penalty of 1 and learning rates 10⁻⁴ for every actor and critic (`docs/research/traffic-formulation.md`,
 /// candidate c9), the same for every method; formulation 1 keeps the preset's.
 pub fn ring_formulation_training(formulation: u8, h: &mut HacConfig) {
     if formulation >= 2 {
@@ -605,7 +605,7 @@ fn mark_ring_formulation(t: &mut Table) {
 }
 
 /// A resolved configuration written before `hac.exploration_revision` existed ran under revision 1 of the
-/// synchronized rule (`docs/algorithm.md` §5): it says so now, so that it repeats and resumes as it ran.
+/// synchronized rule (`docs/reference/algorithm.md` §5): it says so now, so that it repeats and resumes as it ran.
 /// Only a whole resolved configuration (a `config.toml`: every top-level key present) is taken to be one.
 fn mark_revision_1(t: &mut Table) {
     let whole = ["env", "variant", "seed", "levels", "train", "hac"].iter().all(|k| t.contains_key(*k));
@@ -1052,7 +1052,7 @@ mod tests {
 
     /// A ring `config.toml` written before `env.ring.formulation` existed keeps its meaning: keys it lacks take
     /// the values it ran with, and it is labelled by the formulation whose values it holds. Checked on the
-    /// run folders kept in `docs/traffic-runs`: the Figure-3 ring runs (formulation 2's values, set one by one
+    /// run folders kept in `docs/data/traffic`: the Figure-3 ring runs (formulation 2's values, set one by one
     /// in `experiments/traffic-figure3.toml`) and the first screen (the preset of the time).
     #[test]
     fn ring_configurations_written_before_the_formulation_key_keep_their_meaning() {
@@ -1063,7 +1063,7 @@ mod tests {
             assert!(!text.contains("formulation"), "{rel} is from before the key");
             (RunConfig::from_toml(rel, &text).unwrap(), text)
         };
-        let (fig, fig_text) = read("docs/traffic-runs/traffic-figure3/ring__hac-2l__0/config.toml");
+        let (fig, fig_text) = read("docs/data/traffic/traffic-figure3/ring__hac-2l__0/config.toml");
         assert_eq!(fig.env.ring.as_ref().unwrap().formulation, 2);
         // Resolving its experiment's settings today gives the same configuration, so the sweep resumes it.
         let mut o = sets(&[
@@ -1081,7 +1081,7 @@ mod tests {
         ]);
         o.flags.push(("train.episodes".into(), Value::Integer(500)));
         assert_eq!(RunConfig::resolve(&o).unwrap(), fig);
-        let (c0, c0_text) = read("docs/traffic-runs/traffic-formulation-c0-baseline/ring__hac-2l__100/config.toml");
+        let (c0, c0_text) = read("docs/data/traffic/traffic-formulation-c0-baseline/ring__hac-2l__100/config.toml");
         assert_eq!(
             c0.env.ring.as_ref().unwrap(),
             &RingTaskParams { ring: c0.env.ring.clone().unwrap().ring, ..RingTaskParams::first() }

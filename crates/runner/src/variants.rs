@@ -1,4 +1,4 @@
-//! The named variants of `docs/algorithm.md` §6.
+//! The named variants of `docs/reference/algorithm.md` §6.
 
 use hacesak_hac::explore::ExplorerKind;
 
@@ -61,10 +61,10 @@ pub fn find(name: &str) -> Option<&'static Variant> {
     VARIANTS.iter().find(|v| v.name == name)
 }
 
-/// The exploration rule every variant follows (`docs/algorithm.md` §3, revision 2), as `hacesak variants`
+/// The exploration rule every variant follows (`docs/reference/algorithm.md` §3, revision 2), as `hacesak variants`
 /// prints it.
 pub const RULE: &str = "\
-Exploration (docs/algorithm.md §3, revision 2). A parent sets its child's mode with each subgoal, for the
+Exploration (docs/reference/algorithm.md §3, revision 2). A parent sets its child's mode with each subgoal, for the
 child's whole attempt sequence:
   Test     greedy; the child is in Test too. A subgoal is tested with probability λ (hac.subgoal_test),
            whatever the parent's mode (Test wins).

@@ -1,4 +1,4 @@
-//! Revision 3's surprise explorer (`docs/algorithm.md` §4.1) in whole runs: with Lewis frozen at his initial
+//! Revision 3's surprise explorer (`docs/reference/algorithm.md` §4.1) in whole runs: with Lewis frozen at his initial
 //! output (Clark still training), HAC-E-SAK is HAC-E-SNN bit for bit; revision 3 leaves the other variants
 //! exactly as revision 2 ran them; Clark's held-out error falls on each cheap task in a short run.
 

@@ -1,6 +1,6 @@
 //! Short training runs on each MuJoCo task and the two traffic tasks: the whole path (stepping in a batch, hindsight, updates,
 //! evaluation, checkpoint, resume) runs, stays finite and is deterministic. Learning itself is measured with
-//! the full budgets in docs/results.md, not here.
+//! the full budgets in docs/results/README.md, not here.
 
 use hacesak_runner::config::Overrides;
 use hacesak_runner::{RunConfig, Trainer};

@@ -1,4 +1,4 @@
-//! The Highway (`docs/traffic.md` §2, this project's version §6), many roads at once.
+//! The Highway (`docs/reference/traffic.md` §2, this project's version §6), many roads at once.
 //!
 //! One lane: `length` metres of road at `speed_limit` followed by a *ghost edge* of `ghost_length` metres at
 //! `end_speed`, the downstream bottleneck that makes the stop-and-go waves. Vehicles (5 m) enter at the start
@@ -62,7 +62,7 @@ use crate::{InvalidValue, bad};
 #[serde(rename_all = "kebab-case")]
 pub enum AvAction {
     /// `max_accel · u` (`"accel"`, h-baselines'): an AV whose policy outputs 0 holds its speed, also after
-    /// the cap has braked it, so an untrained policy jams the road (`docs/traffic-formulation.md`).
+    /// the cap has braked it, so an untrained policy jams the road (`docs/research/traffic-formulation.md`).
     #[default]
     Accel,
     /// `max_accel · clip(a_IDM / max_accel + u, −1, 1)` (`"idm-residual"`): `u` corrects the noise-free IDM
@@ -155,7 +155,7 @@ pub struct HighwayParams {
 }
 
 impl Default for HighwayParams {
-    /// The canonical highway of `docs/traffic.md` §6: a862042 (p = 1/22, 5 slots, one simulation step per
+    /// The canonical highway of `docs/reference/traffic.md` §6: a862042 (p = 1/22, 5 slots, one simulation step per
     /// environment step) with the report's warm-up and horizon, dt 0.4.
     fn default() -> Self {
         Self {
@@ -989,7 +989,7 @@ mod tests {
     }
 
     /// An output of 0 holds an AV's speed under `accel`, which jams the road (the `hold` controller of
-    /// `docs/traffic-bar.md`: 0.6 m/s over the final 100 steps against the humans' 6.8); under `idm-residual`
+    /// `docs/research/traffic-bar.md`: 0.6 m/s over the final 100 steps against the humans' 6.8); under `idm-residual`
     /// it drives as a bounded human and the road keeps moving. Both keep every AV's step within `±max_accel`
     /// before the failsafes and the cap.
     #[test]

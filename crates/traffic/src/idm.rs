@@ -1,5 +1,5 @@
 //! The Intelligent Driver Model (Treiber et al. 2000) as Flow's `IDMController` computes it
-//! (`docs/traffic.md` §1.2):
+//! (`docs/reference/traffic.md` §1.2):
 //! `a = a_max [1 − (v/v0)^δ − (s*/h)²]`, `s* = s0 + max(0, v T + v (v − v_lead) / (2 √(a_max b)))`, where `h` is
 //! the bumper-to-bumper gap to the leader (at least 1e-3).
 
@@ -99,7 +99,7 @@ mod tests {
 
     #[test]
     fn equilibrium_speeds_match_the_reference_table() {
-        // docs/traffic.md §1.7: 22 vehicles of 5 m on a ring of L metres.
+        // docs/reference/traffic.md §1.7: 22 vehicles of 5 m on a ring of L metres.
         let m = Idm::default();
         for (l, want) in [(220.0, 3.00), (230.0, 3.45), (250.0, 4.36), (260.0, 4.82), (270.0, 5.27), (360.0, 9.31)] {
             let v = m.equilibrium_speed((l - 22.0 * 5.0) / 22.0);

@@ -1,4 +1,4 @@
-//! Mixed-autonomy traffic, simulated natively and vectorised (`docs/traffic.md`; this project's
+//! Mixed-autonomy traffic, simulated natively and vectorised (`docs/reference/traffic.md`; this project's
 //! version choices are its §6).
 //!
 //! - [`idm`]: the Intelligent Driver Model of the human drivers.

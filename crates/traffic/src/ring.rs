@@ -1,4 +1,4 @@
-//! The Ring Road (`docs/traffic.md` §1, this project's version §6), many rings at once.
+//! The Ring Road (`docs/reference/traffic.md` §1, this project's version §6), many rings at once.
 //!
 //! One lane of circumference `L` (an integer drawn uniformly from `[length_min, length_max]` at every reset),
 //! `N` vehicles of length 5 m, of which `n_av` are automated and the rest IDM humans with noise. Vehicle order
@@ -104,11 +104,11 @@ pub struct RingParams {
     pub frame_every: usize,
     /// The share of a commanded speed change that takes effect: `v' = v + gain (max(v + a dt, 0) − v)`. 1 is
     /// the plain ballistic update; 200/201 reproduces SUMO's `slowDown(id, v*, 1e-3)`, through which Flow
-    /// applies accelerations (`docs/traffic.md` §4.2b).
+    /// applies accelerations (`docs/reference/traffic.md` §4.2b).
     pub command_gain: f64,
     /// SUMO's safe-speed cap of speed mode 25, which Flow's ring sets for every vehicle: the new speed is at
     /// most `max(0, v + dt · a_SUMO)`, with SUMO's own IDM ([`SUMO_IDM`]) on the same gap. It never binds in
-    /// all-human driving (`docs/traffic.md` §4.2b) but stops an AV from driving into its leader, as in
+    /// all-human driving (`docs/reference/traffic.md` §4.2b) but stops an AV from driving into its leader, as in
     /// Flow; without it (false) nothing prevents collisions on the ring.
     pub safe_speed_cap: bool,
 }
@@ -117,7 +117,7 @@ pub struct RingParams {
 pub const SUMO_IDM: Idm = Idm { accel: 2.6, decel: 4.5, v0: 30.0, headway: 1.0, s0: 0.5, delta: 4.0 };
 
 impl Default for RingParams {
-    /// The canonical ring of `docs/traffic.md` §6: a862042 with the report's warm-up and horizon.
+    /// The canonical ring of `docs/reference/traffic.md` §6: a862042 with the report's warm-up and horizon.
     fn default() -> Self {
         Self {
             length_min: 220,
@@ -215,7 +215,7 @@ impl RingParams {
         (0..self.avs).map(|k| (k + 1) * self.vehicles / self.avs - 1).collect()
     }
 
-    /// The uniform-flow equilibrium speed on a ring of circumference `length` (`docs/traffic.md` §1.7).
+    /// The uniform-flow equilibrium speed on a ring of circumference `length` (`docs/reference/traffic.md` §1.7).
     pub fn v_eq(&self, length: f64) -> f64 {
         self.idm.equilibrium_speed((length - self.vehicles as f64 * self.vehicle_length) / self.vehicles as f64)
     }
@@ -647,7 +647,7 @@ mod tests {
 
     #[test]
     fn golden_update_reward_and_observation() {
-        // docs/traffic.md §4.4 (h-baselines' TestRingNonFlow).
+        // docs/reference/traffic.md §4.4 (h-baselines' TestRingNonFlow).
         let (xs, vs, acc) = ([0.0, 5.0, 10.0], [0.0, 1.0, 2.0], [1.0, 1.0, -1.0]);
         let want = [(0.02, 0.2), (5.22, 1.2), (10.38, 1.8)];
         for i in 0..3 {

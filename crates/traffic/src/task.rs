@@ -1,4 +1,4 @@
-//! The Ring Road as a goal-conditioned task for HAC (`docs/traffic.md` §6).
+//! The Ring Road as a goal-conditioned task for HAC (`docs/reference/traffic.md` §6).
 //!
 //! - State: the AVs' observations (`n_av × frames × 3`, see [`crate::ring`]) followed by the mean and the
 //!   standard deviation of all vehicles' speeds (m/s), then, with [`EndGoal::WindowMean`] only, the mean speed
@@ -46,11 +46,11 @@ pub const FORMULATION: u8 = 2;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default = "RingTaskParams::first")]
 pub struct RingTaskParams {
-    /// Which of the project's formulations of the ring for HAC (`docs/traffic.md` §6) these values start
+    /// Which of the project's formulations of the ring for HAC (`docs/reference/traffic.md` §6) these values start
     /// from (`env.ring.formulation`), a label that picks the presets of the keys it lists:
     /// - 1, the first: end goal `(mean speed, speed std)` with thresholds `(0.5, 0.5)` m/s; subgoals an AV's
     ///   speed in `[0, 10]` m/s, threshold 0.5;
-    /// - 2 (the default), chosen by measurement (`docs/traffic-formulation.md`, candidate c9): the end goal
+    /// - 2 (the default), chosen by measurement (`docs/research/traffic-formulation.md`, candidate c9): the end goal
     ///   the mean speed alone, threshold 0.2 m/s; subgoals in `[0, 6]` m/s, threshold 1.0. Its training
     ///   settings (an actor action penalty of 1, learning rates 10⁻⁴) are the runner's ring preset for it.
     ///

@@ -1,4 +1,4 @@
-"""SUMO reference for the highway test: the highway of docs/traffic.md §2 in SUMO 1.15 through TraCI.
+"""SUMO reference for the highway test: the highway of docs/reference/traffic.md §2 in SUMO 1.15 through TraCI.
 
 usage: sumo_highway.py OUT_DIR INFLOW END_SPEED STEPS NOISE SEED
   One lane: highway_0 and highway_1 (1 250 m each, 30 m/s) then the ghost edge highway_end (300 m at END_SPEED).

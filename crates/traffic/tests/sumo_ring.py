@@ -1,4 +1,4 @@
-"""SUMO reference for the ring tests: the ring of docs/traffic.md §1 in SUMO 1.15 through TraCI, every
+"""SUMO reference for the ring tests: the ring of docs/reference/traffic.md §1 in SUMO 1.15 through TraCI, every
 vehicle driven by Flow's IDM as Flow drives it (acceleration computed here, applied with
 `slowDown(id, max(v + a dt, 0), 1e-3)`, speed mode 25, ballistic update).
 
