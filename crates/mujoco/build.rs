@@ -3,7 +3,7 @@
 //!
 //! mujoco-rs links `libmujoco.so` from `MUJOCO_DYNAMIC_LINK_DIR` (set in `.cargo/config.toml` to
 //! `third_party/mujoco/lib`, where a committed linker script points at `libmujoco.so.3.17.0`). When that folder
-//! is the project's own and the library is missing, this runs `scripts/setup-mujoco.sh`, which takes it from the
+//! is the project's own and the library is missing, this runs `scripts/setup/setup-mujoco.sh`, which takes it from the
 //! PyPI wheel `mujoco==3.17.0`.
 use std::path::PathBuf;
 use std::process::Command;
@@ -16,7 +16,7 @@ fn main() {
     println!("cargo::rerun-if-changed={}", dir.join("libmujoco.so.3.17.0").display());
     let is_own = dir.canonicalize().ok() == own.canonicalize().ok();
     if is_own && !dir.join("libmujoco.so.3.17.0").is_file() {
-        let script = root.join("scripts/setup-mujoco.sh");
+        let script = root.join("scripts/setup/setup-mujoco.sh");
         let ok = Command::new("bash").arg(&script).status().map(|s| s.success()).unwrap_or(false);
         if !ok || !dir.join("libmujoco.so.3.17.0").is_file() {
             panic!(

@@ -20,12 +20,12 @@ fn main() {
     // hacesak-mujoco's build script fetches the library, but cargo may run this one first: fetch it here too
     // (the set-up script works under a lock, so the two do not race).
     if !lib.is_file() && dir.canonicalize().ok() == own.canonicalize().ok() {
-        let _ = Command::new("bash").arg(root.join("scripts/setup-mujoco.sh")).status();
+        let _ = Command::new("bash").arg(root.join("scripts/setup/setup-mujoco.sh")).status();
     }
     let dest = manifest.join("python/hacesak/libmujoco.so.3.17.0");
     let size = |p: &PathBuf| std::fs::metadata(p).ok().map(|m| m.len());
     if size(&lib).is_none() {
-        panic!("MuJoCo 3.17.0's library is missing at {} (scripts/setup-mujoco.sh fetches it)", lib.display());
+        panic!("MuJoCo 3.17.0's library is missing at {} (scripts/setup/setup-mujoco.sh fetches it)", lib.display());
     }
     if size(&dest) != size(&lib)
         && let Err(e) = std::fs::copy(&lib, &dest)

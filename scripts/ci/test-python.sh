@@ -3,9 +3,9 @@
 # everything from PyPI: maturin, patchelf, numpy, gymnasium, pytest), with MuJoCo's library copied into the
 # wheel, then runs pytest on crates/python/tests. The first run downloads and builds (a few minutes); later runs
 # reuse the venv and cargo's build.
-# usage: scripts/test-python.sh [PYTEST ARGS...]
+# usage: scripts/ci/test-python.sh [PYTEST ARGS...]
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 command -v python3 >/dev/null || { echo "test-python: python3 (3.10 or newer, with venv) is required" >&2; exit 1; }
 venv=target/py-venv
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"

@@ -2,9 +2,9 @@
 # Stable-Baselines3 (HER) on hacesak's environments: a venv of its own under target/ (stable-baselines3 pulls
 # PyTorch from PyPI, about 3 GB installed; kept for later runs), the package installed from this checkout, then
 # crates/python/tests/test_sb3.py with SB3 required.
-# usage: [SB3_INSTALL_ONLY=1] scripts/test-sb3.sh [PYTEST ARGS...]
+# usage: [SB3_INSTALL_ONLY=1] scripts/ci/test-sb3.sh [PYTEST ARGS...]
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 command -v python3 >/dev/null || { echo "test-sb3: python3 (3.10 or newer, with venv) is required" >&2; exit 1; }
 venv=target/sb3-venv
 [ -x "$venv/bin/python" ] || python3 -m venv "$venv"

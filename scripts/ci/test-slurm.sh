@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The cluster tests of `hacesak sweep --slurm`, against a real Slurm (CI brings one up first with
-# `scripts/slurm-local.sh up`; any cluster whose default partition runs jobs on this file system works):
+# `scripts/setup/slurm-local.sh up`; any cluster whose default partition runs jobs on this file system works):
 #  1. the smoke experiment submitted with --slurm ends with the same metrics.csv (all but the wall clock) and
 #     report.md (all but the time spent) as the same experiment run by the local sweep;
 #  2. preemption: `scontrol requeue` of a task part-way; its run checkpoints, the task runs again and resumes,
@@ -9,14 +9,14 @@
 #     limit, checkpoint, the task requeues itself) with the metrics of an uninterrupted run;
 #  4. a run that fails is reported `failed` by --status with the end of its log, and the others finish.
 # Slurm holds a requeued job before it may start again (BeginTime, AuthInfo's cred_expire: 120 s by default, 10 s
-# on scripts/slurm-local.sh's cluster). The test leaves that to Slurm: a task released earlier is refused by
+# on scripts/setup/slurm-local.sh's cluster). The test leaves that to Slurm: a task released earlier is refused by
 # its node ("Job credential revoked") and fails.
-# usage: [HACESAK_BIN=PATH] scripts/test-slurm.sh [N...]   (the tests to run, default all; prints "slurm tests: passed" and exits 0,
+# usage: [HACESAK_BIN=PATH] scripts/ci/test-slurm.sh [N...]   (the tests to run, default all; prints "slurm tests: passed" and exits 0,
 #        or says what failed and exits 1)
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 if ! sinfo -h >/dev/null 2>&1; then
-  echo "test-slurm: no Slurm cluster answers (sinfo failed); start one with scripts/slurm-local.sh up" >&2
+  echo "test-slurm: no Slurm cluster answers (sinfo failed); start one with scripts/setup/slurm-local.sh up" >&2
   exit 1
 fi
 # HACESAK_BIN: a binary to test instead of building one (CI passes a copy, so that the workspace's test build,

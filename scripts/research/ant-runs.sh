@@ -3,9 +3,9 @@
 # into runs/ant/TASK__hac-2l__S (logs runs/ant/TASK-S.log), JOBS at a time (default 2), at the lowest priority.
 # Resumable: finished runs are skipped, interrupted ones resume from their checkpoints. Afterwards:
 #   target/release/hacesak report runs/ant --out docs/research/revision1-ant
-# usage: scripts/ant-runs.sh [JOBS]   (needs target/release/hacesak: cargo build --release)
+# usage: scripts/research/ant-runs.sh [JOBS]   (needs target/release/hacesak: cargo build --release)
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 jobs=${1:-2}
 bin=target/release/hacesak
 mkdir -p runs/ant

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Mean ± std of early coverage per variant from the TSV that scripts/coverage.sh writes (variant, seed,
+"""Mean ± std of early coverage per variant from the TSV that scripts/research/coverage.sh writes (variant, seed,
 coverage), as a Markdown table in the order of `hacesak variants`.
-usage: scripts/coverage-table.py COVERAGE.tsv"""
+usage: scripts/research/coverage-table.py COVERAGE.tsv"""
 import statistics
 import sys
 

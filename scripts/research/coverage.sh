@@ -2,12 +2,12 @@
 # Early coverage of point-four-rooms for every variant: `hacesak explore --episodes 50` (learning on) per variant
 # and seed, the share of the rooms' free 0.2 × 0.2 cells visited at least once. Appends `variant, seed,
 # coverage` rows to OUT.tsv and skips the pairs already there, so running it again only does what is missing.
-# usage: scripts/coverage.sh OUT.tsv SEEDS [JOBS] [-- explore options without spaces in them, e.g.
+# usage: scripts/research/coverage.sh OUT.tsv SEEDS [JOBS] [-- explore options without spaces in them, e.g.
 #   --set hac.exploration_revision=1]
 #   SEEDS: a count (seeds 0..SEEDS-1). The heat maps go beside OUT.tsv, in OUT/.
 set -euo pipefail
-cd "$(dirname "$0")/.."
-out=${1:?usage: scripts/coverage.sh OUT.tsv SEEDS [JOBS] [-- explore options]}
+cd "$(dirname "$0")/../.."
+out=${1:?usage: scripts/research/coverage.sh OUT.tsv SEEDS [JOBS] [-- explore options]}
 seeds=${2:?SEEDS}
 jobs=${3:-2}
 shift $(( $# < 3 ? $# : 3 ))

@@ -3,7 +3,7 @@
 decisions taken in Test, Explore and Free mode and the mean normalised perturbation ‖(a − π)/b‖₂ of perturbed
 decisions, averaged over every metrics row (after the first) of every finished run; for surprise explorers also
 Clark's held-out error. Markdown table on stdout, variants in the order of `hacesak variants`.
-usage: scripts/explore-stats.py RUN_DATA_DIR TASK   (e.g. docs/data/revision2/revision2-variants point-four-rooms)"""
+usage: scripts/research/explore-stats.py RUN_DATA_DIR TASK   (e.g. docs/data/revision2/revision2-variants point-four-rooms)"""
 import csv
 import json
 import os

@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Trains one task with its default budget for several seeds and prints the greedy success curves
 # (HAC's success at each evaluation) as a markdown table, as quoted in the README.
-# usage: scripts/learning-curves.sh ENV VARIANT SEED... (runs go to runs/curves/)
+# usage: scripts/research/learning-curves.sh ENV VARIANT SEED... (runs go to runs/curves/)
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 env=$1; variant=$2; shift 2
 cargo build --release -q -p hacesak
 for seed in "$@"; do

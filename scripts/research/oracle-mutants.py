@@ -9,7 +9,7 @@ time in a git worktree of HEAD (the checkout here is never touched), runs `cargo
 there, records which tests fail and undoes the edit. A mutant that no test catches is reported as such, and
 the script then exits with status 1.
 
-usage: scripts/oracle-mutants.py [--only NAME ...] [--out FILE.md]
+usage: scripts/research/oracle-mutants.py [--only NAME ...] [--out FILE.md]
 The worktree is /tmp/hacesak-mutants (made again each run) and builds into the checkout's target folder.
 It takes a few minutes a mutant on 2 cores.
 """
@@ -21,7 +21,7 @@ import shutil
 import subprocess
 import sys
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
+ROOT = pathlib.Path(__file__).resolve().parent.parent.parent
 WORK = pathlib.Path("/tmp/hacesak-mutants")
 EXPLORE = "crates/hac/src/explore.rs"
 COORD = "crates/hac/src/coordinator.rs"
@@ -167,7 +167,7 @@ def main():
     head = [
         "# Injected bugs in the exploration rule, and the tests that catch them",
         "",
-        f"Made by `scripts/oracle-mutants.py` at commit {commit}: each mutant, one at a time, is a small edit of",
+        f"Made by `scripts/research/oracle-mutants.py` at commit {commit}: each mutant, one at a time, is a small edit of",
         "the rule in a worktree of HEAD; `cargo test --release -p hacesak-hac` then lists the tests that fail.",
         "",
     ]

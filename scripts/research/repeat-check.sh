@@ -3,14 +3,14 @@
 # trained again from its own config.toml for its first EPISODES episodes, and every metrics.csv row up to
 # there must equal the kept one in every column both files have but the wall-clock one (a newer build writes
 # columns an older one did not). For refactors that must not change behaviour (issue 18).
-#   scripts/repeat-check.sh [EPISODES] [SWEEP/RUN ...]   (default: 100 episodes, four runs covering Gaussian,
+#   scripts/research/repeat-check.sh [EPISODES] [SWEEP/RUN ...]   (default: 100 episodes, four runs covering Gaussian,
 #                                                          OU and surprise exploration, 2 and 3 levels)
 # REVISION=3 trains each run instead from its task, variant and seed under revision 3 of the exploration rule
 # (the default), after checking that the configuration this gives differs from the kept one only in
 # hac.exploration_revision and the surprise explorer's keys: revision 3 must repeat a kept revision-2 run of a
 # variant whose explorer is not surprise bit for bit (issue 29).
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 episodes=${1:-100}
 shift || true
 runs=("$@")

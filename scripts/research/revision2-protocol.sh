@@ -6,12 +6,12 @@
 #   2. the five Figure-3 methods on ur5-reacher, seeds 0-4
 #   3. the five ablations (experiments/revision2/ablation-*.toml), 5 seeds on the two cheap tasks
 #   4. ur5-reacher seeds 5-9
-#   5. early coverage, 10 seeds (scripts/coverage.sh)
+#   5. early coverage, 10 seeds (scripts/research/coverage.sh)
 # Everything runs at nice 19, JOBS runs at a time (default: 2). After each run, `scripts/keep-runs.sh save`
-# copies what finished into the repository; commit it. `scripts/revision2-report.sh` makes the tables.
-# usage: scripts/revision2-protocol.sh [JOBS]
+# copies what finished into the repository; commit it. `scripts/research/revision2-report.sh` makes the tables.
+# usage: scripts/research/revision2-protocol.sh [JOBS]
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 # With the kernel's autogroup scheduling (Debian's default), `nice` ranks processes only within their session:
 # the protocol gets a session of its own, whose group is then niced, so that interactive work keeps the cores.
 if [ -z "${HACESAK_OWN_SESSION:-}" ] && command -v setsid >/dev/null; then
@@ -36,6 +36,6 @@ for f in experiments/revision2/ablation-*.toml; do
 done
 sweep experiments/revision2/variants.toml --task ur5-reacher --seed 5-9
 [ -f docs/research/revision2-coverage.tsv ] && [ ! -f runs/revision2-coverage.tsv ] && cp docs/research/revision2-coverage.tsv runs/revision2-coverage.tsv
-scripts/coverage.sh runs/revision2-coverage.tsv 10 "$jobs"
+scripts/research/coverage.sh runs/revision2-coverage.tsv 10 "$jobs"
 cp runs/revision2-coverage.tsv docs/research/revision2-coverage.tsv
-echo "revision2-protocol: done; scripts/revision2-report.sh makes the tables"
+echo "revision2-protocol: done; scripts/research/revision2-report.sh makes the tables"

@@ -7,8 +7,8 @@
   ablations  the report's ablation table
   final      the report's final success_hac table
   coverage   docs/research/revision2-coverage.md
-  explore    scripts/explore-stats.py on the variants' point-four-rooms runs
-usage: scripts/revision2-tables.py   (run by scripts/revision2-report.sh)"""
+  explore    scripts/research/explore-stats.py on the variants' point-four-rooms runs
+usage: scripts/research/revision2-tables.py   (run by scripts/research/revision2-report.sh)"""
 import re
 import subprocess
 import sys
@@ -47,7 +47,7 @@ def main():
         "coverage": "\n".join(l for l in open("docs/research/revision2-coverage.md").read().splitlines()
                               if l.startswith("|")),
         "explore": subprocess.run(
-            ["scripts/explore-stats.py", "docs/data/revision2/revision2-variants", "point-four-rooms"],
+            ["scripts/research/explore-stats.py", "docs/data/revision2/revision2-variants", "point-four-rooms"],
             check=True, capture_output=True, text=True).stdout.strip(),
     }
     text = open(RESULTS).read()

@@ -1,12 +1,12 @@
 #!/usr/bin/env python3
 """Per-run table of greedy success_hac at every evaluation, then one line per run (finished or not, best,
 final-L2 success at the last test, training clock). Used for the Ant tables of docs/results/README.md.
-usage: scripts/run-table.py RUN_DIR... (run folders made by `hacesak train --out` or `hacesak sweep`)"""
+usage: scripts/research/run-table.py RUN_DIR... (run folders made by `hacesak train --out` or `hacesak sweep`)"""
 import csv, json, os, sys
 
 dirs = [d.rstrip("/") for d in sys.argv[1:] if os.path.exists(os.path.join(d, "metrics.csv"))]
 if not dirs:
-    sys.exit("usage: scripts/run-table.py RUN_DIR...  (no run folder with a metrics.csv given)")
+    sys.exit("usage: scripts/research/run-table.py RUN_DIR...  (no run folder with a metrics.csv given)")
 runs = []
 for d in dirs:
     rows = list(csv.DictReader(open(os.path.join(d, "metrics.csv"))))

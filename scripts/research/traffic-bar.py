@@ -2,7 +2,7 @@
 """What hand-designed AV controllers reach on a traffic task, over seeds, as a markdown table
 (docs/research/traffic-bar.md).
 
-usage: scripts/traffic-bar.py ENV SEEDS CONTROLLER... [--set KEY=VALUE]... [--csv FILE] [--baselines FILE]
+usage: scripts/research/traffic-bar.py ENV SEEDS CONTROLLER... [--set KEY=VALUE]... [--csv FILE] [--baselines FILE]
   ENV          ring or highway
   SEEDS        e.g. 100-109 (screening) or 0-9 (reporting), or a comma list
   CONTROLLER   any `hacesak simulate --controller` string, e.g. human, follower-stopper (its own ±3 m/s²),

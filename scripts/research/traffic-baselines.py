@@ -7,7 +7,7 @@ judges: all vehicles on the ring, the control range on the highway.)
 With `--policies RUNS_DIR`, the same table for trained policies instead: every finished run of ENV in RUNS_DIR
 (its checkpoint.bin is needed) drives the AVs greedily on the episodes of seeds 0..N-1, one row per variant, the
 mean ± std over all its runs' episodes.
-usage: scripts/traffic-baselines.py [ring|highway] [SEEDS] [--policies RUNS_DIR]   (needs
+usage: scripts/research/traffic-baselines.py [ring|highway] [SEEDS] [--policies RUNS_DIR]   (needs
 target/release/hacesak; simulations go to runs/ENV-baselines/ or runs/ENV-policies/)"""
 import json, os, statistics, subprocess, sys
 

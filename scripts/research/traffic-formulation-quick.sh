@@ -2,11 +2,11 @@
 # Issue 17's quick health screen of a traffic formulation (docs/research/traffic-formulation.md): a 50-episode hac-2l run
 # per screening seed (SEEDS, default "100 101 102"), then `hacesak inspect` of its last checkpoint (a dead actor:
 # saturated and blind to its goal). ENV=highway screens the highway (default: ring); HACESAK_BIN picks the binary.
-#   scripts/traffic-formulation-quick.sh NAME [--set KEY=VALUE ...]
+#   scripts/research/traffic-formulation-quick.sh NAME [--set KEY=VALUE ...]
 # writes runs/traffic-formulation/quick-NAME-SEED (and .log) and prints, per seed, its evaluations (episode, task
 # success, final-100 speed) and the inspect table. About 1 min of one core per seed.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 name=$1; shift
 mkdir -p runs/traffic-formulation
 echo "== $name: $*"

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Issue 17's formulation search on the ring: one markdown table per candidate (a sweep folder).
 
-Usage: scripts/traffic-formulation.py [--inspect] [--bin PATH] [FOLDER ...]
+Usage: scripts/research/traffic-formulation.py [--inspect] [--bin PATH] [FOLDER ...]
 
 Each FOLDER is a sweep's output (`runs/traffic-formulation-*` by default, in name order), holding run folders
 `ENV__VARIANT__SEED` with `metrics.csv` and `summary.json`. Per candidate and variant, over its seeds:

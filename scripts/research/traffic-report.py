@@ -3,9 +3,9 @@
 own success (`success_task`, the reward threshold) and mean speed (`task_measure`: the mean speed over the final
 100 steps) as mean ± std over seeds against training episodes, as a markdown table on stdout and two SVG plots
 (mean line, ± 1 std band, one colour per variant; dashed lines: the hand-designed baselines of
-scripts/traffic-baselines.py, read from runs/ENV-baselines/ when present).
+scripts/research/traffic-baselines.py, read from runs/ENV-baselines/ when present).
 
-usage: scripts/traffic-report.py ENV RUNS_DIR OUT_PREFIX   (writes OUT_PREFIX-success.svg, OUT_PREFIX-speed.svg)
+usage: scripts/research/traffic-report.py ENV RUNS_DIR OUT_PREFIX   (writes OUT_PREFIX-success.svg, OUT_PREFIX-speed.svg)
 Only finished runs count."""
 import csv, glob, json, math, os, statistics, sys
 

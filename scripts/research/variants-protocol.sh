@@ -2,9 +2,9 @@
 # The exploration protocol of docs/results/README.md: every variant × seeds 0..4 on point-four-rooms and pendulum with
 # the default budgets, JOBS runs at a time (default 2), then coverage of the first 50 training episodes for every
 # variant and seed. Finished runs are skipped, so running it again only does what is missing.
-# usage: scripts/variants-protocol.sh [JOBS]   (runs go to runs/curves/, coverage to runs/coverage.tsv)
+# usage: scripts/research/variants-protocol.sh [JOBS]   (runs go to runs/curves/, coverage to runs/coverage.tsv)
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 jobs=${1:-2}
 cargo build --release -q -p hacesak
 # a private copy, so that rebuilding while the protocol runs cannot mix two builds in one table

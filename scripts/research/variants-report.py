@@ -1,10 +1,10 @@
 #!/usr/bin/env python3
 """The exploration protocol's report: for every task under runs/curves/ (folders ENV__VARIANT__SEED made by
-scripts/variants-protocol.sh), greedy success_hac mean ± std over seeds against training episodes and against
+scripts/research/variants-protocol.sh), greedy success_hac mean ± std over seeds against training episodes and against
 environment steps, as markdown tables on stdout and as SVG plots (mean line, ± 1 std band, one colour per
 variant); and coverage of the first 50 training episodes from runs/coverage.tsv.
 
-usage: scripts/variants-report.py [OUT_DIR]   (SVGs go to OUT_DIR, default docs/results/img/)
+usage: scripts/research/variants-report.py [OUT_DIR]   (SVGs go to OUT_DIR, default docs/results/img/)
 Only finished runs count. Against environment steps, a run's success at S steps is that of its last evaluation
 made at or before S training steps."""
 import csv, glob, json, os, statistics, sys

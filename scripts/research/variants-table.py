@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Tabulates greedy success (mean ± std over the seeds present) of every run folder under runs/curves/ named
 {env}__{variant}__{seed}, per task and variant, at a few training-episode marks; and the final row's mean.
-usage: scripts/variants-table.py [ENV]   (runs come from scripts/learning-curves.sh or `hacesak train --out`)"""
+usage: scripts/research/variants-table.py [ENV]   (runs come from scripts/research/learning-curves.sh or `hacesak train --out`)"""
 import csv, glob, json, os, statistics, sys
 
 want_env = sys.argv[1] if len(sys.argv) > 1 else None

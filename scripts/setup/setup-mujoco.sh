@@ -11,7 +11,7 @@
 # python3 on PATH) `python3 -m pip` answers "No module named pip". Either way the wheel is the one pinned below
 # and the library taken from it must have the pinned SHA-256.
 set -euo pipefail
-root=$(cd "$(dirname "$0")/.." && pwd)
+root=$(cd "$(dirname "$0")/../.." && pwd)
 dir=$root/third_party/mujoco
 lib=$dir/lib/libmujoco.so.3.17.0
 want_python=false

@@ -15,7 +15,7 @@ elif command -v sudo >/dev/null && sudo -n true 2>/dev/null; then
   sudo=(sudo -n)
 else
   echo "setup-sumo: SUMO is not installed, and installing it needs root or sudo without a password:" \
-    "as root, run scripts/setup-sumo.sh (or apt-get install sumo sumo-tools)" >&2
+    "as root, run scripts/setup/setup-sumo.sh (or apt-get install sumo sumo-tools)" >&2
   exit 77
 fi
 # The lock: this script's own file, readable by every user who can run it (nothing is created in /tmp).

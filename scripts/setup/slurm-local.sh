@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # A real single-node Slurm cluster on this machine, from Debian's packages, for the cluster tests and for users
 # who want to try `hacesak sweep --slurm` before they have a cluster.
-#   scripts/slurm-local.sh up       install slurm-wlm and munge if missing, write the configuration, start munged,
+#   scripts/setup/slurm-local.sh up       install slurm-wlm and munge if missing, write the configuration, start munged,
 #                                   slurmctld and slurmd, and wait until the node takes jobs
-#   scripts/slurm-local.sh down     cancel this project's jobs (yours named hacesak-*, what `hacesak sweep
+#   scripts/setup/slurm-local.sh down     cancel this project's jobs (yours named hacesak-*, what `hacesak sweep
 #                                   --slurm` submits) and stop the daemons `up` started (by the pids it recorded)
-#   scripts/slurm-local.sh status   whether it is up (sinfo)
+#   scripts/setup/slurm-local.sh status   whether it is up (sinfo)
 # Needs root (or sudo without a password): it installs packages and writes /etc/slurm/slurm.conf. An existing
 # slurm.conf that this script did not write is never replaced: `up` then stops with a message. A munged that
 # already runs (the machine's own) is used and left running; other processes are never stopped by name.
@@ -14,6 +14,8 @@
 # The configuration fits a container: no cgroups (proctrack/linuxproc, task/none), one partition `local` with
 # every CPU of the machine, consumable cores (one run per CPU), no accounting (sacct has nothing to say).
 set -euo pipefail
+# The marker keeps the script's path before issue 31 moved it to scripts/setup/, so that a configuration written
+# by an earlier copy is still recognised as this script's.
 MARK="# written by hacesak scripts/slurm-local.sh"
 CONF=/etc/slurm/slurm.conf
 STATE=/var/lib/hacesak-slurm
@@ -162,5 +164,5 @@ case ${1:-} in
   up) up ;;
   down) down ;;
   status) sinfo ;;
-  *) echo "usage: scripts/slurm-local.sh up|down|status" >&2; exit 2 ;;
+  *) echo "usage: scripts/setup/slurm-local.sh up|down|status" >&2; exit 2 ;;
 esac

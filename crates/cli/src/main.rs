@@ -155,7 +155,7 @@ enum Cmd {
         #[arg(long)]
         out: Option<PathBuf>,
         /// Reference controllers to draw on the plots of the task's own success: a CSV file with the header
-        /// `env,name,success_task` (e.g. from `scripts/traffic-bar.py … --baselines FILE`).
+        /// `env,name,success_task` (e.g. from `scripts/research/traffic-bar.py … --baselines FILE`).
         #[arg(long)]
         baselines: Option<PathBuf>,
     },
@@ -412,7 +412,9 @@ fn print_bench_section(s: &bench::Section) {
                     r.native_1024_1core / s
                 ),
                 None => {
-                    println!("SUMO + TraCI: not measured (SUMO or python3 missing; scripts/setup-sumo.sh installs it)")
+                    println!(
+                        "SUMO + TraCI: not measured (SUMO or python3 missing; scripts/setup/setup-sumo.sh installs it)"
+                    )
                 }
             }
         }

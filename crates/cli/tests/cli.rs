@@ -494,3 +494,17 @@ fn sigterm_and_sigint_stop_a_run_with_a_checkpoint_that_resumes_exactly() {
     }
     let _ = std::fs::remove_dir_all(&reference);
 }
+
+/// Every relative link in the repository's Markdown resolves (`scripts/ci/check-links.py`: no network, well
+/// under a second), so that moving a document cannot leave links to where it was.
+#[test]
+fn documentation_links_resolve() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let out = Command::new("python3").arg(root.join("scripts/ci/check-links.py")).output().expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "broken relative links in the documentation:\n{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

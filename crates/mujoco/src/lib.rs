@@ -40,7 +40,7 @@ pub const MUJOCO_VERSION: i32 = 3_017_000;
 pub enum MujocoError {
     /// The linked library is another version.
     #[error(
-        "the linked MuJoCo library has mj_version() = {found}, hacesak needs 3.17.0: run scripts/setup-mujoco.sh, or \
+        "the linked MuJoCo library has mj_version() = {found}, hacesak needs 3.17.0: run scripts/setup/setup-mujoco.sh, or \
          point MUJOCO_DYNAMIC_LINK_DIR at MuJoCo 3.17.0's lib/ folder, and rebuild"
     )]
     Version {

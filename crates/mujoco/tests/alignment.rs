@@ -2,7 +2,7 @@
 //! environment and the reference script `reference_step.py` step the same model file from the same state with
 //! the same 1 000 random actions; every position and velocity must agree to 1e-6 relative.
 //!
-//! The reference runs in `third_party/mujoco/venv`, which `scripts/setup-mujoco.sh --python` makes from PyPI.
+//! The reference runs in `third_party/mujoco/venv`, which `scripts/setup/setup-mujoco.sh --python` makes from PyPI.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -18,10 +18,10 @@ fn root() -> PathBuf {
 }
 
 fn python() -> PathBuf {
-    let status = Command::new("bash").arg(root().join("scripts/setup-mujoco.sh")).arg("--python").status();
+    let status = Command::new("bash").arg(root().join("scripts/setup/setup-mujoco.sh")).arg("--python").status();
     assert!(
         status.map(|s| s.success()).unwrap_or(false),
-        "scripts/setup-mujoco.sh --python failed: the reference needs python3 -m venv and PyPI"
+        "scripts/setup/setup-mujoco.sh --python failed: the reference needs python3 -m venv and PyPI"
     );
     root().join("third_party/mujoco/venv/bin/python")
 }

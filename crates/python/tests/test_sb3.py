@@ -1,6 +1,6 @@
 """Stable-Baselines3's HER on hacesak's environments as they are, without a wrapper of ours.
 
-Needs stable-baselines3 (and PyTorch): `scripts/test-sb3.sh` installs them in their own venv and sets
+Needs stable-baselines3 (and PyTorch): `scripts/ci/test-sb3.sh` installs them in their own venv and sets
 HACESAK_REQUIRE_SB3=1, which turns a missing SB3 into a failure instead of a skip.
 """
 

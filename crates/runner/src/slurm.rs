@@ -82,7 +82,7 @@ fn slurm_cmd(cmd: &str, args: &[&str]) -> Result<String, SweepError> {
         if e.kind() == std::io::ErrorKind::NotFound {
             SweepError::Io(format!(
                 "`{cmd}` not found: --slurm needs Slurm's client commands on this machine (Debian: apt-get install \
-                 slurm-client; or run on the cluster's login node; scripts/slurm-local.sh up starts a local cluster)"
+                 slurm-client; or run on the cluster's login node; scripts/setup/slurm-local.sh up starts a local cluster)"
             ))
         } else {
             SweepError::Io(format!("cannot run `{cmd}`: {}", crate::files::io_reason(&e)))

@@ -1,7 +1,7 @@
 //! Learning tests: small agents trained with fixed seeds on the cheap native tasks must reach a success bar.
 //!
 //! Tiers (README, "Tests"): the learning bars take minutes each (300 or 350 episodes) and are in the slow tier,
-//! `#[ignore = "slow tier: …"]`, run by `scripts/test-slow.sh` and CI. A bar known to fail today is
+//! `#[ignore = "slow tier: …"]`, run by `scripts/ci/test-slow.sh` and CI. A bar known to fail today is
 //! `#[ignore = "known failing: …"]` with its measured value, and its name starts with `known_failing_`, which the
 //! slow tier skips (`--skip known_failing_`); `cargo test --release -- --ignored known_failing_` runs it. The
 //! default tier keeps one short learning-signal test (`learning_signal_*`).

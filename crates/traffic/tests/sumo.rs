@@ -9,8 +9,8 @@
 //!   2 000–3 000 (once the stop-and-go wave has formed; at 1 000 steps it is still forming and the spread
 //!   varies more between seeds than between simulators) must agree within 10 % averaged over 4 seeds.
 //!
-//! SUMO comes from Debian (`scripts/setup-sumo.sh`, which the test runs). These tests are in the slow tier
-//! (`#[ignore]`d in the default `cargo test`; `scripts/test-slow.sh` and CI run them): where SUMO is missing
+//! SUMO comes from Debian (`scripts/setup/setup-sumo.sh`, which the test runs). These tests are in the slow tier
+//! (`#[ignore]`d in the default `cargo test`; `scripts/ci/test-slow.sh` and CI run them): where SUMO is missing
 //! and cannot be installed they fail, never pass without having compared anything.
 
 use std::path::{Path, PathBuf};
@@ -26,18 +26,20 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// Installs SUMO if it is missing (`scripts/setup-sumo.sh`, safe to run from several tests at once). Any
+/// Installs SUMO if it is missing (`scripts/setup/setup-sumo.sh`, safe to run from several tests at once). Any
 /// failure fails the test, also the script's status 77 (SUMO missing, and this user cannot install it: not
 /// root, no sudo without a password): a comparison that did not run is not a pass.
 fn ensure_sumo() {
-    let status = Command::new("bash").arg(root().join("scripts/setup-sumo.sh")).status();
+    let status = Command::new("bash").arg(root().join("scripts/setup/setup-sumo.sh")).status();
     match status.map(|s| s.code()) {
         Ok(Some(0)) => {}
         Ok(Some(77)) => panic!(
-            "SUMO is not installed and cannot be installed without root: as root, run scripts/setup-sumo.sh (or \
+            "SUMO is not installed and cannot be installed without root: as root, run scripts/setup/setup-sumo.sh (or \
              apt-get install sumo sumo-tools); this comparison with SUMO did not run"
         ),
-        other => panic!("scripts/setup-sumo.sh failed ({other:?}): the SUMO comparison needs Debian's sumo package"),
+        other => {
+            panic!("scripts/setup/setup-sumo.sh failed ({other:?}): the SUMO comparison needs Debian's sumo package")
+        }
     }
 }
 
