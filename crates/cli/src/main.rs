@@ -129,7 +129,7 @@ enum Cmd {
         /// `human` (all-human driving), `hold`, `follower-stopper[=U]`, `pi-saturation`, `proportional[=U[,K[,T]]]`,
         /// `idm[=T]`, each but human and hold with an optional `@av` (through the road's own ±max_accel, the
         /// learned AV's interface) or `@A` (±A m/s²); U in m/s or `0.9x` (× v_eq); or `all` (human, hold and
-        /// follower-stopper, each into its own folder). See `docs/traffic-bar.md`.
+        /// follower-stopper, each into its own folder). See `docs/research/traffic-bar.md`.
         #[arg(long, default_value = "human")]
         controller: String,
         /// Seed of the episode (the first evaluation episode of a run with this seed).
@@ -155,7 +155,7 @@ enum Cmd {
         #[arg(long)]
         out: Option<PathBuf>,
         /// Reference controllers to draw on the plots of the task's own success: a CSV file with the header
-        /// `env,name,success_task` (e.g. from `scripts/traffic-bar.py … --baselines FILE`).
+        /// `env,name,success_task` (e.g. from `scripts/research/traffic-bar.py … --baselines FILE`).
         #[arg(long)]
         baselines: Option<PathBuf>,
     },
@@ -412,7 +412,9 @@ fn print_bench_section(s: &bench::Section) {
                     r.native_1024_1core / s
                 ),
                 None => {
-                    println!("SUMO + TraCI: not measured (SUMO or python3 missing; scripts/setup-sumo.sh installs it)")
+                    println!(
+                        "SUMO + TraCI: not measured (SUMO or python3 missing; scripts/setup/setup-sumo.sh installs it)"
+                    )
                 }
             }
         }
