@@ -454,38 +454,45 @@ fn a_run_of_revision_1_resumes_under_revision_1() {
 fn sigterm_and_sigint_stop_a_run_with_a_checkpoint_that_resumes_exactly() {
     use std::io::BufRead;
     const NO_SCHEDULED: [&str; 2] = ["--set", "train.checkpoint_every=1000"];
+    // 100 episodes (about half a second on a fast core): the signal goes after the evaluation at episode 6 (its
+    // line on stderr, which is read to its end, so that no write meets a closed pipe), far from the end.
+    const EPISODES: usize = 100;
     let reference = tmp("sig-ref");
-    assert!(train(&reference, 40, &NO_SCHEDULED).status.success());
+    assert!(train(&reference, EPISODES, &NO_SCHEDULED).status.success());
     for (name, sig) in [("term", libc::SIGTERM), ("int", libc::SIGINT)] {
         let dir = tmp(&format!("sig-{name}"));
         let mut child = bin()
             .arg("train")
             .args(TINY)
-            .args(["--episodes", "40", "--out"])
+            .args(["--episodes", &EPISODES.to_string(), "--out"])
             .arg(&dir)
             .args(NO_SCHEDULED)
-            .env("HACESAK_SWEEP_PROGRESS", "1")
-            .stdout(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
-        let stdout = child.stdout.take().unwrap();
-        for line in std::io::BufReader::new(stdout).lines() {
+        let stderr = child.stderr.take().unwrap();
+        let mut err = String::new();
+        let mut sent = false;
+        for line in std::io::BufReader::new(stderr).lines() {
             let line = line.unwrap();
-            if line.strip_prefix("@episodes ").and_then(|n| n.trim().parse::<usize>().ok()).is_some_and(|n| n >= 4) {
-                break;
+            let at = line.strip_prefix("episodes").and_then(|r| r.split_whitespace().next()?.parse::<usize>().ok());
+            if !sent && at.is_some_and(|n| n >= 6) {
+                // SAFETY: a signal to our own child, not yet waited for.
+                assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, sig) }, 0);
+                sent = true;
             }
+            err.push_str(&line);
+            err.push('\n');
         }
-        // SAFETY: a signal to our own child, not yet waited for.
-        assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, sig) }, 0);
-        let o = child.wait_with_output().unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(75), "{name}: {err}");
+        let status = child.wait().unwrap();
+        assert!(sent, "{name}: no evaluation line at episode 6 or later: {err}");
+        assert_eq!(status.code(), Some(75), "{name}: {err}");
         assert!(err.contains("interrupted after") && err.contains("--resume"), "{name}: {err}");
         let s: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-        let done = s["train_episodes"].as_u64().unwrap();
-        assert!(s["finished"] == false && (4..40).contains(&done), "{name}: {s}");
+        let done = s["train_episodes"].as_u64().unwrap() as usize;
+        assert!(s["finished"] == false && (6..EPISODES).contains(&done), "{name}: {s}");
         assert!(dir.join("checkpoint.bin").exists(), "{name}: the interrupt's checkpoint");
         let o = bin().arg("train").arg("--resume").arg(&dir).output().unwrap();
         assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
