@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Stable-Baselines3 (HER) on hacesak's environments: a venv of its own under target/ (stable-baselines3 pulls
-# PyTorch from PyPI, about 3 GB installed; kept for later runs), the package installed from this checkout, then
-# crates/python/tests/test_sb3.py with SB3 required.
+# PyTorch from PyPI, its CUDA build even without a GPU: a venv of about 5.7 GB; kept for later runs), the
+# package installed from this checkout, then crates/python/tests/test_sb3.py with SB3 required.
 # usage: [SB3_INSTALL_ONLY=1] scripts/ci/test-sb3.sh [PYTEST ARGS...]
 set -euo pipefail
 cd "$(dirname "$0")/../.."
