@@ -1,17 +1,10 @@
 //! End-to-end checks of the `hacesak` binary: bad input, determinism, checkpoint and resume.
 
-use std::path::{Path, PathBuf};
+mod common;
+use common::*;
+
+use std::path::Path;
 use std::process::{Command, Output};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hacesak"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hacesak-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 /// A tiny, fast configuration of point-four-rooms.
 const TINY: &[&str] = &[

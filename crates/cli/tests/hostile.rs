@@ -2,39 +2,13 @@
 //! would be silently ignored, a second writer, a folder with the user's files in it, and error messages that
 //! must name the key and say each cause once. Every check here failed before the fix it guards.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::*;
+
+use std::path::Path;
+use std::process::Output;
 
 use hacesak_runner::files::FolderLock;
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hacesak"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hacesak-hostile-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().unwrap()
-}
-
-/// A one-line error naming `needles`, without a panic, a backtrace or a cause said twice.
-fn refused(o: &Output, needles: &[&str]) -> String {
-    let err = String::from_utf8_lossy(&o.stderr).to_string();
-    assert!(!o.status.success(), "should fail: {err}");
-    for n in needles {
-        assert!(err.contains(n), "stderr should mention {n:?}: {err}");
-    }
-    assert!(!err.contains("panicked") && !err.contains("memory allocation"), "no panic or abort: {err}");
-    assert_eq!(err.trim().lines().count(), 1, "one-line error: {err}");
-    assert!(err.matches("os error").count() <= 1, "a cause said twice: {err}");
-    let parts: Vec<&str> = err.trim().split(": ").collect();
-    assert!(parts.windows(2).all(|w| w[0] != w[1]), "a doubled cause: {err}");
-    err
-}
 
 /// A tiny point-four-rooms run.
 const TINY: &[&str] = &[

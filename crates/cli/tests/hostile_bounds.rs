@@ -5,19 +5,11 @@
 //! guards. Nothing here allocates more than a little: refusals are made on estimates, and a run that could
 //! allocate is wrapped in `ulimit -v` and a time limit.
 
-use std::path::PathBuf;
+mod common;
+use common::*;
+
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hacesak"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hacesak-bounds-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 /// Runs `cmd`, killing it (and failing the test) if it takes longer than `secs` seconds.
 fn within(mut cmd: Command, secs: u64) -> Output {
@@ -46,19 +38,6 @@ fn run_limited(kib: u64, args: &[&str]) -> Output {
     let mut c = Command::new("sh");
     c.arg("-c").arg(format!("ulimit -v {kib} && exec \"$0\" \"$@\"")).arg(env!("CARGO_BIN_EXE_hacesak")).args(args);
     within(c, 60)
-}
-
-/// A one-line error naming `needles`, without a panic, an abort or a signal.
-fn refused(o: &Output, needles: &[&str]) -> String {
-    let err = String::from_utf8_lossy(&o.stderr).to_string();
-    assert!(o.status.code().is_some(), "killed by a signal ({:?}): {err}", o.status);
-    assert!(!o.status.success(), "should fail: {err}");
-    for n in needles {
-        assert!(err.contains(n), "stderr should mention {n:?}: {err}");
-    }
-    assert!(!err.contains("panicked") && !err.contains("memory allocation"), "no panic or abort: {err}");
-    assert_eq!(err.trim().lines().count(), 1, "one-line error: {err}");
-    err
 }
 
 fn succeeded(o: &Output) {

@@ -3,40 +3,10 @@
 //! limit instead of being clamped, and TOML errors are one line of bounded length that say where, without
 //! echoing the input. Every check here failed before the fix it guards.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
+use common::*;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hacesak"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hacesak-hostile-messages-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().unwrap()
-}
-
-/// The most bytes an error line may take here (the binary's bound is 1 000 characters).
-const SHORT: usize = 1_200;
-
-/// A one-line error of bounded length naming `needles`, without a panic or a cause said twice.
-fn refused(o: &Output, needles: &[&str]) -> String {
-    let err = String::from_utf8_lossy(&o.stderr).to_string();
-    assert!(!o.status.success(), "should fail: {err}");
-    for n in needles {
-        assert!(err.contains(n), "stderr should mention {n:?}: {err}");
-    }
-    assert!(!err.contains("panicked") && !err.contains("memory allocation"), "no panic or abort: {err}");
-    assert_eq!(err.trim().lines().count(), 1, "one-line error: {err}");
-    assert!(err.len() <= SHORT, "an error of {} bytes: {}…", err.len(), &err[..SHORT.min(err.len())]);
-    let parts: Vec<&str> = err.trim().split(": ").collect();
-    assert!(parts.windows(2).all(|w| w[0] != w[1]), "a doubled cause: {err}");
-    err
-}
+use std::process::Output;
 
 /// `hacesak train` with `args`, into a folder that must not be made.
 fn train(out: &std::path::Path, args: &[&str]) -> Output {

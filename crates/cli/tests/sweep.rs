@@ -2,19 +2,12 @@
 //! uninterrupted one; finished runs are skipped; a changed experiment is refused; bad experiments fail before
 //! anything is written; `hacesak report` aggregates the runs.
 
+mod common;
+use common::*;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::time::{Duration, Instant};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_hacesak"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("hacesak-sweep-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
 
 /// 2 variants × 2 seeds of a short-horizon pendulum: about a second per run, a checkpoint every 4 episodes
 /// and an evaluation every 10 (so the first row after a resume spans the checkpoint).
