@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The tables and plots of docs/results/README.md's "Exploration revision 2", made from the run data kept in the
+# The tables and plots of docs/results/synchronized.md's "Exploration revision 2", made from the run data kept in the
 # repository (docs/data/revision2, see scripts/keep-runs.sh) and the coverage TSV:
 #   docs/results/revision2-report/   `hacesak report` over every revision-2 sweep (variants, UR5, ablations)
 #   docs/research/revision2-coverage.md  early coverage per variant (scripts/research/coverage.sh's TSV)
@@ -16,4 +16,4 @@ if [ -f docs/research/revision2-coverage.tsv ]; then
 fi
 echo "revision2-report: docs/results/revision2-report/report.md, docs/research/revision2-coverage.md"
 scripts/research/revision2-tables.py
-echo "revision2-report: the tables in docs/results/README.md are up to date"
+echo "revision2-report: the tables in docs/results/synchronized.md are up to date"

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Puts the generated revision-2 tables into docs/results/README.md, between markers `<!-- rev2:NAME -->` and
+"""Puts the generated revision-2 tables into docs/results/synchronized.md, between markers `<!-- rev2:NAME -->` and
 `<!-- /rev2:NAME -->`, so that the tables there are always the script's, never typed in:
   speed      the report's "Learning speed" table   (docs/results/revision2-report/report.md)
   claims     the report's claims table
@@ -14,7 +14,7 @@ import subprocess
 import sys
 
 REPORT = "docs/results/revision2-report/report.md"
-RESULTS = "docs/results/README.md"
+RESULTS = "docs/results/synchronized.md"
 
 
 def section_table(md, heading):

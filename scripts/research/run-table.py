@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Per-run table of greedy success_hac at every evaluation, then one line per run (finished or not, best,
-final-L2 success at the last test, training clock). Used for the Ant tables of docs/results/README.md.
+final-L2 success at the last test, training clock). Used for the Ant tables of docs/results/hac.md.
 usage: scripts/research/run-table.py RUN_DIR... (run folders made by `hacesak train --out` or `hacesak sweep`)"""
 import csv, json, os, sys
 

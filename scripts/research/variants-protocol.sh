@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# The exploration protocol of docs/results/README.md: every variant × seeds 0..4 on point-four-rooms and pendulum with
-# the default budgets, JOBS runs at a time (default 2), then coverage of the first 50 training episodes for every
-# variant and seed. Finished runs are skipped, so running it again only does what is missing.
+# The exploration protocol of docs/results/history-revision1.md: every variant × seeds 0..4 on point-four-rooms and
+# pendulum with the default budgets, JOBS runs at a time (default 2), then coverage of the first 50 training episodes
+# for every variant and seed. Finished runs are skipped, so running it again only does what is missing.
 # usage: scripts/research/variants-protocol.sh [JOBS]   (runs go to runs/curves/, coverage to runs/coverage.tsv)
 set -euo pipefail
 cd "$(dirname "$0")/../.."

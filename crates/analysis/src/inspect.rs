@@ -15,7 +15,7 @@
 //! A level whose actor is saturated and barely depends on its goal (`saturated > 0.95`, `goal_sensitivity <
 //! 0.01`) has a *dead actor*: its tanh outputs sit at the bounds, where the gradient of the tanh is almost zero,
 //! so the actor's updates can hardly move it again. This is how the Ant Four Rooms seed 0 low level failed
-//! (docs/results/README.md).
+//! (docs/results/hac.md).
 
 use std::path::Path;
 

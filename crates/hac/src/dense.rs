@@ -3,7 +3,7 @@
 //!
 //! At HAC's sizes (batch 1024, three hidden layers of 64) an update is a handful of 1024×64×64 products; done
 //! here without an autodiff graph or per-op allocations it took 1/1.57 of the time of the same update on burn's
-//! autodiff, measured side by side (`cargo run --release -p hacesak-hac --example update_cost`; docs/results/README.md).
+//! autodiff, measured side by side (`cargo run --release -p hacesak-hac --example update_cost`; docs/results/speed.md).
 //!
 //! Layout: activations are row-major `n × width`; a layer's weights are row-major `input × output` (so a layer
 //! is `y = x·W + b`), and a network's parameters are one flat vector `[W₀, b₀, W₁, b₁, …]`, the order in which

@@ -652,7 +652,7 @@ mod tests {
         assert!(st.lewis_objective > 0.0 && st.clark_loss > 0.0);
         // In the joint game Clark is trained on Lewis's perturbed actions, so it adapts to them: on this data
         // Lewis's perturbations end *less* surprising than random ones of the same size (printed, not asserted;
-        // see docs/results/README.md).
+        // see docs/results/history-revision1.md).
         let (e_lewis, e_rand) = surprise_vs_random(&x, &held, &mut rng);
         eprintln!("joint game: Clark's held-out error under Lewis {e_lewis:.5}, under random {e_rand:.5}");
         // The joint game drives Lewis's tanh into saturation (δ at ±1 almost everywhere), where its gradient

@@ -52,11 +52,11 @@ fn hac_3l_learns_point_four_rooms() {
 }
 
 /// Ignored under revisions 2 and 3 (which explore identically here): seed 0 stalls, best greedy success 0.23 in
-/// 300 episodes, while seeds 1–4 of the protocol reach 0.89–0.97 (docs/results/README.md, "Exploration revision 2").
-/// The bar is not lowered to pass and another seed is not picked; run it with `cargo test --release -p
-/// hacesak-runner --test learning -- --ignored known_failing_` (the slow tier skips it).
+/// 300 episodes, while seeds 1–4 of the protocol reach 0.89–0.97 (docs/results/synchronized.md, "Exploration
+/// revision 2"). The bar is not lowered to pass and another seed is not picked; run it with `cargo test --release
+/// -p hacesak-runner --test learning -- --ignored known_failing_` (the slow tier skips it).
 #[test]
-#[ignore = "known failing: revisions 2 and 3: seed 0 stalls at 0.23 (seeds 1-4: 0.89-0.97); docs/results/README.md"]
+#[ignore = "known failing: revisions 2 and 3: seed 0 stalls at 0.23 (seeds 1-4: 0.89-0.97); docs/results/synchronized.md"]
 fn known_failing_hac_e_snn_learns_point_four_rooms() {
     learns_point_four_rooms("hac-e-snn", 0.8);
 }
@@ -64,7 +64,7 @@ fn known_failing_hac_e_snn_learns_point_four_rooms() {
 /// HAC-E-SON's bar is lower: of the variants it spreads most across seeds. Measured over seeds 0–4 before this
 /// bar was set, its best greedy success ranged 0.78–0.98 with the burn networks and 0.67–0.96 with the native
 /// ones (seed 0: 0.86 and 0.67), so one seed at 0.8 is a coin toss; 0.6 still separates it from the untrained
-/// 0.0 (docs/results/README.md, "Native DDPG networks"). Under revision 2 (the default) seed 0 reaches 0.88.
+/// 0.0 (docs/results/speed.md, "Native DDPG networks"). Under revision 2 (the default) seed 0 reaches 0.88.
 #[test]
 #[ignore = "slow tier: 300 episodes of point-four-rooms, about 3 minutes on one core"]
 fn hac_e_son_learns_point_four_rooms() {
@@ -73,7 +73,7 @@ fn hac_e_son_learns_point_four_rooms() {
 
 /// Under revision 3 (the default, shape `scale`) seed 0 reaches 0.83 (last evaluation 0.81), measured before
 /// this test was turned on again. Under revision 2 (Lewis proposing the action itself) it reached 0.32 and the
-/// test was ignored (docs/results/README.md, "Exploration revision 2").
+/// test was ignored (docs/results/synchronized.md, "Exploration revision 2").
 #[test]
 #[ignore = "slow tier: 300 episodes of point-four-rooms, about 3 minutes on one core"]
 fn hac_e_sak_learns_point_four_rooms() {

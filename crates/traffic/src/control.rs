@@ -12,7 +12,7 @@
 //!   `Δx_k = Δx⁰_k + (Δv₋)² / (2 d_k)`, `Δv₋ = min(v_lead − v_AV, 0)`, `Δx⁰ = (4.5, 5.25, 6.0)` m and
 //!   `d = (1.5, 1.0, 0.5)` m/s²; the action then steers the AV's speed towards the command speed in one step
 //!   (`u = (v_cmd − v) / (dt · max_accel)`, clipped). Its default bound is its own
-//!   [`FOLLOWER_STOPPER_MAX_ACCEL`] (±3 m/s², the baseline of `docs/results/README.md`); `@av` runs it through the
+//!   [`FOLLOWER_STOPPER_MAX_ACCEL`] (±3 m/s², the baseline of `docs/results/traffic.md`); `@av` runs it through the
 //!   learned AV's ±0.5 m/s².
 //! - [`Rule::PiSaturation`]: Stern et al. (2018)'s "PI with saturation" as Flow's `PISaturation` computes it:
 //!   the target speed is the AV's own mean speed over the last 38 s plus a catch-up term

@@ -14,7 +14,7 @@
 //! - The task's own success (the report's "reward threshold"): over the final `success_window` steps the mean
 //!   speed in the control range is at least `success_min_speed` and its standard deviation, averaged over those
 //!   steps, at most `success_max_std`. Both defaults come from the all-human baseline, measured on 20 seeds
-//!   with the default road (`docs/results/README.md`, command there): mean speed 6.85 m/s (6.18–7.67 across seeds)
+//!   with the default road (`docs/results/traffic.md`, command there): mean speed 6.85 m/s (6.18–7.67 across seeds)
 //!   and spread 4.65 m/s (4.00–5.79). The thresholds (7.0 and 2.5 m/s) ask for a faster mean than the humans'
 //!   average and a spread well below the smallest the humans reached, so all-human driving fails on each of
 //!   those seeds, while FollowerStopper AVs at 8 m/s meet both (mean 7.90, spread 0.44). Its own return is
