@@ -79,6 +79,9 @@ enum Cmd {
     Envs,
     /// List the variants.
     Variants,
+    /// List the columns of a run's metrics.csv (a Markdown table: TensorBoard tag, format, what older files
+    /// read, meaning).
+    Columns,
     /// Draw where training explores on point-four-rooms (PNG heat map with the walls) and print coverage.
     /// `--variant all` draws every variant side by side, in the order of `hacesak variants`.
     Explore {
@@ -550,6 +553,10 @@ fn run() -> Result<()> {
         Cmd::Train { c, out, resume } => train(c, out, resume),
         Cmd::Eval { run_dir, episodes } => eval_cmd(run_dir, episodes),
         Cmd::Envs => envs_cmd(),
+        Cmd::Columns => {
+            print!("{}", hacesak_runner::metrics::columns_markdown());
+            Ok(())
+        }
         Cmd::Variants => {
             for v in variants::VARIANTS {
                 println!("{:<10} {}", v.name, v.description);

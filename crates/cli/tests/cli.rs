@@ -348,6 +348,21 @@ fn listing_commands_work() {
     for v in ["hac-2l", "hac-3l", "hac-e-snn", "hac-e-son", "hac-e-sak", "hac-e-on", "hac-e-ak"] {
         assert_eq!(s.lines().filter(|l| l.starts_with(v) && l.len() > v.len() + 10).count(), 1, "{v}: {s}");
     }
+    // `columns`: one row per column of a real run's metrics.csv header (level columns as `NAME_i`).
+    let dir = tmp("columns");
+    assert!(train(&dir, 3, &[]).status.success());
+    let header = std::fs::read_to_string(dir.join("metrics.csv")).unwrap().lines().next().unwrap().to_string();
+    let o = bin().arg("columns").output().unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success());
+    for name in header.split(',') {
+        let shown = match name.rsplit_once('_') {
+            Some((base, i)) if i.parse::<usize>().is_ok() => format!("| `{base}_i` |"),
+            _ => format!("| `{name}` |"),
+        };
+        assert!(s.contains(&shown), "{name} is not listed: {s}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

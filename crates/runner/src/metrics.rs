@@ -121,10 +121,12 @@ pub struct Column<R> {
     pub get: fn(&R) -> f64,
     /// Sets the value in a row.
     pub set: fn(&mut R, f64),
+    /// What it means, one sentence for the reference (`hacesak columns`).
+    pub help: &'static str,
 }
 
 macro_rules! column {
-    ($name:literal, $tag:expr, $format:expr, $missing:expr, |$r:ident| $field:expr, $ty:ty) => {
+    ($name:literal, $tag:expr, $format:expr, $missing:expr, |$r:ident| $field:expr, $ty:ty, $help:literal) => {
         Column {
             name: $name,
             tag: $tag,
@@ -132,6 +134,7 @@ macro_rules! column {
             missing: $missing,
             get: |$r| $field as f64,
             set: |$r, v| $field = v as $ty,
+            help: $help,
         }
     };
 }
@@ -141,44 +144,245 @@ use Missing::{Repeat, Required, Value};
 
 /// The run-wide columns, in the file's order.
 pub const RUN_COLUMNS: [Column<MetricsRow>; 11] = [
-    column!("train_episodes", None, Integer, Required, |r| r.train_episodes, usize),
-    column!("env_steps", Some("train/env_steps"), Integer, Required, |r| r.env_steps, u64),
-    column!("wall_s", Some("train/wall_s"), Decimals(3), Required, |r| r.wall_s, f64),
-    column!("success_hac", Some("eval/success_hac"), Decimals(4), Required, |r| r.eval.success_hac, f64),
-    column!("success_final_l2", Some("eval/success_final_l2"), Decimals(4), Required, |r| r.eval.success_final_l2, f64),
-    column!("mean_return", Some("eval/mean_return"), Decimals(3), Required, |r| r.eval.mean_return, f64),
-    column!("mean_steps", Some("eval/mean_steps"), Decimals(3), Required, |r| r.eval.mean_steps, f64),
-    column!("train_success", Some("train/success"), Decimals(4), Required, |r| r.train_success, f64),
+    column!(
+        "train_episodes",
+        None,
+        Integer,
+        Required,
+        |r| r.train_episodes,
+        usize,
+        "Training episodes done when the row's evaluation ran."
+    ),
+    column!(
+        "env_steps",
+        Some("train/env_steps"),
+        Integer,
+        Required,
+        |r| r.env_steps,
+        u64,
+        "Primitive environment steps in training so far."
+    ),
+    column!(
+        "wall_s",
+        Some("train/wall_s"),
+        Decimals(3),
+        Required,
+        |r| r.wall_s,
+        f64,
+        "Seconds of training so far (evaluation excluded); the one column that differs between repeats."
+    ),
+    column!(
+        "success_hac",
+        Some("eval/success_hac"),
+        Decimals(4),
+        Required,
+        |r| r.eval.success_hac,
+        f64,
+        "Greedy success, HAC's test: the share of evaluation episodes that reach the end goal at some step."
+    ),
+    column!(
+        "success_final_l2",
+        Some("eval/success_final_l2"),
+        Decimals(4),
+        Required,
+        |r| r.eval.success_final_l2,
+        f64,
+        "Greedy success, the report's test: the share of evaluation episodes that end within L2 distance 0.5 of the goal."
+    ),
+    column!(
+        "mean_return",
+        Some("eval/mean_return"),
+        Decimals(3),
+        Required,
+        |r| r.eval.mean_return,
+        f64,
+        "Mean return of the evaluation episodes (−1 a primitive step until the end goal is reached)."
+    ),
+    column!(
+        "mean_steps",
+        Some("eval/mean_steps"),
+        Decimals(3),
+        Required,
+        |r| r.eval.mean_steps,
+        f64,
+        "Mean length of the evaluation episodes, in primitive steps."
+    ),
+    column!(
+        "train_success",
+        Some("train/success"),
+        Decimals(4),
+        Required,
+        |r| r.train_success,
+        f64,
+        "Success rate (HAC's test) of the training episodes since the previous row."
+    ),
     column!(
         "success_task",
         Some("eval/success_task"),
         Decimals(4),
         Repeat("success_hac"),
         |r| r.eval.success_task,
-        f64
+        f64,
+        "The task's own success: the reward-threshold success on the traffic tasks, `success_hac` elsewhere."
     ),
-    column!("task_return", Some("eval/task_return"), Decimals(4), Repeat("mean_return"), |r| r.eval.task_return, f64),
-    column!("task_measure", Some("eval/task_measure"), Decimals(4), Value(f64::NAN), |r| r.eval.task_measure, f64),
+    column!(
+        "task_return",
+        Some("eval/task_return"),
+        Decimals(4),
+        Repeat("mean_return"),
+        |r| r.eval.task_return,
+        f64,
+        "The task's own return (h-baselines' on the traffic tasks), `mean_return` elsewhere."
+    ),
+    column!(
+        "task_measure",
+        Some("eval/task_measure"),
+        Decimals(4),
+        Value(f64::NAN),
+        |r| r.eval.task_measure,
+        f64,
+        "The task's headline measure: the mean speed (m/s) over the steps its success judges on the traffic tasks, NaN elsewhere."
+    ),
 ];
 
 /// The columns of each level, in the file's order (suffixed with the level index, bottom first).
 pub const LEVEL_COLUMNS: [Column<LevelRow>; 16] = [
-    column!("critic_loss", None, Decimals(6), Required, |l| l.critic_loss, f32),
-    column!("actor_loss", None, Decimals(6), Required, |l| l.actor_loss, f32),
-    column!("mean_q", None, Decimals(6), Required, |l| l.mean_q, f32),
-    column!("buffer", None, Integer, Required, |l| l.buffer, usize),
-    column!("mode_test", None, Decimals(4), Value(0.0), |l| l.mode_shares[0], f64),
-    column!("mode_explore", None, Decimals(4), Value(0.0), |l| l.mode_shares[1], f64),
-    column!("mode_free", None, Decimals(4), Value(0.0), |l| l.mode_shares[2], f64),
-    column!("perturbation", None, Decimals(5), Value(0.0), |l| l.perturbation, f64),
-    column!("clark_loss", None, Decimals(6), Value(0.0), |l| l.surprise[0], f64),
-    column!("clark_held_out", None, Decimals(6), Value(0.0), |l| l.surprise[1], f64),
-    column!("lewis_objective", None, Decimals(6), Value(0.0), |l| l.surprise[2], f64),
-    column!("gauss_disagreement", None, Decimals(6), Value(f64::NAN), |l| l.shaped[0], f64),
-    column!("disagreement_ratio", None, Decimals(4), Value(f64::NAN), |l| l.shaped[1], f64),
-    column!("surprise_explorer", None, Decimals(6), Value(f64::NAN), |l| l.shaped[2], f64),
-    column!("surprise_other", None, Decimals(6), Value(f64::NAN), |l| l.shaped[3], f64),
-    column!("lewis_entropy", None, Decimals(4), Value(f64::NAN), |l| l.shaped[4], f64),
+    column!(
+        "critic_loss",
+        None,
+        Decimals(6),
+        Required,
+        |l| l.critic_loss,
+        f32,
+        "The level's critic loss, mean over its updates since the previous row."
+    ),
+    column!(
+        "actor_loss",
+        None,
+        Decimals(6),
+        Required,
+        |l| l.actor_loss,
+        f32,
+        "The level's actor loss (−Q of its actions, plus the action penalty where the task sets one), mean over its updates since the previous row."
+    ),
+    column!(
+        "mean_q",
+        None,
+        Decimals(6),
+        Required,
+        |l| l.mean_q,
+        f32,
+        "The level's mean Q value over its update batches since the previous row."
+    ),
+    column!("buffer", None, Integer, Required, |l| l.buffer, usize, "Transitions in the level's replay buffer."),
+    column!(
+        "mode_test",
+        None,
+        Decimals(4),
+        Value(0.0),
+        |l| l.mode_shares[0],
+        f64,
+        "Share of the level's training decisions in mode Test since the previous row."
+    ),
+    column!(
+        "mode_explore",
+        None,
+        Decimals(4),
+        Value(0.0),
+        |l| l.mode_shares[1],
+        f64,
+        "Share of the level's training decisions in mode Explore since the previous row."
+    ),
+    column!(
+        "mode_free",
+        None,
+        Decimals(4),
+        Value(0.0),
+        |l| l.mode_shares[2],
+        f64,
+        "Share of the level's training decisions in mode Free since the previous row."
+    ),
+    column!(
+        "perturbation",
+        None,
+        Decimals(5),
+        Value(0.0),
+        |l| l.perturbation,
+        f64,
+        "Mean normalised perturbation ‖(a − π)/b‖₂ over the level's perturbed decisions since the previous row."
+    ),
+    column!(
+        "clark_loss",
+        None,
+        Decimals(6),
+        Value(0.0),
+        |l| l.surprise[0],
+        f64,
+        "Surprise explorers: Clark's training loss (revision 3: the ensemble's, in normalised units); 0 for other explorers."
+    ),
+    column!(
+        "clark_held_out",
+        None,
+        Decimals(6),
+        Value(0.0),
+        |l| l.surprise[1],
+        f64,
+        "Surprise explorers: Clark's error on held-out transitions with their own actions (revision 2: copies that stay in the replay buffer; revision 3: executed rows he never trains on); NaN before any."
+    ),
+    column!(
+        "lewis_objective",
+        None,
+        Decimals(6),
+        Value(0.0),
+        |l| l.surprise[2],
+        f64,
+        "Surprise explorers: Lewis's objective since the previous row (revision 3: the ensemble's disagreement at his proposals, normalised)."
+    ),
+    column!(
+        "gauss_disagreement",
+        None,
+        Decimals(6),
+        Value(f64::NAN),
+        |l| l.shaped[0],
+        f64,
+        "Revision 3: the ensemble's disagreement at Gaussian proposals of the same states and ε."
+    ),
+    column!(
+        "disagreement_ratio",
+        None,
+        Decimals(4),
+        Value(f64::NAN),
+        |l| l.shaped[1],
+        f64,
+        "Revision 3: the disagreement at Lewis's proposals over `gauss_disagreement` (> 1: he finds where the ensemble disagrees)."
+    ),
+    column!(
+        "surprise_explorer",
+        None,
+        Decimals(6),
+        Value(f64::NAN),
+        |l| l.shaped[2],
+        f64,
+        "Revision 3: the realised surprise (the ensemble mean's error when a row is recorded) of the executed rows Lewis's explorer chose."
+    ),
+    column!(
+        "surprise_other",
+        None,
+        Decimals(6),
+        Value(f64::NAN),
+        |l| l.shaped[3],
+        f64,
+        "Revision 3: the realised surprise of the other executed rows (uniform, greedy fallback, tested)."
+    ),
+    column!(
+        "lewis_entropy",
+        None,
+        Decimals(4),
+        Value(f64::NAN),
+        |l| l.shaped[4],
+        f64,
+        "Revision 3: the entropy of softmax(z) over ln d: 1 the Gaussian explorer's even noise, 0 all of it on one axis."
+    ),
 ];
 
 /// The level columns revision 3's surprise explorer fills, or fills differently from revision 2 (a run with
@@ -193,6 +397,47 @@ pub const SURPRISE_COLUMNS: [&str; 8] = [
     "surprise_other",
     "lewis_entropy",
 ];
+
+/// The reference table of `metrics.csv`'s columns, in Markdown, made from [`RUN_COLUMNS`] and [`LEVEL_COLUMNS`]
+/// (`hacesak columns`; `docs/reference/run-folder.md` holds it between the markers [`COLUMNS_BEGIN`] and
+/// [`COLUMNS_END`], checked by a test).
+pub fn columns_markdown() -> String {
+    use std::fmt::Write;
+    fn row<R>(out: &mut String, c: &Column<R>, level: bool) {
+        let name = if level { format!("`{}_i`", c.name) } else { format!("`{}`", c.name) };
+        let tag = match (c.tag, level) {
+            (Some(t), _) => format!("`{t}`"),
+            (None, true) => format!("`level{{i}}/{}`", c.name),
+            (None, false) => "–".to_string(),
+        };
+        let format = match c.format {
+            Format::Integer => "integer".to_string(),
+            Format::Decimals(d) => format!("{d} decimals"),
+        };
+        let missing = match c.missing {
+            Missing::Required => "required".to_string(),
+            Missing::Value(v) if v.is_nan() => "NaN".to_string(),
+            Missing::Value(v) => format!("{v}"),
+            Missing::Repeat(other) => format!("`{other}`"),
+        };
+        let _ = writeln!(out, "| {name} | {tag} | {format} | {missing} | {} |", c.help);
+    }
+    let mut out = String::from(
+        "| column | TensorBoard tag | written as | in a file of an older build | meaning |\n|---|---|---|---|---|\n",
+    );
+    for c in &RUN_COLUMNS {
+        row(&mut out, c, false);
+    }
+    for c in &LEVEL_COLUMNS {
+        row(&mut out, c, true);
+    }
+    out
+}
+
+/// The line before the generated table in `docs/reference/run-folder.md`.
+pub const COLUMNS_BEGIN: &str = "<!-- metrics columns: made by `hacesak columns`, checked by a test -->";
+/// The line after it.
+pub const COLUMNS_END: &str = "<!-- end of metrics columns -->";
 
 /// HAC's greedy success (`success_hac`).
 pub const SUCCESS_HAC: &Column<MetricsRow> = &RUN_COLUMNS[3];
@@ -326,6 +571,21 @@ fn rows_of(text: &str, k: usize) -> Option<impl Iterator<Item = (usize, Result<M
 
 #[cfg(test)]
 mod tests {
+    /// `docs/reference/run-folder.md` holds the table `columns_markdown` makes now (after a column changes:
+    /// `hacesak columns`, pasted between the markers).
+    #[test]
+    fn the_reference_holds_the_columns_table() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/reference/run-folder.md");
+        let doc = std::fs::read_to_string(path).unwrap();
+        let a = doc.find(super::COLUMNS_BEGIN).expect("the begin marker") + super::COLUMNS_BEGIN.len() + 1;
+        let b = doc.find(super::COLUMNS_END).expect("the end marker");
+        assert_eq!(
+            &doc[a..b],
+            super::columns_markdown(),
+            "docs/reference/run-folder.md's metrics columns differ from the table: paste `hacesak columns` there"
+        );
+    }
+
     use super::*;
 
     fn example() -> MetricsRow {
