@@ -17,8 +17,9 @@
 //! several allocations. Slurm sends that warning at its periodic checks, up to a minute early, and one sent
 //! before the script is ready for it is lost, so the script also sets its own timer (SIGUSR2), `lead` seconds
 //! before the end of the time `squeue` says the task has left; whichever comes first stops the run, once, and
-//! the task's Slurm log says which. A SIGTERM from Slurm itself (`scancel`, preemption, `scontrol requeue`) reaches the run
-//! directly (Slurm signals every process of the job); the script then only waits for the run's checkpoint.
+//! the task's Slurm log says which. A SIGTERM from Slurm itself (`scancel`, preemption, `scontrol requeue`)
+//! reaches the run directly (Slurm signals every process of the job); the script then only waits for the run's
+//! checkpoint.
 //!
 //! Submitting again submits only the runs that are not finished, not pending or running in Slurm (the jobs in
 //! `jobs.tsv`, asked of `squeue`) and not held by a live process (their folder's lock).
@@ -301,8 +302,8 @@ fn batch_script(
     let _ = writeln!(
         s,
         "# Written by `hacesak sweep --slurm`: one array task = one run of the experiment, which starts it, or\n\
-         # resumes it from its checkpoint. SIGUSR1 from Slurm or the task's own timer ({lead} s before the time\n\
-         # limit, whichever comes first): the run checkpoints and exits with status 75, and the task requeues itself.",
+         # resumes it from its checkpoint. Slurm's SIGUSR1 or the task's own timer (SIGUSR2), {lead} s before the\n\
+         # time limit, whichever comes first: the run checkpoints, exits with status 75, and the task requeues itself.",
         lead = opts.lead_s
     );
     let quoted: Vec<String> = runs.iter().map(|r| quote(r)).collect();
