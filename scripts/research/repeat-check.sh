@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
-# Checks that the current build repeats kept runs exactly: each run of docs/data/revision2 named below is
-# trained again from its own config.toml for its first EPISODES episodes, and every metrics.csv row up to
-# there must equal the kept one in every column both files have but the wall-clock one (a newer build writes
-# columns an older one did not). For refactors that must not change behaviour (issue 18).
-#   scripts/research/repeat-check.sh [EPISODES] [SWEEP/RUN ...]   (default: 100 episodes, four runs covering Gaussian,
-#                                                          OU and surprise exploration, 2 and 3 levels)
+# Checks that the current build repeats kept runs exactly: each kept run named below is trained again from its
+# own config.toml for its first EPISODES episodes, and every metrics.csv row up to there must equal the kept one
+# in every column both files have but the wall-clock one (a newer build writes columns an older one did not).
+# For refactors that must not change behaviour (issues 18 and 32).
+#   scripts/research/repeat-check.sh [EPISODES] [STORE/SWEEP/RUN ...]
+# A run is named by its path under docs/data (e.g. traffic/traffic-figure3/ring__hac-3l__0); a bare SWEEP/RUN
+# is one of docs/data/revision2. The default (100 episodes) covers every explorer and both level counts:
+# Gaussian (synchronized and independent levels), Ornstein-Uhlenbeck (both), the surprise explorer under
+# revisions 2 and 3 (both), 2 and 3 levels, the four native and MuJoCo tasks and both traffic roads.
 # REVISION=3 trains each run instead from its task, variant and seed under revision 3 of the exploration rule
 # (the default), after checking that the configuration this gives differs from the kept one only in
 # hac.exploration_revision and the surprise explorer's keys: revision 3 must repeat a kept revision-2 run of a
@@ -15,15 +18,29 @@ episodes=${1:-100}
 shift || true
 runs=("$@")
 if [ ${#runs[@]} -eq 0 ]; then
-  runs=(revision2-variants/pendulum__hac-e-sak__0 revision2-variants/pendulum__hac-3l__0
-        revision2-variants/point-four-rooms__hac-e-son__0 revision2-variants/point-four-rooms__hac-e-snn__1)
+  runs=(revision2/revision2-variants/pendulum__hac-e-sak__0
+        revision2/revision2-variants/pendulum__hac-3l__0
+        revision2/revision2-variants/point-four-rooms__hac-e-son__0
+        revision2/revision2-variants/point-four-rooms__hac-e-snn__1
+        revision2/revision2-variants/point-four-rooms__hac-2l__0
+        revision2/revision2-variants/pendulum__hac-e-on__0
+        revision2/revision2-variants/pendulum__hac-e-ak__0
+        revision2/revision2-variants/ur5-reacher__hac-2l__0
+        revision3/revision3-reporting/point-four-rooms__hac-e-sak__0
+        revision3/revision3-reporting/point-four-rooms__hac-e-ak__0
+        revision3/revision3-reporting-ur5/ur5-reacher__hac-e-sak__0
+        traffic/traffic-figure3/ring__hac-e-son__0
+        traffic/traffic-figure3/highway__hac-3l__0)
 fi
 cargo build --release -q -p hacesak
 bin=${CARGO_TARGET_DIR:-target}/release/hacesak
 out=$(mktemp -d "${TMPDIR:-/tmp}/repeat-check.XXXXXX")
 fail=0
 for r in "${runs[@]}"; do
-  kept=docs/data/revision2/$r
+  case $r in
+    */*/*) kept=docs/data/$r ;;
+    *) kept=docs/data/revision2/$r ;;
+  esac
   [ -f "$kept/config.toml" ] || { echo "repeat-check: no kept run $kept" >&2; exit 2; }
   dir=$out/$(basename "$r")
   if [ "${REVISION:-}" = 3 ]; then
