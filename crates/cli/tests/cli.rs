@@ -523,3 +523,53 @@ fn documentation_links_resolve() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// No two modules of a crate depend on each other, directly or through others (`scripts/ci/check-import-cycles.py`:
+/// the graph of each crate's top-level modules from the paths its non-test code names, well under a second).
+#[test]
+fn no_import_cycles_between_modules() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let out =
+        Command::new("python3").arg(root.join("scripts/ci/check-import-cycles.py")).output().expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "import cycles between modules:\n{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// The cycle check finds cycles: through `use crate::…`, a `crate::…::` path, `super::…` out of a module file
+/// or an inline module, a group `crate::{…}` and a name the root re-exports; not through comments, strings, a
+/// character literal or a `#[cfg(test)]` module.
+#[test]
+fn the_import_cycle_check_finds_cycles() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let dir = tmp("import-cycles");
+    let src = dir.join("demo/src");
+    std::fs::create_dir_all(src.join("c")).unwrap();
+    let write = |name: &str, text: &str| std::fs::write(src.join(name), text).unwrap();
+    let check = || {
+        let out = Command::new("python3")
+            .arg(root.join("scripts/ci/check-import-cycles.py"))
+            .arg(&dir)
+            .output()
+            .expect("python3 runs");
+        (out.status.success(), String::from_utf8_lossy(&out.stdout).to_string())
+    };
+    write("lib.rs", "mod a;\nmod b;\nmod c;\npub use c::Thing;\n");
+    write("a.rs", "use crate::b::f;\n// crate::c::x\nconst S: &str = \"crate::c::y\";\n");
+    write("b.rs", "pub fn f() {}\n#[cfg(test)]\nmod tests {\n    use crate::a::x;\n}\n");
+    write("c/mod.rs", "pub struct Thing;\n");
+    assert_eq!(check(), (true, String::new()));
+    write("b.rs", "pub fn f() { let _ = '{'; crate::c::g(); }\n");
+    write("c/mod.rs", "pub struct Thing;\nfn g() { super::a::h() }\n");
+    let (ok, out) = check();
+    assert!(!ok && out.starts_with("demo: a → b → c → a\n"), "{out}");
+    write("a.rs", "use std::path::Path;\n");
+    write("b.rs", "use crate::Thing;\nmod inner {\n    use super::super::a;\n}\n");
+    write("c/mod.rs", "pub struct Thing;\nuse crate::{b, d};\n");
+    let (ok, out) = check();
+    assert!(!ok && out.starts_with("demo: b → c → b\n"), "{out}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

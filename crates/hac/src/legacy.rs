@@ -20,8 +20,6 @@ mod burn_nets {
 
     #[cfg(feature = "burn-checkpoints")]
     use crate::dense::DenseNet;
-    #[cfg(all(test, feature = "burn-checkpoints"))]
-    use crate::nets::NetError;
 
     /// A multilayer perceptron with ReLU hidden layers and a linear output.
     #[derive(Module, Debug)]
@@ -119,13 +117,13 @@ mod burn_nets {
     }
 
     #[cfg(all(test, feature = "burn-checkpoints"))]
-    fn record_err(e: burn::store::RecordError) -> NetError {
-        NetError::Record(format!("{e:?}"))
+    fn record_err(e: burn::store::RecordError) -> String {
+        format!("{e:?}")
     }
 
     /// Encodes two networks and their Adam states as `[net₀, net₁, opt₀, opt₁]` (burnpack bytes).
     #[cfg(all(test, feature = "burn-checkpoints"))]
-    pub(crate) fn encode_pair(nets: [(&Mlp, &burn::optim::ModuleOptimizer); 2]) -> Result<[Vec<u8>; 4], NetError> {
+    pub(crate) fn encode_pair(nets: [(&Mlp, &burn::optim::ModuleOptimizer); 2]) -> Result<[Vec<u8>; 4], String> {
         let net = |m: &Mlp| m.clone().into_record().into_bytes().map(|b| b.to_vec()).map_err(record_err);
         let opt = |o: &burn::optim::ModuleOptimizer| o.into_bytes().map(|b| b.to_vec()).map_err(record_err);
         Ok([net(nets[0].0)?, net(nets[1].0)?, opt(nets[0].1)?, opt(nets[1].1)?])

@@ -62,16 +62,7 @@ pub struct ArrayJob {
     pub job: Option<String>,
 }
 
-/// Whether `t` has the shape of a Slurm time limit: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M` or `D-H:M:S`.
-pub fn valid_time(t: &str) -> bool {
-    let num = |s: &str| !s.is_empty() && s.len() <= 6 && s.bytes().all(|b| b.is_ascii_digit());
-    let (days, rest) = match t.split_once('-') {
-        Some((d, r)) => (Some(d), r),
-        None => (None, t),
-    };
-    let fields: Vec<&str> = rest.split(':').collect();
-    days.is_none_or(num) && fields.len() <= 3 && fields.iter().all(|f| num(f))
-}
+pub use crate::sweep::valid_time;
 
 fn io(what: &str, path: &Path, e: &std::io::Error) -> SweepError {
     SweepError::Io(format!("{}: {what}: {}", path.display(), crate::files::io_reason(e)))
@@ -484,16 +475,6 @@ pub fn status(exp: &Experiment, slurm: bool) -> Result<Vec<RunStatus>, SweepErro
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn slurm_time_limits() {
-        for t in ["30", "30:00", "04:00:00", "1-00", "1-12:00", "2-04:00:00", "0:30"] {
-            assert!(valid_time(t), "{t}");
-        }
-        for t in ["", "1h", "4:00:00:00", "-1", "1-", "04::00", "a-04:00", "12 00"] {
-            assert!(!valid_time(t), "{t}");
-        }
-    }
 
     #[test]
     fn the_batch_script_lists_its_runs_and_requeues_only_near_the_limit() {

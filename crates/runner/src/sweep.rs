@@ -269,7 +269,7 @@ impl Experiment {
                 return Err(bad(format!("task `{}`: `episodes` must be at least 1", t.env)));
             }
             if let Some(time) = &t.slurm_time
-                && !crate::slurm::valid_time(time)
+                && !valid_time(time)
             {
                 return Err(bad(format!(
                     "task `{}`: slurm_time = {time:?} is not a Slurm time limit (MM, HH:MM:SS or D-HH:MM:SS)",
@@ -351,6 +351,18 @@ impl Experiment {
     pub fn out_dir(&self) -> PathBuf {
         self.runs[0].dir.parent().map(Path::to_path_buf).unwrap_or_default()
     }
+}
+
+/// Whether `t` has the shape of a Slurm time limit: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M` or `D-H:M:S` (an
+/// experiment's `slurm_time`, and `hacesak sweep --slurm --time`; [`crate::slurm`] re-exports it).
+pub fn valid_time(t: &str) -> bool {
+    let num = |s: &str| !s.is_empty() && s.len() <= 6 && s.bytes().all(|b| b.is_ascii_digit());
+    let (days, rest) = match t.split_once('-') {
+        Some((d, r)) => (Some(d), r),
+        None => (None, t),
+    };
+    let fields: Vec<&str> = rest.split(':').collect();
+    days.is_none_or(num) && fields.len() <= 3 && fields.iter().all(|f| num(f))
 }
 
 /// Where a run stands.
@@ -736,5 +748,15 @@ set = ["train.eval_every=3"]
         let err = state(r).unwrap_err().to_string();
         assert!(err.contains("different configuration") && err.contains("episodes"), "{err}");
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn slurm_time_limits() {
+        for t in ["30", "30:00", "04:00:00", "1-00", "1-12:00", "2-04:00:00", "0:30"] {
+            assert!(valid_time(t), "{t}");
+        }
+        for t in ["", "1h", "4:00:00:00", "-1", "1-", "04::00", "a-04:00", "12 00"] {
+            assert!(!valid_time(t), "{t}");
+        }
     }
 }
