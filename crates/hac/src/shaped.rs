@@ -548,6 +548,25 @@ pub struct ShapedSurprise {
     work: Work,
 }
 
+/// Lewis's proposals for a batch of rows and the pieces of their gradient (`ShapedProposer::lewis_gradient`), each
+/// `n × action` row-major but `entropy`.
+struct Proposals {
+    /// The noise scales `m = sqrt(d softmax(z))`.
+    m: Vec<f32>,
+    /// `softmax(z)`.
+    p: Vec<f32>,
+    /// The shifts `tanh(w)` (zero under `scale`).
+    t: Vec<f32>,
+    /// Whether the action lies strictly inside its bounds (else the clip holds it and its gradient is zero).
+    inside: Vec<bool>,
+    /// Lewis's proposals `a_e`, clipped to the bounds.
+    a_e: Vec<f32>,
+    /// The Gaussian proposals of the same noise, clipped.
+    a_g: Vec<f32>,
+    /// The sum over rows of the normalised entropy of `p`.
+    entropy: f64,
+}
+
 /// The K members' predictions `Δ̂^k` for `n` rows of `x`, into `preds[k]`.
 fn ensemble_forward(clarks: &[DenseNet], x: &[f32], n: usize, preds: &mut Vec<Vec<f32>>) {
     preds.resize_with(clarks.len(), Vec::new);
@@ -804,13 +823,52 @@ impl ShapedSurprise {
     /// `eps`, through the ensemble as it is (`None` when Lewis is frozen); the step's statistics (disagreement at
     /// Lewis's and at the Gaussian proposals, entropy) are summed either way.
     fn lewis_gradient(&mut self, s: &[f32], a: &[f32], eps: &[f32], n: usize) -> Result<Option<Vec<f32>>, NetError> {
-        let (sd, ad) = (self.spec.state, self.spec.action);
-        let sigma = self.spec.sigma;
-        let kappa = self.spec.shift;
-        let scale_shift = self.spec.shape == Shape::ScaleShift;
+        let sd = self.spec.state;
         let xl = self.inputs(s, a, n);
         let mut w = std::mem::take(&mut self.work);
         let zw = self.lewis.forward_train(&xl, n, &mut w.lewis).to_vec();
+        let pr = self.proposals(&zw, a, eps, n);
+        // The Gaussian proposals' disagreement, for the log.
+        let xg = self.inputs(s, &pr.a_g, n);
+        ensemble_forward(&self.clarks, &xg, n, &mut w.preds);
+        let d_gauss = disagreement(&w.preds, n, sd);
+        // Lewis's proposals through each member, kept for the backward pass.
+        let xe = self.inputs(s, &pr.a_e, n);
+        w.clark.resize_with(self.clarks.len(), Tape::default);
+        w.preds.resize_with(self.clarks.len(), Vec::new);
+        for (k, c) in self.clarks.iter().enumerate() {
+            w.preds[k] = c.forward_train(&xe, n, &mut w.clark[k]).to_vec();
+        }
+        let d_lewis = disagreement(&w.preds, n, sd);
+        let mean = |v: &[f32]| f64::from(v.iter().sum::<f32>()) / n.max(1) as f64;
+        let (dl, dg) = (mean(&d_lewis), mean(&d_gauss));
+        if !dl.is_finite() || !dg.is_finite() {
+            self.work = w;
+            return Err(NetError::NonFinite("lewis"));
+        }
+        self.stats.lewis_disagreement += dl;
+        self.stats.gauss_disagreement += dg;
+        self.stats.entropy += pr.entropy / n.max(1) as f64;
+        if self.spec.freeze_lewis {
+            self.work = w;
+            return Ok(None);
+        }
+        let g_ae = self.disagreement_input_gradient(&xe, &mut w, n);
+        self.shaping_backward(&pr, &g_ae, eps, n, &mut w.d_out);
+        let mut grads = vec![0.0f32; self.lewis.params().len()];
+        self.lewis.backward(&xl, &mut w.lewis, &w.d_out, Some(&mut grads), None);
+        self.work = w;
+        Ok(Some(grads))
+    }
+
+    /// Lewis's proposals for `n` rows from his outputs `zw`, the greedy actions `a` and the noise `eps`: `a_e`,
+    /// the pieces of `∂â_e/∂(z, w)` (`m`, `p`, `t`, and whether the bounds leave the action free), the Gaussian
+    /// proposals `a_g` of the same noise, and the sum over rows of the normalised entropy of `p`.
+    fn proposals(&self, zw: &[f32], a: &[f32], eps: &[f32], n: usize) -> Proposals {
+        let ad = self.spec.action;
+        let sigma = self.spec.sigma;
+        let kappa = self.spec.shift;
+        let scale_shift = self.spec.shape == Shape::ScaleShift;
         let ow = self.spec.lewis_out();
         // a_e, its normalised form, and the pieces of ∂â_e/∂(z, w).
         let (mut m, mut p) = (vec![0.0f32; n * ad], vec![0.0f32; n * ad]);
@@ -833,32 +891,13 @@ impl ShapedSurprise {
                 a_g[q] = (a[q] + std * eps[q]).clamp(self.spec.low[j], self.spec.high[j]);
             }
         }
-        // The Gaussian proposals' disagreement, for the log.
-        let xg = self.inputs(s, &a_g, n);
-        ensemble_forward(&self.clarks, &xg, n, &mut w.preds);
-        let d_gauss = disagreement(&w.preds, n, sd);
-        // Lewis's proposals through each member, kept for the backward pass.
-        let xe = self.inputs(s, &a_e, n);
-        w.clark.resize_with(self.clarks.len(), Tape::default);
-        w.preds.resize_with(self.clarks.len(), Vec::new);
-        for (k, c) in self.clarks.iter().enumerate() {
-            w.preds[k] = c.forward_train(&xe, n, &mut w.clark[k]).to_vec();
-        }
-        let d_lewis = disagreement(&w.preds, n, sd);
-        let mean = |v: &[f32]| f64::from(v.iter().sum::<f32>()) / n.max(1) as f64;
-        let (dl, dg) = (mean(&d_lewis), mean(&d_gauss));
-        if !dl.is_finite() || !dg.is_finite() {
-            self.work = w;
-            return Err(NetError::NonFinite("lewis"));
-        }
-        self.stats.lewis_disagreement += dl;
-        self.stats.gauss_disagreement += dg;
-        self.stats.entropy += entropy / n.max(1) as f64;
-        if self.spec.freeze_lewis {
-            self.work = w;
-            return Ok(None);
-        }
-        // ∂(−mean D)/∂â_e, summed over members through each one's input gradient.
+        Proposals { m, p, t, inside, a_e, a_g, entropy }
+    }
+
+    /// `∂(−mean D)/∂â_e` at the `n` rows of inputs `xe` whose member predictions and tapes `w` holds, summed
+    /// over members through each one's input gradient.
+    fn disagreement_input_gradient(&self, xe: &[f32], w: &mut Work, n: usize) -> Vec<f32> {
+        let (sd, ad) = (self.spec.state, self.spec.action);
         let kf = self.clarks.len() as f32;
         let coef = 2.0 / (kf * sd as f32 * n as f32);
         let mut g_ae = vec![0.0f32; n * ad];
@@ -868,17 +907,29 @@ impl ShapedSurprise {
                 let mean = w.preds.iter().map(|q| q[j]).sum::<f32>() / kf;
                 w.d_out.push(-coef * (w.preds[k][j] - mean));
             }
-            self.clarks[k].backward(&xe, &mut w.clark[k], &w.d_out, None, Some(&mut w.d_in));
+            self.clarks[k].backward(xe, &mut w.clark[k], &w.d_out, None, Some(&mut w.d_in));
             for r in 0..n {
                 for j in 0..ad {
                     g_ae[r * ad + j] += w.d_in[r * (sd + ad) + sd + j];
                 }
             }
         }
+        g_ae
+    }
+
+    /// The gradient at Lewis's outputs (into `d_out`, `n` rows) of the loss whose gradient at his proposals
+    /// `pr.a_e` is `g_ae`, for the noise `eps`.
+    fn shaping_backward(&self, pr: &Proposals, g_ae: &[f32], eps: &[f32], n: usize, d_out: &mut Vec<f32>) {
+        let ad = self.spec.action;
+        let sigma = self.spec.sigma;
+        let kappa = self.spec.shift;
+        let scale_shift = self.spec.shape == Shape::ScaleShift;
+        let ow = self.spec.lewis_out();
+        let Proposals { m, p, t, inside, .. } = pr;
         // Through â_e = (a_e − o)/b and a_e = clip(a + bσ(m ε + κ t)): ∂â_e/∂m = σ ε, ∂â_e/∂w = σ κ (1 − t²),
         // zero where the bound holds the action; then m = sqrt(d softmax(z)): ∂L/∂z_k = (g_k m_k − p_k Σ g_j m_j)/2.
-        w.d_out.clear();
-        w.d_out.resize(n * ow, 0.0);
+        d_out.clear();
+        d_out.resize(n * ow, 0.0);
         for r in 0..n {
             let rows = r * ad..(r + 1) * ad;
             let gm: Vec<f32> = rows.clone().map(|q| if inside[q] { g_ae[q] * sigma * eps[q] } else { 0.0 }).collect();
@@ -887,17 +938,13 @@ impl ShapedSurprise {
                 dot += g * mq;
             }
             for (j, (q, g)) in rows.zip(&gm).enumerate() {
-                w.d_out[r * ow + j] = 0.5 * (g * m[q] - p[q] * dot);
+                d_out[r * ow + j] = 0.5 * (g * m[q] - p[q] * dot);
                 if scale_shift {
                     let gw = if inside[q] { g_ae[q] * sigma * kappa * (1.0 - t[q] * t[q]) } else { 0.0 };
-                    w.d_out[r * ow + ad + j] = gw;
+                    d_out[r * ow + ad + j] = gw;
                 }
             }
         }
-        let mut grads = vec![0.0f32; self.lewis.params().len()];
-        self.lewis.backward(&xl, &mut w.lewis, &w.d_out, Some(&mut grads), None);
-        self.work = w;
-        Ok(Some(grads))
     }
 
     /// The disagreement `D` at `n` rows of `s` and `a` (for tests and diagnostics).

@@ -163,6 +163,26 @@ fn memory_bytes(v: &str) -> Result<Option<u64>, String> {
     Ok(Some(n.saturating_mul(mult)))
 }
 
+/// Checks a `<size>` element: its `memory` and its counts of buffers and user data within their limits.
+fn check_size(node: roxmltree::Node) -> Result<(), String> {
+    if let Some(m) = node.attribute("memory")
+        && let Some(b) = memory_bytes(m)?
+        && b > MAX_SIZE_MEMORY
+    {
+        return Err(format!("<size> memory=\"{m}\" is {b} bytes, more than the limit {MAX_SIZE_MEMORY}"));
+    }
+    for a in node.attributes() {
+        let k = a.name();
+        if (matches!(k, "njmax" | "nconmax" | "nstack" | "nuserdata" | "nkey") || k.starts_with("nuser_"))
+            && let Some(n) = count(node, k)?
+            && n > MAX_SIZE_COUNT
+        {
+            return Err(format!("<size> {k}=\"{n}\" is more than the limit {MAX_SIZE_COUNT}"));
+        }
+    }
+    Ok(())
+}
+
 impl Scan {
     /// Reads the MJCF file `path` (an `<include>` of depth `depth`) and checks its elements; included files
     /// are resolved against `base`, the model's folder.
@@ -213,47 +233,12 @@ impl Scan {
                     }
                 }
             }
-            "size" => {
-                if let Some(m) = node.attribute("memory")
-                    && let Some(b) = memory_bytes(m)?
-                    && b > MAX_SIZE_MEMORY
-                {
-                    return Err(format!("<size> memory=\"{m}\" is {b} bytes, more than the limit {MAX_SIZE_MEMORY}"));
-                }
-                for a in node.attributes() {
-                    let k = a.name();
-                    if (matches!(k, "njmax" | "nconmax" | "nstack" | "nuserdata" | "nkey") || k.starts_with("nuser_"))
-                        && let Some(n) = count(node, k)?
-                        && n > MAX_SIZE_COUNT
-                    {
-                        return Err(format!("<size> {k}=\"{n}\" is more than the limit {MAX_SIZE_COUNT}"));
-                    }
-                }
-            }
+            "size" => check_size(node)?,
             "hfield" if node.parent_element().is_some_and(|p| p.tag_name().name() == "asset") => {
-                let (r, c) = (count(node, "nrow")?.unwrap_or(0), count(node, "ncol")?.unwrap_or(0));
-                let n = r.saturating_mul(c);
-                if n > MAX_HFIELD_SAMPLES {
-                    return Err(format!(
-                        "<hfield{name}> nrow × ncol = {r} × {c} = {n} samples, more than the limit {MAX_HFIELD_SAMPLES}"
-                    ));
-                }
-                self.asset(node, "hfield", None, Some((MAX_HFIELD_SAMPLES, "samples")));
+                self.hfield(node, &name)?;
             }
             "texture" if node.parent_element().is_some_and(|p| p.tag_name().name() == "asset") => {
-                let (w, h) = (count(node, "width")?.unwrap_or(0), count(node, "height")?.unwrap_or(0));
-                let faces = match node.attribute("type") {
-                    Some("cube") | Some("skybox") => 6,
-                    _ => 1,
-                };
-                let n = w.saturating_mul(h).saturating_mul(faces);
-                if n > MAX_TEXTURE_PIXELS {
-                    return Err(format!(
-                        "<texture{name}> width × height = {w} × {h}{} = {n} pixels, more than the limit {MAX_TEXTURE_PIXELS}",
-                        if faces > 1 { " × 6 faces" } else { "" }
-                    ));
-                }
-                self.asset(node, "texture", Some("texturedir"), Some((MAX_TEXTURE_PIXELS, "pixels")));
+                self.texture(node, &name)?;
             }
             "mesh" if node.parent_element().is_some_and(|p| p.tag_name().name() == "asset") => {
                 self.asset(node, "mesh", Some("meshdir"), None);
@@ -287,6 +272,39 @@ impl Scan {
         for child in node.children().filter(roxmltree::Node::is_element) {
             self.element(child, base, depth, replicas)?;
         }
+        Ok(())
+    }
+
+    /// Checks an asset `<hfield>` (`name` as its tag shows it in a message): its samples bounded, then its
+    /// file noted.
+    fn hfield(&mut self, node: roxmltree::Node, name: &str) -> Result<(), String> {
+        let (r, c) = (count(node, "nrow")?.unwrap_or(0), count(node, "ncol")?.unwrap_or(0));
+        let n = r.saturating_mul(c);
+        if n > MAX_HFIELD_SAMPLES {
+            return Err(format!(
+                "<hfield{name}> nrow × ncol = {r} × {c} = {n} samples, more than the limit {MAX_HFIELD_SAMPLES}"
+            ));
+        }
+        self.asset(node, "hfield", None, Some((MAX_HFIELD_SAMPLES, "samples")));
+        Ok(())
+    }
+
+    /// Checks an asset `<texture>` (`name` as its tag shows it in a message): its pixels bounded (six faces
+    /// for a cube or skybox), then its files noted.
+    fn texture(&mut self, node: roxmltree::Node, name: &str) -> Result<(), String> {
+        let (w, h) = (count(node, "width")?.unwrap_or(0), count(node, "height")?.unwrap_or(0));
+        let faces = match node.attribute("type") {
+            Some("cube") | Some("skybox") => 6,
+            _ => 1,
+        };
+        let n = w.saturating_mul(h).saturating_mul(faces);
+        if n > MAX_TEXTURE_PIXELS {
+            return Err(format!(
+                "<texture{name}> width × height = {w} × {h}{} = {n} pixels, more than the limit {MAX_TEXTURE_PIXELS}",
+                if faces > 1 { " × 6 faces" } else { "" }
+            ));
+        }
+        self.asset(node, "texture", Some("texturedir"), Some((MAX_TEXTURE_PIXELS, "pixels")));
         Ok(())
     }
 

@@ -421,63 +421,11 @@ impl Road {
         };
         let normal = Normal::new(0.0, sd.max(1e-300)).expect("a finite non-negative std");
         let mut penalty = 0.0;
-        // Which slot each vehicle holds (only with actions: in the warm-up every AV drives as a human).
-        self.slot_of.clear();
-        self.slot_of.resize(n, usize::MAX);
-        if actions.is_some() {
-            for k in 0..self.slots.len() {
-                if let Some(i) = self.index_of(self.slots[k]) {
-                    self.slot_of[i] = k;
-                }
-            }
-        }
+        self.assign_slots(n, actions.is_some());
         self.a.resize(n, 0.0);
         self.vnew.resize(n, 0.0);
         for i in 0..n {
-            let (v, x) = (self.v[i], self.x[i]);
-            let (v_lead, h) = if i == 0 { (v, f64::INFINITY) } else { (self.v[i - 1], self.gap(i, p)) };
-            let slot = (self.slot_of[i] != usize::MAX).then_some(self.slot_of[i]);
-            let mut a = match (slot, actions) {
-                (Some(k), Some(u)) => {
-                    let mut u = u.get(k).copied().unwrap_or(0.0);
-                    if p.av_action == AvAction::IdmResidual {
-                        u = (p.idm.accel(v, v_lead, h.min(1e9)) / p.max_accel + u.clamp(-1.0, 1.0)).clamp(-1.0, 1.0);
-                    }
-                    let a = av_accel(u, v, p.max_accel, p.dt);
-                    if p.stop_penalty && v <= 1.0 {
-                        penalty -= 5.0;
-                    }
-                    a
-                }
-                _ => {
-                    let noise = if sd > 0.0 { normal.sample(&mut self.rng) } else { 0.0 };
-                    p.idm.accel(v, v_lead, h.min(1e9)) + noise
-                }
-            };
-            if p.obey_speed_limit {
-                let limit = p.limit_at(x);
-                if v + a * p.dt > limit {
-                    a = if limit > 0.0 { (limit - v) / p.dt } else { -v / p.dt };
-                }
-            }
-            if p.safe_velocity && i > 0 {
-                let v_safe = 2.0 * h / p.dt + v_lead - v;
-                if v + a * p.dt > v_safe {
-                    a = if v_safe > 0.0 { (v_safe - v) / p.dt } else { -v / p.dt };
-                }
-            }
-            if p.feasible_accel {
-                a = a.clamp(-p.max_decel, p.max_accel_feasible);
-            }
-            if slot.is_some() && p.accel_penalty {
-                penalty -= a * a;
-            }
-            let target = (v + a * p.dt).max(0.0);
-            let mut v2 = if p.command_gain == 1.0 { target } else { v + p.command_gain * (target - v) };
-            if slot.is_some() && p.av_safe_speed_cap {
-                v2 = v2.min((v + p.dt * SUMO_IDM.accel(v, v_lead, h.min(1e9))).max(0.0));
-            }
-            self.vnew[i] = v2;
+            self.vnew[i] = self.commanded_speed(i, p, actions, sd, &normal, &mut penalty);
         }
         for i in 0..n {
             let v2 = self.vnew[i];
@@ -487,7 +435,90 @@ impl Road {
         }
         self.t += 1;
         let collision = (1..n).any(|i| self.gap(i, p) < 0.0);
-        // Leave past the end.
+        self.leave_past_end(p);
+        self.insert(p);
+        self.control_bookkeeping(p);
+        self.stats = self.control_stats(p);
+        let reward = if collision { 0.0 } else { 0.1 * self.stats.0 * self.stats.0 + penalty };
+        StepInfo { reward, done: collision, collision }
+    }
+
+    /// Which slot each of the `n` vehicles holds (only `with_actions`: in the warm-up every AV drives as a
+    /// human), into `slot_of` (`usize::MAX` for none).
+    fn assign_slots(&mut self, n: usize, with_actions: bool) {
+        self.slot_of.clear();
+        self.slot_of.resize(n, usize::MAX);
+        if with_actions {
+            for k in 0..self.slots.len() {
+                if let Some(i) = self.index_of(self.slots[k]) {
+                    self.slot_of[i] = k;
+                }
+            }
+        }
+    }
+
+    /// Vehicle `i`'s speed after this step: its AV action or the IDM with noise of std `sd` (drawn from
+    /// `normal`, only when `sd > 0`), then the speed limit, the safe velocity, the feasible acceleration and
+    /// the command gain; adds the AVs' stop and acceleration penalties to `penalty`.
+    #[inline]
+    fn commanded_speed(
+        &mut self,
+        i: usize,
+        p: &HighwayParams,
+        actions: Option<&[f64]>,
+        sd: f64,
+        normal: &Normal<f64>,
+        penalty: &mut f64,
+    ) -> f64 {
+        let (v, x) = (self.v[i], self.x[i]);
+        let (v_lead, h) = if i == 0 { (v, f64::INFINITY) } else { (self.v[i - 1], self.gap(i, p)) };
+        let slot = (self.slot_of[i] != usize::MAX).then_some(self.slot_of[i]);
+        let mut a = match (slot, actions) {
+            (Some(k), Some(u)) => {
+                let mut u = u.get(k).copied().unwrap_or(0.0);
+                if p.av_action == AvAction::IdmResidual {
+                    u = (p.idm.accel(v, v_lead, h.min(1e9)) / p.max_accel + u.clamp(-1.0, 1.0)).clamp(-1.0, 1.0);
+                }
+                let a = av_accel(u, v, p.max_accel, p.dt);
+                if p.stop_penalty && v <= 1.0 {
+                    *penalty -= 5.0;
+                }
+                a
+            }
+            _ => {
+                let noise = if sd > 0.0 { normal.sample(&mut self.rng) } else { 0.0 };
+                p.idm.accel(v, v_lead, h.min(1e9)) + noise
+            }
+        };
+        if p.obey_speed_limit {
+            let limit = p.limit_at(x);
+            if v + a * p.dt > limit {
+                a = if limit > 0.0 { (limit - v) / p.dt } else { -v / p.dt };
+            }
+        }
+        if p.safe_velocity && i > 0 {
+            let v_safe = 2.0 * h / p.dt + v_lead - v;
+            if v + a * p.dt > v_safe {
+                a = if v_safe > 0.0 { (v_safe - v) / p.dt } else { -v / p.dt };
+            }
+        }
+        if p.feasible_accel {
+            a = a.clamp(-p.max_decel, p.max_accel_feasible);
+        }
+        if slot.is_some() && p.accel_penalty {
+            *penalty -= a * a;
+        }
+        let target = (v + a * p.dt).max(0.0);
+        let mut v2 = if p.command_gain == 1.0 { target } else { v + p.command_gain * (target - v) };
+        if slot.is_some() && p.av_safe_speed_cap {
+            v2 = v2.min((v + p.dt * SUMO_IDM.accel(v, v_lead, h.min(1e9))).max(0.0));
+        }
+        v2
+    }
+
+    /// The vehicles past the end leave (the leading ones: vehicles never pass), with their slots and places
+    /// in the queue.
+    fn leave_past_end(&mut self, p: &HighwayParams) {
         let gone = self.x.iter().take_while(|&&x| x > p.end()).count();
         if gone > 0 {
             for k in 0..gone {
@@ -505,11 +536,6 @@ impl Road {
             self.state.drain(..gone);
             self.exited += gone as u64;
         }
-        self.insert(p);
-        self.control_bookkeeping(p);
-        self.stats = self.control_stats(p);
-        let reward = if collision { 0.0 } else { 0.1 * self.stats.0 * self.stats.0 + penalty };
-        StepInfo { reward, done: collision, collision }
     }
 
     /// The bumper-to-bumper gap of vehicle `i ≥ 1` to its leader.
