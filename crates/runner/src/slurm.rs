@@ -259,6 +259,55 @@ fn stamp() -> String {
     format!("{}-{}", crate::run::utc_stamp(secs), std::process::id())
 }
 
+/// The batch script's state and traps, before the run starts: near the time limit, one SIGTERM to the run.
+const TRAPS: &str = r#"requeue=0
+child=""
+# Near the limit (SIGUSR1 from Slurm, SIGUSR2 from the task's own timer): one SIGTERM to the run, never a
+# second (it would end the run before its checkpoint).
+near_limit() {
+  [ "$requeue" -eq 1 ] && return
+  requeue=1
+  echo "$(date -u +%FT%TZ) task $SLURM_ARRAY_TASK_ID ($run): $1, $(squeue -h -j "$SLURM_JOB_ID" -o %L 2>/dev/null | head -n 1) left: the run checkpoints and stops"
+  [ -n "$child" ] && kill -TERM "$child" 2>/dev/null
+}
+trap 'near_limit "SIGUSR1 from Slurm"' USR1
+trap 'near_limit "the task'"'"'s own timer"' USR2
+trap ':' TERM
+"#;
+
+/// The batch script after the run started in the background: its own timer `LEAD` seconds (replaced by the
+/// lead) before the time limit, the wait for the run, and the requeue of a run stopped near the limit.
+const WAIT_AND_REQUEUE: &str = r#"child=$!
+[ "$requeue" -eq 1 ] && kill -TERM "$child" 2>/dev/null
+# Slurm sends its --signal warning up to a minute early, at its periodic checks, and one sent before this
+# script is ready is lost (the run would then be killed at the limit without requeueing). So the task also sets
+# its own timer from the time it has left (squeue's %L: [D-][H:]M:S, or UNLIMITED), `lead` seconds before the end.
+left=$(squeue -h -j "$SLURM_JOB_ID" -o %L 2>/dev/null | head -n 1)
+timer=""
+if [[ $left =~ ^(([0-9]+)-)?(([0-9]+):)?(([0-9]+):)?([0-9]+)$ ]]; then
+  d=${BASH_REMATCH[2]:-0} a=${BASH_REMATCH[4]:-} b=${BASH_REMATCH[6]:-} c=${BASH_REMATCH[7]}
+  if [ -n "$b" ]; then h=$a m=$b; elif [ -n "$a" ]; then h=0 m=$a; else h=0 m=0; fi
+  secs=$((10#$d * 86400 + 10#$h * 3600 + 10#$m * 60 + 10#$c))
+  wake=$((secs - LEAD))
+  [ "$wake" -lt 1 ] && wake=1
+  # Its sleep is ended with it, and holds none of the script's output open.
+  (trap 'kill "$s" 2>/dev/null; exit 0' TERM; sleep "$wake" & s=$!; wait "$s" && kill -USR2 $$) >/dev/null 2>&1 &
+  timer=$!
+fi
+# `wait` returns early when a trapped signal arrives; wait again until the run has ended.
+while :; do
+  wait "$child"; status=$?
+  kill -0 "$child" 2>/dev/null || break
+done
+[ -n "$timer" ] && kill "$timer" 2>/dev/null
+echo "$(date -u +%FT%TZ) task $SLURM_ARRAY_TASK_ID ($run): exit $status"
+if [ "$status" -eq 75 ] && [ "$requeue" -eq 1 ]; then
+  echo "$(date -u +%FT%TZ) task $SLURM_ARRAY_TASK_ID ($run): near the time limit; requeued"
+  scontrol requeue "${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}"
+fi
+exit "$status"
+"#;
+
 /// The batch script of one array.
 #[allow(clippy::too_many_arguments)]
 fn batch_script(
@@ -303,59 +352,14 @@ fn batch_script(
     let _ = writeln!(s, "out={}", quote(&out.display().to_string()));
     let _ = writeln!(s, "export RAYON_NUM_THREADS={cpus}");
     // The traps come before the run starts: a SIGUSR1 that came first would end the script (bash's default).
-    s.push_str(
-        r#"requeue=0
-child=""
-# Near the limit (SIGUSR1 from Slurm, SIGUSR2 from the task's own timer): one SIGTERM to the run, never a
-# second (it would end the run before its checkpoint).
-near_limit() {
-  [ "$requeue" -eq 1 ] && return
-  requeue=1
-  echo "$(date -u +%FT%TZ) task $SLURM_ARRAY_TASK_ID ($run): $1, $(squeue -h -j "$SLURM_JOB_ID" -o %L 2>/dev/null | head -n 1) left: the run checkpoints and stops"
-  [ -n "$child" ] && kill -TERM "$child" 2>/dev/null
-}
-trap 'near_limit "SIGUSR1 from Slurm"' USR1
-trap 'near_limit "the task'"'"'s own timer"' USR2
-trap ':' TERM
-"#,
-    );
+    s.push_str(TRAPS);
     let _ = writeln!(
         s,
         "{} sweep {} --out \"$out\" --run-one \"$run\" >> \"$out/logs/$run.log\" 2>&1 &",
         quote(&exe.display().to_string()),
         quote(&exp.display().to_string())
     );
-    let tail = r#"child=$!
-[ "$requeue" -eq 1 ] && kill -TERM "$child" 2>/dev/null
-# Slurm sends its --signal warning up to a minute early, at its periodic checks, and one sent before this
-# script is ready is lost (the run would then be killed at the limit without requeueing). So the task also sets
-# its own timer from the time it has left (squeue's %L: [D-][H:]M:S, or UNLIMITED), `lead` seconds before the end.
-left=$(squeue -h -j "$SLURM_JOB_ID" -o %L 2>/dev/null | head -n 1)
-timer=""
-if [[ $left =~ ^(([0-9]+)-)?(([0-9]+):)?(([0-9]+):)?([0-9]+)$ ]]; then
-  d=${BASH_REMATCH[2]:-0} a=${BASH_REMATCH[4]:-} b=${BASH_REMATCH[6]:-} c=${BASH_REMATCH[7]}
-  if [ -n "$b" ]; then h=$a m=$b; elif [ -n "$a" ]; then h=0 m=$a; else h=0 m=0; fi
-  secs=$((10#$d * 86400 + 10#$h * 3600 + 10#$m * 60 + 10#$c))
-  wake=$((secs - LEAD))
-  [ "$wake" -lt 1 ] && wake=1
-  # Its sleep is ended with it, and holds none of the script's output open.
-  (trap 'kill "$s" 2>/dev/null; exit 0' TERM; sleep "$wake" & s=$!; wait "$s" && kill -USR2 $$) >/dev/null 2>&1 &
-  timer=$!
-fi
-# `wait` returns early when a trapped signal arrives; wait again until the run has ended.
-while :; do
-  wait "$child"; status=$?
-  kill -0 "$child" 2>/dev/null || break
-done
-[ -n "$timer" ] && kill "$timer" 2>/dev/null
-echo "$(date -u +%FT%TZ) task $SLURM_ARRAY_TASK_ID ($run): exit $status"
-if [ "$status" -eq 75 ] && [ "$requeue" -eq 1 ]; then
-  echo "$(date -u +%FT%TZ) task $SLURM_ARRAY_TASK_ID ($run): near the time limit; requeued"
-  scontrol requeue "${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID}"
-fi
-exit "$status"
-"#;
-    s.push_str(&tail.replace("LEAD", &opts.lead_s.to_string()));
+    s.push_str(&WAIT_AND_REQUEUE.replace("LEAD", &opts.lead_s.to_string()));
     s
 }
 

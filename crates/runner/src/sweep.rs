@@ -488,6 +488,76 @@ fn spawn(exe: &Path, run: &PlannedRun, resume: bool, log: &Path) -> Result<Child
     cmd.spawn().map_err(|e| SweepError::Io(format!("cannot start {}: {e}", exe.display())))
 }
 
+/// Starts run `r` (the `i`th of the experiment) as a child of `exe`, resuming it when `resume`; a thread reads
+/// its output, sending `(i, Some(episodes))` on `tx` for each progress line, writing the other lines to `log`,
+/// and `(i, None)` once the output closes.
+fn start(
+    exe: &Path,
+    r: &PlannedRun,
+    i: usize,
+    resume: bool,
+    log: &Path,
+    tx: mpsc::Sender<(usize, Option<usize>)>,
+) -> Result<Child, SweepError> {
+    let mut child = spawn(exe, r, resume, log)?;
+    let stdout = child.stdout.take().ok_or_else(|| SweepError::Io("no stdout from a run".into()))?;
+    let log_file = crate::files::open_append(log);
+    std::thread::spawn(move || {
+        let mut log_file = log_file.ok();
+        for line in BufReader::new(stdout).lines().map_while(Result::ok) {
+            if let Some(n) = line.strip_prefix("@episodes ").and_then(|n| n.trim().parse().ok()) {
+                let _ = tx.send((i, Some(n)));
+            } else if let Some(f) = log_file.as_mut() {
+                let _ = writeln!(f, "{line}");
+            }
+        }
+        let _ = tx.send((i, None));
+    });
+    Ok(child)
+}
+
+/// Sends each running run one SIGTERM.
+fn terminate(running: &HashMap<usize, Child>) {
+    for child in running.values() {
+        if let Ok(pid) = libc::pid_t::try_from(child.id()) {
+            // SAFETY: kill only sends a signal to our own child, which has not been waited for yet.
+            unsafe { libc::kill(pid, libc::SIGTERM) };
+        }
+    }
+}
+
+/// How a run's process ended, from its exit status and its `summary.json`.
+struct Ending {
+    /// It exited with success and its summary says it finished.
+    ok: bool,
+    /// It exited "interrupted" or died of a SIGTERM.
+    interrupted: bool,
+    /// Its summary's `final_success_hac`.
+    success_hac: Option<f64>,
+    /// Its summary's `wall_s` (NaN without one).
+    wall_s: f64,
+}
+
+/// Waits for run `r`'s process `child`, whose output has closed, and reads how it ended.
+fn ending(child: &mut Child, r: &PlannedRun) -> Result<Ending, SweepError> {
+    let status = child.wait().map_err(|e| SweepError::Io(format!("waiting for a run: {e}")))?;
+    let summary = crate::files::read_small(&r.dir.join("summary.json"), crate::files::MAX_TEXT_BYTES)
+        .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
+    let get = |k: &str| summary.as_ref().and_then(|v| v.get(k)).cloned();
+    let finished = get("finished").and_then(|v| v.as_bool()).unwrap_or(false);
+    let ok = status.success() && finished;
+    // A run stopped by the sweep exits "interrupted", or dies of the SIGTERM itself when it came before the run
+    // had installed its handler (it had then written nothing new).
+    let interrupted = status.code() == Some(i32::from(crate::run::EXIT_INTERRUPTED))
+        || std::os::unix::process::ExitStatusExt::signal(&status) == Some(libc::SIGTERM);
+    Ok(Ending {
+        ok,
+        interrupted,
+        success_hac: get("final_success_hac").and_then(|v| v.as_f64()),
+        wall_s: get("wall_s").and_then(|v| v.as_f64()).unwrap_or(f64::NAN),
+    })
+}
+
 /// Runs every unfinished run of `exp` with at most `jobs` at once, `exe` being the `hacesak` binary. When
 /// `cancel` becomes true, nothing more is started, each running run gets one SIGTERM (it checkpoints at its next
 /// episode's end and exits with [`crate::run::EXIT_INTERRUPTED`]), and once they have all ended the sweep returns
@@ -528,21 +598,7 @@ pub fn run(
             let r = &exp.runs[i];
             let resume = states[i] == RunState::Resumable;
             let log = logs.join(format!("{}.log", r.name));
-            let mut child = spawn(exe, r, resume, &log)?;
-            let stdout = child.stdout.take().ok_or_else(|| SweepError::Io("no stdout from a run".into()))?;
-            let tx = tx.clone();
-            let log_file = crate::files::open_append(&log);
-            std::thread::spawn(move || {
-                let mut log_file = log_file.ok();
-                for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-                    if let Some(n) = line.strip_prefix("@episodes ").and_then(|n| n.trim().parse().ok()) {
-                        let _ = tx.send((i, Some(n)));
-                    } else if let Some(f) = log_file.as_mut() {
-                        let _ = writeln!(f, "{line}");
-                    }
-                }
-                let _ = tx.send((i, None));
-            });
+            let child = start(exe, r, i, resume, &log, tx.clone())?;
             on(SweepEvent::Started { run: r, resumed: resume });
             running.insert(i, child);
         }
@@ -552,12 +608,7 @@ pub fn run(
         if !stopping && cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::SeqCst)) {
             stopping = true;
             queue.clear();
-            for child in running.values() {
-                if let Ok(pid) = libc::pid_t::try_from(child.id()) {
-                    // SAFETY: kill only sends a signal to our own child, which has not been waited for yet.
-                    unsafe { libc::kill(pid, libc::SIGTERM) };
-                }
-            }
+            terminate(&running);
         }
         let (i, msg) = match rx.recv_timeout(std::time::Duration::from_millis(200)) {
             Ok(m) => m,
@@ -569,18 +620,10 @@ pub fn run(
             None => {
                 // The run's output closed: it is ending.
                 let Some(mut child) = running.remove(&i) else { continue };
-                let status = child.wait().map_err(|e| SweepError::Io(format!("waiting for a run: {e}")))?;
                 let r = &exp.runs[i];
-                let summary = crate::files::read_small(&r.dir.join("summary.json"), crate::files::MAX_TEXT_BYTES)
-                    .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok());
-                let get = |k: &str| summary.as_ref().and_then(|v| v.get(k)).cloned();
-                let finished = get("finished").and_then(|v| v.as_bool()).unwrap_or(false);
-                let ok = status.success() && finished;
-                // A run stopped by the sweep exits "interrupted", or dies of the SIGTERM itself when it came before
-                // the run had installed its handler (it had then written nothing new).
-                let interrupted = status.code() == Some(i32::from(crate::run::EXIT_INTERRUPTED))
-                    || std::os::unix::process::ExitStatusExt::signal(&status) == Some(libc::SIGTERM);
-                if interrupted && stopping {
+                let end = ending(&mut child, r)?;
+                let ok = end.ok;
+                if end.interrupted && stopping {
                     stopped.push(r.name.clone());
                 } else if !ok {
                     failed.push(r.name.clone());
@@ -588,9 +631,9 @@ pub fn run(
                 on(SweepEvent::Finished {
                     run: r,
                     ok,
-                    interrupted: interrupted && stopping,
-                    success_hac: get("final_success_hac").and_then(|v| v.as_f64()).filter(|_| ok),
-                    wall_s: get("wall_s").and_then(|v| v.as_f64()).unwrap_or(f64::NAN),
+                    interrupted: end.interrupted && stopping,
+                    success_hac: end.success_hac.filter(|_| ok),
+                    wall_s: end.wall_s,
                 });
             }
         }
@@ -602,6 +645,18 @@ pub fn run(
         self_cpu_s: cpu_seconds(libc::RUSAGE_SELF) - cpu0,
         children_cpu_s: cpu_seconds(libc::RUSAGE_CHILDREN) - child0,
     };
+    outcome(exp, &logs, &failed, stopping.then_some(&stopped[..]), stats)
+}
+
+/// A sweep's result once its runs have ended: an error naming the `failed` runs (their logs in `logs`), or,
+/// when the sweep was stopped, the runs it `stopped`; else its statistics.
+fn outcome(
+    exp: &Experiment,
+    logs: &Path,
+    failed: &[String],
+    stopped: Option<&[String]>,
+    stats: SweepStats,
+) -> Result<SweepStats, SweepError> {
     if !failed.is_empty() {
         Err(SweepError::Failed {
             failed: failed.len(),
@@ -609,7 +664,7 @@ pub fn run(
             names: failed.join(", "),
             logs: logs.display().to_string(),
         })
-    } else if stopping {
+    } else if let Some(stopped) = stopped {
         Err(SweepError::Interrupted { stopped: stopped.len(), names: stopped.join(", ") })
     } else {
         Ok(stats)
