@@ -177,58 +177,70 @@ pub fn run(o: &Overrides, plan: &Plan, on: &mut dyn FnMut(&Section)) -> Result<V
         emit(Section::HighwaySimulation(s), &mut out);
     }
     for task in plan.tasks.iter().filter(|t| *t != "ring" && *t != "highway") {
-        let mut base = RunConfig::resolve(&with_task(o, task, None))?;
-        let mujoco = hacesak_envs::is_mujoco(task);
-        let mut physics = None;
-        if mujoco {
-            // Warm-up episodes would leave a short benchmark without updates.
-            base.hac.pretrain_episodes = 0;
-            let model = base.env.model.as_deref().map(std::path::Path::new);
-            physics = hacesak_envs::physics_bench(task, model, 2000, 3)?;
-        }
-        let (mut training, mut physics_batch) = (Vec::new(), Vec::new());
-        for &n in &plan.ns {
-            let mut cfg = base.clone();
-            cfg.train.envs = n;
-            let r = train_throughput(&cfg, episodes.max(n))?;
-            if mujoco {
-                let phys = self::physics_batch(&cfg, 2000usize.div_ceil(n).max(50))?;
-                physics_batch.push(PhysicsBatch {
-                    n,
-                    threads: cfg.train.threads,
-                    physics_actions_per_s: phys,
-                    training_over_physics: r.actions_per_s / phys,
-                });
-            }
-            training.push(r);
-        }
-        let s = TaskBench {
-            task: task.clone(),
-            levels: base.levels,
-            horizon: base.hac.horizon,
-            batch_size: base.hac.batch_size,
-            updates_per_episode: base.hac.updates_per_episode,
-            hidden: base.hac.hidden.clone(),
-            physics,
-            training,
-            physics_batch,
-            policy: policy_cost(&base, 200)?,
-            replay: replay_memory(&base)?,
-        };
+        let s = task_bench(o, task, &plan.ns, episodes)?;
         emit(Section::Task(s), &mut out);
     }
     if plan.tasks.iter().any(|t| t == "point-four-rooms") {
-        let mut variants = Vec::new();
-        for v in ["hac-e-snn", "hac-e-son", "hac-e-sak"] {
-            let cfg = RunConfig::resolve(&with_task(o, "point-four-rooms", Some(v)))?;
-            variants.push((v.to_string(), train_throughput(&cfg, episodes)?));
-        }
-        let cfg = RunConfig::resolve(&with_task(o, "point-four-rooms", Some("hac-e-sak")))?;
-        let lewis = [1, 64].into_iter().map(|n| lewis_cost(&cfg, n, 2000)).collect::<Result<Vec<_>, _>>()?;
-        let s = ExplorerBench { variants, lewis, surprise_batch: cfg.hac.surprise.batch_size };
+        let s = explorer_bench(o, episodes)?;
         emit(Section::Explorers(s), &mut out);
     }
     Ok(out)
+}
+
+/// Task `task`'s section: its physics alone (MuJoCo), training throughput at each of `ns` environments
+/// (at least `episodes` episodes, and one per environment), the policy's cost and the replay's memory.
+fn task_bench(o: &Overrides, task: &str, ns: &[usize], episodes: usize) -> Result<TaskBench, RunError> {
+    let mut base = RunConfig::resolve(&with_task(o, task, None))?;
+    let mujoco = hacesak_envs::is_mujoco(task);
+    let mut physics = None;
+    if mujoco {
+        // Warm-up episodes would leave a short benchmark without updates.
+        base.hac.pretrain_episodes = 0;
+        let model = base.env.model.as_deref().map(std::path::Path::new);
+        physics = hacesak_envs::physics_bench(task, model, 2000, 3)?;
+    }
+    let (mut training, mut physics_batch) = (Vec::new(), Vec::new());
+    for &n in ns {
+        let mut cfg = base.clone();
+        cfg.train.envs = n;
+        let r = train_throughput(&cfg, episodes.max(n))?;
+        if mujoco {
+            let phys = self::physics_batch(&cfg, 2000usize.div_ceil(n).max(50))?;
+            physics_batch.push(PhysicsBatch {
+                n,
+                threads: cfg.train.threads,
+                physics_actions_per_s: phys,
+                training_over_physics: r.actions_per_s / phys,
+            });
+        }
+        training.push(r);
+    }
+    Ok(TaskBench {
+        task: task.to_string(),
+        levels: base.levels,
+        horizon: base.hac.horizon,
+        batch_size: base.hac.batch_size,
+        updates_per_episode: base.hac.updates_per_episode,
+        hidden: base.hac.hidden.clone(),
+        physics,
+        training,
+        physics_batch,
+        policy: policy_cost(&base, 200)?,
+        replay: replay_memory(&base)?,
+    })
+}
+
+/// The `point-four-rooms` section: the synchronized variants' training throughput over `episodes` episodes,
+/// and Lewis's cost against the actor.
+fn explorer_bench(o: &Overrides, episodes: usize) -> Result<ExplorerBench, RunError> {
+    let mut variants = Vec::new();
+    for v in ["hac-e-snn", "hac-e-son", "hac-e-sak"] {
+        let cfg = RunConfig::resolve(&with_task(o, "point-four-rooms", Some(v)))?;
+        variants.push((v.to_string(), train_throughput(&cfg, episodes)?));
+    }
+    let cfg = RunConfig::resolve(&with_task(o, "point-four-rooms", Some("hac-e-sak")))?;
+    let lewis = [1, 64].into_iter().map(|n| lewis_cost(&cfg, n, 2000)).collect::<Result<Vec<_>, _>>()?;
+    Ok(ExplorerBench { variants, lewis, surprise_batch: cfg.hac.surprise.batch_size })
 }
 
 /// Primitive actions per second of `cfg.train.envs` instances of the task stepped with random actions in a

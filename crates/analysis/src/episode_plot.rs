@@ -236,6 +236,88 @@ fn path_colour(t: f32) -> [u8; 3] {
     [(120.0 * (1.0 - t)) as u8 + 20, (160.0 * (1.0 - t)) as u8 + 60, 230]
 }
 
+/// The top-down chart of [`top_down_chart`]: metres on both axes.
+type TopDownChart<'a, 'b> = plotters::chart::ChartContext<
+    'a,
+    plotters::backend::BitMapBackend<'b>,
+    plotters::coord::cartesian::Cartesian2d<
+        plotters::coord::types::RangedCoordf64,
+        plotters::coord::types::RangedCoordf64,
+    >,
+>;
+
+/// The cage of half-width `cage` (m) around the picture and the `walls` inside it, then the end goal with its
+/// thresholds, with their legend entries.
+fn draw_walls_and_goal(
+    chart: &mut TopDownChart<'_, '_>,
+    trace: &EpisodeTrace,
+    cage: f32,
+    walls: &[(f32, f32, f32, f32)],
+) -> Result<(), RunError> {
+    use plotters::prelude::*;
+    let half = f64::from(cage) + 0.5;
+    let c = f64::from(cage);
+    let wall = rgb(WALL).filled();
+    let mut boxes =
+        vec![(-half, -c, -half, half), (c, half, -half, half), (-half, half, -half, -c), (-half, half, c, half)];
+    boxes.extend(walls.iter().map(|&(x0, x1, y0, y1)| (f64::from(x0), f64::from(x1), f64::from(y0), f64::from(y1))));
+    chart
+        .draw_series(boxes.iter().map(|&(x0, x1, y0, y1)| Rectangle::new([(x0, y0), (x1, y1)], wall)))
+        .map_err(chart_err)?
+        .label("walls")
+        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], wall));
+    let f = |v: f32| f64::from(v);
+    let (gx, gy, tx, ty) = (f(trace.goal[0]), f(trace.goal[1]), f(trace.thresholds[0]), f(trace.thresholds[1]));
+    chart
+        .draw_series([
+            Rectangle::new([(gx - tx, gy - ty), (gx + tx, gy + ty)], RGBColor(255, 236, 170).filled()),
+            Rectangle::new([(gx - tx, gy - ty), (gx + tx, gy + ty)], rgb(GOLD).stroke_width(2)),
+        ])
+        .map_err(chart_err)?;
+    chart
+        .draw_series(std::iter::once(Circle::new((gx, gy), 6, rgb(GOLD).filled())))
+        .map_err(chart_err)?
+        .label("end goal and its thresholds")
+        .legend(|(x, y)| Circle::new((x + 7, y), 5, rgb(GOLD).filled()));
+    Ok(())
+}
+
+/// The path, light to dark as time goes on, and each level's subgoals (in grey, from where they were set),
+/// with their legend entries.
+fn draw_path_and_subgoals(chart: &mut TopDownChart<'_, '_>, trace: &EpisodeTrace) -> Result<(), RunError> {
+    use plotters::prelude::*;
+    let f = |v: f32| f64::from(v);
+    let n = trace.achieved.len().max(2);
+    for (i, seg) in trace.achieved.windows(2).enumerate() {
+        let col = rgb(path_colour(i as f32 / (n - 1) as f32));
+        let pts = [(f(seg[0][0]), f(seg[0][1])), (f(seg[1][0]), f(seg[1][1]))];
+        let s = chart.draw_series(LineSeries::new(pts, col.stroke_width(2))).map_err(chart_err)?;
+        if i == 0 {
+            s.label("path (light to dark as time goes on)")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 14, y)], rgb(path_colour(0.5)).stroke_width(2)));
+        }
+    }
+    for (l, goals) in trace.subgoals.iter().enumerate() {
+        let col = rgb(LEVEL_COLOURS[l % LEVEL_COLOURS.len()]);
+        let mut set = Vec::new();
+        for (i, g) in goals.iter().enumerate() {
+            if i == 0 || goals[i - 1] != *g {
+                let from = &trace.achieved[i.saturating_sub(1)];
+                set.push(((f(from[0]), f(from[1])), (f(g[0]), f(g[1]))));
+            }
+        }
+        for (a, b) in &set {
+            chart.draw_series(LineSeries::new([*a, *b], RGBColor(200, 200, 200))).map_err(chart_err)?;
+        }
+        chart
+            .draw_series(set.iter().map(|(_, b)| Circle::new(*b, 4, col.filled())))
+            .map_err(chart_err)?
+            .label(format!("subgoals of level {} (grey: from where they were set)", l + 1))
+            .legend(move |(x, y)| Circle::new((x + 7, y), 4, col.filled()));
+    }
+    Ok(())
+}
+
 /// [`top_down`] with axes (m), a legend and a title.
 fn top_down_chart(trace: &EpisodeTrace, cage: f32, walls: &[(f32, f32, f32, f32)]) -> Result<Canvas, RunError> {
     use plotters::prelude::*;
@@ -261,59 +343,9 @@ fn top_down_chart(trace: &EpisodeTrace, cage: f32, walls: &[(f32, f32, f32, f32)
             .label_style(("sans-serif", 13))
             .draw()
             .map_err(chart_err)?;
-        let c = f64::from(cage);
-        let wall = rgb(WALL).filled();
-        let mut boxes =
-            vec![(-half, -c, -half, half), (c, half, -half, half), (-half, half, -half, -c), (-half, half, c, half)];
-        boxes
-            .extend(walls.iter().map(|&(x0, x1, y0, y1)| (f64::from(x0), f64::from(x1), f64::from(y0), f64::from(y1))));
-        chart
-            .draw_series(boxes.iter().map(|&(x0, x1, y0, y1)| Rectangle::new([(x0, y0), (x1, y1)], wall)))
-            .map_err(chart_err)?
-            .label("walls")
-            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], wall));
+        draw_walls_and_goal(&mut chart, trace, cage, walls)?;
+        draw_path_and_subgoals(&mut chart, trace)?;
         let f = |v: f32| f64::from(v);
-        let (gx, gy, tx, ty) = (f(trace.goal[0]), f(trace.goal[1]), f(trace.thresholds[0]), f(trace.thresholds[1]));
-        chart
-            .draw_series([
-                Rectangle::new([(gx - tx, gy - ty), (gx + tx, gy + ty)], RGBColor(255, 236, 170).filled()),
-                Rectangle::new([(gx - tx, gy - ty), (gx + tx, gy + ty)], rgb(GOLD).stroke_width(2)),
-            ])
-            .map_err(chart_err)?;
-        chart
-            .draw_series(std::iter::once(Circle::new((gx, gy), 6, rgb(GOLD).filled())))
-            .map_err(chart_err)?
-            .label("end goal and its thresholds")
-            .legend(|(x, y)| Circle::new((x + 7, y), 5, rgb(GOLD).filled()));
-        let n = trace.achieved.len().max(2);
-        for (i, seg) in trace.achieved.windows(2).enumerate() {
-            let col = rgb(path_colour(i as f32 / (n - 1) as f32));
-            let pts = [(f(seg[0][0]), f(seg[0][1])), (f(seg[1][0]), f(seg[1][1]))];
-            let s = chart.draw_series(LineSeries::new(pts, col.stroke_width(2))).map_err(chart_err)?;
-            if i == 0 {
-                s.label("path (light to dark as time goes on)").legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 14, y)], rgb(path_colour(0.5)).stroke_width(2))
-                });
-            }
-        }
-        for (l, goals) in trace.subgoals.iter().enumerate() {
-            let col = rgb(LEVEL_COLOURS[l % LEVEL_COLOURS.len()]);
-            let mut set = Vec::new();
-            for (i, g) in goals.iter().enumerate() {
-                if i == 0 || goals[i - 1] != *g {
-                    let from = &trace.achieved[i.saturating_sub(1)];
-                    set.push(((f(from[0]), f(from[1])), (f(g[0]), f(g[1]))));
-                }
-            }
-            for (a, b) in &set {
-                chart.draw_series(LineSeries::new([*a, *b], RGBColor(200, 200, 200))).map_err(chart_err)?;
-            }
-            chart
-                .draw_series(set.iter().map(|(_, b)| Circle::new(*b, 4, col.filled())))
-                .map_err(chart_err)?
-                .label(format!("subgoals of level {} (grey: from where they were set)", l + 1))
-                .legend(move |(x, y)| Circle::new((x + 7, y), 4, col.filled()));
-        }
         if let Some(start) = trace.achieved.first() {
             chart
                 .draw_series(std::iter::once(Circle::new(

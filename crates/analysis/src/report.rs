@@ -585,20 +585,7 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
     let mut files = Vec::new();
 
     // Every evaluation row.
-    let mut csv = String::from("env,variant,seed,finished");
-    for c in &RUN_COLUMNS {
-        csv.push(',');
-        csv.push_str(c.name);
-    }
-    csv.push('\n');
-    for r in &runs {
-        for row in &r.rows {
-            let _ = writeln!(csv, "{},{},{},{},{}", r.env, r.variant, r.seed, r.finished, row.csv_run_fields());
-        }
-    }
-    let p = out.join("evaluations.csv");
-    write_atomic(&p, csv.as_bytes()).map_err(io)?;
-    files.push(p);
+    files.push(write_evaluations(&runs, &out)?);
 
     let tasks: Vec<String> = {
         let mut t: Vec<String> = runs.iter().map(|r| r.env.clone()).collect();
@@ -607,11 +594,7 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
         t
     };
     let png = font_ready();
-    let metrics: [(&str, &str, Metric); 3] = [
-        (SUCCESS_HAC.name, "success (HAC: end goal reached)", SUCCESS_HAC.get),
-        (SUCCESS_FINAL_L2.name, "success (final L2 ≤ 0.5)", SUCCESS_FINAL_L2.get),
-        (SUCCESS_TASK.name, "success (the task's own: reward threshold)", SUCCESS_TASK.get),
-    ];
+    let metrics = report_metrics();
     // The task's own success is shown only for tasks that have one (the traffic tasks, whose runs report a
     // finite task measure); elsewhere it repeats success_hac.
     let own: Vec<&String> = tasks
@@ -619,7 +602,90 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
         .filter(|t| runs.iter().any(|r| &r.env == *t && r.rows.iter().any(|row| row.eval.task_measure.is_finite())))
         .collect();
     let applies = |name: &str, task: &String| name != SUCCESS_TASK.name || own.contains(&task);
-    for task in &tasks {
+    draw_curves(&runs, &tasks, &applies, baselines, &out, png, &mut files)?;
+
+    // The adversarial game over training: per task and label of revision 3's surprise explorer, its run of
+    // the lowest seed.
+    let game_pictures = draw_games(&runs, &tasks, &out, png, &mut files)?;
+
+    // Final success of finished runs, per task and variant.
+    let variants: Vec<String> = {
+        let mut v: Vec<String> = runs.iter().map(|r| r.variant.clone()).collect();
+        v.sort();
+        v.dedup();
+        v
+    };
+    let mut md = String::new();
+    overview(&mut md, root, &runs, &skipped, &tasks, variants.len());
+    solved_and_baselines(&mut md, &runs, &own, &variants, baselines);
+    final_tables(&mut md, &runs, &tasks, &applies, &variants);
+    speed_and_claims(&mut md, &runs, &tasks);
+    game(&mut md, &runs, &tasks);
+    for (task, variant, seed, path) in &game_pictures {
+        let file = path.file_name().map(|f| f.to_string_lossy().to_string()).unwrap_or_default();
+        let _ = writeln!(md, "{task}, {variant}, seed {seed}, over training:\n\n![]({file})\n");
+    }
+    let _ = writeln!(md, "## Plots\n");
+    for t in &tasks {
+        for (name, _, _) in metrics.iter().filter(|m| applies(m.0, t)) {
+            let _ = writeln!(md, "![]({t}-{name}-episodes.svg) ![]({t}-{name}-steps.svg)\n");
+        }
+    }
+    let p = out.join("report.md");
+    write_atomic(&p, md.as_bytes()).map_err(io)?;
+    files.push(p);
+    Ok(ReportSummary { runs: runs.len(), tasks, files, png_skipped: !png })
+}
+
+/// The report's three success measures: column name, axis label and getter.
+fn report_metrics() -> [(&'static str, &'static str, Metric); 3] {
+    [
+        (SUCCESS_HAC.name, "success (HAC: end goal reached)", SUCCESS_HAC.get),
+        (SUCCESS_FINAL_L2.name, "success (final L2 ≤ 0.5)", SUCCESS_FINAL_L2.get),
+        (SUCCESS_TASK.name, "success (the task's own: reward threshold)", SUCCESS_TASK.get),
+    ]
+}
+
+/// The final values of `metric` of the finished runs of `task` and `variant`.
+fn finals(runs: &[RunData], task: &str, variant: &str, metric: Metric) -> Vec<f64> {
+    runs.iter()
+        .filter(|r| r.env == task && r.variant == variant && r.finished)
+        .filter_map(|r| r.rows.last().map(metric))
+        .collect()
+}
+
+/// Writes every evaluation row of `runs` to `out/evaluations.csv`; returns its path.
+fn write_evaluations(runs: &[RunData], out: &Path) -> Result<PathBuf, ReportError> {
+    let io = |e: hacesak_runner::checkpoint::CheckpointError| ReportError::Io(e.to_string());
+    let mut csv = String::from("env,variant,seed,finished");
+    for c in &RUN_COLUMNS {
+        csv.push(',');
+        csv.push_str(c.name);
+    }
+    csv.push('\n');
+    for r in runs {
+        for row in &r.rows {
+            let _ = writeln!(csv, "{},{},{},{},{}", r.env, r.variant, r.seed, r.finished, row.csv_run_fields());
+        }
+    }
+    let p = out.join("evaluations.csv");
+    write_atomic(&p, csv.as_bytes()).map_err(io)?;
+    Ok(p)
+}
+
+/// Draws the curves of each success measure that `applies` to a task, against episodes and against steps,
+/// as SVG (and PNG when `png`) into `out`, the `baselines` on the task's own success; adds the files to `files`.
+fn draw_curves(
+    runs: &[RunData],
+    tasks: &[String],
+    applies: &dyn Fn(&str, &String) -> bool,
+    baselines: &[Baseline],
+    out: &Path,
+    png: bool,
+    files: &mut Vec<PathBuf>,
+) -> Result<(), ReportError> {
+    let metrics = report_metrics();
+    for task in tasks {
         let task_runs: Vec<&RunData> = runs.iter().filter(|r| &r.env == task).collect();
         for (name, label, metric) in metrics {
             if !applies(name, task) {
@@ -653,11 +719,21 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
             }
         }
     }
+    Ok(())
+}
 
-    // The adversarial game over training: per task and label of revision 3's surprise explorer, its run of
-    // the lowest seed.
+/// Draws the adversarial game over training, per task and label of revision 3's surprise explorer, of its run
+/// of the lowest seed, as SVG (and PNG when `png`) into `out`; adds the files to `files` and returns each
+/// picture's task, label, seed and SVG path.
+fn draw_games(
+    runs: &[RunData],
+    tasks: &[String],
+    out: &Path,
+    png: bool,
+    files: &mut Vec<PathBuf>,
+) -> Result<Vec<(String, String, u64, PathBuf)>, ReportError> {
     let mut game_pictures = Vec::new();
-    for task in &tasks {
+    for task in tasks {
         let mut shown: Vec<&str> = Vec::new();
         let mut task_runs: Vec<&RunData> = runs.iter().filter(|r| &r.env == task && is_game_run(r)).collect();
         task_runs.sort_by_key(|r| r.seed);
@@ -688,21 +764,12 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
             game_pictures.push((task.clone(), r.variant.clone(), r.seed, svg_path));
         }
     }
+    Ok(game_pictures)
+}
 
-    // Final success of finished runs, per task and variant.
-    let variants: Vec<String> = {
-        let mut v: Vec<String> = runs.iter().map(|r| r.variant.clone()).collect();
-        v.sort();
-        v.dedup();
-        v
-    };
-    let finals = |task: &str, variant: &str, metric: Metric| -> Vec<f64> {
-        runs.iter()
-            .filter(|r| r.env == task && r.variant == variant && r.finished)
-            .filter_map(|r| r.rows.last().map(metric))
-            .collect()
-    };
-    let mut md = String::new();
+/// The report's heading and first paragraphs: what was counted, the runs left out, the training time spent
+/// and the (task, variant, seed) found in several folders.
+fn overview(md: &mut String, root: &Path, runs: &[RunData], skipped: &[String], tasks: &[String], variants: usize) {
     let _ = writeln!(md, "# Report: {}\n", root.display());
     let unfinished = runs.iter().filter(|r| !r.finished).count();
     let _ = writeln!(
@@ -714,7 +781,7 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
         runs.len(),
         unfinished,
         tasks.len(),
-        variants.len()
+        variants
     );
     if !skipped.is_empty() {
         let _ = writeln!(
@@ -722,7 +789,7 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
             "**Left out** ({}: their results do not read, so they are in no table or curve):\n",
             skipped.len()
         );
-        for s in &skipped {
+        for s in skipped {
             let _ = writeln!(md, "- {s}");
         }
         md.push('\n');
@@ -745,7 +812,7 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
     );
     // Several folders for one (task, variant, seed) are all counted; say so, since it is rarely meant.
     let mut seen: BTreeMap<(&str, &str, u64), Vec<String>> = BTreeMap::new();
-    for r in &runs {
+    for r in runs {
         seen.entry((r.env.as_str(), r.variant.as_str(), r.seed)).or_default().push(r.dir.display().to_string());
     }
     for ((t, v, sd), dirs) in seen.iter().filter(|(_, d)| d.len() > 1) {
@@ -753,13 +820,24 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
         eprintln!("report: {line}");
         let _ = writeln!(md, "Note: {line}.\n");
     }
+}
+
+/// The seeds solved per variant on tasks with a success of their own (`own`), and the `baselines` drawn on
+/// their plots.
+fn solved_and_baselines(
+    md: &mut String,
+    runs: &[RunData],
+    own: &[&String],
+    variants: &[String],
+    baselines: &[Baseline],
+) {
     // Tasks with a success of their own: how many seeds end solved (issue 17's rule), and the baselines.
     if !own.is_empty() {
         let _ = writeln!(md, "## Seeds solved (final {} ≥ {SOLVED})\n", SUCCESS_TASK.name);
         let _ = writeln!(md, "| task | variant | solved / finished runs |\n|---|---|---:|");
-        for t in &own {
-            for v in &variants {
-                let f = finals(t, v, SUCCESS_TASK.get);
+        for t in own {
+            for v in variants {
+                let f = finals(runs, t, v, SUCCESS_TASK.get);
                 if !f.is_empty() {
                     let solved = f.iter().filter(|x| **x >= SOLVED).count();
                     let _ = writeln!(md, "| {t} | {v} | {solved} / {} |", f.len());
@@ -778,6 +856,18 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
         }
         md.push('\n');
     }
+}
+
+/// The tables of final success, per success measure that `applies`: per task and variant, and over the
+/// tasks every variant finished, with the probability of improvement of HAC-E-SAK where it ran.
+fn final_tables(
+    md: &mut String,
+    runs: &[RunData],
+    tasks: &[String],
+    applies: &dyn Fn(&str, &String) -> bool,
+    variants: &[String],
+) {
+    let metrics = report_metrics();
     let has_ref = variants.iter().any(|v| v == REFERENCE);
     for (name, _, metric) in metrics {
         let tasks: Vec<String> = tasks.iter().filter(|t| applies(name, t)).cloned().collect();
@@ -793,8 +883,8 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
         }
         let _ = writeln!(md, "{header}\n{rule}");
         let mut rows_for = |label: &str, task_list: &[String]| {
-            for v in &variants {
-                let per_task: Vec<Vec<f64>> = task_list.iter().map(|t| finals(t, v, metric)).collect();
+            for v in variants {
+                let per_task: Vec<Vec<f64>> = task_list.iter().map(|t| finals(runs, t, v, metric)).collect();
                 let n: usize = per_task.iter().map(Vec::len).sum();
                 if n == 0 {
                     continue;
@@ -803,7 +893,7 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
                 let (m, sd) = mean_std(&all);
                 let mut line = format!("| {label} | {v} | {n} | {m:.2} ± {sd:.2} | {} |", fmt_ci(iqm_ci(&per_task, 0)));
                 if has_ref {
-                    let sak: Vec<Vec<f64>> = task_list.iter().map(|t| finals(t, REFERENCE, metric)).collect();
+                    let sak: Vec<Vec<f64>> = task_list.iter().map(|t| finals(runs, t, REFERENCE, metric)).collect();
                     let cell = if v == REFERENCE {
                         "–".to_string()
                     } else {
@@ -820,28 +910,12 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
         // Aggregates only over the tasks every variant has finished runs on, so that each row averages the same
         // tasks.
         let common: Vec<String> =
-            tasks.iter().filter(|t| variants.iter().all(|v| !finals(t, v, metric).is_empty())).cloned().collect();
+            tasks.iter().filter(|t| variants.iter().all(|v| !finals(runs, t, v, metric).is_empty())).cloned().collect();
         if common.len() > 1 {
             rows_for(&format!("all of {}", common.join(", ")), &common);
         }
         let _ = writeln!(md);
     }
-    speed_and_claims(&mut md, &runs, &tasks);
-    game(&mut md, &runs, &tasks);
-    for (task, variant, seed, path) in &game_pictures {
-        let file = path.file_name().map(|f| f.to_string_lossy().to_string()).unwrap_or_default();
-        let _ = writeln!(md, "{task}, {variant}, seed {seed}, over training:\n\n![]({file})\n");
-    }
-    let _ = writeln!(md, "## Plots\n");
-    for t in &tasks {
-        for (name, _, _) in metrics.iter().filter(|m| applies(m.0, t)) {
-            let _ = writeln!(md, "![]({t}-{name}-episodes.svg) ![]({t}-{name}-steps.svg)\n");
-        }
-    }
-    let p = out.join("report.md");
-    write_atomic(&p, md.as_bytes()).map_err(io)?;
-    files.push(p);
-    Ok(ReportSummary { runs: runs.len(), tasks, files, png_skipped: !png })
 }
 
 /// Whether a run's metrics hold revision 3's surprise explorer's columns (its entropy is measured, never 0 for
@@ -859,7 +933,6 @@ fn draw_game<DB: DrawingBackend>(area: DrawingArea<DB, Shift>, run: &RunData) ->
     let k = run.rows.first().map_or(0, |x| x.levels.len());
     let xmax = run.rows.iter().map(|r| r.train_episodes as f64).fold(1.0, f64::max);
     let rows = area.split_evenly((k.max(1), 2));
-    type Get = fn(&LevelRow) -> f64;
     let left: [(&str, Get, RGBColor); 3] = [
         ("Clark's held-out error", |l| l.surprise[1], PALETTE[0]),
         ("realised surprise, Lewis's rows", |l| l.shaped[2], PALETTE[4]),
@@ -877,73 +950,104 @@ fn draw_game<DB: DrawingBackend>(area: DrawingArea<DB, Shift>, run: &RunData) ->
                 .filter(|p| p.1.is_finite())
                 .collect()
         };
-        let pos: Vec<f64> = left.iter().flat_map(|(_, g, _)| series(*g)).map(|p| p.1).filter(|v| *v > 0.0).collect();
-        let (lo, hi) = pos.iter().fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(*v), b.max(*v)));
-        let (lo, hi) = if pos.is_empty() { (1e-3, 1.0) } else { (lo * 0.8, hi * 1.25) };
         let title = format!("{} seed {}, level {level}", run.variant, run.seed);
-        let mut chart = ChartBuilder::on(&rows[2 * level])
-            .caption(format!("{title}: errors (log scale)"), ("sans-serif", 15))
-            .margin(8)
-            .x_label_area_size(30)
-            .y_label_area_size(56)
-            .build_cartesian_2d(0.0..xmax, (lo..hi).log_scale())
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("training episodes")
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .y_labels(5)
-            .draw()
-            .map_err(err)?;
-        for (name, get, col) in left {
-            let pts: Vec<(f64, f64)> = series(get).into_iter().filter(|p| p.1 > 0.0).collect();
-            chart
-                .draw_series(LineSeries::new(pts, col.stroke_width(2)))
-                .map_err(err)?
-                .label(name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col.stroke_width(2)));
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(err)?;
-        let top = right.iter().flat_map(|(_, g, _)| series(*g)).map(|p| p.1).fold(1.2f64, f64::max);
-        let mut chart = ChartBuilder::on(&rows[2 * level + 1])
-            .caption(format!("{title}: the shaping"), ("sans-serif", 15))
-            .margin(8)
-            .x_label_area_size(30)
-            .y_label_area_size(40)
-            .build_cartesian_2d(0.0..xmax, 0.0..top)
-            .map_err(err)?;
-        chart
-            .configure_mesh()
-            .x_desc("training episodes")
-            .x_label_formatter(&|x| format!("{x:.0}"))
-            .y_labels(5)
-            .draw()
-            .map_err(err)?;
-        for (name, get, col) in right {
-            chart
-                .draw_series(LineSeries::new(series(get), col.stroke_width(2)))
-                .map_err(err)?
-                .label(name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col.stroke_width(2)));
-        }
-        chart
-            .draw_series(DashedLineSeries::new([(0.0, 1.0), (xmax, 1.0)], 5, 4, BLACK.mix(0.4).stroke_width(1)))
-            .map_err(err)?;
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.3))
-            .position(SeriesLabelPosition::LowerRight)
-            .draw()
-            .map_err(err)?;
+        game_errors(&rows[2 * level], &title, xmax, &series, &left)?;
+        game_shaping(&rows[2 * level + 1], &title, xmax, &series, &right)?;
     }
     area.present().map_err(err)
+}
+
+/// A level's value in a metrics row, for [`draw_game`].
+type Get = fn(&LevelRow) -> f64;
+
+/// [`draw_game`]'s left panel of a level titled `title`, on a log scale: each of `left`'s values, drawn
+/// from `series`, over `0..xmax` training episodes.
+fn game_errors<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    xmax: f64,
+    series: &dyn Fn(Get) -> Vec<(f64, f64)>,
+    left: &[(&str, Get, RGBColor); 3],
+) -> Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let pos: Vec<f64> = left.iter().flat_map(|(_, g, _)| series(*g)).map(|p| p.1).filter(|v| *v > 0.0).collect();
+    let (lo, hi) = pos.iter().fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(*v), b.max(*v)));
+    let (lo, hi) = if pos.is_empty() { (1e-3, 1.0) } else { (lo * 0.8, hi * 1.25) };
+    let mut chart = ChartBuilder::on(area)
+        .caption(format!("{title}: errors (log scale)"), ("sans-serif", 15))
+        .margin(8)
+        .x_label_area_size(30)
+        .y_label_area_size(56)
+        .build_cartesian_2d(0.0..xmax, (lo..hi).log_scale())
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("training episodes")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_labels(5)
+        .draw()
+        .map_err(err)?;
+    for &(name, get, col) in left {
+        let pts: Vec<(f64, f64)> = series(get).into_iter().filter(|p| p.1 > 0.0).collect();
+        chart
+            .draw_series(LineSeries::new(pts, col.stroke_width(2)))
+            .map_err(err)?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
+/// [`draw_game`]'s right panel of a level titled `title`, on a linear scale: each of `right`'s values, drawn
+/// from `series`, over `0..xmax` training episodes, with the line at 1.
+fn game_shaping<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    xmax: f64,
+    series: &dyn Fn(Get) -> Vec<(f64, f64)>,
+    right: &[(&str, Get, RGBColor); 2],
+) -> Result<(), String> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let top = right.iter().flat_map(|(_, g, _)| series(*g)).map(|p| p.1).fold(1.2f64, f64::max);
+    let mut chart = ChartBuilder::on(area)
+        .caption(format!("{title}: the shaping"), ("sans-serif", 15))
+        .margin(8)
+        .x_label_area_size(30)
+        .y_label_area_size(40)
+        .build_cartesian_2d(0.0..xmax, 0.0..top)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("training episodes")
+        .x_label_formatter(&|x| format!("{x:.0}"))
+        .y_labels(5)
+        .draw()
+        .map_err(err)?;
+    for &(name, get, col) in right {
+        chart
+            .draw_series(LineSeries::new(series(get), col.stroke_width(2)))
+            .map_err(err)?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col.stroke_width(2)));
+    }
+    chart
+        .draw_series(DashedLineSeries::new([(0.0, 1.0), (xmax, 1.0)], 5, 4, BLACK.mix(0.4).stroke_width(1)))
+        .map_err(err)?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.3))
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(err)?;
+    Ok(())
 }
 
 /// The adversarial game of revision 3's surprise explorer (`docs/reference/algorithm.md` §4.1), per task, variant and
@@ -1148,6 +1252,26 @@ fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
     for g in groups.values_mut() {
         g.sort_by_key(|s| s.seed);
     }
+    learning_speed(md, &groups);
+    let labels: Vec<&str> = {
+        let mut v: Vec<&str> = groups.keys().map(|k| k.1.as_str()).collect();
+        v.sort();
+        v.dedup();
+        v
+    };
+    claims(md, &groups, &labels, tasks);
+    ablations(md, &groups, &labels, tasks);
+}
+
+/// The scores of `groups` of the runs labelled `label` on each task of `ts`.
+fn by_task<'g>(groups: &'g Groups, label: &str, ts: &[&str]) -> Vec<Vec<&'g Scores>> {
+    ts.iter()
+        .map(|t| groups.get(&(t.to_string(), label.to_string())).map(|g| g.iter().collect()).unwrap_or_default())
+        .collect()
+}
+
+/// The learning-speed table: per task and label of `groups`, then per label over all its tasks.
+fn learning_speed(md: &mut String, groups: &Groups) {
     let _ = writeln!(
         md,
         "## Learning speed (success_hac; on the traffic tasks their own success)\n\nFinished runs, judged here and in \
@@ -1162,7 +1286,7 @@ fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
         md,
         "| task | variant | runs | final IQM [95 % CI] | area IQM [95 % CI] | reached {PASS} | episodes to {PASS}, by seed | median episodes | median steps |\n|---|---|---:|---:|---:|---:|---|---:|---:|"
     );
-    for ((task, variant), g) in &groups {
+    for ((task, variant), g) in groups {
         let lasts: Vec<f64> = g.iter().map(|s| s.last).collect();
         let areas: Vec<f64> = g.iter().map(|s| s.area).filter(|a| a.is_finite()).collect();
         let passes: Vec<Option<f64>> = g.iter().map(|s| s.pass_episodes).collect();
@@ -1203,26 +1327,20 @@ fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
         );
     }
     let _ = writeln!(md);
+}
+
+/// The claims table, each pair of `CLAIMS` under each label suffix of `labels` on the `tasks` both sides ran,
+/// and the verdicts it gives.
+fn claims(md: &mut String, groups: &Groups, labels: &[&str], tasks: &[String]) {
+    let has = |t: &str, label: &str| groups.contains_key(&(t.to_string(), label.to_string()));
+    let per_task = |label: &str, ts: &[&str]| by_task(groups, label, ts);
     // The claims: for each pair, variants of one label suffix (one revision and set of exploration settings).
-    let labels: Vec<&str> = {
-        let mut v: Vec<&str> = groups.keys().map(|k| k.1.as_str()).collect();
-        v.sort();
-        v.dedup();
-        v
-    };
     let suffixes: Vec<&str> = {
         let mut v: Vec<&str> = labels.iter().map(|l| l.find(' ').map_or("", |i| &l[i..])).collect();
         v.sort();
         v.dedup();
         v
     };
-    let has = |t: &str, label: &str| groups.contains_key(&(t.to_string(), label.to_string()));
-    fn by_task<'g>(groups: &'g Groups, label: &str, ts: &[&str]) -> Vec<Vec<&'g Scores>> {
-        ts.iter()
-            .map(|t| groups.get(&(t.to_string(), label.to_string())).map(|g| g.iter().collect()).unwrap_or_default())
-            .collect()
-    }
-    let per_task = |label: &str, ts: &[&str]| by_task(&groups, label, ts);
     let mut rows = String::new();
     // Each claim's readings per (claim and label suffix, task), in the order the rows come.
     type Readings = Vec<[&'static str; 3]>;
@@ -1299,6 +1417,13 @@ fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
              |---|---|---:|---|---:|---:|\n{table}"
         );
     }
+}
+
+/// The ablations table: each label of `labels` with exploration settings of its own against the variant it
+/// changes, on the `tasks` both ran.
+fn ablations(md: &mut String, groups: &Groups, labels: &[&str], tasks: &[String]) {
+    let has = |t: &str, label: &str| groups.contains_key(&(t.to_string(), label.to_string()));
+    let per_task = |label: &str, ts: &[&str]| by_task(groups, label, ts);
     // Ablations: a label with exploration settings of its own against the variant it changes.
     let mut rows = String::new();
     for label in labels.iter().filter(|l| l.contains(" [")) {

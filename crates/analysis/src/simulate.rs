@@ -335,17 +335,10 @@ pub fn plan(
     Ok((road, runs))
 }
 
-/// Runs one episode and writes `trajectory.csv`, `time-space.png` and `summary.json` into `out`, which must be
-/// new, empty, or a folder `simulate` wrote before (nothing else is overwritten). `steps` beyond the road's
-/// horizon are refused.
-pub fn simulate(
-    driver: &Driver,
-    road: &Road,
-    seed: u64,
-    steps: Option<usize>,
-    out: &Path,
-) -> Result<SimSummary, RunError> {
-    let (horizon, key, vehicles) = match driver {
+/// The episode's horizon, the key that sets it and the vehicles it simulates: `road`'s for a controller, a
+/// policy's own run's (read from its `config.toml`).
+fn horizon_of(driver: &Driver, road: &Road) -> Result<(usize, &'static str, Fleet), RunError> {
+    Ok(match driver {
         Driver::Controller(_) => match road {
             Road::Ring(p) => (p.ring.horizon, "env.ring.horizon", Fleet::Ring(p.ring.vehicles)),
             Road::Highway(p) => (p.highway.horizon, "env.highway.horizon", Fleet::Highway(Box::new(p.highway.clone()))),
@@ -365,7 +358,20 @@ pub fn simulate(
                 }
             }
         }
-    };
+    })
+}
+
+/// Runs one episode and writes `trajectory.csv`, `time-space.png` and `summary.json` into `out`, which must be
+/// new, empty, or a folder `simulate` wrote before (nothing else is overwritten). `steps` beyond the road's
+/// horizon are refused.
+pub fn simulate(
+    driver: &Driver,
+    road: &Road,
+    seed: u64,
+    steps: Option<usize>,
+    out: &Path,
+) -> Result<SimSummary, RunError> {
+    let (horizon, key, vehicles) = horizon_of(driver, road)?;
     let steps = match steps {
         None => horizon,
         Some(0) => return Err(hacesak_runner::config::invalid("--steps", "must be at least 1").into()),

@@ -401,116 +401,126 @@ fn bench_cmd(c: ConfigArgs, tasks: Vec<String>, ns: Vec<usize>, json: Option<Pat
 /// Prints one section of `hacesak bench`'s results.
 fn print_bench_section(s: &bench::Section) {
     match s {
-        bench::Section::RingSimulation(r) => {
-            println!("== ring simulation (22 vehicles, all-human, noise on)");
-            println!("native, 1 ring, 1 core: {:.0} ring-steps/s", r.native_1);
-            println!(
-                "native, 1024 rings, 1 core: {:.0} ring-steps/s; on {} threads: {:.0}",
-                r.native_1024_1core, r.threads, r.native_1024
-            );
-            match r.sumo_traci {
-                Some(s) => println!(
-                    "SUMO + TraCI, 1 ring: {s:.0} ring-steps/s; native / SUMO per core = {:.0}x (1 ring), {:.0}x (1024 rings)",
-                    r.native_1 / s,
-                    r.native_1024_1core / s
-                ),
-                None => {
-                    println!(
-                        "SUMO + TraCI: not measured (SUMO or python3 missing; scripts/setup/setup-sumo.sh installs it)"
-                    )
-                }
-            }
+        bench::Section::RingSimulation(r) => print_ring(r),
+        bench::Section::HighwaySimulation(h) => print_highway(h),
+        bench::Section::Task(t) => print_task(t),
+        bench::Section::Explorers(x) => print_explorers(x),
+    }
+}
+
+/// Prints `hacesak bench`'s section on the ring's simulation speed, natively and in SUMO.
+fn print_ring(r: &bench::RingSimulation) {
+    println!("== ring simulation (22 vehicles, all-human, noise on)");
+    println!("native, 1 ring, 1 core: {:.0} ring-steps/s", r.native_1);
+    println!(
+        "native, 1024 rings, 1 core: {:.0} ring-steps/s; on {} threads: {:.0}",
+        r.native_1024_1core, r.threads, r.native_1024
+    );
+    match r.sumo_traci {
+        Some(s) => println!(
+            "SUMO + TraCI, 1 ring: {s:.0} ring-steps/s; native / SUMO per core = {:.0}x (1 ring), {:.0}x (1024 rings)",
+            r.native_1 / s,
+            r.native_1024_1core / s
+        ),
+        None => {
+            println!("SUMO + TraCI: not measured (SUMO or python3 missing; scripts/setup/setup-sumo.sh installs it)")
         }
-        bench::Section::HighwaySimulation(h) => {
-            println!("== highway simulation (all-human, noise on, {:.0} vehicles on the road)", h.vehicles);
+    }
+}
+
+/// Prints `hacesak bench`'s section on the highway's simulation speed.
+fn print_highway(h: &bench::HighwaySimulation) {
+    println!("== highway simulation (all-human, noise on, {:.0} vehicles on the road)", h.vehicles);
+    println!(
+        "native, 1 road, 1 core: {:.0} highway-steps/s ({:.1} M vehicle-steps/s)",
+        h.native_1,
+        h.native_1 * h.vehicles / 1e6
+    );
+    println!(
+        "native, 64 roads, 1 core: {:.0} highway-steps/s; on {} threads: {:.0}",
+        h.native_64_1core, h.threads, h.native_64
+    );
+}
+
+/// Prints `hacesak bench`'s section on a task's physics, training throughput, policy cost and replay memory.
+fn print_task(t: &bench::TaskBench) {
+    println!(
+        "== {}: {} levels, H = {}, batch {}, {} updates/episode, hidden {:?}",
+        t.task, t.levels, t.horizon, t.batch_size, t.updates_per_episode, t.hidden
+    );
+    if let Some(p) = &t.physics {
+        println!(
+            "physics, one core: raw mj_step {:.0} actions/s, environment step {:.0} actions/s: overhead {:+.1}%",
+            p.raw_actions_per_s,
+            p.env_actions_per_s,
+            100.0 * p.overhead
+        );
+    }
+    println!(
+        "{:>5} {:>9} {:>11} {:>7} {:>7} {:>8} {:>7} {:>12}   µs per step: env policy other updates",
+        "n", "episodes", "actions/s", "env", "policy", "updates", "other", "other/no-upd",
+    );
+    for r in &t.training {
+        if let Some(p) = t.physics_batch.iter().find(|p| p.n == r.envs) {
             println!(
-                "native, 1 road, 1 core: {:.0} highway-steps/s ({:.1} M vehicle-steps/s)",
-                h.native_1,
-                h.native_1 * h.vehicles / 1e6
-            );
-            println!(
-                "native, 64 roads, 1 core: {:.0} highway-steps/s; on {} threads: {:.0}",
-                h.native_64_1core, h.threads, h.native_64
+                "      physics only, {} envs on {} threads: {:.0} actions/s; training / physics = {:.2}",
+                p.n, p.threads, p.physics_actions_per_s, p.training_over_physics
             );
         }
-        bench::Section::Task(t) => {
-            println!(
-                "== {}: {} levels, H = {}, batch {}, {} updates/episode, hidden {:?}",
-                t.task, t.levels, t.horizon, t.batch_size, t.updates_per_episode, t.hidden
-            );
-            if let Some(p) = &t.physics {
-                println!(
-                    "physics, one core: raw mj_step {:.0} actions/s, environment step {:.0} actions/s: overhead {:+.1}%",
-                    p.raw_actions_per_s,
-                    p.env_actions_per_s,
-                    100.0 * p.overhead
-                );
+        let u = r.us_per_step;
+        println!(
+            "{:>5} {:>9} {:>11.0} {:>6.1}% {:>6.1}% {:>7.1}% {:>6.1}% {:>11.1}%   {:>7.2} {:>6.2} {:>5.2} {:>7.1}",
+            r.envs,
+            r.episodes,
+            r.actions_per_s,
+            100.0 * r.env_share,
+            100.0 * r.policy_share,
+            100.0 * r.update_share,
+            100.0 * r.bookkeeping_share,
+            100.0 * r.bookkeeping_share_of_step,
+            u[0],
+            u[1],
+            u[2],
+            u[3]
+        );
+    }
+    let p = &t.policy;
+    println!(
+        "policy: one batched call for 64 envs {:.1} µs, one single call {:.1} µs; 64-batch / 8 singles = {:.2}",
+        p.batched_64_us, p.single_us, p.ratio_64_vs_8_singles
+    );
+    for (i, m) in t.replay.iter().enumerate() {
+        println!(
+            "replay level {i}: capacity {}, {} bytes/transition stored, {} bytes raw f32 payload",
+            m.capacity, m.bytes_per_transition, m.raw_bytes
+        );
+    }
+}
+
+/// Prints `hacesak bench`'s section on the synchronized variants' throughput and Lewis's cost.
+fn print_explorers(x: &bench::ExplorerBench) {
+    println!("== explorers on point-four-rooms (synchronized variants, n = 1)");
+    println!("{:<10} {:>11} {:>16} {:>14}", "variant", "actions/s", "policy µs/step", "µs/update");
+    for (v, r) in &x.variants {
+        println!("{v:<10} {:>11.0} {:>16.2} {:>14.0}", r.actions_per_s, r.us_per_step[1], r.us_per_update);
+    }
+    for l in &x.lewis {
+        println!(
+            "hac-e-sak level 0, {} rows: actor {:.2} µs, Lewis {:.2} µs ({:.2}x; multiply-adds {:.2}x); one \
+             Lewis/Clark step on {} transitions {:.0} µs{}",
+            l.n,
+            l.actor_us,
+            l.lewis_us,
+            l.time_ratio,
+            l.macs_ratio,
+            x.surprise_batch,
+            l.step_us,
+            if l.record_us.is_finite() {
+                format!("; recording one executed row {:.2} µs", l.record_us)
+            } else {
+                String::new()
             }
-            println!(
-                "{:>5} {:>9} {:>11} {:>7} {:>7} {:>8} {:>7} {:>12}   µs per step: env policy other updates",
-                "n", "episodes", "actions/s", "env", "policy", "updates", "other", "other/no-upd",
-            );
-            for r in &t.training {
-                if let Some(p) = t.physics_batch.iter().find(|p| p.n == r.envs) {
-                    println!(
-                        "      physics only, {} envs on {} threads: {:.0} actions/s; training / physics = {:.2}",
-                        p.n, p.threads, p.physics_actions_per_s, p.training_over_physics
-                    );
-                }
-                let u = r.us_per_step;
-                println!(
-                    "{:>5} {:>9} {:>11.0} {:>6.1}% {:>6.1}% {:>7.1}% {:>6.1}% {:>11.1}%   {:>7.2} {:>6.2} {:>5.2} {:>7.1}",
-                    r.envs,
-                    r.episodes,
-                    r.actions_per_s,
-                    100.0 * r.env_share,
-                    100.0 * r.policy_share,
-                    100.0 * r.update_share,
-                    100.0 * r.bookkeeping_share,
-                    100.0 * r.bookkeeping_share_of_step,
-                    u[0],
-                    u[1],
-                    u[2],
-                    u[3]
-                );
-            }
-            let p = &t.policy;
-            println!(
-                "policy: one batched call for 64 envs {:.1} µs, one single call {:.1} µs; 64-batch / 8 singles = {:.2}",
-                p.batched_64_us, p.single_us, p.ratio_64_vs_8_singles
-            );
-            for (i, m) in t.replay.iter().enumerate() {
-                println!(
-                    "replay level {i}: capacity {}, {} bytes/transition stored, {} bytes raw f32 payload",
-                    m.capacity, m.bytes_per_transition, m.raw_bytes
-                );
-            }
-        }
-        bench::Section::Explorers(x) => {
-            println!("== explorers on point-four-rooms (synchronized variants, n = 1)");
-            println!("{:<10} {:>11} {:>16} {:>14}", "variant", "actions/s", "policy µs/step", "µs/update");
-            for (v, r) in &x.variants {
-                println!("{v:<10} {:>11.0} {:>16.2} {:>14.0}", r.actions_per_s, r.us_per_step[1], r.us_per_update);
-            }
-            for l in &x.lewis {
-                println!(
-                    "hac-e-sak level 0, {} rows: actor {:.2} µs, Lewis {:.2} µs ({:.2}x; multiply-adds {:.2}x); one \
-                     Lewis/Clark step on {} transitions {:.0} µs{}",
-                    l.n,
-                    l.actor_us,
-                    l.lewis_us,
-                    l.time_ratio,
-                    l.macs_ratio,
-                    x.surprise_batch,
-                    l.step_us,
-                    if l.record_us.is_finite() {
-                        format!("; recording one executed row {:.2} µs", l.record_us)
-                    } else {
-                        String::new()
-                    }
-                );
-            }
-        }
+        );
     }
 }
 

@@ -71,15 +71,7 @@ pub(crate) fn sweep_cmd(
     }
     let exe = std::env::current_exe().context("cannot find the hacesak binary to start runs with")?;
     let total: u64 = exp.runs.iter().map(|r| r.cfg.train.episodes as u64).sum();
-    let bar = ProgressBar::new(total);
-    if std::io::stderr().is_terminal() {
-        bar.set_style(
-            ProgressStyle::with_template("{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise} < {eta_precise}]")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-    } else {
-        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
-    }
+    let bar = episodes_bar(total);
     let mut done = vec![0u64; exp.runs.len()];
     let (mut finished, n) = (count(RunState::Finished), exp.runs.len());
     let index: std::collections::HashMap<&str, usize> =
@@ -122,9 +114,29 @@ pub(crate) fn sweep_cmd(
         println!("sweep {}: all {n} runs were already finished; nothing to do", exp.name);
         return Ok(());
     }
+    print_sweep_stats(&exp.name, &s);
+    Ok(())
+}
+
+/// The sweep's progress bar over `total` episodes (hidden when standard error is not a terminal).
+fn episodes_bar(total: u64) -> ProgressBar {
+    let bar = ProgressBar::new(total);
+    if std::io::stderr().is_terminal() {
+        bar.set_style(
+            ProgressStyle::with_template("{bar:30} {pos}/{len} episodes  {msg}  [{elapsed_precise} < {eta_precise}]")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+    } else {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    bar
+}
+
+/// Prints what sweep `name` ran and skipped and the time it took.
+fn print_sweep_stats(name: &str, s: &hacesak_runner::sweep::SweepStats) {
     println!(
         "sweep {}: {} runs run, {} skipped as already finished; {:.1} s wall; the runs used {:.1} CPU s, the sweep itself {:.3} CPU s ({:.3} %)",
-        exp.name,
+        name,
         s.ran,
         s.skipped,
         s.wall_s,
@@ -132,7 +144,6 @@ pub(crate) fn sweep_cmd(
         s.self_cpu_s,
         100.0 * s.self_cpu_s / s.children_cpu_s.max(1e-9)
     );
-    Ok(())
 }
 
 /// `sweep EXP --slurm`: submits the unfinished runs as job arrays (or, with `dry_run`, writes their scripts).
