@@ -8,6 +8,7 @@
 //! - [`simulate`]: traffic episodes driven by hand-designed controllers or a trained policy;
 //! - [`inspect`]: a run's last checkpoint, level by level;
 //! - [`bench`]: the throughput benchmarks of `hacesak bench`.
+#![cfg_attr(test, allow(clippy::too_many_lines))]
 
 pub mod bench;
 pub mod episode_plot;

@@ -1,4 +1,5 @@
 //! `hacesak`: train, evaluate and benchmark hierarchical agents.
+#![cfg_attr(test, allow(clippy::too_many_lines))]
 
 use std::io::IsTerminal;
 use std::path::PathBuf;

@@ -7,6 +7,7 @@
 //!
 //! Determinism: every instance owns a random stream derived from `(seed, stream, index)` only, so results do not
 //! depend on how many threads step the batch.
+#![cfg_attr(test, allow(clippy::too_many_lines))]
 
 use std::sync::Arc;
 

@@ -16,6 +16,7 @@
 //! The registry is open: a program that uses the library adds a task of its own with [`register`], and from then
 //! on the runner trains, evaluates, checkpoints and resumes it by name like a built-in one
 //! (`crates/runner/examples/custom_task.rs`).
+#![cfg_attr(test, allow(clippy::too_many_lines))]
 
 use std::path::Path;
 use std::sync::{Arc, RwLock};

@@ -251,6 +251,7 @@ pub struct Agent {
 
 impl Agent {
     /// Builds the hierarchy for `task` with weights drawn from `seed`.
+    #[expect(clippy::too_many_lines, reason = "issue 32: split with the run loop step")]
     pub fn new(cfg: &HacConfig, task: &TaskSpec, seed: u64) -> Self {
         let spec = coord_spec(cfg, task, true);
         let k = cfg.levels;

@@ -308,6 +308,7 @@ impl HacConfig {
     }
 
     /// Checks every value's range; the error names the key under `prefix` (e.g. `hac`).
+    #[expect(clippy::too_many_lines, reason = "issue 32: split with the registry and schema step")]
     pub fn validate(&self, prefix: &str) -> Result<(), InvalidValue> {
         let key = |k: &str| format!("{prefix}.{k}");
         let prob = |k: &str, v: f64| {

@@ -12,6 +12,7 @@
 //! - [`policy`]: a trained hierarchy acting greedily for environments the caller steps;
 //! - [`agent`]: levels = networks + buffers, and the glue from config to coordinator;
 //! - [`config`]: the typed hyperparameters.
+#![cfg_attr(test, allow(clippy::too_many_lines))]
 
 pub mod agent;
 pub mod config;

@@ -16,6 +16,7 @@
 //!   the transitions of separate runs; rule checks (penalties only when tested and maxed out, sizes of finished
 //!   sequences, hindsight actions and relabelling) derived from the coordinator's log alone; evaluation stores
 //!   nothing.
+#![allow(clippy::too_many_lines)]
 
 use std::collections::{HashMap, HashSet};
 use std::sync::Arc;

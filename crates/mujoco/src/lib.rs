@@ -20,6 +20,7 @@
 //! the data (`mj_resetData`, so time and warm starts do not carry over, unlike HAC), write the sampled
 //! positions and velocities, controls zero, then one physics step. `step` writes the controls and takes
 //! `frame_skip` physics steps.
+#![cfg_attr(test, allow(clippy::too_many_lines))]
 
 use std::path::Path;
 use std::sync::Arc;

@@ -10,6 +10,7 @@
 //! Every error of the Rust side arrives as a Python exception with its one-line message: `ValueError` for bad
 //! input (names, parameters, shapes, values), `RuntimeError` for the rest, `KeyboardInterrupt` for a training
 //! stopped by Ctrl-C (after its checkpoint).
+#![cfg_attr(test, allow(clippy::too_many_lines))]
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};

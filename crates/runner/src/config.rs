@@ -304,6 +304,7 @@ pub struct RunConfig {
 /// (revision 3: Clark's ensemble and Lewis shaping the noise, §4.1; revision 2: Lewis proposing actions);
 /// revision 1 its own values (`γ = 0.5`, the greedy fallback, Lewis's perturbations, updates from more than
 /// 256 transitions).
+#[expect(clippy::too_many_lines, reason = "issue 32: split with the registry and schema step")]
 pub fn preset(env: &str, levels: usize, revision: u8) -> (HacConfig, TrainConfig) {
     let mut h = HacConfig::default();
     let mut t = TrainConfig {
@@ -740,6 +741,7 @@ pub struct Overrides {
 
 impl RunConfig {
     /// Resolves defaults, preset, file, flags and sets into a validated configuration.
+    #[expect(clippy::too_many_lines, reason = "issue 32: split with the registry and schema step")]
     pub fn resolve(o: &Overrides) -> Result<Self, ConfigError> {
         let mut user = Table::new();
         if let Some((origin, text)) = &o.file {

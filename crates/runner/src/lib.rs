@@ -1,6 +1,7 @@
 //! hacesak runs: the typed configuration, the train/evaluate loop, checkpoints, metrics, sweeps and their
 //! Slurm submission. The tools that read run folders (reports, plots, simulation, inspection, benchmarks) are
 //! `hacesak_analysis`; the `hacesak` binary is a thin layer over both.
+#![cfg_attr(test, allow(clippy::too_many_lines))]
 
 pub mod checkpoint;
 pub mod config;

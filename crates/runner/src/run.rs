@@ -915,6 +915,7 @@ impl Trainer {
 
     /// Trains to the episode budget, evaluating, writing results and checkpointing on schedule. With `evals`
     /// false nothing is evaluated or written (benchmarks).
+    #[expect(clippy::too_many_lines, reason = "issue 32: split with the run loop step")]
     pub fn run(&mut self, evals: bool, on_event: &mut dyn FnMut(Event<'_>)) -> Result<Summary, RunError> {
         if self.weights_only {
             return Err(self.weights_only_error());

@@ -5,6 +5,7 @@
 //! parameters, a MuJoCo model's physics) or the training schedule the run loop reads. A key of the schema
 //! without a probe here fails the test, so a new key cannot be silently ignored either.
 //! (`hac.levels = 3` was accepted and trained 2 levels before this test existed.)
+#![allow(clippy::too_many_lines)]
 
 use std::path::PathBuf;
 

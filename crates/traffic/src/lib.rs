@@ -11,6 +11,7 @@
 //!   human) for comparison, with their own or the learned AV's acceleration bound.
 //! - [`task`]: the ring as a goal-conditioned task for HAC (`ring`).
 //! - [`highway_task`]: the highway as a goal-conditioned task for HAC (`highway`).
+#![cfg_attr(test, allow(clippy::too_many_lines))]
 
 pub mod control;
 pub mod highway;
