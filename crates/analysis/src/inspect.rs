@@ -19,7 +19,7 @@
 
 use std::path::Path;
 
-use hacesak_env::make_rng;
+use hacesak_env::{make_rng, row};
 use hacesak_hac::agent::Level;
 use rand::RngExt;
 
@@ -98,8 +98,8 @@ fn explorer_health(level: &Level, rng: &mut hacesak_env::Rng) -> Option<Explorer
     level.nets.act(&sg, n, &mut a);
     let mut sa = Vec::with_capacity(n * (sd + ad));
     for r in 0..n {
-        sa.extend_from_slice(&s[r * sd..(r + 1) * sd]);
-        sa.extend_from_slice(&a[r * ad..(r + 1) * ad]);
+        sa.extend_from_slice(row(&s, r, sd));
+        sa.extend_from_slice(row(&a, r, ad));
     }
     let mut shaping = Vec::new();
     x.propose(&sa, n, &mut shaping);
@@ -107,7 +107,7 @@ fn explorer_health(level: &Level, rng: &mut hacesak_env::Rng) -> Option<Explorer
     let (mut a_e, mut a_g) = (a.clone(), a.clone());
     let (mut entropy, mut mean_scale) = (0.0f64, vec![0.0f32; ad]);
     for r in 0..n {
-        let (m, shift) = shaping[r * 2 * ad..(r + 1) * 2 * ad].split_at(ad);
+        let (m, shift) = row(&shaping, r, 2 * ad).split_at(ad);
         let p: Vec<f32> = m.iter().map(|v| v * v / ad as f32).collect();
         entropy += hacesak_hac::shaped::normalised_entropy(&p) / n as f64;
         for j in 0..ad {

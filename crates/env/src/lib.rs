@@ -28,6 +28,19 @@ pub fn derive_seed(seed: u64, stream: u64, index: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// Row `e` of a flat buffer of rows of `d` values each (`n × d` row-major, as the batch's states, goals and
+/// actions are): `v[e·d..(e+1)·d]`.
+#[inline]
+pub fn row<T>(v: &[T], e: usize, d: usize) -> &[T] {
+    &v[e * d..(e + 1) * d]
+}
+
+/// [`row`], mutable.
+#[inline]
+pub fn row_mut<T>(v: &mut [T], e: usize, d: usize) -> &mut [T] {
+    &mut v[e * d..(e + 1) * d]
+}
+
 /// The random streams of a run, by name: every draw of a run comes from `make_rng(seed, stream, index)` with one
 /// of these (the mini-agents' streams are [`streams::AGENT`] plus an offset, [`streams::AGENT_EVAL`] for
 /// evaluation coordinators). Their values are part of what a seed means: changing one changes every run.
@@ -320,12 +333,7 @@ impl BatchEnv {
     pub fn reset(&mut self, i: usize, train: bool) {
         let sd = self.task.spec().state_dim;
         let gd = self.task.spec().end_goal_dim;
-        self.envs[i].reset(
-            &mut self.rngs[i],
-            train,
-            &mut self.states[i * sd..(i + 1) * sd],
-            &mut self.goals[i * gd..(i + 1) * gd],
-        );
+        self.envs[i].reset(&mut self.rngs[i], train, row_mut(&mut self.states, i, sd), row_mut(&mut self.goals, i, gd));
     }
 
     /// Steps every instance with its row of `actions` (`n × action_dim`).
@@ -388,13 +396,13 @@ impl BatchEnv {
     /// The state of instance `i`.
     pub fn state(&self, i: usize) -> &[f32] {
         let sd = self.task.spec().state_dim;
-        &self.states[i * sd..(i + 1) * sd]
+        row(&self.states, i, sd)
     }
 
     /// The end goal of instance `i`.
     pub fn goal(&self, i: usize) -> &[f32] {
         let gd = self.task.spec().end_goal_dim;
-        &self.goals[i * gd..(i + 1) * gd]
+        row(&self.goals, i, gd)
     }
 
     /// The random streams of all instances (for checkpoints).
@@ -426,5 +434,15 @@ mod tests {
         assert_ne!(a, derive_seed(1, 1, 0));
         assert_ne!(a, derive_seed(2, 0, 0));
         assert_eq!(a, derive_seed(1, 0, 0));
+    }
+
+    #[test]
+    fn rows_are_consecutive_slices_of_d_values() {
+        let mut v: Vec<f32> = (0..6).map(|x| x as f32).collect();
+        assert_eq!(row(&v, 0, 3), &[0.0, 1.0, 2.0]);
+        assert_eq!(row(&v, 1, 3), &[3.0, 4.0, 5.0]);
+        assert_eq!(row(&v, 2, 2), &[4.0, 5.0]);
+        row_mut(&mut v, 1, 2).copy_from_slice(&[9.0, 8.0]);
+        assert_eq!(v, [0.0, 1.0, 9.0, 8.0, 4.0, 5.0]);
     }
 }

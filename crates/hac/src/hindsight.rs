@@ -12,6 +12,7 @@ use hacesak_env::{Rng, goal_reached};
 
 use crate::levels::Levels;
 use crate::replay::Transition;
+use crate::rows::row;
 
 /// A level's pending attempts, stored contiguously with capacity for `H` attempts (no allocation per push once
 /// warmed up).
@@ -87,16 +88,16 @@ impl HerSequence {
     pub fn finalize(&self, level: usize, her_goals: usize, thresholds: &[f32], rng: &mut Rng, levels: &mut dyn Levels) {
         let (sd, ad, gd) = (self.sd, self.ad, self.gd);
         for j in Self::pick_indices(self.len, her_goals, rng) {
-            let g2 = &self.ach[j * gd..(j + 1) * gd];
+            let g2 = row(&self.ach, j, gd);
             for t in 0..self.len {
-                let reached = goal_reached(g2, &self.ach[t * gd..(t + 1) * gd], thresholds);
+                let reached = goal_reached(g2, row(&self.ach, t, gd), thresholds);
                 levels.store(
                     level,
                     Transition {
-                        s: &self.s[t * sd..(t + 1) * sd],
-                        a: &self.a[t * ad..(t + 1) * ad],
+                        s: row(&self.s, t, sd),
+                        a: row(&self.a, t, ad),
                         r: if reached { 0.0 } else { -1.0 },
-                        s2: &self.s2[t * sd..(t + 1) * sd],
+                        s2: row(&self.s2, t, sd),
                         g: g2,
                         terminal: reached,
                     },

@@ -20,6 +20,7 @@ use crate::dense::{Adam, DenseNet, Tape};
 pub use crate::legacy::Mlp;
 pub(crate) use crate::legacy::legacy_weights;
 use crate::replay::Batch;
+use crate::rows::row;
 
 /// Shapes and constants of one level's networks.
 #[derive(Debug, Clone, PartialEq)]
@@ -142,7 +143,7 @@ fn cat_rows(parts: &[(&[f32], usize)], n: usize) -> Vec<f32> {
     let mut out = Vec::with_capacity(n * parts.iter().map(|p| p.1).sum::<usize>());
     for r in 0..n {
         for &(v, d) in parts {
-            out.extend_from_slice(&v[r * d..(r + 1) * d]);
+            out.extend_from_slice(row(v, r, d));
         }
     }
     out

@@ -13,6 +13,8 @@ use serde::{Deserialize, Serialize};
 
 use hacesak_env::Rng;
 
+use crate::rows::{row, row_mut};
+
 /// HAC's replay capacity for level `i` of `k` levels with per-level horizon `h`, `g` hindsight goals and `e`
 /// episodes to store: `min(T_att · h^(k−1−i) · e, 10⁷)`, `T_att = (1+g)·h` at level 0 and `(1+g)·h + ⌊h/3⌋`
 /// above.
@@ -156,11 +158,11 @@ impl ReplayBuffer {
             self.len -= drop;
         }
         let i = (self.head + self.len) % self.cap;
-        self.s[i * d.state..(i + 1) * d.state].copy_from_slice(s);
-        self.a[i * d.action..(i + 1) * d.action].copy_from_slice(a);
+        row_mut(&mut self.s, i, d.state).copy_from_slice(s);
+        row_mut(&mut self.a, i, d.action).copy_from_slice(a);
         self.r[i] = r;
-        self.s2[i * d.state..(i + 1) * d.state].copy_from_slice(s2);
-        self.g[i * d.goal..(i + 1) * d.goal].copy_from_slice(g);
+        row_mut(&mut self.s2, i, d.state).copy_from_slice(s2);
+        row_mut(&mut self.g, i, d.goal).copy_from_slice(g);
         self.term[i] = if terminal { 1.0 } else { 0.0 };
         self.len += 1;
     }
@@ -171,11 +173,11 @@ impl ReplayBuffer {
         let d = self.dims;
         let i = (self.head + k) % self.cap;
         Transition {
-            s: &self.s[i * d.state..(i + 1) * d.state],
-            a: &self.a[i * d.action..(i + 1) * d.action],
+            s: row(&self.s, i, d.state),
+            a: row(&self.a, i, d.action),
             r: self.r[i],
-            s2: &self.s2[i * d.state..(i + 1) * d.state],
-            g: &self.g[i * d.goal..(i + 1) * d.goal],
+            s2: row(&self.s2, i, d.state),
+            g: row(&self.g, i, d.goal),
             terminal: self.term[i] > 0.5,
         }
     }
@@ -193,11 +195,11 @@ impl ReplayBuffer {
         }
         for _ in 0..n {
             let i = (self.head + rng.random_range(0..self.len)) % self.cap;
-            out.s.extend_from_slice(&self.s[i * d.state..(i + 1) * d.state]);
-            out.a.extend_from_slice(&self.a[i * d.action..(i + 1) * d.action]);
+            out.s.extend_from_slice(row(&self.s, i, d.state));
+            out.a.extend_from_slice(row(&self.a, i, d.action));
             out.r.push(self.r[i]);
-            out.s2.extend_from_slice(&self.s2[i * d.state..(i + 1) * d.state]);
-            out.g.extend_from_slice(&self.g[i * d.goal..(i + 1) * d.goal]);
+            out.s2.extend_from_slice(row(&self.s2, i, d.state));
+            out.g.extend_from_slice(row(&self.g, i, d.goal));
             out.term.push(self.term[i]);
         }
     }

@@ -35,6 +35,7 @@ use crate::dense::{Adam, DenseNet, Tape};
 use crate::explore::Chooser;
 use crate::levels::ExecutedRow;
 use crate::nets::NetError;
+use crate::rows::{row, row_mut};
 
 /// What Lewis shapes (`hac.surprise.shape`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -279,7 +280,7 @@ impl RowBuffer {
             self.data.extend(vals);
             self.len += 1;
         } else {
-            for (d, v) in self.data[self.next * w..(self.next + 1) * w].iter_mut().zip(vals) {
+            for (d, v) in row_mut(&mut self.data, self.next, w).iter_mut().zip(vals) {
                 *d = v;
             }
         }
@@ -291,7 +292,7 @@ impl RowBuffer {
         let w = self.stride();
         let start = if self.len < self.cap { 0 } else { self.next };
         let i = (start + k) % self.cap;
-        let v = &self.data[i * w..(i + 1) * w];
+        let v = row(&self.data, i, w);
         let (s, rest) = v.split_at(self.state);
         let (a, rest) = rest.split_at(self.action);
         let (s2, rest) = rest.split_at(self.state);
@@ -472,8 +473,8 @@ fn propose_rows(
     out.resize(n * 2 * ad, 0.0);
     let mut p = vec![0.0; ad];
     for r in 0..n {
-        let zr = &z[r * w..(r + 1) * w];
-        let o = &mut out[r * 2 * ad..(r + 1) * 2 * ad];
+        let zr = row(&z, r, w);
+        let o = row_mut(out, r, 2 * ad);
         let (m, shift) = o.split_at_mut(ad);
         scales(&zr[..ad], m, &mut p);
         if shape == Shape::ScaleShift {
@@ -663,10 +664,10 @@ impl ShapedSurprise {
         let (sd, ad) = (self.spec.state, self.spec.action);
         let mut x = Vec::with_capacity(n * (sd + ad));
         for r in 0..n {
-            let row = &s[r * sd..(r + 1) * sd];
-            x.extend(row.iter().zip(self.states.mean()).zip(self.states.std()).map(|((v, m), d)| (v - m) / d));
-            let row = &a[r * ad..(r + 1) * ad];
-            x.extend(row.iter().zip(&self.half).zip(&self.centre).map(|((v, b), o)| (v - o) / b));
+            let sr = row(s, r, sd);
+            x.extend(sr.iter().zip(self.states.mean()).zip(self.states.std()).map(|((v, m), d)| (v - m) / d));
+            let ar = row(a, r, ad);
+            x.extend(ar.iter().zip(&self.half).zip(&self.centre).map(|((v, b), o)| (v - o) / b));
         }
         x
     }
@@ -773,8 +774,8 @@ impl ShapedSurprise {
         // Lewis's gradient through the ensemble as it is before this step.
         let mut sg = Vec::with_capacity(b * (sd + gd));
         for r in 0..b {
-            sg.extend_from_slice(&ls[r * sd..(r + 1) * sd]);
-            sg.extend_from_slice(&lg[r * gd..(r + 1) * gd]);
+            sg.extend_from_slice(row(&ls, r, sd));
+            sg.extend_from_slice(row(&lg, r, gd));
         }
         let mut a = Vec::new();
         greedy(&sg, b, &mut a);
@@ -879,8 +880,8 @@ impl ShapedSurprise {
         let mut entropy = 0.0f64;
         for r in 0..n {
             let z = &zw[r * ow..r * ow + ad];
-            scales(z, &mut m[r * ad..(r + 1) * ad], &mut p[r * ad..(r + 1) * ad]);
-            entropy += normalised_entropy(&p[r * ad..(r + 1) * ad]);
+            scales(z, row_mut(&mut m, r, ad), row_mut(&mut p, r, ad));
+            entropy += normalised_entropy(row(&p, r, ad));
             for j in 0..ad {
                 let q = r * ad + j;
                 let std = self.half[j] * sigma;

@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 use crate::dense::{Adam, DenseNet, Tape};
 use crate::nets::{NetError, Restored};
 use crate::replay::Batch;
+use crate::rows::row;
 
 /// Shapes and constants of a surprise explorer.
 #[derive(Debug, Clone, PartialEq)]
@@ -139,8 +140,8 @@ impl LewisCopy {
 fn state_action(b: &Batch, sd: usize, ad: usize, actions: &[f32]) -> Vec<f32> {
     let mut v = Vec::with_capacity(b.len * (sd + ad));
     for r in 0..b.len {
-        v.extend_from_slice(&b.s[r * sd..(r + 1) * sd]);
-        v.extend_from_slice(&actions[r * ad..(r + 1) * ad]);
+        v.extend_from_slice(row(&b.s, r, sd));
+        v.extend_from_slice(row(actions, r, ad));
     }
     v
 }

@@ -16,7 +16,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
-use hacesak_env::{BatchEnv, Task, goal_reached, make_rng};
+use hacesak_env::{BatchEnv, Task, goal_reached, make_rng, row, row_mut};
 use hacesak_hac::{GreedyPolicy, coord_spec};
 use hacesak_runner::config::{MAX_ENVS, MAX_THREADS, Overrides, RunConfig};
 use hacesak_runner::run::{Event, RunError, Trainer, default_run_dir};
@@ -183,9 +183,9 @@ impl Inner {
     fn write_obs(&mut self, i: usize, out_obs: &mut [f32], out_ach: &mut [f32], out_des: &mut [f32]) {
         let spec = self.batch.task().spec();
         let (sd, gd) = (spec.state_dim, spec.end_goal_dim);
-        out_obs[i * sd..(i + 1) * sd].copy_from_slice(self.batch.state(i));
-        self.batch.task().project_end(self.batch.state(i), &mut out_ach[i * gd..(i + 1) * gd]);
-        out_des[i * gd..(i + 1) * gd].copy_from_slice(self.batch.goal(i));
+        row_mut(out_obs, i, sd).copy_from_slice(self.batch.state(i));
+        self.batch.task().project_end(self.batch.state(i), row_mut(out_ach, i, gd));
+        row_mut(out_des, i, gd).copy_from_slice(self.batch.goal(i));
     }
 
     fn reset_all(&mut self, seed: Option<u64>, obs: &mut [f32], ach: &mut [f32], des: &mut [f32]) {
@@ -241,11 +241,7 @@ impl Inner {
             }
             self.steps[i] += 1;
             self.write_obs(i, o.obs, o.achieved, o.desired);
-            let reached = goal_reached(
-                &o.desired[i * gd..(i + 1) * gd],
-                &o.achieved[i * gd..(i + 1) * gd],
-                &spec.end_goal_thresholds,
-            );
+            let reached = goal_reached(row(o.desired, i, gd), row(o.achieved, i, gd), &spec.end_goal_thresholds);
             o.reward[i] = if reached { 0.0 } else { -1.0 };
             o.success[i] = reached;
             let terminated = (spec.terminate_on_goal && reached) || self.batch.terminated(i);

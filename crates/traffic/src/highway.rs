@@ -49,7 +49,7 @@ use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use hacesak_env::{Rng, make_rng};
+use hacesak_env::{Rng, make_rng, row, row_mut};
 
 use crate::idm::Idm;
 use crate::ring::{NoiseScaling, SUMO_IDM, StepInfo, av_accel};
@@ -641,7 +641,7 @@ impl Road {
         let per = p.obs_per_slot();
         for k in 0..p.num_rl {
             let view = self.slot_view(k, p);
-            let f = &mut self.hist[k * per..(k + 1) * per];
+            let f = row_mut(&mut self.hist, k, per);
             f.copy_within(0..per - 3, 3);
             match view {
                 Some(s) => {
@@ -756,7 +756,7 @@ impl Highways {
             if road.info.done {
                 return;
             }
-            let mut s = road.step(p, actions.map(|a| &a[r * k..(r + 1) * k]));
+            let mut s = road.step(p, actions.map(|a| row(a, r, k)));
             road.steps += 1;
             if s.collision {
                 road.collisions += 1;

@@ -32,7 +32,7 @@ use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use hacesak_env::{Rng, make_rng};
+use hacesak_env::{Rng, make_rng, row, row_mut};
 
 use crate::idm::Idm;
 use crate::{InvalidValue, bad};
@@ -367,7 +367,7 @@ impl Rings {
         let spacing = l / n as f64;
         let room = 0.5 * (spacing - p.vehicle_length);
         let normal = Normal::new(0.0, p.init_perturbation.max(1e-300)).expect("a finite non-negative std");
-        let (x, v) = (&mut self.x[r * n..(r + 1) * n], &mut self.v[r * n..(r + 1) * n]);
+        let (x, v) = (row_mut(&mut self.x, r, n), row_mut(&mut self.v, r, n));
         for i in 0..n {
             let e = if p.init_perturbation > 0.0 { normal.sample(rng) } else { 0.0 };
             x[i] = i as f64 * spacing + e.clamp(-room, room);
@@ -376,16 +376,16 @@ impl Rings {
         self.steps[r] = 0;
         self.info[r] = StepInfo::default();
         let h = p.avs * p.obs_per_av();
-        self.hist[r * h..(r + 1) * h].fill(0.0);
+        row_mut(&mut self.hist, r, h).fill(0.0);
         let warm = p.warmup;
         for _ in 0..warm {
             let info = ring_step(
                 &self.p,
                 &self.av,
                 l,
-                &mut self.x[r * n..(r + 1) * n],
-                &mut self.v[r * n..(r + 1) * n],
-                &mut self.a[r * 2 * n..(r + 1) * 2 * n],
+                row_mut(&mut self.x, r, n),
+                row_mut(&mut self.v, r, n),
+                row_mut(&mut self.a, r, 2 * n),
                 &mut self.rngs[r],
                 None,
             );
@@ -433,7 +433,7 @@ impl Rings {
             s.done = s.collision || *steps >= p.horizon;
             *info = s;
         };
-        let acts = |r: usize| actions.map(|a| &a[r * na..(r + 1) * na]);
+        let acts = |r: usize| actions.map(|a| row(a, r, na));
         match &self.pool {
             Some(pool) => pool.install(|| {
                 self.x
@@ -480,10 +480,10 @@ impl Rings {
     fn record_frame(&mut self, r: usize) {
         let (n, p) = (self.n, &self.p);
         let per = p.obs_per_av();
-        let h = &mut self.hist[r * p.avs * per..(r + 1) * p.avs * per];
-        let (x, v, l) = (&self.x[r * n..(r + 1) * n], &self.v[r * n..(r + 1) * n], self.length[r]);
+        let h = row_mut(&mut self.hist, r, p.avs * per);
+        let (x, v, l) = (row(&self.x, r, n), row(&self.v, r, n), self.length[r]);
         for (k, &i) in self.av_idx.iter().enumerate() {
-            let f = &mut h[k * per..(k + 1) * per];
+            let f = row_mut(h, k, per);
             f.copy_within(0..per - 3, 3);
             let lead = (i + 1) % n;
             let gap = gap(x, i, l, p.vehicle_length);
@@ -504,15 +504,15 @@ impl Rings {
             return Err(bad("state", format!("circumference {circumference} cannot hold {n} vehicles")));
         }
         self.length[r] = circumference;
-        self.x[r * n..(r + 1) * n].copy_from_slice(x);
-        self.v[r * n..(r + 1) * n].copy_from_slice(v);
-        if (0..n).any(|i| gap(&self.x[r * n..(r + 1) * n], i, circumference, self.p.vehicle_length) < 0.0) {
+        row_mut(&mut self.x, r, n).copy_from_slice(x);
+        row_mut(&mut self.v, r, n).copy_from_slice(v);
+        if (0..n).any(|i| gap(row(&self.x, r, n), i, circumference, self.p.vehicle_length) < 0.0) {
             return Err(bad("state", "vehicles overlap"));
         }
         self.steps[r] = 0;
         self.info[r] = StepInfo::default();
         let h = self.p.avs * self.p.obs_per_av();
-        self.hist[r * h..(r + 1) * h].fill(0.0);
+        row_mut(&mut self.hist, r, h).fill(0.0);
         self.record_frame(r);
         Ok(())
     }
@@ -520,17 +520,17 @@ impl Rings {
     /// The observation of ring `r`: `n_av × frames × 3` values, newest frame first.
     pub fn observation(&self, r: usize) -> &[f64] {
         let h = self.p.avs * self.p.obs_per_av();
-        &self.hist[r * h..(r + 1) * h]
+        row(&self.hist, r, h)
     }
 
     /// Positions (unwrapped, m) of ring `r`'s vehicles.
     pub fn positions(&self, r: usize) -> &[f64] {
-        &self.x[r * self.n..(r + 1) * self.n]
+        row(&self.x, r, self.n)
     }
 
     /// Speeds (m/s) of ring `r`'s vehicles.
     pub fn speeds(&self, r: usize) -> &[f64] {
-        &self.v[r * self.n..(r + 1) * self.n]
+        row(&self.v, r, self.n)
     }
 
     /// Accelerations (m/s²) applied in ring `r`'s last step.
