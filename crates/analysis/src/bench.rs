@@ -32,7 +32,7 @@ pub struct RingSimulation {
     pub native_1024_1core: f64,
     /// 1 024 rings on `threads` threads.
     pub native_1024: f64,
-    /// Threads.
+    /// The threads of the multi-threaded measurement (`--threads`, at least 1).
     pub threads: usize,
     /// SUMO + TraCI, one ring (`None`: SUMO or python3 missing).
     pub sumo_traci: Option<f64>,
@@ -49,16 +49,16 @@ pub struct HighwaySimulation {
     pub native_64_1core: f64,
     /// 64 roads on `threads` threads.
     pub native_64: f64,
-    /// Threads.
+    /// The threads of the multi-threaded measurement (`--threads`, at least 1).
     pub threads: usize,
 }
 
 /// Physics alone against training, for one environment count of a MuJoCo task.
 #[derive(Debug, Clone, Serialize)]
 pub struct PhysicsBatch {
-    /// Environments.
+    /// The number of environments stepped together (`train.envs`).
     pub n: usize,
-    /// Threads.
+    /// The threads they stepped on (`train.threads`).
     pub threads: usize,
     /// Random actions stepped per second, no learning or policy ([`physics_batch`]).
     pub physics_actions_per_s: f64,
@@ -80,11 +80,11 @@ pub struct ReplayMemory {
 /// One task's training measurements.
 #[derive(Debug, Clone, Serialize)]
 pub struct TaskBench {
-    /// Task.
+    /// The task's name (e.g. `ur5-reacher`).
     pub task: String,
     /// The configuration measured: levels, `H`, batch size, updates per episode, hidden widths.
     pub levels: usize,
-    /// `H`.
+    /// `H`, the per-level horizon (`hac.horizon`).
     pub horizon: usize,
     /// Minibatch size.
     pub batch_size: usize,
@@ -271,7 +271,7 @@ pub fn physics_batch(cfg: &RunConfig, steps: usize) -> Result<f64, RunError> {
 /// One training measurement.
 #[derive(Debug, Clone, Serialize)]
 pub struct TrainBench {
-    /// Task.
+    /// The task's name.
     pub env: String,
     /// Environments advanced together.
     pub envs: usize,

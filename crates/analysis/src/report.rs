@@ -47,7 +47,7 @@ pub enum ReportError {
     /// Nothing to report.
     #[error("{0}: no run folders (with config.toml and metrics.csv) found")]
     Empty(String),
-    /// Files.
+    /// A file or folder that could not be read or written, or a run folder refused (the message says which).
     #[error("{0}")]
     Io(String),
 }
@@ -104,13 +104,13 @@ pub const SOLVED: f64 = 0.8;
 /// One run's evaluations.
 #[derive(Debug, Clone)]
 pub struct RunData {
-    /// Its folder.
+    /// Its run folder.
     pub dir: PathBuf,
-    /// Task.
+    /// Its task's name (`env.name`, e.g. `point-four-rooms`).
     pub env: String,
-    /// Variant.
+    /// Its variant's label in the report: the variant's name, with its revision and exploration settings where they differ.
     pub variant: String,
-    /// Seed.
+    /// Its seed (`seed` in its `config.toml`).
     pub seed: u64,
     /// Whether it reached its budget.
     pub finished: bool,
@@ -527,7 +527,7 @@ pub(crate) fn font_ready() -> bool {
 pub struct ReportSummary {
     /// Runs found.
     pub runs: usize,
-    /// Tasks.
+    /// The tasks of the runs found, sorted, each once.
     pub tasks: Vec<String>,
     /// Files written.
     pub files: Vec<PathBuf>,

@@ -258,9 +258,9 @@ fn with_policy(dir: &Path, seed: u64, steps: usize, rec: &mut Recorder) -> Resul
 /// The road to simulate, with its parameters (used by the controllers; a policy drives on its own run's road).
 #[derive(Debug, Clone)]
 pub enum Road {
-    /// The ring.
+    /// The Ring Road, with its task parameters (`env.ring`).
     Ring(RingTaskParams),
-    /// The highway.
+    /// The Highway, with its task parameters (`env.highway`).
     Highway(HighwayTaskParams),
 }
 

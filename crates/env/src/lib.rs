@@ -309,7 +309,7 @@ impl BatchEnv {
         })
     }
 
-    /// The task.
+    /// The task whose instances this batch steps.
     pub fn task(&self) -> &Arc<dyn Task> {
         &self.task
     }

@@ -385,7 +385,7 @@ pub enum RecordError {
     /// Layer widths other than the network's.
     #[error("{what}: widths {found:?}, expected {want:?}")]
     Widths {
-        /// Network.
+        /// What was read, as the record names it (`network`).
         what: &'static str,
         /// The network's.
         want: Vec<usize>,
@@ -405,9 +405,9 @@ pub enum RecordError {
     /// A NaN or infinite parameter.
     #[error("{what}: parameter {index} is not finite")]
     NotFinite {
-        /// Network.
+        /// What was read, as the record names it (`network`).
         what: &'static str,
-        /// Its index.
+        /// The parameter's index in the network's flat parameter vector.
         index: usize,
     },
 }

@@ -96,7 +96,7 @@ impl ActionSpace {
         Self { low, high, half, sigma, noise_std }
     }
 
-    /// Dimension.
+    /// The number of action (or subgoal) dimensions.
     pub fn dim(&self) -> usize {
         self.low.len()
     }
@@ -113,7 +113,7 @@ pub struct ExploreParams {
     pub rho: f64,
     /// `λ`: probability that an emitted subgoal is tested.
     pub lambda: f64,
-    /// The explorer.
+    /// How a perturbing decision draws its noise (`hac.explorer`: Gaussian, Ornstein-Uhlenbeck or surprise).
     pub kind: ExplorerKind,
     /// OU mean reversion `θ`.
     pub ou_theta: f32,

@@ -54,7 +54,7 @@ pub struct Transition<'a> {
     pub r: f32,
     /// State at the end of the attempt.
     pub s2: &'a [f32],
-    /// Goal.
+    /// The goal the attempt was made for (hindsight's or the original).
     pub g: &'a [f32],
     /// Whether the transition is terminal (discount 0).
     pub terminal: bool,
@@ -67,7 +67,7 @@ pub struct Batch {
     pub s: Vec<f32>,
     /// Rows of actions.
     pub a: Vec<f32>,
-    /// Rewards.
+    /// Rewards, one per row: 0 if the goal was reached, −1 otherwise, −H for a penalty.
     pub r: Vec<f32>,
     /// Rows of next states.
     pub s2: Vec<f32>,
@@ -75,7 +75,7 @@ pub struct Batch {
     pub g: Vec<f32>,
     /// 1.0 where the transition is terminal, else 0.0.
     pub term: Vec<f32>,
-    /// Number of rows.
+    /// The number of transitions (rows) in the batch.
     pub len: usize,
 }
 

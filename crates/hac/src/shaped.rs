@@ -386,7 +386,7 @@ pub struct ShapedMeans {
 }
 
 impl ShapedStats {
-    /// The means.
+    /// The means of the sums so far: per training step, per explorer row or per other row (NaN where none).
     pub fn means(&self) -> ShapedMeans {
         let per = |v: f64, n: u64| if n == 0 { f64::NAN } else { v / n as f64 };
         let (l, g) = (per(self.lewis_disagreement, self.steps), per(self.gauss_disagreement, self.steps));
@@ -619,7 +619,7 @@ impl ShapedSurprise {
         }
     }
 
-    /// The spec.
+    /// The sizes and hyperparameters this explorer was built with.
     pub fn spec(&self) -> &ShapedSpec {
         &self.spec
     }

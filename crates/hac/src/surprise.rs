@@ -177,7 +177,7 @@ impl Surprise {
         }
     }
 
-    /// The spec.
+    /// The sizes and hyperparameters this explorer was built with.
     pub fn spec(&self) -> &SurpriseSpec {
         &self.spec
     }

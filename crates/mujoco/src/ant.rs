@@ -73,7 +73,7 @@ pub enum Arena {
 /// An Ant robot in one arena.
 #[derive(Debug, Clone)]
 pub struct Ant {
-    /// The arena.
+    /// Which arena it walks in (the open Ant Reacher or Ant Four Rooms), which sets its goal and start rules.
     pub arena: Arena,
 }
 

@@ -59,7 +59,7 @@ pub enum MujocoError {
     /// The model compiled but does not fit the task.
     #[error("model {origin} does not fit task `{task}`: {msg}")]
     Mismatch {
-        /// The file.
+        /// Where the model came from: its file's path, or `built-in NAME` for a shipped model.
         origin: String,
         /// The task's name.
         task: String,
@@ -252,7 +252,7 @@ impl<R: Robot> MjTask<R> {
         Ok(Self { spec: robot.spec(), robot, model: Arc::new(model), layout: Arc::new(layout), origin })
     }
 
-    /// The robot.
+    /// The robot this task drives (its spaces, projections and sampling rules).
     pub fn robot(&self) -> &R {
         &self.robot
     }

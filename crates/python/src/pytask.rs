@@ -19,7 +19,7 @@ use rand::RngExt;
 /// The first exception an environment of a Python task raised since the last training started, and the
 /// cancellation flag of the training in progress (set when an environment raises).
 pub struct Failures {
-    /// The exception.
+    /// The first exception an environment raised since the training started (taken when it is reported).
     pub error: Option<PyErr>,
     /// The training's cancellation flag.
     pub cancel: Option<Arc<AtomicBool>>,

@@ -61,7 +61,7 @@ pub struct MetricsRow {
     pub env_steps: u64,
     /// Seconds of training so far (evaluation excluded).
     pub wall_s: f64,
-    /// The evaluation.
+    /// The greedy evaluation made at this point of training (success, return, steps, the task's own measures).
     pub eval: EvalResult,
     /// Success rate of the training episodes since the last row.
     pub train_success: f64,

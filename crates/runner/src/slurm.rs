@@ -34,7 +34,7 @@ use crate::sweep::{Experiment, PlannedRun, RunState, SweepError, state};
 /// How a submission asks Slurm for resources.
 #[derive(Debug, Clone, Default)]
 pub struct SlurmOptions {
-    /// `--partition`.
+    /// The Slurm partition the arrays go to (`--partition`; none: the cluster's default).
     pub partition: Option<String>,
     /// `--time` for tasks without their own `slurm_time`.
     pub time: Option<String>,
@@ -411,7 +411,7 @@ impl Standing {
 /// One row of `sweep --status`.
 #[derive(Debug, Clone)]
 pub struct RunStatus {
-    /// `ENV__VARIANT__SEED`.
+    /// The run's name, `ENV__VARIANT__SEED`.
     pub name: String,
     /// Where it stands.
     pub standing: Standing,
@@ -419,7 +419,7 @@ pub struct RunStatus {
     pub slurm: Option<String>,
     /// Training episodes done (as of its last summary).
     pub episodes: usize,
-    /// Its budget.
+    /// Its budget of training episodes (its configuration's `train.episodes`).
     pub budget: usize,
     /// Its last greedy success (HAC's), if evaluated.
     pub success: Option<f64>,

@@ -53,7 +53,7 @@ pub enum SweepError {
     /// The experiment file.
     #[error("{path}: {msg}")]
     Experiment {
-        /// The file.
+        /// The experiment file as given (or, when a subset names what it lacks, the experiment's name).
         path: String,
         /// What is wrong.
         msg: String,
@@ -61,7 +61,7 @@ pub enum SweepError {
     /// One run's configuration.
     #[error("run {run}: {err}")]
     Config {
-        /// `ENV__VARIANT__SEED`.
+        /// The run's name, `ENV__VARIANT__SEED`.
         run: String,
         /// The configuration error (in the message, and not repeated as a source).
         err: ConfigError,
@@ -72,7 +72,7 @@ pub enum SweepError {
          move it away or write the experiment to another folder (--out)"
     )]
     Conflict {
-        /// The folder.
+        /// The run folder that holds another configuration.
         dir: String,
         /// The first difference found.
         what: String,
@@ -200,9 +200,9 @@ struct ExperimentFile {
 /// One run of a sweep.
 #[derive(Debug, Clone)]
 pub struct PlannedRun {
-    /// `ENV__VARIANT__SEED`.
+    /// The run's name, `ENV__VARIANT__SEED` (also its folder's name under the experiment's).
     pub name: String,
-    /// Its folder.
+    /// Its run folder, `OUT/NAME` (`OUT`: `--out`, or `runs/EXPERIMENT`).
     pub dir: PathBuf,
     /// Its resolved configuration.
     pub cfg: RunConfig,
@@ -215,9 +215,9 @@ pub struct PlannedRun {
 /// A parsed experiment and its runs.
 #[derive(Debug, Clone)]
 pub struct Experiment {
-    /// Its name.
+    /// Its name (the file's `name`; its runs go to `runs/NAME` unless `--out` says otherwise).
     pub name: String,
-    /// Its description.
+    /// Its description (the file's `description`, free text; may be empty).
     pub description: String,
     /// The estimated CPU hours given in the file.
     pub cpu_hours: Option<f64>,
@@ -374,7 +374,7 @@ pub enum RunState {
     /// when it was interrupted before its first checkpoint (`hacesak train --resume` does both; nothing in the
     /// folder is cleared).
     Resumable,
-    /// Done.
+    /// Reached its episode budget (its `summary.json` says `finished`): skipped.
     Finished,
 }
 
@@ -411,7 +411,7 @@ pub enum SweepEvent<'a> {
     /// A run started (`resumed`: with `train --resume`, from its checkpoint or, without one, from its
     /// `config.toml`).
     Started {
-        /// The run.
+        /// The run that started.
         run: &'a PlannedRun,
         /// Whether it resumed.
         resumed: bool,
@@ -425,7 +425,7 @@ pub enum SweepEvent<'a> {
     },
     /// A run ended.
     Finished {
-        /// The run.
+        /// The run that ended.
         run: &'a PlannedRun,
         /// Whether it succeeded (its summary says finished).
         ok: bool,

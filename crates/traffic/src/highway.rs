@@ -703,7 +703,7 @@ impl Highways {
         Ok(Self { p, roads, pool })
     }
 
-    /// The parameters.
+    /// The parameters every road of the batch runs with.
     pub fn params(&self) -> &HighwayParams {
         &self.p
     }

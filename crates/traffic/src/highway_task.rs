@@ -59,7 +59,7 @@ pub enum HighwaySubgoal {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct HighwayTaskParams {
-    /// The road.
+    /// The road's own parameters, flattened: their keys sit beside the task's under `env.highway`.
     #[serde(flatten)]
     pub highway: HighwayParams,
     /// The end goal's mean speed (m/s); its speed std is 0.
@@ -174,7 +174,7 @@ impl HighwayTask {
         Ok(Self { p, spec })
     }
 
-    /// The parameters.
+    /// The parameters this task was made with (road and goal-conditioning).
     pub fn params(&self) -> &HighwayTaskParams {
         &self.p
     }

@@ -88,7 +88,7 @@ pub struct RingParams {
     pub max_accel: f64,
     /// Standard deviation of the initial position offsets (m).
     pub init_perturbation: f64,
-    /// The reward.
+    /// Which per-step reward the ring gives (`reward`: mean speed squared, or h-baselines' target velocity).
     pub reward: RewardKind,
     /// −5 per AV at speed ≤ 1 m/s.
     pub stop_penalty: bool,
@@ -266,7 +266,8 @@ pub fn reward(kind: RewardKind, v: &[f64]) -> f64 {
 /// What one step did in one ring.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StepInfo {
-    /// The reward.
+    /// The step's reward: the ring's [`RewardKind`] of the new speeds, plus the AVs' stop and acceleration
+    /// penalties where they are on.
     pub reward: f64,
     /// Whether the episode ended (horizon or collision).
     pub done: bool,
@@ -342,7 +343,7 @@ impl Rings {
         self.rngs[r] = make_rng(seed, 0, 0);
     }
 
-    /// The parameters.
+    /// The parameters every ring of the batch runs with.
     pub fn params(&self) -> &RingParams {
         &self.p
     }

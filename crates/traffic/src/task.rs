@@ -56,7 +56,7 @@ pub struct RingTaskParams {
     ///
     /// Any key set beside it overrides its preset.
     pub formulation: u8,
-    /// The road.
+    /// The road's own parameters, flattened: their keys sit beside the task's under `env.ring`.
     #[serde(flatten)]
     pub ring: RingParams,
     /// What the end goal holds: (mean speed, speed std) (the default) or the mean speed alone.
@@ -299,7 +299,7 @@ impl RingTask {
         Ok(Self { p, spec })
     }
 
-    /// The parameters.
+    /// The parameters this task was made with (road and goal-conditioning).
     pub fn params(&self) -> &RingTaskParams {
         &self.p
     }
