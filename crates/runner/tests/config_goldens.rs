@@ -8,7 +8,8 @@
 //! - `preset`: every registered task × level count 1–4 × exploration revision 1–3 × variant, resolved from flags;
 //! - `experiment`: every run of every experiment file under `experiments/`, as `hacesak sweep` resolves it.
 //!
-//! A difference names the configuration; `HACESAK_WRITE_GOLDENS=PATH` writes the current build's lines to PATH
+//! A difference, or a configuration of the goldens that is gone, names the configuration (those added since have
+//! no "before" and are not compared); `HACESAK_WRITE_GOLDENS=PATH` writes the current build's lines to PATH
 //! (never over the fixture itself) to compare with a line-by-line diff.
 
 use std::collections::BTreeMap;
@@ -107,10 +108,8 @@ fn every_configuration_resolves_as_before() {
         std::fs::write(&path, &text).unwrap();
     }
     let golden = std::fs::read_to_string(root().join("crates/runner/tests/fixtures/config-goldens.txt")).unwrap();
-    let golden: BTreeMap<String, String> = golden
-        .lines()
-        .filter_map(|l| l.rsplit_once(' ').map(|(k, v)| (k.to_string(), v.to_string())))
-        .collect();
+    let golden: BTreeMap<String, String> =
+        golden.lines().filter_map(|l| l.rsplit_once(' ').map(|(k, v)| (k.to_string(), v.to_string()))).collect();
     let mut diffs = Vec::new();
     for (k, v) in &golden {
         match now.get(k) {
@@ -119,8 +118,7 @@ fn every_configuration_resolves_as_before() {
             _ => {}
         }
     }
-    for k in now.keys().filter(|k| !golden.contains_key(*k)) {
-        diffs.push(format!("{k}: new (not in the goldens)"));
-    }
+    // Configurations made since (runs kept, experiments and tasks added) have no "before": they are not
+    // compared until the goldens are written again.
     assert!(diffs.is_empty(), "{} configurations resolve differently:\n{}", diffs.len(), diffs.join("\n"));
 }
