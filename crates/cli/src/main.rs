@@ -82,6 +82,13 @@ enum Cmd {
     /// List the columns of a run's metrics.csv (a Markdown table: TensorBoard tag, format, what older files
     /// read, meaning).
     Columns,
+    /// The configuration reference: every key with its default under each task's preset, its bounds and its
+    /// meaning (a Markdown table). With a configuration's flags (`--env`, `--variant`, `--set`, `--config`, …),
+    /// that configuration's resolved values instead.
+    Config {
+        #[command(flatten)]
+        c: ConfigArgs,
+    },
     /// Draw where training explores on point-four-rooms (PNG heat map with the walls) and print coverage.
     /// `--variant all` draws every variant side by side, in the order of `hacesak variants`.
     Explore {
@@ -548,6 +555,18 @@ fn explore_cmd(mut c: ConfigArgs, out: PathBuf) -> Result<()> {
     Ok(())
 }
 
+/// `hacesak config`: the reference, or one configuration's values.
+fn config_cmd(c: &ConfigArgs) -> Result<()> {
+    use hacesak_runner::config::keys;
+    let o = overrides(c)?;
+    if o.file.is_none() && o.flags.is_empty() && o.sets.is_empty() {
+        print!("{}", keys::reference()?);
+    } else {
+        print!("{}", keys::values(&RunConfig::resolve(&o)?)?);
+    }
+    Ok(())
+}
+
 fn run() -> Result<()> {
     match Cli::parse().cmd {
         Cmd::Train { c, out, resume } => train(c, out, resume),
@@ -557,6 +576,7 @@ fn run() -> Result<()> {
             print!("{}", hacesak_runner::metrics::columns_markdown());
             Ok(())
         }
+        Cmd::Config { c } => config_cmd(&c),
         Cmd::Variants => {
             for v in variants::VARIANTS {
                 println!("{:<10} {}", v.name, v.description);

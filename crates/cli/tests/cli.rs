@@ -362,6 +362,23 @@ fn listing_commands_work() {
         };
         assert!(s.contains(&shown), "{name} is not listed: {s}");
     }
+    // `config`: the reference with each task's defaults; with flags, one configuration's values; a bad key is
+    // refused naming it. The run's config.toml says its format's version.
+    let o = bin().arg("config").output().unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && s.contains("| `hac.horizon` | `10`; ") && s.contains("pendulum"), "{s}");
+    let o =
+        bin().args(["config", "--env", "pendulum", "--variant", "hac-3l", "--set", "hac.gamma=0.9"]).output().unwrap();
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && s.contains("| `hac.horizon` | `10` |") && s.contains("| `hac.gamma` | `0.9` |"),
+        "{s}"
+    );
+    let o = bin().args(["config", "--set", "hac.nope=1"]).output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("unknown config key `hac.nope`"), "{e}");
+    let cfg = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    assert!(cfg.lines().any(|l| l == format!("schema = {}", hacesak_runner::config::SCHEMA)), "{cfg}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

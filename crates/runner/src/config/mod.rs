@@ -18,6 +18,7 @@ use toml::{Table, Value};
 
 use hacesak_env::InvalidValue;
 
+pub mod keys;
 pub mod migrate;
 pub mod presets;
 pub mod resolve;
