@@ -25,6 +25,20 @@ pub mod limits {
     pub const ENSEMBLE: usize = 64;
 }
 
+/// `v` is a probability, or an error naming `k`.
+fn prob(key: &dyn Fn(&str) -> String, k: &str, v: f64) -> Result<(), InvalidValue> {
+    if (0.0..=1.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(InvalidValue::new(key(k), format!("{v} is not a probability in [0, 1]")))
+    }
+}
+
+/// `v` is at most `max`, or an error naming `k`.
+fn at_most(key: &dyn Fn(&str) -> String, k: &str, v: usize, max: usize) -> Result<(), InvalidValue> {
+    if v > max { Err(InvalidValue::new(key(k), format!("{v} is more than the limit {max}"))) } else { Ok(()) }
+}
+
 /// Why a revision-2 key of `[hac.surprise]` is refused under revision 3.
 pub fn revision_2_only(key: &str) -> String {
     let why = match key {
@@ -308,26 +322,28 @@ impl HacConfig {
     }
 
     /// Checks every value's range; the error names the key under `prefix` (e.g. `hac`).
-    #[expect(clippy::too_many_lines, reason = "issue 32: split with the registry and schema step")]
     pub fn validate(&self, prefix: &str) -> Result<(), InvalidValue> {
         let key = |k: &str| format!("{prefix}.{k}");
-        let prob = |k: &str, v: f64| {
-            if (0.0..=1.0).contains(&v) {
-                Ok(())
-            } else {
-                Err(InvalidValue::new(key(k), format!("{v} is not a probability in [0, 1]")))
-            }
-        };
+        self.validate_levels(&key)?;
+        self.validate_sizes(&key)?;
+        self.validate_rates(&key)?;
+        self.validate_exploration(&key)?;
+        self.validate_surprise(&key)?;
+        if !(self.ou_theta.is_finite() && self.ou_theta > 0.0 && self.ou_theta <= 1.0) {
+            return Err(InvalidValue::new(key("ou_theta"), format!("{} is not in (0, 1]", self.ou_theta)));
+        }
+        Ok(())
+    }
+
+    /// The level count and the horizons.
+    fn validate_levels(&self, key: &dyn Fn(&str) -> String) -> Result<(), InvalidValue> {
         if !(1..=4).contains(&self.levels) {
             return Err(InvalidValue::new(key("levels"), format!("{} is not in 1..=4", self.levels)));
         }
         if self.horizon == 0 {
             return Err(InvalidValue::new(key("horizon"), "H must be at least 1"));
         }
-        let at_most = |k: &str, v: usize, max: usize| {
-            if v > max { Err(InvalidValue::new(key(k), format!("{v} is more than the limit {max}"))) } else { Ok(()) }
-        };
-        at_most("horizon", self.horizon, limits::HORIZON)?;
+        at_most(key, "horizon", self.horizon, limits::HORIZON)?;
         if self.levels == 1 && !self.horizons.is_empty() {
             return Err(InvalidValue::new(
                 key("horizons"),
@@ -346,11 +362,16 @@ impl HacConfig {
         if let Some(&h) = self.horizons.iter().find(|&&h| h > limits::HORIZON) {
             return Err(InvalidValue::new(key("horizons"), format!("{h} is more than the limit {}", limits::HORIZON)));
         }
-        at_most("her_goals", self.her_goals, limits::HER_GOALS)?;
-        at_most("batch_size", self.batch_size, limits::BATCH)?;
-        at_most("updates_per_episode", self.updates_per_episode, limits::UPDATES)?;
-        at_most("surprise.batch_size", self.surprise.batch_size, limits::BATCH)?;
-        at_most("surprise.steps_per_update", self.surprise.steps_per_update, limits::UPDATES)?;
+        Ok(())
+    }
+
+    /// The sizes that allocate (bounded before anything is allocated) and the counts that must be at least 1.
+    fn validate_sizes(&self, key: &dyn Fn(&str) -> String) -> Result<(), InvalidValue> {
+        at_most(key, "her_goals", self.her_goals, limits::HER_GOALS)?;
+        at_most(key, "batch_size", self.batch_size, limits::BATCH)?;
+        at_most(key, "updates_per_episode", self.updates_per_episode, limits::UPDATES)?;
+        at_most(key, "surprise.batch_size", self.surprise.batch_size, limits::BATCH)?;
+        at_most(key, "surprise.steps_per_update", self.surprise.steps_per_update, limits::UPDATES)?;
         for (k, widths) in [("hidden", &self.hidden), ("surprise.hidden", &self.surprise.hidden)] {
             if widths.len() > limits::LAYERS {
                 return Err(InvalidValue::new(
@@ -365,8 +386,13 @@ impl HacConfig {
                 ));
             }
         }
-        prob("subgoal_test", self.subgoal_test)?;
-        prob("random_action", self.random_action)?;
+        Ok(())
+    }
+
+    /// Probabilities, noise scales, the discount, the learning rates and the action penalty.
+    fn validate_rates(&self, key: &dyn Fn(&str) -> String) -> Result<(), InvalidValue> {
+        prob(key, "subgoal_test", self.subgoal_test)?;
+        prob(key, "random_action", self.random_action)?;
         for (k, v) in [("atomic_noise", self.atomic_noise), ("subgoal_noise", self.subgoal_noise)] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(InvalidValue::new(key(k), format!("{v} must be a finite non-negative fraction")));
@@ -392,6 +418,11 @@ impl HacConfig {
         if !(self.action_l2.is_finite() && (0.0..=1e3).contains(&self.action_l2)) {
             return Err(InvalidValue::new(key("action_l2"), format!("{} is not in [0, 1000]", self.action_l2)));
         }
+        Ok(())
+    }
+
+    /// `γ_i`, and what each revision of the rule allows of the fallback and of Lewis's output.
+    fn validate_exploration(&self, key: &dyn Fn(&str) -> String) -> Result<(), InvalidValue> {
         if self.perturb_prob.len() != 1 && self.perturb_prob.len() != self.levels {
             return Err(InvalidValue::new(
                 key("perturb_prob"),
@@ -399,34 +430,22 @@ impl HacConfig {
             ));
         }
         for &g in &self.perturb_prob {
-            prob("perturb_prob", g)?;
+            prob(key, "perturb_prob", g)?;
         }
         match (self.exploration_revision, self.sync_fallback, self.surprise.output()) {
-            (2 | 3, _, _) | (1, SyncFallback::Greedy, crate::surprise::SurpriseOutput::Perturbation) => {}
-            (1, SyncFallback::Random, _) => {
-                return Err(InvalidValue::new(
-                    key("sync_fallback"),
-                    "revision 1 of the rule (hac.exploration_revision = 1) has only the greedy fallback",
-                ));
-            }
-            (1, _, _) => {
-                return Err(InvalidValue::new(
-                    key("surprise.output"),
-                    "revision 1 (hac.exploration_revision = 1) has only Lewis's perturbations",
-                ));
-            }
+            (2 | 3, _, _) | (1, SyncFallback::Greedy, crate::surprise::SurpriseOutput::Perturbation) => Ok(()),
+            (1, SyncFallback::Random, _) => Err(InvalidValue::new(
+                key("sync_fallback"),
+                "revision 1 of the rule (hac.exploration_revision = 1) has only the greedy fallback",
+            )),
+            (1, _, _) => Err(InvalidValue::new(
+                key("surprise.output"),
+                "revision 1 (hac.exploration_revision = 1) has only Lewis's perturbations",
+            )),
             (r, _, _) => {
-                return Err(InvalidValue::new(
-                    key("exploration_revision"),
-                    format!("{r}: the revisions are 1, 2 and 3"),
-                ));
+                Err(InvalidValue::new(key("exploration_revision"), format!("{r}: the revisions are 1, 2 and 3")))
             }
         }
-        self.validate_surprise(&key)?;
-        if !(self.ou_theta.is_finite() && self.ou_theta > 0.0 && self.ou_theta <= 1.0) {
-            return Err(InvalidValue::new(key("ou_theta"), format!("{} is not in (0, 1]", self.ou_theta)));
-        }
-        Ok(())
     }
 
     /// The surprise explorer's settings, and that each revision has only its own keys.
