@@ -19,7 +19,7 @@ use hacesak_env::BatchEnv;
 use hacesak_hac::coord_spec;
 use hacesak_hac::coordinator::IterHac;
 
-use hacesak_runner::checkpoint::{CheckpointError, write_atomic};
+use hacesak_runner::files::{FileError, write_atomic};
 use hacesak_runner::run::{RunError, STREAM_AGENT_EVAL, STREAM_ENV_EVAL, Trainer};
 
 /// What one greedy episode did, step by step.
@@ -175,7 +175,7 @@ impl Canvas {
             let mut writer = enc.write_header().map_err(err)?;
             writer.write_image_data(&self.rgb).map_err(err)?;
         }
-        write_atomic(path, &bytes).map_err(|e: CheckpointError| e.into())
+        write_atomic(path, &bytes).map_err(|e: FileError| e.into())
     }
 }
 

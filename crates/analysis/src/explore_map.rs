@@ -6,8 +6,8 @@ use std::sync::{Arc, Mutex};
 
 use hacesak_envs::point_four_rooms::{CAGE, blocked};
 
-use hacesak_runner::checkpoint::{CheckpointError, write_atomic};
 use hacesak_runner::config::RunConfig;
+use hacesak_runner::files::{FileError, write_atomic};
 use hacesak_runner::run::{RunError, Trainer};
 
 /// Grid cells per side over `[−8, 8]²` (0.2 units each).
@@ -135,7 +135,7 @@ pub fn write_png(path: &Path, maps: &[(String, VisitMap)], title: &str) -> Resul
         let mut writer = enc.write_header().map_err(err)?;
         writer.write_image_data(&rgb).map_err(err)?;
     }
-    write_atomic(path, &bytes).map_err(|e: CheckpointError| e.into())
+    write_atomic(path, &bytes).map_err(|e: FileError| e.into())
 }
 
 /// The colour of a free cell with `n` visits, the most visited cell having `max` (log scale).

@@ -32,8 +32,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use rand::RngExt;
 
-use hacesak_runner::checkpoint::write_atomic;
 use hacesak_runner::config::RunConfig;
+use hacesak_runner::files::write_atomic;
 use hacesak_runner::metrics::{LevelRow, MetricsRow, RUN_COLUMNS, SUCCESS_FINAL_L2, SUCCESS_HAC, SUCCESS_TASK};
 
 /// The variant the report compares every other with.
@@ -581,7 +581,7 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
     let (runs, skipped) = collect_all(root)?;
     let out = out.map(Path::to_path_buf).unwrap_or_else(|| default_out(root));
     claim_report_dir(&out)?;
-    let io = |e: hacesak_runner::checkpoint::CheckpointError| ReportError::Io(e.to_string());
+    let io = |e: hacesak_runner::files::FileError| ReportError::Io(e.to_string());
     let mut files = Vec::new();
 
     // Every evaluation row.

@@ -27,7 +27,7 @@ use hacesak_traffic::ring::gap;
 use hacesak_traffic::task::{RingEnv, RingTask, RingTaskParams, mean_std};
 
 use crate::episode_plot::Canvas;
-use hacesak_runner::checkpoint::{CheckpointError, write_atomic};
+use hacesak_runner::files::{FileError, write_atomic};
 use hacesak_runner::run::{RunError, STREAM_AGENT_EVAL, STREAM_ENV_EVAL, Trainer};
 
 /// Who drives the AV.
@@ -409,8 +409,7 @@ pub fn simulate(
         collision,
     };
     hacesak_runner::files::claim_output_dir(out, &FILES)?;
-    let w =
-        |name: &str, bytes: &[u8]| write_atomic(&out.join(name), bytes).map_err(|e: CheckpointError| RunError::from(e));
+    let w = |name: &str, bytes: &[u8]| write_atomic(&out.join(name), bytes).map_err(|e: FileError| RunError::from(e));
     w("trajectory.csv", rec.rows.as_bytes())?;
     w("summary.json", serde_json::to_string_pretty(&summary).unwrap_or_default().as_bytes())?;
     let road_name = match road {

@@ -392,8 +392,7 @@ fn bench_cmd(c: ConfigArgs, tasks: Vec<String>, ns: Vec<usize>, json: Option<Pat
     }
     let sections = bench::run(&overrides(&c)?, &plan, &mut print_bench_section)?;
     if let Some(p) = json {
-        hacesak_runner::files::write_atomic(&p, serde_json::to_string_pretty(&sections)?.as_bytes())
-            .with_context(|| format!("cannot write {}", p.display()))?;
+        hacesak_runner::files::write_atomic(&p, serde_json::to_string_pretty(&sections)?.as_bytes())?;
     }
     Ok(())
 }

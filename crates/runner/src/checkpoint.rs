@@ -89,12 +89,6 @@ impl PendingStats {
     }
 }
 
-/// Writes `bytes` to `path` atomically ([`crate::files::write_atomic`]: never through a link or over
-/// anything but a regular file; a full disk leaves nothing behind but the previous version).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CheckpointError> {
-    crate::files::write_atomic(path, bytes).map_err(|err| CheckpointError::Io { path: path.display().to_string(), err })
-}
-
 /// Encodes a checkpoint.
 pub fn encode(mut header: Header, sections: &[Vec<u8>]) -> Vec<u8> {
     header.sections = sections.iter().map(|s| s.len() as u64).collect();
@@ -242,20 +236,5 @@ mod tests {
             let e = decode(p, &with_crc(b)).unwrap_err().to_string();
             assert!(e.contains("corrupt"), "{sections}: {e}");
         }
-    }
-
-    #[test]
-    fn a_failed_atomic_write_leaves_no_temporary_file() {
-        let dir = std::env::temp_dir().join(format!("hacesak-atomic-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(dir.join("checkpoint.bin/occupied")).unwrap();
-        // The rename onto a non-empty folder fails after the temporary file was written in full.
-        let e = write_atomic(&dir.join("checkpoint.bin"), b"data").unwrap_err().to_string();
-        assert!(e.contains("checkpoint.bin"), "{e}");
-        let left: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
-        assert_eq!(left, vec![std::ffi::OsString::from("checkpoint.bin")], "the temporary file was left behind");
-        write_atomic(&dir.join("summary.json"), b"{}").unwrap();
-        assert_eq!(std::fs::read(dir.join("summary.json")).unwrap(), b"{}");
-        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -18,7 +18,7 @@ pub const MAX_TEXT_BYTES: u64 = 1 << 20;
 /// The lock file a writer holds in its folder.
 pub const LOCK_FILE: &str = ".hacesak.lock";
 
-/// Problems reading a file or taking a folder.
+/// Problems reading or writing a file or taking a folder.
 #[derive(Debug, thiserror::Error)]
 pub enum FileError {
     /// The file could not be read, with the reason in words.
@@ -28,6 +28,14 @@ pub enum FileError {
         path: String,
         /// What is wrong.
         msg: String,
+    },
+    /// The file could not be written ([`write_atomic`]).
+    #[error("{path}: {}", io_reason(err))]
+    Write {
+        /// The file.
+        path: String,
+        /// The OS error (in the message, and not repeated as a source).
+        err: std::io::Error,
     },
     /// Another process writes to the folder.
     #[error("{dir} is in use by {holder} (lock {lock}); one writer per folder")]
@@ -184,9 +192,9 @@ pub fn temp_path(path: &Path) -> PathBuf {
 /// regular file or missing: a symbolic link, a device, a pipe or a folder there is refused and left as it is,
 /// and so is anything but a regular file at the temporary name (a regular file there is what a killed write
 /// left, and is replaced). On any error the temporary file is removed, so a full disk leaves nothing behind but
-/// the previous version.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    write_atomic_mode(path, bytes, 0o644)
+/// the previous version. The error names `path`.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
+    write_atomic_mode(path, bytes, 0o644).map_err(|err| FileError::Write { path: path.display().to_string(), err })
 }
 
 /// [`write_atomic`] with the new file's permission bits.
@@ -542,7 +550,7 @@ pub fn claim_output_dir_by(
     check_output_dir_by(dir, own, unmarked_ours)?;
     let err = |msg: String| FileError::Read { path: dir.display().to_string(), msg };
     std::fs::create_dir_all(dir).map_err(|e| err(format!("cannot create: {}", io_reason(&e))))?;
-    write_atomic(&dir.join(OUTPUT_MARKER), b"written by hacesak; it may write here again\n")
+    write_atomic_mode(&dir.join(OUTPUT_MARKER), b"written by hacesak; it may write here again\n", 0o644)
         .map_err(|e| err(format!("cannot write: {}", io_reason(&e))))
 }
 
@@ -772,5 +780,20 @@ mod tests {
         assert!(e.contains("symbolic link"), "{e}");
         assert_eq!(std::fs::read(&victim).unwrap(), b"precious");
         let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_failed_atomic_write_leaves_no_temporary_file() {
+        let dir = std::env::temp_dir().join(format!("hacesak-atomic-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("checkpoint.bin/occupied")).unwrap();
+        // A folder where the file belongs is refused, and nothing is left at the temporary name.
+        let e = write_atomic(&dir.join("checkpoint.bin"), b"data").unwrap_err().to_string();
+        assert!(e.contains("checkpoint.bin"), "{e}");
+        let left: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(left, vec![std::ffi::OsString::from("checkpoint.bin")], "the temporary file was left behind");
+        write_atomic(&dir.join("summary.json"), b"{}").unwrap();
+        assert_eq!(std::fs::read(dir.join("summary.json")).unwrap(), b"{}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

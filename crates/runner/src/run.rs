@@ -2,7 +2,7 @@
 //! saved run.
 //!
 //! A run folder holds `config.toml` (resolved), `metrics.csv` (one row per evaluation), `curve.svg` (its
-//! picture), `summary.json` and `checkpoint.bin`. Every file is replaced atomically ([`write_atomic`]), so a run killed at any moment leaves
+//! picture), `summary.json` and `checkpoint.bin`. Every file is replaced atomically ([`write_atomic`], `files.rs`), so a run killed at any moment leaves
 //! the last complete version of each. Resuming restores networks, optimiser state, replay buffers, random
 //! streams and counters from `checkpoint.bin`; episodes in flight at the checkpoint are restarted (with one
 //! environment a checkpoint falls between episodes, so the resumed run is identical to an uninterrupted one).
@@ -19,9 +19,9 @@ use hacesak_hac::coordinator::Levels;
 use hacesak_hac::nets::{NetError, Restored};
 use hacesak_hac::{Agent, EpisodeResult, IterHac, coord_spec};
 
-use crate::checkpoint::{self, CheckpointError, Header, write_atomic};
+use crate::checkpoint::{self, CheckpointError, Header};
 use crate::config::{ConfigError, RunConfig, invalid};
-use crate::files::{FileError, FolderLock, MAX_TEXT_BYTES, io_reason, is_empty_dir, read_text};
+use crate::files::{FileError, FolderLock, MAX_TEXT_BYTES, io_reason, is_empty_dir, read_text, write_atomic};
 use crate::memory::MemoryBudget;
 pub use crate::metrics::{EvalResult, LevelRow, MetricsRow, parse_metrics};
 use crate::metrics::{LEVEL_COLUMNS, RUN_COLUMNS, parse_metrics_strict};

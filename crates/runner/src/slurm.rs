@@ -226,7 +226,7 @@ pub fn submit(
     let copy = dir.join(format!("array-{stamp}.toml"));
     let text =
         crate::files::read_text(exp_path, crate::files::MAX_TEXT_BYTES).map_err(|e| SweepError::Io(e.to_string()))?;
-    crate::checkpoint::write_atomic(&copy, text.as_bytes()).map_err(|e| SweepError::Io(e.to_string()))?;
+    crate::files::write_atomic(&copy, text.as_bytes()).map_err(|e| SweepError::Io(e.to_string()))?;
     // A private copy of the binary: rebuilding while tasks wait in the queue cannot mix two builds in one
     // experiment.
     let bin = dir.join(format!("hacesak-{stamp}"));
@@ -239,7 +239,7 @@ pub fn submit(
             let script = dir.join(format!("array-{stamp}-{k}.sbatch"));
             k += 1;
             let body = batch_script(&exp.name, &names, &bin, &copy, &out, time.as_deref(), cpus, opts);
-            crate::checkpoint::write_atomic(&script, body.as_bytes()).map_err(|e| SweepError::Io(e.to_string()))?;
+            crate::files::write_atomic(&script, body.as_bytes()).map_err(|e| SweepError::Io(e.to_string()))?;
             let mut job = None;
             if !dry_run {
                 let script_arg = script.display().to_string();

@@ -5,8 +5,9 @@ use burn::module::Module;
 use burn::prelude::*;
 
 use hacesak_hac::nets::Mlp;
-use hacesak_runner::checkpoint::{self, write_atomic};
+use hacesak_runner::checkpoint;
 use hacesak_runner::config::Overrides;
+use hacesak_runner::files::write_atomic;
 use hacesak_runner::{RunConfig, Trainer, eval_run};
 
 #[test]
