@@ -1,9 +1,13 @@
 //! How much memory this process may use: the least of the machine's physical memory, what is left of the
 //! process's address-space limit (`RLIMIT_AS`, `ulimit -v`) and its cgroup's memory limit (cgroup v2
 //! `memory.max`, v1 `memory.limit_in_bytes`, the tightest of the cgroup and its ancestors). The memory checks
-//! ([`crate::run::check_memory`], `simulate`'s) refuse what would need more, naming the limit that binds.
+//! ([`check_memory`] for a run, `simulate`'s) refuse what would need more, naming the limit that binds.
 
 use std::path::{Path, PathBuf};
+
+use hacesak_env::Task;
+
+use crate::config::{ConfigError, RunConfig, invalid};
 
 /// Which limit bounds the memory a process may use.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -88,6 +92,72 @@ fn address_space_left() -> Option<u64> {
         .and_then(|s| s.split_whitespace().next().and_then(|p| p.parse::<u64>().ok()))
         .map_or(0, |p| p.saturating_mul(page));
     Some(limit.saturating_sub(mapped) / 4 * 3)
+}
+
+/// Refuses a configuration whose buffers and networks ([`hacesak_hac::agent::memory_bytes`]) would need more
+/// than the `budget` ([`memory_budget`]), naming the keys that size them and the limit that
+/// binds; nothing has been allocated yet.
+pub fn check_memory(cfg: &RunConfig, task: &dyn Task, budget: &MemoryBudget) -> Result<(), ConfigError> {
+    let limit = budget.bytes;
+    let need = hacesak_hac::agent::memory_bytes(&cfg.hac, task.spec());
+    // The environments' side: states, goals and the coordinator's per-level rows of every training and
+    // evaluation environment (a generous 16 state-sized rows each).
+    let spec = task.spec();
+    let envs = (cfg.train.envs as u64).saturating_add(cfg.train.eval_envs as u64);
+    let row = (spec.state_dim as u64).saturating_add(spec.end_goal_dim as u64).saturating_add(spec.action_dim as u64);
+    let env_bytes = envs.saturating_mul(row).saturating_mul(16 * 4);
+    let gib = |b: u64| b as f64 / f64::from(1u32 << 30);
+    if env_bytes > limit {
+        return Err(invalid(
+            "train.envs",
+            format!(
+                "{} training and {} evaluation environments of {} state values would need {:.1} GiB, more than \
+                 {}",
+                cfg.train.envs,
+                cfg.train.eval_envs,
+                spec.state_dim,
+                gib(env_bytes),
+                budget.describe()
+            ),
+        ));
+    }
+    let need =
+        hacesak_hac::agent::MemoryNeed { replay: need.replay, networks: need.networks.saturating_add(env_bytes) };
+    if need.total() <= limit {
+        return Ok(());
+    }
+    let h = &cfg.hac;
+    let (key, what) = if need.replay >= need.networks {
+        (
+            "hac.episodes_to_store",
+            format!(
+                "the replay buffers would need {:.1} GiB (they grow with hac.episodes_to_store = {}, horizons (hac.horizon, hac.horizons) {}, \
+                 hac.her_goals = {} and levels = {})",
+                gib(need.replay),
+                h.episodes_to_store,
+                h.horizons_text(),
+                h.her_goals,
+                cfg.levels
+            ),
+        )
+    } else {
+        (
+            "hac.hidden",
+            format!(
+                "the networks would need {:.1} GiB (they grow with hac.hidden = {:?}, hac.batch_size = {}, \
+                 hac.surprise.hidden = {:?} and hac.surprise.batch_size = {})",
+                gib(need.networks),
+                h.hidden,
+                h.batch_size,
+                h.surprise.hidden,
+                h.surprise.batch_size
+            ),
+        )
+    };
+    Err(invalid(
+        key,
+        format!("{what}; with everything else {:.1} GiB, more than {}", gib(need.total()), budget.describe()),
+    ))
 }
 
 /// Limits at or above this are "no limit" (cgroup v1 writes 2⁶³ less a page for none).

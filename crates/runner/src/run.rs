@@ -22,7 +22,7 @@ use hacesak_hac::{Agent, EpisodeResult, IterHac, coord_spec};
 use crate::checkpoint::{self, CheckpointError, Header};
 use crate::config::{ConfigError, RunConfig, invalid};
 use crate::files::{FileError, FolderLock, MAX_TEXT_BYTES, io_reason, is_empty_dir, read_text, write_atomic};
-use crate::memory::MemoryBudget;
+use crate::memory::check_memory;
 pub use crate::metrics::{EvalResult, LevelRow, MetricsRow, parse_metrics};
 use crate::metrics::{LEVEL_COLUMNS, RUN_COLUMNS, parse_metrics_strict};
 
@@ -278,72 +278,6 @@ pub type StateObserver = Box<dyn FnMut(&[f32]) + Send>;
 
 fn folder_err(dir: &Path, what: &str, e: &std::io::Error) -> RunError {
     RunError::Folder(format!("{}: {what}: {}", dir.display(), io_reason(e)))
-}
-
-/// Refuses a configuration whose buffers and networks ([`hacesak_hac::agent::memory_bytes`]) would need more
-/// than the `budget` ([`crate::memory::memory_budget`]), naming the keys that size them and the limit that
-/// binds; nothing has been allocated yet.
-pub fn check_memory(cfg: &RunConfig, task: &dyn Task, budget: &MemoryBudget) -> Result<(), ConfigError> {
-    let limit = budget.bytes;
-    let need = hacesak_hac::agent::memory_bytes(&cfg.hac, task.spec());
-    // The environments' side: states, goals and the coordinator's per-level rows of every training and
-    // evaluation environment (a generous 16 state-sized rows each).
-    let spec = task.spec();
-    let envs = (cfg.train.envs as u64).saturating_add(cfg.train.eval_envs as u64);
-    let row = (spec.state_dim as u64).saturating_add(spec.end_goal_dim as u64).saturating_add(spec.action_dim as u64);
-    let env_bytes = envs.saturating_mul(row).saturating_mul(16 * 4);
-    let gib = |b: u64| b as f64 / f64::from(1u32 << 30);
-    if env_bytes > limit {
-        return Err(invalid(
-            "train.envs",
-            format!(
-                "{} training and {} evaluation environments of {} state values would need {:.1} GiB, more than \
-                 {}",
-                cfg.train.envs,
-                cfg.train.eval_envs,
-                spec.state_dim,
-                gib(env_bytes),
-                budget.describe()
-            ),
-        ));
-    }
-    let need =
-        hacesak_hac::agent::MemoryNeed { replay: need.replay, networks: need.networks.saturating_add(env_bytes) };
-    if need.total() <= limit {
-        return Ok(());
-    }
-    let h = &cfg.hac;
-    let (key, what) = if need.replay >= need.networks {
-        (
-            "hac.episodes_to_store",
-            format!(
-                "the replay buffers would need {:.1} GiB (they grow with hac.episodes_to_store = {}, horizons (hac.horizon, hac.horizons) {}, \
-                 hac.her_goals = {} and levels = {})",
-                gib(need.replay),
-                h.episodes_to_store,
-                h.horizons_text(),
-                h.her_goals,
-                cfg.levels
-            ),
-        )
-    } else {
-        (
-            "hac.hidden",
-            format!(
-                "the networks would need {:.1} GiB (they grow with hac.hidden = {:?}, hac.batch_size = {}, \
-                 hac.surprise.hidden = {:?} and hac.surprise.batch_size = {})",
-                gib(need.networks),
-                h.hidden,
-                h.batch_size,
-                h.surprise.hidden,
-                h.surprise.batch_size
-            ),
-        )
-    };
-    Err(invalid(
-        key,
-        format!("{what}; with everything else {:.1} GiB, more than {}", gib(need.total()), budget.describe()),
-    ))
 }
 
 impl Trainer {
