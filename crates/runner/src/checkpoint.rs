@@ -1,9 +1,9 @@
 //! Checkpoint files: one self-checking binary file per run, replaced atomically.
 //!
 //! Layout: the magic `HACESAK\x01`, a little-endian `u64` header length, a JSON header ([`Header`]: counters,
-//! random streams, section lengths), the sections (per level: actor, critic, their Adam states, the replay
-//! buffer's rows), and a CRC-32 of everything before it. A truncated or altered file fails the length or CRC
-//! check and is reported as corrupt; nothing is loaded from it.
+//! random streams, section lengths), the sections ([`Sections`]: per level, bottom first, the ten of
+//! [`LevelSections`]; then the metrics rows), and a CRC-32 of everything before it. A truncated or altered file
+//! fails the length or CRC check and is reported as corrupt; nothing is loaded from it.
 
 use std::path::Path;
 
@@ -86,6 +86,80 @@ impl PendingStats {
         self.updates.iter().all(|u| u.critic_loss.is_finite() && u.actor_loss.is_finite() && u.mean_q.is_finite())
             && self.surprise.iter().all(|s| s.clark_loss.is_finite() && s.lewis_objective.is_finite())
             && self.explore.iter().all(|x| x.perturbation_norm.is_finite())
+    }
+}
+
+/// One level's sections, by name; in the file they come in the order of the fields. A section a level has
+/// nothing for (the explorer's, without a surprise explorer) is empty.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LevelSections {
+    /// DDPG's actor network.
+    pub actor: Vec<u8>,
+    /// DDPG's critic network.
+    pub critic: Vec<u8>,
+    /// The actor's Adam state.
+    pub actor_adam: Vec<u8>,
+    /// The critic's Adam state.
+    pub critic_adam: Vec<u8>,
+    /// The replay buffer's rows.
+    pub replay: Vec<u8>,
+    /// The surprise explorer's networks and state, in its own four parts: revision 2's
+    /// ([`hacesak_hac::surprise::Surprise::to_bytes`]) Lewis, Clark and their Adam states; revision 3's
+    /// ([`hacesak_hac::shaped::ShapedSurprise::to_bytes`]) Lewis with his Adam state, the `K` Clarks with theirs,
+    /// the running statistics, streams and sums, and the executed training rows.
+    pub explorer: [Vec<u8>; 4],
+    /// The surprise explorer's held-out rows (revision 2: transitions; revision 3: executed rows).
+    pub held_out: Vec<u8>,
+}
+
+impl LevelSections {
+    /// Sections per level.
+    pub const COUNT: usize = 10;
+}
+
+/// Every section of a checkpoint, by name: encoded to the file's list and decoded from it here only.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Sections {
+    /// Per level, bottom first.
+    pub levels: Vec<LevelSections>,
+    /// `metrics.csv`'s text at the checkpoint (absent in files of older builds, whose rows come from
+    /// `metrics.csv`).
+    pub metrics: Option<Vec<u8>>,
+}
+
+impl Sections {
+    /// The file's list of sections, in order.
+    pub fn encode(self) -> Vec<Vec<u8>> {
+        let mut out = Vec::with_capacity(self.levels.len() * LevelSections::COUNT + 1);
+        for l in self.levels {
+            let [e0, e1, e2, e3] = l.explorer;
+            out.extend([l.actor, l.critic, l.actor_adam, l.critic_adam, l.replay, e0, e1, e2, e3, l.held_out]);
+        }
+        out.extend(self.metrics);
+        out
+    }
+
+    /// The named sections of a file's list for `levels` levels; `None` when the list holds neither
+    /// [`LevelSections::COUNT`] a level nor that and the metrics rows.
+    pub fn decode(list: Vec<Vec<u8>>, levels: usize) -> Option<Self> {
+        let n = LevelSections::COUNT.checked_mul(levels)?;
+        if list.len() != n && list.len() != n + 1 {
+            return None;
+        }
+        let mut s = list.into_iter();
+        let mut next = || s.next().unwrap_or_default();
+        let levels = (0..levels)
+            .map(|_| LevelSections {
+                actor: next(),
+                critic: next(),
+                actor_adam: next(),
+                critic_adam: next(),
+                replay: next(),
+                explorer: [next(), next(), next(), next()],
+                held_out: next(),
+            })
+            .collect();
+        Some(Self { levels, metrics: s.next() })
     }
 }
 
@@ -235,6 +309,27 @@ mod tests {
             b.extend_from_slice(&[1, 2, 3]);
             let e = decode(p, &with_crc(b)).unwrap_err().to_string();
             assert!(e.contains("corrupt"), "{sections}: {e}");
+        }
+    }
+
+    #[test]
+    fn sections_keep_the_files_order_and_round_trip() {
+        // Two levels of ten sections, then the metrics rows: the order of every build since the rows came in.
+        let list: Vec<Vec<u8>> = (0..21u8).map(|i| vec![i]).collect();
+        let s = Sections::decode(list.clone(), 2).unwrap();
+        let l = &s.levels[1];
+        assert_eq!(
+            (&l.actor, &l.critic, &l.actor_adam, &l.critic_adam, &l.replay),
+            (&vec![10], &vec![11], &vec![12], &vec![13], &vec![14])
+        );
+        assert_eq!((&l.explorer, &l.held_out), (&[vec![15], vec![16], vec![17], vec![18]], &vec![19]));
+        assert_eq!(s.metrics, Some(vec![20]));
+        assert_eq!(s.clone().encode(), list);
+        // Without the metrics rows (older builds).
+        let old = Sections::decode(list[..20].to_vec(), 2).unwrap();
+        assert_eq!((old.metrics, old.levels), (None, s.levels));
+        for (n, levels) in [(19, 2), (22, 2), (21, 3), (0, 1)] {
+            assert_eq!(Sections::decode(list.iter().cycle().take(n).cloned().collect(), levels), None, "{n}");
         }
     }
 }

@@ -14,12 +14,14 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use hacesak_env::{BatchEnv, EnvError, Task};
+use hacesak_hac::agent::Level;
 use hacesak_hac::agent::{LaggedActor, LearnJob};
 use hacesak_hac::coordinator::Levels;
 use hacesak_hac::nets::{NetError, Restored};
+use hacesak_hac::replay::ReplayBuffer;
 use hacesak_hac::{Agent, EpisodeResult, IterHac, coord_spec};
 
-use crate::checkpoint::{self, CheckpointError, Header};
+use crate::checkpoint::{self, CheckpointError, Header, LevelSections, Sections};
 use crate::config::{ConfigError, RunConfig, invalid};
 use crate::files::{FileError, FolderLock, MAX_TEXT_BYTES, io_reason, is_empty_dir, read_text, write_atomic};
 use crate::memory::check_memory;
@@ -30,42 +32,6 @@ use crate::metrics::{LEVEL_COLUMNS, RUN_COLUMNS, parse_metrics_strict};
 pub const STREAM_ENV_TRAIN: u64 = hacesak_env::streams::ENV_TRAIN;
 /// Random stream of evaluation environments (the same episodes at every evaluation).
 pub const STREAM_ENV_EVAL: u64 = hacesak_env::streams::ENV_EVAL;
-/// One level's sections of `checkpoint.bin`, in the file's order.
-#[derive(Default)]
-struct LevelSections {
-    /// DDPG's actor, critic and their Adam states.
-    ddpg: [Vec<u8>; 4],
-    /// The replay buffer's rows.
-    replay: Vec<u8>,
-    /// Lewis, Clark and their Adam states (empty for a level without a surprise explorer). Revision 3's
-    /// explorer: Lewis and his Adam state, the `K` Clarks and theirs, the running statistics, streams and
-    /// sums, and the executed training rows.
-    surprise: [Vec<u8>; 4],
-    /// Clark's held-out rows (empty without a surprise explorer).
-    held_out: Vec<u8>,
-}
-
-impl LevelSections {
-    /// Sections per level.
-    const COUNT: usize = 10;
-
-    /// In the file's order.
-    fn into_sections(self) -> impl Iterator<Item = Vec<u8>> {
-        let [a, b, c, d] = self.ddpg;
-        let [e, f, g, h] = self.surprise;
-        [a, b, c, d, self.replay, e, f, g, h, self.held_out].into_iter()
-    }
-
-    /// One level's worth from the file's sections (`COUNT` of them; checked by the caller).
-    fn take(s: &mut impl Iterator<Item = Vec<u8>>) -> Self {
-        let mut next = || s.next().unwrap_or_default();
-        let ddpg = [next(), next(), next(), next()];
-        let replay = next();
-        let surprise = [next(), next(), next(), next()];
-        Self { ddpg, replay, surprise, held_out: next() }
-    }
-}
-
 /// Random stream of the held-out samples behind `clark_held_out`.
 pub const STREAM_HELD_OUT: u64 = hacesak_env::streams::HELD_OUT;
 /// Mini-agent stream offset of evaluation coordinators.
@@ -454,19 +420,15 @@ impl Trainer {
     fn restore(&mut self, path: &Path, h: Header, sections: Vec<Vec<u8>>) -> Result<(), RunError> {
         let k = self.agent.levels.len();
         let corrupt = |msg: String| CheckpointError::Corrupt { path: path.display().to_string(), msg };
-        let mut sections = sections;
-        // The metrics rows up to the checkpoint (absent in files of older builds, whose rows come from metrics.csv).
-        let metrics = (sections.len() == LevelSections::COUNT * k + 1).then(|| sections.pop()).flatten();
-        if sections.len() != LevelSections::COUNT * k
-            || h.level_rngs.len() != k
-            || h.agent_rngs.len() != self.coord.len()
-            || h.env_rngs.len() != self.batch.len()
-        {
+        // The level sections the file holds (its metrics rows, where it has them, not counted).
+        let held = sections.len() - usize::from(sections.len() == LevelSections::COUNT * k + 1);
+        let streams_match =
+            h.level_rngs.len() == k && h.agent_rngs.len() == self.coord.len() && h.env_rngs.len() == self.batch.len();
+        let Some(sections) = Sections::decode(sections, k).filter(|_| streams_match) else {
             return Err(corrupt(format!(
-                "it does not match this run: it holds {} sections, {} level, {} agent and {} environment streams; \
+                "it does not match this run: it holds {held} sections, {} level, {} agent and {} environment streams; \
                  this run needs {} sections ({} per level), {k}, {} and {} (written by another \
                  version of hacesak, or for another configuration?)",
-                sections.len(),
                 h.level_rngs.len(),
                 h.agent_rngs.len(),
                 h.env_rngs.len(),
@@ -476,10 +438,10 @@ impl Trainer {
                 self.batch.len()
             ))
             .into());
-        }
+        };
         // A metrics.csv that does not read is refused even where the checkpoint has the rows: it is left as it is.
         let on_disk = self.read_metrics()?;
-        let rows = match metrics {
+        let rows = match sections.metrics {
             Some(bytes) => {
                 let text = String::from_utf8(bytes).map_err(|_| corrupt("its metrics rows are not UTF-8".into()))?;
                 parse_metrics_strict(&text, k).map_err(|e| corrupt(format!("its metrics rows: {e}")))?
@@ -488,23 +450,9 @@ impl Trainer {
         };
         let evaluated = rows.iter().any(|r| r.train_episodes == h.train_episodes);
         self.check_header(&h, evaluated).map_err(|msg| corrupt(format!("its header {msg}")))?;
-        let mut sections = sections.into_iter();
-        for (i, level) in self.agent.levels.iter_mut().enumerate() {
-            let s = LevelSections::take(&mut sections);
-            let restored = level.nets.load_bytes(&s.ddpg).map_err(|e| corrupt(format!("level {i}: {e}")))?;
+        for (i, (level, s)) in self.agent.levels.iter_mut().zip(sections.levels).enumerate() {
+            let restored = restore_level(level, i, s, &h).map_err(corrupt)?;
             self.weights_only |= restored == Restored::WeightsOnly;
-            level.buffer.read_from(&s.replay).map_err(|e| corrupt(format!("level {i}: {e}")))?;
-            if let Some(sp) = &mut level.surprise {
-                let restored =
-                    sp.nets.load_bytes(&s.surprise).map_err(|e| corrupt(format!("level {i} surprise: {e}")))?;
-                self.weights_only |= restored == Restored::WeightsOnly;
-                sp.held_out.read_from(&s.held_out).map_err(|e| corrupt(format!("level {i} held-out: {e}")))?;
-                sp.stored = h.surprise_stored.get(i).copied().unwrap_or(0);
-            }
-            if let Some(x) = &mut level.shaped {
-                x.load_bytes(&s.surprise, &s.held_out).map_err(|e| corrupt(format!("level {i} surprise: {e}")))?;
-            }
-            level.rng = h.level_rngs[i].clone();
         }
         self.coord.set_rngs(h.agent_rngs);
         self.batch.set_rngs(h.env_rngs);
@@ -787,26 +735,10 @@ impl Trainer {
             return Ok(());
         }
         self.check_writer()?;
-        let mut sections = Vec::new();
-        let rows = |b: &hacesak_hac::replay::ReplayBuffer| -> Result<Vec<u8>, RunError> {
-            let mut v = Vec::with_capacity(b.len() * b.bytes_per_transition());
-            b.write_to(&mut v).map_err(|e| folder_err(&self.dir, "replay", &e))?;
-            Ok(v)
-        };
-        for l in &self.agent.levels {
-            let mut level = LevelSections { ddpg: l.nets.to_bytes()?, replay: rows(&l.buffer)?, ..Default::default() };
-            if let Some(sp) = &l.surprise {
-                level.surprise = sp.nets.to_bytes()?;
-                level.held_out = rows(&sp.held_out)?;
-            }
-            if let Some(x) = &l.shaped {
-                (level.surprise, level.held_out) = x.to_bytes();
-            }
-            sections.extend(level.into_sections());
-        }
+        let levels = self.agent.levels.iter().map(|l| self.level_sections(l)).collect::<Result<_, _>>()?;
         // The metrics rows so far: the checkpoint is written before the results of its evaluation, and a run
         // killed between the two resumes with every row.
-        sections.push(self.metrics_csv().into_bytes());
+        let sections = Sections { levels, metrics: Some(self.metrics_csv().into_bytes()) };
         let header = Header {
             train_episodes: self.train_episodes,
             env_steps: self.env_steps,
@@ -831,8 +763,28 @@ impl Trainer {
             pending_updates: self.pending_updates,
             sections: Vec::new(),
         };
-        write_atomic(&self.dir.join("checkpoint.bin"), &checkpoint::encode(header, &sections))?;
+        write_atomic(&self.dir.join("checkpoint.bin"), &checkpoint::encode(header, &sections.encode()))?;
         Ok(())
+    }
+
+    /// A level's sections: its networks, its replay rows and its surprise explorer's.
+    fn level_sections(&self, l: &Level) -> Result<LevelSections, RunError> {
+        let rows = |b: &ReplayBuffer| -> Result<Vec<u8>, RunError> {
+            let mut v = Vec::with_capacity(b.len() * b.bytes_per_transition());
+            b.write_to(&mut v).map_err(|e| folder_err(&self.dir, "replay", &e))?;
+            Ok(v)
+        };
+        let [actor, critic, actor_adam, critic_adam] = l.nets.to_bytes()?;
+        let mut s =
+            LevelSections { actor, critic, actor_adam, critic_adam, replay: rows(&l.buffer)?, ..Default::default() };
+        if let Some(sp) = &l.surprise {
+            s.explorer = sp.nets.to_bytes()?;
+            s.held_out = rows(&sp.held_out)?;
+        }
+        if let Some(x) = &l.shaped {
+            (s.explorer, s.held_out) = x.to_bytes();
+        }
+        Ok(s)
     }
 
     /// Makes [`Trainer::run`] stop when `flag` becomes true: at the next end of a training episode (after an
@@ -1003,6 +955,27 @@ impl Trainer {
             finished,
         }
     }
+}
+
+/// Restores level `i` from its sections and the header's streams and counts: [`Restored::WeightsOnly`] when one
+/// of its networks came from an older build's burn networks (weights, no optimiser state).
+fn restore_level(level: &mut Level, i: usize, s: LevelSections, h: &Header) -> Result<Restored, String> {
+    let LevelSections { actor, critic, actor_adam, critic_adam, replay, explorer, held_out } = s;
+    let mut restored =
+        level.nets.load_bytes(&[actor, critic, actor_adam, critic_adam]).map_err(|e| format!("level {i}: {e}"))?;
+    level.buffer.read_from(&replay).map_err(|e| format!("level {i}: {e}"))?;
+    if let Some(sp) = &mut level.surprise {
+        if sp.nets.load_bytes(&explorer).map_err(|e| format!("level {i} surprise: {e}"))? == Restored::WeightsOnly {
+            restored = Restored::WeightsOnly;
+        }
+        sp.held_out.read_from(&held_out).map_err(|e| format!("level {i} held-out: {e}"))?;
+        sp.stored = h.surprise_stored.get(i).copied().unwrap_or(0);
+    }
+    if let Some(x) = &mut level.shaped {
+        x.load_bytes(&explorer, &held_out).map_err(|e| format!("level {i} surprise: {e}"))?;
+    }
+    level.rng = h.level_rngs[i].clone();
+    Ok(restored)
 }
 
 /// Whether the `summary.json` in run folder `dir` says the run finished (false when it is missing, does not
