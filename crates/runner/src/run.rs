@@ -13,14 +13,15 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+mod learner;
+
 use hacesak_env::{BatchEnv, EnvError, Task};
 use hacesak_hac::agent::Level;
-use hacesak_hac::agent::{LaggedActor, LearnJob};
-use hacesak_hac::coordinator::Levels;
 use hacesak_hac::nets::{NetError, Restored};
 use hacesak_hac::replay::ReplayBuffer;
 use hacesak_hac::{Agent, EpisodeResult, IterHac, coord_spec};
 
+use self::learner::Learner;
 use crate::checkpoint::{self, CheckpointError, Header, LevelSections, Sections};
 use crate::config::{ConfigError, RunConfig, invalid};
 use crate::files::{FileError, FolderLock, MAX_TEXT_BYTES, io_reason, is_empty_dir, read_text, write_atomic};
@@ -209,7 +210,8 @@ pub struct Trainer {
     cfg: RunConfig,
     dir: PathBuf,
     task: Arc<dyn Task>,
-    agent: Agent,
+    /// The agent, and how it learns.
+    learner: Learner,
     batch: BatchEnv,
     coord: IterHac,
     rows: Vec<MetricsRow>,
@@ -223,10 +225,6 @@ pub struct Trainer {
     /// Seconds spent in level updates, or waiting for them with `train.overlap_updates` (for `bench`).
     pub learn_s: f64,
     observer: Option<StateObserver>,
-    /// With `train.overlap_updates`: the round of updates running in the background, and what acts meanwhile.
-    job: Option<(LearnJob, LaggedActor)>,
-    /// Updates per level due but not started (at the end of a budget with `train.overlap_updates`).
-    pending_updates: usize,
     /// The checkpoint held an older build's networks: weights restored, optimiser states not.
     weights_only: bool,
     /// [`Trainer::resume`] found no checkpoint and started the run again from its `config.toml`.
@@ -253,16 +251,16 @@ impl Trainer {
         if let Some(budget) = crate::memory::memory_budget() {
             check_memory(&cfg, task.as_ref(), &budget)?;
         }
-        let agent = Agent::new(&cfg.hac, task.spec(), cfg.seed);
+        let learner = Learner::new(Agent::new(&cfg.hac, task.spec(), cfg.seed), &cfg.train);
         let batch = BatchEnv::new(task.clone(), cfg.train.envs, cfg.seed, STREAM_ENV_TRAIN, cfg.train.threads)?;
         let coord = IterHac::new(coord_spec(&cfg.hac, task.spec(), true), &batch, cfg.seed, 0);
         Ok(Self {
+            learner,
             next_eval: 0,
             next_ckpt: next_checkpoint(0, cfg.train.checkpoint_every),
             cfg,
             dir,
             task,
-            agent,
             batch,
             coord,
             rows: Vec::new(),
@@ -273,8 +271,6 @@ impl Trainer {
             window: (0, 0),
             learn_s: 0.0,
             observer: None,
-            job: None,
-            pending_updates: 0,
             weights_only: false,
             restarted: false,
             lock: None,
@@ -418,7 +414,7 @@ impl Trainer {
     }
 
     fn restore(&mut self, path: &Path, h: Header, sections: Vec<Vec<u8>>) -> Result<(), RunError> {
-        let k = self.agent.levels.len();
+        let k = self.learner.agent().levels.len();
         let corrupt = |msg: String| CheckpointError::Corrupt { path: path.display().to_string(), msg };
         // The level sections the file holds (its metrics rows, where it has them, not counted).
         let held = sections.len() - usize::from(sections.len() == LevelSections::COUNT * k + 1);
@@ -450,7 +446,7 @@ impl Trainer {
         };
         let evaluated = rows.iter().any(|r| r.train_episodes == h.train_episodes);
         self.check_header(&h, evaluated).map_err(|msg| corrupt(format!("its header {msg}")))?;
-        for (i, (level, s)) in self.agent.levels.iter_mut().zip(sections.levels).enumerate() {
+        for (i, (level, s)) in self.learner.agent_mut().levels.iter_mut().zip(sections.levels).enumerate() {
             let restored = restore_level(level, i, s, &h).map_err(corrupt)?;
             self.weights_only |= restored == Restored::WeightsOnly;
         }
@@ -463,9 +459,9 @@ impl Trainer {
         self.wall_s = h.wall_s;
         self.next_eval = h.next_eval;
         self.window = h.train_window;
-        self.pending_updates = h.pending_updates;
+        self.learner.set_due(h.pending_updates);
         if let Some(p) = h.pending.as_ref() {
-            for (l, (u, s)) in self.agent.levels.iter_mut().zip(p.updates.iter().zip(&p.surprise)) {
+            for (l, (u, s)) in self.learner.agent_mut().levels.iter_mut().zip(p.updates.iter().zip(&p.surprise)) {
                 l.stats = *u;
                 if let Some(sp) = l.surprise.as_mut() {
                     sp.nets.set_raw_stats(*s);
@@ -570,7 +566,7 @@ impl Trainer {
             let line = e.as_bytes()[..at].iter().filter(|&&b| b == b'\n').count() + 1;
             damaged(format!("line {line}: not UTF-8 text (byte {at})"))
         })?;
-        parse_metrics_strict(&text, self.agent.levels.len()).map_err(damaged)
+        parse_metrics_strict(&text, self.learner.agent().levels.len()).map_err(damaged)
     }
 
     /// Observes the state of every active training environment after every step (exploration maps).
@@ -605,12 +601,12 @@ impl Trainer {
 
     /// The agent.
     pub fn agent(&self) -> &Agent {
-        &self.agent
+        self.learner.agent()
     }
 
     /// The agent, to act with.
     pub fn agent_mut(&mut self) -> &mut Agent {
-        &mut self.agent
+        self.learner.agent_mut()
     }
 
     /// The training coordinator (timings).
@@ -639,11 +635,12 @@ impl Trainer {
     }
 
     fn eval_row(&mut self) -> Result<(), RunError> {
-        let eval = evaluate(&mut self.agent, &self.task, &self.cfg, self.cfg.train.eval_episodes)?;
+        let eval = evaluate(self.learner.agent_mut(), &self.task, &self.cfg, self.cfg.train.eval_episodes)?;
         let explore = self.coord.take_explore_stats();
         let mut held_rng = hacesak_env::make_rng(self.cfg.seed, STREAM_HELD_OUT, self.rows.len() as u64);
         let levels = self
-            .agent
+            .learner
+            .agent_mut()
             .levels
             .iter_mut()
             .zip(&explore)
@@ -703,7 +700,7 @@ impl Trainer {
 
     /// The metrics rows so far as `metrics.csv`'s text.
     fn metrics_csv(&self) -> String {
-        let mut csv = MetricsRow::csv_header(self.agent.levels.len());
+        let mut csv = MetricsRow::csv_header(self.learner.agent().levels.len());
         csv.push('\n');
         for r in &self.rows {
             csv.push_str(&r.csv());
@@ -735,7 +732,7 @@ impl Trainer {
             return Ok(());
         }
         self.check_writer()?;
-        let levels = self.agent.levels.iter().map(|l| self.level_sections(l)).collect::<Result<_, _>>()?;
+        let levels = self.learner.agent().levels.iter().map(|l| self.level_sections(l)).collect::<Result<_, _>>()?;
         // The metrics rows so far: the checkpoint is written before the results of its evaluation, and a run
         // killed between the two resumes with every row.
         let sections = Sections { levels, metrics: Some(self.metrics_csv().into_bytes()) };
@@ -747,12 +744,19 @@ impl Trainer {
             train_window: self.window,
             agent_rngs: self.coord.rngs().to_vec(),
             env_rngs: self.batch.rngs().to_vec(),
-            level_rngs: self.agent.levels.iter().map(|l| l.rng.clone()).collect(),
-            surprise_stored: self.agent.levels.iter().map(|l| l.surprise.as_ref().map_or(0, |s| s.stored)).collect(),
+            level_rngs: self.learner.agent().levels.iter().map(|l| l.rng.clone()).collect(),
+            surprise_stored: self
+                .learner
+                .agent()
+                .levels
+                .iter()
+                .map(|l| l.surprise.as_ref().map_or(0, |s| s.stored))
+                .collect(),
             pending: Some(checkpoint::PendingStats {
-                updates: self.agent.levels.iter().map(|l| l.stats).collect(),
+                updates: self.learner.agent().levels.iter().map(|l| l.stats).collect(),
                 surprise: self
-                    .agent
+                    .learner
+                    .agent()
                     .levels
                     .iter()
                     .map(|l| l.surprise.as_ref().map(|s| s.nets.raw_stats()).unwrap_or_default())
@@ -760,7 +764,7 @@ impl Trainer {
                 explore: self.coord.explore_stats().to_vec(),
             })
             .filter(checkpoint::PendingStats::is_finite),
-            pending_updates: self.pending_updates,
+            pending_updates: self.learner.due(),
             sections: Vec::new(),
         };
         write_atomic(&self.dir.join("checkpoint.bin"), &checkpoint::encode(header, &sections.encode()))?;
@@ -811,8 +815,6 @@ impl Trainer {
         let total = self.cfg.train.episodes;
         let n = self.coord.len();
         let upd = self.cfg.hac.updates_per_episode;
-        let parallel = self.cfg.train.parallel_levels;
-        let overlap = self.cfg.train.overlap_updates;
         let mut done = Vec::new();
         let mut t_mark = Instant::now();
         let mut last_report = Instant::now();
@@ -821,23 +823,14 @@ impl Trainer {
             t_mark = Instant::now();
         }
         // Updates a checkpoint left due (overlap mode: the round that was to start right after it).
-        if self.pending_updates > 0 && self.train_episodes < total {
-            let n = std::mem::take(&mut self.pending_updates);
-            if overlap {
-                self.start_learning(n, parallel);
-            } else {
-                self.agent.learn(n, parallel)?;
-            }
+        if self.train_episodes < total {
+            self.learner.start_due()?;
         }
         while self.train_episodes < total {
             admit_episodes(&mut self.coord, &mut self.started, total);
             let active = (0..n).filter(|&e| self.coord.is_active(e)).count() as u64;
             done.clear();
-            let levels: &mut dyn Levels = match &mut self.job {
-                Some((_, lagged)) => lagged,
-                None => &mut self.agent,
-            };
-            self.coord.step(&mut self.batch, levels, &mut done);
+            self.coord.step(&mut self.batch, self.learner.acting(), &mut done);
             self.env_steps += active;
             if let Some(f) = &mut self.observer {
                 for e in (0..n).filter(|&e| self.coord.is_active(e)) {
@@ -854,14 +847,9 @@ impl Trainer {
             }
             let updates = if self.train_episodes > self.cfg.hac.pretrain_episodes { upd * done.len() } else { 0 };
             let t = Instant::now();
-            if overlap {
-                // The previous round ends here (its levels come home and store what was queued meanwhile); this
-                // episode's round starts after the evaluation and the checkpoint below, so both see the levels.
-                self.finish_learning()?;
-                self.pending_updates = updates;
-            } else if updates > 0 {
-                self.agent.learn(updates, parallel)?;
-            }
+            // Overlap mode: the previous round ends here; this episode's starts after the evaluation and the
+            // checkpoint below, so both see the levels.
+            self.learner.episodes_ended(updates)?;
             self.learn_s += t.elapsed().as_secs_f64();
             self.wall_s += t_mark.elapsed().as_secs_f64();
             if last_report.elapsed().as_secs_f64() > 0.2 || self.train_episodes == total {
@@ -899,9 +887,8 @@ impl Trainer {
                     total,
                 });
             }
-            if self.pending_updates > 0 && self.train_episodes < total {
-                let n = std::mem::take(&mut self.pending_updates);
-                self.start_learning(n, parallel);
+            if self.train_episodes < total {
+                self.learner.start_due()?;
             }
             t_mark = Instant::now();
         }
@@ -918,22 +905,6 @@ impl Trainer {
                 "{}: opened read-only; use Trainer::resume to train it",
                 self.dir.display()
             )));
-        }
-        Ok(())
-    }
-
-    /// Starts `n` updates per level in the background; the coordinator acts with the policy as it is now.
-    fn start_learning(&mut self, n: usize, parallel: bool) {
-        let lagged = self.agent.lagged();
-        let job = self.agent.start_learning(n, parallel);
-        self.job = Some((job, lagged));
-    }
-
-    /// Waits for the background updates, if any, and stores the transitions queued meanwhile.
-    fn finish_learning(&mut self) -> Result<(), RunError> {
-        if let Some((job, mut lagged)) = self.job.take() {
-            self.agent.finish_learning(job)?;
-            lagged.flush_into(&mut self.agent);
         }
         Ok(())
     }
@@ -1012,7 +983,7 @@ pub fn eval_run(dir: &Path, episodes: usize) -> Result<(RunConfig, EvalResult), 
     let mut t = Trainer::open(dir)?;
     let cfg = t.cfg.clone();
     let task = t.task.clone();
-    let r = evaluate(&mut t.agent, &task, &cfg, episodes.max(1))?;
+    let r = evaluate(t.learner.agent_mut(), &task, &cfg, episodes.max(1))?;
     Ok((cfg, r))
 }
 
