@@ -178,7 +178,65 @@ pub struct SurpriseLevel {
     batch: Batch,
 }
 
+/// Revision 3's surprise explorer of a level (`cap`: its replay capacity), its networks drawn from `init` and
+/// its own streams from `seed`'s for level `i`.
+fn shaped_explorer(
+    cfg: &HacConfig,
+    task: &TaskSpec,
+    l: &LevelSpec,
+    cap: usize,
+    init: &mut Rng,
+    (seed, i): (u64, u64),
+) -> ShapedSurprise {
+    let sc = &cfg.surprise;
+    let spec = ShapedSpec {
+        state: task.state_dim,
+        action: l.space.dim(),
+        goal: l.goal_dim,
+        low: l.space.low.clone(),
+        high: l.space.high.clone(),
+        sigma: l.space.sigma,
+        hidden: sc.hidden.clone(),
+        ensemble: sc.ensemble(),
+        lr: sc.lr,
+        batch_size: sc.batch_size,
+        shape: sc.shape(),
+        shift: sc.shift(),
+        freeze_lewis: sc.freeze_lewis(),
+        held_out_fraction: sc.held_out_fraction(),
+        capacity: cap,
+    };
+    let route = make_rng(seed, STREAM_SURPRISE_ROUTE, i);
+    let train = make_rng(seed, STREAM_SURPRISE_TRAIN, i);
+    ShapedSurprise::new(spec, init, route, train)
+}
+
 impl SurpriseLevel {
+    /// Revision 2's surprise explorer of a level (`cap`: its replay capacity), its networks drawn from `init`.
+    fn new(cfg: &HacConfig, task: &TaskSpec, l: &LevelSpec, dims: Dims, cap: usize, init: &mut Rng) -> Self {
+        let sc = &cfg.surprise;
+        let spec = SurpriseSpec {
+            state: task.state_dim,
+            action: l.space.dim(),
+            low: l.space.low.clone(),
+            high: l.space.high.clone(),
+            scale: l.space.noise_std.clone(),
+            hidden: sc.hidden.clone(),
+            lr: sc.lr,
+            clark_on: sc.clark_on(),
+            output: sc.output(),
+        };
+        SurpriseLevel {
+            nets: Surprise::new(spec, init),
+            held_out: ReplayBuffer::new(dims, (cap / sc.held_out_every()).clamp(64, 100_000)),
+            every: sc.held_out_every() as u64,
+            stored: 0,
+            batch_size: sc.batch_size,
+            steps_per_update: sc.steps_per_update,
+            batch: Batch::default(),
+        }
+    }
+
     /// Clark's error on up to 1024 held-out transitions with their own actions (`None` without any).
     pub fn held_out_error(&self, rng: &mut Rng) -> Option<f32> {
         if self.held_out.is_empty() {
@@ -191,6 +249,40 @@ impl SurpriseLevel {
 }
 
 impl Level {
+    /// Level `i` of a hierarchy for `task` (`l`: its coordinator constants; `cap`: its replay capacity), its
+    /// networks drawn from stream `STREAM_INIT` of `seed` for level `i` (DDPG's first, then the explorer's).
+    fn new(cfg: &HacConfig, task: &TaskSpec, l: &LevelSpec, cap: usize, (seed, i): (u64, u64)) -> Self {
+        let dims = Dims { state: task.state_dim, action: l.space.dim(), goal: l.goal_dim };
+        let net = NetSpec {
+            state: task.state_dim,
+            goal: l.goal_dim,
+            action: l.space.dim(),
+            action_low: l.space.low.clone(),
+            action_high: l.space.high.clone(),
+            hidden: cfg.hidden.clone(),
+            q_bound: l.horizon as f32,
+            gamma: cfg.gamma,
+            lr_actor: cfg.lr_actor,
+            lr_critic: cfg.lr_critic,
+            action_l2: cfg.action_l2 as f32,
+        };
+        let mut init = make_rng(seed, STREAM_INIT, i);
+        let nets = Ddpg::new(net, &mut init);
+        let shaped = is_shaped(cfg).then(|| shaped_explorer(cfg, task, l, cap, &mut init, (seed, i)));
+        let surprise = (cfg.explorer == ExplorerKind::Surprise && !is_shaped(cfg))
+            .then(|| SurpriseLevel::new(cfg, task, l, dims, cap, &mut init));
+        Level {
+            nets,
+            buffer: ReplayBuffer::new(dims, cap),
+            rng: make_rng(seed, STREAM_SAMPLE, i),
+            batch: Batch::default(),
+            stats: UpdateStats::default(),
+            surprise,
+            shaped,
+            shaped_steps: cfg.surprise.steps_per_update,
+        }
+    }
+
     /// Runs `n` updates with minibatches of `min(len, batch_size)` if the buffer holds more than `min_buffer`
     /// transitions.
     pub fn learn(&mut self, n: usize, batch_size: usize, min_buffer: usize) -> Result<(), NetError> {
@@ -244,102 +336,23 @@ pub struct Agent {
     /// Levels, bottom first.
     pub levels: Vec<Level>,
     cfg: HacConfig,
-    /// One-thread pools the levels learn on (burn, under the surprise networks, would otherwise split large
-    /// calls across the global pool).
-    pools: std::sync::Arc<Vec<rayon::ThreadPool>>,
 }
 
 impl Agent {
     /// Builds the hierarchy for `task` with weights drawn from `seed`.
     pub fn new(cfg: &HacConfig, task: &TaskSpec, seed: u64) -> Self {
         let spec = coord_spec(cfg, task, true);
-        let k = cfg.levels;
         let horizons: Vec<usize> = spec.levels.iter().map(|l| l.horizon).collect();
         let levels = spec
             .levels
             .iter()
             .enumerate()
             .map(|(i, l)| {
-                let dims = Dims { state: task.state_dim, action: l.space.dim(), goal: l.goal_dim };
                 let cap = hac_capacity_of(i, &horizons, cfg.her_goals, cfg.episodes_to_store);
-                let net = NetSpec {
-                    state: task.state_dim,
-                    goal: l.goal_dim,
-                    action: l.space.dim(),
-                    action_low: l.space.low.clone(),
-                    action_high: l.space.high.clone(),
-                    hidden: cfg.hidden.clone(),
-                    q_bound: l.horizon as f32,
-                    gamma: cfg.gamma,
-                    lr_actor: cfg.lr_actor,
-                    lr_critic: cfg.lr_critic,
-                    action_l2: cfg.action_l2 as f32,
-                };
-                let mut init = make_rng(seed, STREAM_INIT, i as u64);
-                let nets = Ddpg::new(net, &mut init);
-                let shaped = is_shaped(cfg).then(|| {
-                    let sc = &cfg.surprise;
-                    let spec = ShapedSpec {
-                        state: task.state_dim,
-                        action: l.space.dim(),
-                        goal: l.goal_dim,
-                        low: l.space.low.clone(),
-                        high: l.space.high.clone(),
-                        sigma: l.space.sigma,
-                        hidden: sc.hidden.clone(),
-                        ensemble: sc.ensemble(),
-                        lr: sc.lr,
-                        batch_size: sc.batch_size,
-                        shape: sc.shape(),
-                        shift: sc.shift(),
-                        freeze_lewis: sc.freeze_lewis(),
-                        held_out_fraction: sc.held_out_fraction(),
-                        capacity: cap,
-                    };
-                    let route = make_rng(seed, STREAM_SURPRISE_ROUTE, i as u64);
-                    let train = make_rng(seed, STREAM_SURPRISE_TRAIN, i as u64);
-                    ShapedSurprise::new(spec, &mut init, route, train)
-                });
-                let surprise = (cfg.explorer == ExplorerKind::Surprise && !is_shaped(cfg)).then(|| {
-                    let sc = &cfg.surprise;
-                    let spec = SurpriseSpec {
-                        state: task.state_dim,
-                        action: l.space.dim(),
-                        low: l.space.low.clone(),
-                        high: l.space.high.clone(),
-                        scale: l.space.noise_std.clone(),
-                        hidden: sc.hidden.clone(),
-                        lr: sc.lr,
-                        clark_on: sc.clark_on(),
-                        output: sc.output(),
-                    };
-                    SurpriseLevel {
-                        nets: Surprise::new(spec, &mut init),
-                        held_out: ReplayBuffer::new(dims, (cap / sc.held_out_every()).clamp(64, 100_000)),
-                        every: sc.held_out_every() as u64,
-                        stored: 0,
-                        batch_size: sc.batch_size,
-                        steps_per_update: sc.steps_per_update,
-                        batch: Batch::default(),
-                    }
-                });
-                Level {
-                    nets,
-                    buffer: ReplayBuffer::new(dims, cap),
-                    rng: make_rng(seed, STREAM_SAMPLE, i as u64),
-                    batch: Batch::default(),
-                    stats: UpdateStats::default(),
-                    surprise,
-                    shaped,
-                    shaped_steps: cfg.surprise.steps_per_update,
-                }
+                Level::new(cfg, task, l, cap, (seed, i as u64))
             })
             .collect();
-        // One single-threaded pool per level: each network's math stays on one thread (determinism, see
-        // ARCHITECTURE.md), and levels can update in parallel.
-        let pools =
-            (0..k).map(|_| rayon::ThreadPoolBuilder::new().num_threads(1).build().expect("a 1-thread pool")).collect();
-        Self { levels, cfg: cfg.clone(), pools: std::sync::Arc::new(pools) }
+        Self { levels, cfg: cfg.clone() }
     }
 
     /// The configuration it was built with.
@@ -350,7 +363,7 @@ impl Agent {
     /// Runs `n` updates on every level, the levels in parallel when `parallel` (results are identical either
     /// way: each level has its own sampling stream).
     pub fn learn(&mut self, n: usize, parallel: bool) -> Result<(), NetError> {
-        learn_levels(&mut self.levels, &self.pools, n, (self.cfg.batch_size, self.cfg.min_buffer), parallel)
+        learn_levels(&mut self.levels, n, (self.cfg.batch_size, self.cfg.min_buffer), parallel)
     }
 
     /// Starts [`Agent::learn`] on a background thread and returns at once. The levels go with it: until
@@ -358,10 +371,9 @@ impl Agent {
     /// this call. The updates are the same as `learn`'s, bit for bit.
     pub fn start_learning(&mut self, n: usize, parallel: bool) -> LearnJob {
         let mut levels = std::mem::take(&mut self.levels);
-        let pools = self.pools.clone();
         let sizes = (self.cfg.batch_size, self.cfg.min_buffer);
         LearnJob(std::thread::spawn(move || {
-            let r = learn_levels(&mut levels, &pools, n, sizes, parallel);
+            let r = learn_levels(&mut levels, n, sizes, parallel);
             (levels, r)
         }))
     }
@@ -385,26 +397,19 @@ impl Agent {
     }
 }
 
-fn learn_levels(
-    levels: &mut [Level],
-    pools: &[rayon::ThreadPool],
-    n: usize,
-    (bs, mb): (usize, usize),
-    parallel: bool,
-) -> Result<(), NetError> {
+/// `n` updates of every level: one after another, or with `parallel` each on a thread of its own. Every
+/// network's math runs single-threaded on the thread of its level, and each level owns its networks and
+/// sampling stream, so both ways give the same results.
+fn learn_levels(levels: &mut [Level], n: usize, (bs, mb): (usize, usize), parallel: bool) -> Result<(), NetError> {
     if parallel && levels.len() > 1 {
         let results: Vec<Result<(), NetError>> = std::thread::scope(|scope| {
-            let handles: Vec<_> = levels
-                .iter_mut()
-                .zip(pools)
-                .map(|(l, p)| scope.spawn(move || p.install(|| l.learn(n, bs, mb))))
-                .collect();
+            let handles: Vec<_> = levels.iter_mut().map(|l| scope.spawn(move || l.learn(n, bs, mb))).collect();
             handles.into_iter().map(|h| h.join().unwrap_or(Err(NetError::Panicked))).collect()
         });
         results.into_iter().collect()
     } else {
-        for (l, p) in levels.iter_mut().zip(pools) {
-            p.install(|| l.learn(n, bs, mb))?;
+        for l in levels.iter_mut() {
+            l.learn(n, bs, mb)?;
         }
         Ok(())
     }
