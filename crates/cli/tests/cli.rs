@@ -330,8 +330,18 @@ fn sigkill_loses_at_most_one_checkpoint_interval() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // The summary is written with every checkpoint, so it counts at least the checkpoint's episodes.
     let budget = s["train_episodes"].as_u64().unwrap() + 6;
+    // As a folder of a build before config.toml's format number: the file without its `schema` line (version 0,
+    // the same settings). Raising the budget changes its `episodes` line only: it is not upgraded.
+    let cfg = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    let old: String = cfg.lines().filter(|l| !l.starts_with("schema = ")).map(|l| format!("{l}\n")).collect();
+    assert_ne!(old, cfg);
+    std::fs::write(dir.join("config.toml"), &old).unwrap();
     let o = bin().arg("train").arg("--resume").arg(&dir).args(["--episodes", &budget.to_string()]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let now = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    let changed: Vec<(&str, &str)> = old.lines().zip(now.lines()).filter(|(a, b)| a != b).collect();
+    assert_eq!(changed, [("episodes = 400", &*format!("episodes = {budget}"))], "{now}");
+    assert_eq!(old.lines().count(), now.lines().count());
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert!(s["train_episodes"] == budget && s["finished"] == true, "resumed run did not reach {budget}: {s}");

@@ -27,7 +27,7 @@ pub mod schema;
 pub use migrate::SCHEMA;
 pub use presets::{preset, ring_formulation_training};
 pub use resolve::{Overrides, parse_set};
-pub use schema::{EnvSel, RunConfig, TrainConfig};
+pub use schema::{EnvSel, RunConfig, TrainConfig, with_episodes};
 
 /// A configuration error, naming the key at fault.
 #[derive(Debug, thiserror::Error)]
@@ -192,6 +192,22 @@ mod tests {
 
     fn sets(s: &[&str]) -> Overrides {
         Overrides { sets: s.iter().map(|x| x.to_string()).collect(), ..Default::default() }
+    }
+
+    #[test]
+    fn a_raised_budget_changes_the_episodes_line_only() {
+        let c = RunConfig::resolve(&sets(&["env=pendulum"])).unwrap();
+        let text = c.to_toml();
+        let edited = with_episodes(&text, 1234).unwrap();
+        let changed: Vec<(&str, &str)> = text.lines().zip(edited.lines()).filter(|(a, b)| a != b).collect();
+        assert_eq!(changed, [("episodes = 400", "episodes = 1234")]);
+        let back = RunConfig::from_toml("x", &edited).unwrap();
+        assert_eq!(
+            (back.train.episodes, RunConfig { train: TrainConfig { episodes: 400, ..back.train.clone() }, ..back }),
+            (1234, c)
+        );
+        // `episodes` elsewhere (a task's own key of that name) is not the budget; no budget line: None.
+        assert_eq!(with_episodes("[env.x]\nepisodes = 3\n", 9), None);
     }
 
     #[test]

@@ -200,6 +200,29 @@ impl RunConfig {
     }
 }
 
+/// `text` (a `config.toml` of any format version) with its training budget set to `episodes`, every other
+/// line as it was: an old file keeps its format (it is never upgraded by a budget change). `None` when the file
+/// does not hold `episodes = …` on a line of its own under `[train]` (then [`RunConfig::to_toml`] is written).
+pub fn with_episodes(text: &str, episodes: usize) -> Option<String> {
+    let mut section = "";
+    let mut done = false;
+    let mut out = String::with_capacity(text.len() + 8);
+    for line in text.split_inclusive('\n') {
+        let bare = line.trim();
+        if bare.starts_with('[') {
+            section = bare;
+        }
+        let key = bare.split_once('=').map(|(k, _)| k.trim());
+        if !done && section == "[train]" && key == Some("episodes") {
+            out.push_str(&format!("episodes = {episodes}{}", if line.ends_with('\n') { "\n" } else { "" }));
+            done = true;
+        } else {
+            out.push_str(line);
+        }
+    }
+    done.then_some(out)
+}
+
 impl TrainConfig {
     /// Counts that must be at least 1, and the limits of the sizes.
     fn validate(&self) -> Result<(), ConfigError> {

@@ -105,6 +105,19 @@ impl Trainer {
         Ok(RunConfig::from_toml(&cfg_path.display().to_string(), &text)?)
     }
 
+    /// Writes the raised budget into `config.toml` without upgrading the file: only its `episodes` line
+    /// changes, so a file of an older format keeps it ([`crate::config::with_episodes`]); the new file must
+    /// read back as the configuration being run, or the canonical text is written instead.
+    fn write_budget(&self) -> Result<(), RunError> {
+        let path = self.dir.join("config.toml");
+        let text = read_text(&path, MAX_TEXT_BYTES)?;
+        let origin = path.display().to_string();
+        let edited = crate::config::with_episodes(&text, self.cfg.train.episodes)
+            .filter(|t| RunConfig::from_toml(&origin, t).is_ok_and(|c| c == self.cfg));
+        let text = edited.unwrap_or_else(|| self.cfg.to_toml());
+        Ok(write_atomic(&path, text.as_bytes())?)
+    }
+
     /// Continues the run in `dir` (taking its lock: one writer per run folder) from its last checkpoint, or,
     /// when it was interrupted before its first checkpoint, starts it again from its `config.toml`. `episodes`
     /// raises the budget if given; a budget below the episodes already trained is refused, as is one for a
@@ -160,7 +173,7 @@ impl Trainer {
             return Err(t.weights_only_error());
         }
         if episodes.is_some() {
-            write_atomic(&t.dir.join("config.toml"), t.cfg.to_toml().as_bytes())?;
+            t.write_budget()?;
         }
         Ok(t)
     }
