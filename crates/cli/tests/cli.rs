@@ -457,8 +457,9 @@ fn simulate_runs_the_highway_and_checks_its_settings() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-/// A run made before `hac.exploration_revision` existed (its `config.toml` lacks the key) resumes under
-/// revision 1, the rule it was trained with, and says so in its configuration from then on.
+/// A run made before `hac.exploration_revision` existed (its `config.toml` lacks the key, and the format number)
+/// resumes under revision 1, the rule it was trained with; its file is not upgraded (a raised budget changes its
+/// `episodes` line only), and it reads as revision 1.
 #[test]
 fn a_run_of_revision_1_resumes_under_revision_1() {
     let dir = tmp("rev1");
@@ -469,15 +470,23 @@ fn a_run_of_revision_1_resumes_under_revision_1() {
     assert!(text.contains("exploration_revision = 2") && text.contains("sync_fallback = \"random\""), "{text}");
     let old: String = text
         .lines()
-        .filter(|l| !["exploration_revision", "sync_fallback", "output"].iter().any(|k| l.starts_with(k)))
+        .filter(|l| !["schema", "exploration_revision", "sync_fallback", "output"].iter().any(|k| l.starts_with(k)))
         .map(|l| format!("{l}\n"))
         .collect();
-    std::fs::write(&path, old).unwrap();
+    std::fs::write(&path, &old).unwrap();
     let o = bin().arg("train").arg("--resume").arg(&dir).args(["--episodes", "6"]).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text = std::fs::read_to_string(&path).unwrap();
-    assert!(text.contains("exploration_revision = 1") && text.contains("sync_fallback = \"greedy\""), "{text}");
-    assert!(text.contains("output = \"perturbation\""), "{text}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert!(s["train_episodes"] == 6 && s["finished"] == true, "{s}");
+    assert_eq!(std::fs::read_to_string(&path).unwrap(), old.replace("episodes = 4\n", "episodes = 6\n"));
+    let o = bin().arg("config").arg("--config").arg(&path).output().unwrap();
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for row in ["| `hac.exploration_revision` | `1` |", "| `hac.sync_fallback` | `greedy` |"] {
+        assert!(table.contains(row), "{row}: {table}");
+    }
+    assert!(table.contains("| `hac.surprise.output` | `perturbation` |"), "{table}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
