@@ -26,7 +26,9 @@
 
 use std::time::Instant;
 
-use hacesak_env::{BatchEnv, Rng, goal_reached, make_rng};
+use std::sync::Arc;
+
+use hacesak_env::{BatchEnv, Rng, Task, TaskMetrics, goal_reached, make_rng};
 
 use crate::explore::{ActionSpace, Chooser, ExploreParams, ExplorerKind, LewisOutput, Mode, Noise, decide};
 use crate::hindsight::HerSequence;
@@ -135,9 +137,58 @@ struct LevelState {
     chooser: Vec<Chooser>,
 }
 
+/// What the coordinator reads of environment `e` after a step: its new state, whether the task ended the
+/// episode itself, and the task's own measures of the episode (read when it ends). [`BatchEnv`] is one;
+/// [`Observed`] is the one for environments the caller steps.
+pub trait Stepped {
+    /// Environment `e`'s state (`state_dim` entries).
+    fn state(&self, e: usize) -> &[f32];
+    /// Whether the task itself ended environment `e`'s episode at the last step ([`hacesak_env::Env::terminated`]).
+    fn terminated(&self, e: usize) -> bool;
+    /// The task's own measures of environment `e`'s episode ([`hacesak_env::Env::episode_metrics`]).
+    fn episode_metrics(&self, e: usize) -> Option<TaskMetrics>;
+}
+
+impl Stepped for BatchEnv {
+    fn state(&self, e: usize) -> &[f32] {
+        BatchEnv::state(self, e)
+    }
+    fn terminated(&self, e: usize) -> bool {
+        BatchEnv::terminated(self, e)
+    }
+    fn episode_metrics(&self, e: usize) -> Option<TaskMetrics> {
+        BatchEnv::episode_metrics(self, e)
+    }
+}
+
+/// The states of environments the caller steps (`n × state_dim`, row-major), with the task's own ends where the
+/// caller knows them (`terminated`, one per environment, or empty for none) and no task measures.
+#[derive(Debug, Clone, Copy)]
+pub struct Observed<'a> {
+    /// The states, `n × state_dim`.
+    pub states: &'a [f32],
+    /// The dimension of a state.
+    pub state_dim: usize,
+    /// Per environment, whether the task ended its episode (empty: never).
+    pub terminated: &'a [bool],
+}
+
+impl Stepped for Observed<'_> {
+    fn state(&self, e: usize) -> &[f32] {
+        row(self.states, e, self.state_dim)
+    }
+    fn terminated(&self, e: usize) -> bool {
+        self.terminated.get(e).copied().unwrap_or(false)
+    }
+    fn episode_metrics(&self, _e: usize) -> Option<TaskMetrics> {
+        None
+    }
+}
+
 /// The iterative, batched HAC coordinator.
 pub struct IterHac {
     spec: CoordSpec,
+    task: Arc<dyn Task>,
     n: usize,
     state_dim: usize,
     max_actions: usize,
@@ -171,8 +222,13 @@ impl IterHac {
     /// A coordinator for `env.len()` environments; mini-agent `e` draws from `make_rng(seed, STREAM_AGENT +
     /// stream, e)`. Every environment starts with a reset on its first step.
     pub fn new(spec: CoordSpec, env: &BatchEnv, seed: u64, stream: u64) -> Self {
-        let n = env.len();
-        let task = env.task().spec();
+        Self::for_task(spec, env.task().clone(), env.len(), seed, stream)
+    }
+
+    /// A coordinator for `n` environments of `task` that the caller steps ([`Self::begin_episode`],
+    /// [`Self::act`], [`Self::observe`]); mini-agent `e` draws from `make_rng(seed, STREAM_AGENT + stream, e)`.
+    pub fn for_task(spec: CoordSpec, task_arc: Arc<dyn Task>, n: usize, seed: u64, stream: u64) -> Self {
+        let task = task_arc.spec();
         let k = spec.levels.len();
         assert!(k >= 1, "at least one level");
         let sd = task.state_dim;
@@ -217,6 +273,7 @@ impl IterHac {
             hindsight: vec![0.0; spec.levels.iter().map(|l| l.space.dim()).max().unwrap_or(0)],
             timing: Timing::default(),
             spec,
+            task: task_arc,
         }
     }
 
@@ -308,55 +365,86 @@ impl IterHac {
     pub fn step(&mut self, env: &mut BatchEnv, levels: &mut dyn Levels, done: &mut Vec<EpisodeResult>) {
         let t_start = Instant::now();
         self.reset_ended(env);
+        let mut prims = std::mem::take(&mut self.prims);
+        self.act(env.states(), levels, &mut prims);
+        let t = Instant::now();
+        env.step_where(&prims, &self.active);
+        self.timing.env += t.elapsed().as_secs_f64();
+        self.prims = prims;
+        self.observe(env, levels, done);
+        self.timing.total += t_start.elapsed().as_secs_f64();
+    }
+
+    /// The core's first half (phase 2): the primitive actions (`n × action_dim`, into `actions`; the rows of
+    /// inactive environments untouched) for the environments' current `states` (`n × state_dim`), each level
+    /// deciding top-down where it must. The states are those [`Self::observe`] last saw, or an episode's first
+    /// after [`Self::begin_episode`].
+    pub fn act(&mut self, states: &[f32], levels: &mut dyn Levels, actions: &mut [f32]) {
+        assert_eq!(states.len(), self.n * self.state_dim, "one state per environment");
         for i in (0..self.spec.levels.len()).rev() {
-            self.act_level(i, env, levels);
+            self.act_level(i, states, levels);
         }
-        self.step_envs(env);
+        let ad = self.spec.levels[0].space.dim();
+        for e in 0..self.n {
+            if self.active[e] {
+                row_mut(actions, e, ad).copy_from_slice(row(&self.lv[0].action, e, ad));
+            }
+        }
+    }
+
+    /// The core's second half (phase 4): every active environment's step recorded against what `env` shows
+    /// after it (the episode rules: rewards, goal tests, the step budget and the task's own end, transitions,
+    /// task measures); the episodes that ended are appended to `done` and start anew at the next
+    /// [`Self::begin_episode`] (their [`Self::needs_reset`] is set).
+    pub fn observe(&mut self, env: &dyn Stepped, levels: &mut dyn Levels, done: &mut Vec<EpisodeResult>) {
         for e in 0..self.n {
             if self.active[e] {
                 self.record(e, env, levels, done);
             }
         }
-        self.timing.total += t_start.elapsed().as_secs_f64();
     }
 
-    /// Phase 1: a new episode for every active environment whose episode ended. The top level pursues the end
-    /// goal, `Free` in training and greedy (`Test`) in evaluation; OU processes restart.
-    fn reset_ended(&mut self, env: &mut BatchEnv) {
-        let t = Instant::now();
+    /// Phase 1 for environment `e`, which the caller has just reset: a new episode toward the end goal `goal`.
+    /// The top level pursues it, `Free` in training and greedy (`Test`) in evaluation; OU processes restart.
+    pub fn begin_episode(&mut self, e: usize, goal: &[f32]) {
         let top = self.spec.levels.len() - 1;
         let gd = self.spec.levels[top].goal_dim;
         let train = self.spec.train;
+        row_mut(&mut self.lv[top].goal, e, gd).copy_from_slice(goal);
+        self.open_sequence(top, e, if train { Mode::Free } else { Mode::Test });
+        for l in &mut self.lv {
+            let ad = l.ou.len() / self.n;
+            row_mut(&mut l.ou, e, ad).fill(0.0);
+        }
+        self.need_from[e] = top;
+        self.steps[e] = 0;
+        self.ret[e] = 0.0;
+        self.success[e] = false;
+        self.needs_reset[e] = false;
+    }
+
+    /// Phase 1: every active environment whose episode ended is reset and begins a new one.
+    fn reset_ended(&mut self, env: &mut BatchEnv) {
+        let t = Instant::now();
         for e in 0..self.n {
-            if !(self.active[e] && self.needs_reset[e]) {
-                continue;
+            if self.active[e] && self.needs_reset[e] {
+                env.reset(e, self.spec.train);
+                self.begin_episode(e, env.goal(e));
             }
-            env.reset(e, train);
-            row_mut(&mut self.lv[top].goal, e, gd).copy_from_slice(env.goal(e));
-            self.open_sequence(top, e, if train { Mode::Free } else { Mode::Test });
-            for l in &mut self.lv {
-                let ad = l.ou.len() / self.n;
-                row_mut(&mut l.ou, e, ad).fill(0.0);
-            }
-            self.need_from[e] = top;
-            self.steps[e] = 0;
-            self.ret[e] = 0.0;
-            self.success[e] = false;
-            self.needs_reset[e] = false;
         }
         self.timing.env += t.elapsed().as_secs_f64();
     }
 
     /// Phase 2, at level `i`: one batched policy call for the environments whose level `i` must choose, then
     /// each row explored with its environment's own random stream, and handed to level `i − 1` as its new goal.
-    fn act_level(&mut self, i: usize, env: &BatchEnv, levels: &mut dyn Levels) {
+    fn act_level(&mut self, i: usize, states: &[f32], levels: &mut dyn Levels) {
         let gd = self.spec.levels[i].goal_dim;
         self.idx.clear();
         self.rows.clear();
         for e in 0..self.n {
             if self.active[e] && self.need_from[e] >= i {
                 self.idx.push(e);
-                self.rows.extend_from_slice(env.state(e));
+                self.rows.extend_from_slice(row(states, e, self.state_dim));
                 self.rows.extend_from_slice(row(&self.lv[i].goal, e, gd));
             }
         }
@@ -368,10 +456,10 @@ impl IterHac {
         self.timing.policy += t.elapsed().as_secs_f64();
         let surprise = self.spec.train && self.spec.levels[i].explore.kind == ExplorerKind::Surprise;
         if surprise {
-            self.propose_lewis(i, env, levels);
+            self.propose_lewis(i, states, levels);
         }
         for r in 0..self.idx.len() {
-            self.explore_row(i, r, surprise, env);
+            self.explore_row(i, r, surprise, states);
         }
     }
 
@@ -379,12 +467,12 @@ impl IterHac {
     /// not fill (a `Levels` without a surprise explorer) get no proposal of it: a perturbation of zero, or,
     /// where Lewis proposes actions, the greedy action itself, or, where he shapes the noise, `m = 1` and no
     /// shift (the Gaussian explorer).
-    fn propose_lewis(&mut self, i: usize, env: &BatchEnv, levels: &mut dyn Levels) {
+    fn propose_lewis(&mut self, i: usize, states: &[f32], levels: &mut dyn Levels) {
         let ad = self.spec.levels[i].space.dim();
         let n = self.idx.len();
         self.lewis_rows.clear();
         for (r, &e) in self.idx.iter().enumerate() {
-            self.lewis_rows.extend_from_slice(env.state(e));
+            self.lewis_rows.extend_from_slice(row(states, e, self.state_dim));
             self.lewis_rows.extend_from_slice(row(&self.out, r, ad));
         }
         let t = Instant::now();
@@ -411,7 +499,7 @@ impl IterHac {
     /// Row `r` of level `i`'s batch: the greedy action explored under the environment's mode at level `i`
     /// ([`decide`]), counted in the level's statistics, and, above level 0, set as the child's new goal with the
     /// mode [`decide`] gave the child (a new attempt sequence there).
-    fn explore_row(&mut self, i: usize, r: usize, surprise: bool, env: &BatchEnv) {
+    fn explore_row(&mut self, i: usize, r: usize, surprise: bool, states: &[f32]) {
         let e = self.idx[r];
         let spec = &self.spec.levels[i];
         let ad = spec.space.dim();
@@ -441,7 +529,7 @@ impl IterHac {
             st.perturbation_norm += f64::from(norm2.sqrt());
         }
         l.next_test[e] = d.child == Mode::Test;
-        row_mut(&mut l.s_start, e, self.state_dim).copy_from_slice(env.state(e));
+        row_mut(&mut l.s_start, e, self.state_dim).copy_from_slice(row(states, e, self.state_dim));
         if i > 0 {
             let (lo, hi) = self.lv.split_at_mut(i);
             row_mut(&mut lo[i - 1].goal, e, ad).copy_from_slice(row(&hi[0].action, e, ad));
@@ -449,22 +537,9 @@ impl IterHac {
         }
     }
 
-    /// Phase 3: every active environment takes level 0's action.
-    fn step_envs(&mut self, env: &mut BatchEnv) {
-        let ad = self.spec.levels[0].space.dim();
-        for e in 0..self.n {
-            if self.active[e] {
-                row_mut(&mut self.prims, e, ad).copy_from_slice(row(&self.lv[0].action, e, ad));
-            }
-        }
-        let t = Instant::now();
-        env.step_where(&self.prims, &self.active);
-        self.timing.env += t.elapsed().as_secs_f64();
-    }
-
     /// Phase 4 for environment `e`, bottom-up: the goal tests against the new state, then for each level whose
     /// attempt ended its transitions and whether its sequence ended; if the top level's did, the episode is over.
-    fn record(&mut self, e: usize, env: &BatchEnv, levels: &mut dyn Levels, done: &mut Vec<EpisodeResult>) {
+    fn record(&mut self, e: usize, env: &dyn Stepped, levels: &mut dyn Levels, done: &mut Vec<EpisodeResult>) {
         let k = self.spec.levels.len();
         let highest_reached = self.test_goals(e, env);
         self.steps[e] += 1;
@@ -507,9 +582,9 @@ impl IterHac {
     /// Every level's goal test against environment `e`'s new state (into `reached`, the projections into
     /// `proj`). Returns the highest level whose reached goal ends sequences: every level but the top, and the top
     /// only on a task that ends on its goal.
-    fn test_goals(&mut self, e: usize, env: &BatchEnv) -> Option<usize> {
+    fn test_goals(&mut self, e: usize, env: &dyn Stepped) -> Option<usize> {
         let k = self.spec.levels.len();
-        let task = env.task();
+        let task = &self.task;
         let s2 = env.state(e);
         let mut highest = None;
         for (i, l) in self.spec.levels.iter().enumerate() {
@@ -564,7 +639,7 @@ impl IterHac {
     }
 
     /// The top level's sequence ended: environment `e`'s episode is over and reported.
-    fn finish_episode(&mut self, e: usize, env: &BatchEnv, done: &mut Vec<EpisodeResult>) {
+    fn finish_episode(&mut self, e: usize, env: &dyn Stepped, done: &mut Vec<EpisodeResult>) {
         let top = self.spec.levels.len() - 1;
         let g = row(&self.lv[top].goal, e, self.spec.levels[top].goal_dim);
         let dist = g.iter().zip(&self.proj[top]).map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt();

@@ -31,5 +31,5 @@ pub mod surprise;
 
 pub use agent::{Agent, Level, coord_spec};
 pub use config::{HacConfig, InvalidValue};
-pub use coordinator::{CoordSpec, EpisodeResult, IterHac, LevelSpec, Levels, Transition};
+pub use coordinator::{CoordSpec, EpisodeResult, IterHac, LevelSpec, Levels, Observed, Stepped, Transition};
 pub use policy::GreedyPolicy;
