@@ -30,6 +30,8 @@ use std::sync::Arc;
 
 use hacesak_env::{BatchEnv, Rng, Task, TaskMetrics, goal_reached, make_rng};
 
+pub use crate::episode::EpisodeResult;
+use crate::episode::{EpisodeRules, EpisodeTally};
 use crate::explore::{ActionSpace, Chooser, ExploreParams, ExplorerKind, LewisOutput, Mode, Noise, decide};
 use crate::hindsight::HerSequence;
 use crate::rows::{row, row_mut};
@@ -61,27 +63,6 @@ pub struct CoordSpec {
     pub her_goals: usize,
     /// Training (explore and store) or evaluation (greedy, stores nothing, the top level runs to the budget).
     pub train: bool,
-}
-
-/// What one finished episode looked like.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EpisodeResult {
-    /// The environment index.
-    pub env: usize,
-    /// HAC's success: the end goal was reached at some step.
-    pub success_hac: bool,
-    /// The report's success: `‖proj_end(s_T) − g‖₂ ≤ 0.5` at the final step.
-    pub success_final_l2: bool,
-    /// The task's own success (HAC's where the task has no other definition).
-    pub success_task: bool,
-    /// The task's own return (the end-goal return where the task has no other).
-    pub task_return: f64,
-    /// The task's own headline measure ([`hacesak_env::TaskMetrics::measure`]), where it has one.
-    pub task_measure: Option<f64>,
-    /// Primitive steps taken.
-    pub steps: usize,
-    /// Sum over primitive steps of the end-goal reward (0 when reached, else −1).
-    pub ret: f32,
 }
 
 /// Seconds spent in each phase (for `hacesak bench`).
@@ -191,14 +172,13 @@ pub struct IterHac {
     task: Arc<dyn Task>,
     n: usize,
     state_dim: usize,
-    max_actions: usize,
     terminate_on_goal: bool,
+    /// The task's episode rules (reward, step budget, ends) and each environment's episode under them.
+    rules: EpisodeRules,
+    tally: Vec<EpisodeTally>,
     lv: Vec<LevelState>,
     /// Lowest level whose attempt sequence is still open: levels `0..=need_from` choose next step.
     need_from: Vec<usize>,
-    steps: Vec<usize>,
-    ret: Vec<f32>,
-    success: Vec<bool>,
     needs_reset: Vec<bool>,
     active: Vec<bool>,
     rngs: Vec<Rng>,
@@ -251,13 +231,11 @@ impl IterHac {
         Self {
             n,
             state_dim: sd,
-            max_actions: task.max_actions,
             terminate_on_goal: task.terminate_on_goal,
+            rules: EpisodeRules::new(task),
+            tally: vec![EpisodeTally::default(); n],
             lv,
             need_from: vec![k - 1; n],
-            steps: vec![0; n],
-            ret: vec![0.0; n],
-            success: vec![false; n],
             needs_reset: vec![true; n],
             active: vec![true; n],
             rngs: (0..n).map(|e| make_rng(seed, STREAM_AGENT + stream, e as u64)).collect(),
@@ -285,7 +263,7 @@ impl IterHac {
 
     /// Primitive steps of environment `e`'s current episode so far.
     pub fn episode_steps(&self, e: usize) -> usize {
-        self.steps[e]
+        self.tally[e].steps
     }
 
     /// The constants it was built with (per level: horizon, space, exploration).
@@ -417,9 +395,7 @@ impl IterHac {
             row_mut(&mut l.ou, e, ad).fill(0.0);
         }
         self.need_from[e] = top;
-        self.steps[e] = 0;
-        self.ret[e] = 0.0;
-        self.success[e] = false;
+        self.tally[e] = EpisodeTally::default();
         self.needs_reset[e] = false;
     }
 
@@ -542,11 +518,7 @@ impl IterHac {
     fn record(&mut self, e: usize, env: &dyn Stepped, levels: &mut dyn Levels, done: &mut Vec<EpisodeResult>) {
         let k = self.spec.levels.len();
         let highest_reached = self.test_goals(e, env);
-        self.steps[e] += 1;
-        let end_reached = self.reached[k - 1];
-        self.ret[e] += if end_reached { 0.0 } else { -1.0 };
-        self.success[e] |= end_reached;
-        let out_of_steps = self.steps[e] >= self.max_actions || env.terminated(e);
+        let out_of_steps = self.rules.step(&mut self.tally[e], self.reached[k - 1], env.terminated(e)).over;
         for i in 0..k {
             self.lv[i].attempts[e] += 1;
             if self.spec.train {
@@ -643,17 +615,7 @@ impl IterHac {
         let top = self.spec.levels.len() - 1;
         let g = row(&self.lv[top].goal, e, self.spec.levels[top].goal_dim);
         let dist = g.iter().zip(&self.proj[top]).map(|(a, b)| (a - b) * (a - b)).sum::<f32>().sqrt();
-        let own = env.episode_metrics(e);
-        done.push(EpisodeResult {
-            env: e,
-            success_hac: self.success[e],
-            success_final_l2: dist <= 0.5,
-            success_task: own.map_or(self.success[e], |m| m.success),
-            task_return: own.map_or(f64::from(self.ret[e]), |m| m.ret),
-            task_measure: own.map(|m| m.measure),
-            steps: self.steps[e],
-            ret: self.ret[e],
-        });
+        done.push(self.tally[e].result(e, dist, env.episode_metrics(e)));
         self.needs_reset[e] = true;
     }
 }

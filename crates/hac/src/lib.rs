@@ -1,6 +1,7 @@
 //! IterHAC: Hierarchical Actor-Critic (Levy et al. 2019) as an iterative, batched coordinator.
 //!
 //! - [`coordinator`]: the control flow (`docs/reference/algorithm.md` §2), readable top to bottom;
+//! - [`episode`]: the episode rules (reward, ends, the step budget, the finished episode's report);
 //! - [`explore`]: exploration modes and how a level perturbs its action (Gaussian, OU, surprise);
 //! - [`shaped`]: the adversarial surprise explorer of revision 3 (Clark's ensemble, Lewis's noise shaping);
 //! - [`surprise`]: the Lewis/Clark networks of revision 2's literal reading;
@@ -18,6 +19,7 @@ pub mod agent;
 pub mod config;
 pub mod coordinator;
 pub mod dense;
+pub mod episode;
 pub mod explore;
 pub mod hindsight;
 pub mod legacy;
@@ -31,5 +33,6 @@ pub mod surprise;
 
 pub use agent::{Agent, Level, coord_spec};
 pub use config::{HacConfig, InvalidValue};
-pub use coordinator::{CoordSpec, EpisodeResult, IterHac, LevelSpec, Levels, Observed, Stepped, Transition};
+pub use coordinator::{CoordSpec, IterHac, LevelSpec, Levels, Observed, Stepped, Transition};
+pub use episode::{EpisodeResult, EpisodeRules, EpisodeTally, StepEnd};
 pub use policy::GreedyPolicy;

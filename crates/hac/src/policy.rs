@@ -1,73 +1,56 @@
 //! A trained hierarchy as a policy for environments someone else steps: observations in, primitive actions out.
 //!
-//! [`crate::IterHac`] owns the stepping of its [`hacesak_env::BatchEnv`]; a Gymnasium user steps the
-//! environments themselves and asks only for actions. [`GreedyPolicy`] keeps, per environment, what
-//! HAC's evaluation keeps (each level's goal and its attempts so far) and acts as the coordinator does in
-//! evaluation: greedy at every level, a level's subgoal held until the level below reaches it, reaches a higher
-//! goal, or uses its `H` attempts; the top level proposes subgoals until the episode ends. The goal tests of a
-//! step are made when the state after it arrives, at the next [`GreedyPolicy::act`]. Driven over the same
-//! environments, it takes the same actions as [`crate::IterHac`]'s evaluation (a test below checks it).
+//! [`GreedyPolicy`] is [`crate::IterHac`]'s episode core in evaluation (exploration off, nothing stored), driven
+//! by a caller who steps the environments: each [`GreedyPolicy::act`] first [`IterHac::observe`]s the states the
+//! previous actions led to (the goal tests, the attempt counts, the step budget: the coordinator's own rules),
+//! then begins a new episode where the caller said one starts or where the core's ended (the end goal reached
+//! on a task that ends on it, or the step budget used), then [`IterHac::act`]s. Driven over the same
+//! environments, it takes the same actions as the coordinator's evaluation (a test below checks it).
 
 use std::sync::Arc;
 
-use hacesak_env::{Task, goal_reached};
+use hacesak_env::Task;
 
-use crate::coordinator::{CoordSpec, Levels};
-use crate::rows::{row, row_mut};
+use crate::coordinator::{CoordSpec, EpisodeResult, IterHac, Levels, Observed};
 
 /// Greedy hierarchical control of `n` environments stepped by the caller.
 pub struct GreedyPolicy {
-    spec: CoordSpec,
-    task: Arc<dyn Task>,
-    n: usize,
-    /// Per level, `n × goal_dim`: the goal each environment's level pursues.
-    goals: Vec<Vec<f32>>,
-    /// Per level, `n`: attempts made at the current goal.
-    attempts: Vec<Vec<usize>>,
-    /// Lowest level whose attempt sequence is still open (levels `0..=need_from` act next).
-    need_from: Vec<usize>,
+    core: IterHac,
     /// Whether the environment's next observation starts an episode (no goal tests of a previous step).
     fresh: Vec<bool>,
-    rows: Vec<f32>,
-    idx: Vec<usize>,
-    out: Vec<f32>,
-    proj: Vec<f32>,
+    state_dim: usize,
+    end_goal_dim: usize,
+    done: Vec<EpisodeResult>,
 }
 
 impl GreedyPolicy {
     /// A policy for `n` environments of `task` with the evaluation constants `spec` (`coord_spec(.., false)`);
     /// every environment starts an episode at its first [`GreedyPolicy::act`].
     pub fn new(spec: CoordSpec, task: Arc<dyn Task>, n: usize) -> Self {
-        let k = spec.levels.len();
-        assert!(k >= 1, "at least one level");
+        assert!(!spec.train, "a greedy policy acts with the evaluation constants");
+        let (state_dim, end_goal_dim) = (task.spec().state_dim, task.spec().end_goal_dim);
         Self {
-            goals: spec.levels.iter().map(|l| vec![0.0; n * l.goal_dim]).collect(),
-            attempts: vec![vec![0; n]; k],
-            need_from: vec![k - 1; n],
+            core: IterHac::for_task(spec, task, n, 0, 0),
             fresh: vec![true; n],
-            rows: Vec::new(),
-            idx: Vec::new(),
-            out: Vec::new(),
-            proj: Vec::new(),
-            spec,
-            task,
-            n,
+            state_dim,
+            end_goal_dim,
+            done: Vec::new(),
         }
     }
 
     /// The number of environments.
     pub fn len(&self) -> usize {
-        self.n
+        self.core.len()
     }
 
     /// Whether it controls no environment.
     pub fn is_empty(&self) -> bool {
-        self.n == 0
+        self.core.is_empty()
     }
 
     /// The dimension of a primitive action.
     pub fn action_dim(&self) -> usize {
-        self.spec.levels[0].space.dim()
+        self.core.spec().levels[0].space.dim()
     }
 
     /// Forgets environment `e`'s episode: its next observation starts a new one.
@@ -77,93 +60,32 @@ impl GreedyPolicy {
 
     /// The goal level `level` of environment `e` pursues now (the end goal at the top).
     pub fn goal(&self, level: usize, e: usize) -> &[f32] {
-        let gd = self.spec.levels[level].goal_dim;
-        row(&self.goals[level], e, gd)
+        self.core.goal(level, e)
     }
 
     /// Primitive actions (`n × action_dim`, into `actions`) for the environments' current states (`n ×
     /// state_dim`) and end goals (`n × end_goal_dim`). The states are the results of the previous actions, or
-    /// an episode's first state after [`GreedyPolicy::reset`].
+    /// an episode's first state after [`GreedyPolicy::reset`] (whose end goal the episode then pursues).
     pub fn act(&mut self, levels: &mut dyn Levels, states: &[f32], end_goals: &[f32], actions: &mut [f32]) {
-        let k = self.spec.levels.len();
-        let sd = self.task.spec().state_dim;
-        let top_gd = self.spec.levels[k - 1].goal_dim;
-        assert_eq!(states.len(), self.n * sd, "one state per environment");
-        assert_eq!(end_goals.len(), self.n * top_gd, "one end goal per environment");
-        assert_eq!(actions.len(), self.n * self.action_dim(), "one action per environment");
-        for e in 0..self.n {
-            row_mut(&mut self.goals[k - 1], e, top_gd).copy_from_slice(row(end_goals, e, top_gd));
-            if self.fresh[e] {
+        let n = self.len();
+        assert_eq!(states.len(), n * self.state_dim, "one state per environment");
+        assert_eq!(end_goals.len(), n * self.end_goal_dim, "one end goal per environment");
+        assert_eq!(actions.len(), n * self.action_dim(), "one action per environment");
+        // The step that led here, for the environments that go on (the others are not observed).
+        for e in 0..n {
+            self.core.set_active(e, !(self.fresh[e] || self.core.needs_reset(e)));
+        }
+        self.done.clear();
+        self.core.observe(&Observed { states, state_dim: self.state_dim, terminated: &[] }, levels, &mut self.done);
+        let gd = self.end_goal_dim;
+        for e in 0..n {
+            self.core.set_active(e, true);
+            if self.fresh[e] || self.core.needs_reset(e) {
                 self.fresh[e] = false;
-                self.attempts[k - 1][e] = 0;
-                self.need_from[e] = k - 1;
-            } else {
-                self.record(e, row(states, e, sd));
+                self.core.begin_episode(e, &end_goals[e * gd..(e + 1) * gd]);
             }
         }
-        // Top-down, one batched policy call per level, as the coordinator's evaluation.
-        for i in (0..k).rev() {
-            let gd = self.spec.levels[i].goal_dim;
-            self.idx.clear();
-            self.rows.clear();
-            for e in 0..self.n {
-                if self.need_from[e] >= i {
-                    self.idx.push(e);
-                    self.rows.extend_from_slice(row(states, e, sd));
-                    self.rows.extend_from_slice(row(&self.goals[i], e, gd));
-                }
-            }
-            if self.idx.is_empty() {
-                continue;
-            }
-            levels.act(i, &self.rows, self.idx.len(), &mut self.out);
-            let ad = self.spec.levels[i].space.dim();
-            for (r, &e) in self.idx.iter().enumerate() {
-                let a = row(&self.out, r, ad);
-                if i > 0 {
-                    row_mut(&mut self.goals[i - 1], e, ad).copy_from_slice(a);
-                    self.attempts[i - 1][e] = 0;
-                } else {
-                    row_mut(actions, e, ad).copy_from_slice(a);
-                }
-            }
-        }
-    }
-
-    /// The goal tests of the step that led to `s2` and the attempt counts, bottom-up, as the coordinator's.
-    fn record(&mut self, e: usize, s2: &[f32]) {
-        let k = self.spec.levels.len();
-        let terminate_on_goal = self.task.spec().terminate_on_goal;
-        let mut highest_reached: Option<usize> = None;
-        for i in 0..k {
-            let l = &self.spec.levels[i];
-            self.proj.resize(l.goal_dim, 0.0);
-            if i == k - 1 {
-                self.task.project_end(s2, &mut self.proj);
-            } else {
-                self.task.project_sub(s2, &mut self.proj);
-            }
-            let reached = goal_reached(row(&self.goals[i], e, l.goal_dim), &self.proj, &l.thresholds);
-            if reached && (i < k - 1 || terminate_on_goal) {
-                highest_reached = Some(i);
-            }
-        }
-        for i in 0..k {
-            self.attempts[i][e] += 1;
-            let higher_reached = highest_reached.is_some_and(|m| m >= i);
-            let seq_end = if i == k - 1 {
-                higher_reached
-            } else {
-                higher_reached || self.attempts[i][e] >= self.spec.levels[i].horizon
-            };
-            if !seq_end {
-                self.need_from[e] = i;
-                return;
-            }
-        }
-        // The top level's sequence ended (the end goal was reached): it starts again from this state.
-        self.attempts[k - 1][e] = 0;
-        self.need_from[e] = k - 1;
+        self.core.act(states, levels, actions);
     }
 }
 
@@ -173,7 +95,7 @@ mod tests {
     use crate::agent::{Agent, coord_spec};
     use crate::config::HacConfig;
     use crate::coordinator::IterHac;
-    use hacesak_env::{BatchEnv, Env, Rng, TaskSpec};
+    use hacesak_env::{BatchEnv, Env, Rng, TaskSpec, goal_reached};
 
     /// A point in the plane moved by its action, goals anywhere in the square.
     struct Point(TaskSpec);
