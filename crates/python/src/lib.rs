@@ -17,7 +17,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
 use hacesak_env::{BatchEnv, Task, goal_reached, make_rng, row, row_mut};
-use hacesak_hac::{GreedyPolicy, coord_spec};
+use hacesak_hac::{EpisodeRules, EpisodeTally, GreedyPolicy, coord_spec};
 use hacesak_runner::config::{MAX_ENVS, MAX_THREADS, Overrides, RunConfig};
 use hacesak_runner::run::{Event, RunError, Trainer, default_run_dir};
 use numpy::{PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
@@ -157,13 +157,14 @@ struct Inner {
     stream: u64,
     train_goals: bool,
     autoreset: bool,
-    /// Primitive steps of each instance's episode.
-    steps: Vec<usize>,
+    /// The task's episode rules (reward, ends, the step budget), shared with the coordinator.
+    rules: EpisodeRules,
+    /// Each instance's episode so far.
+    tally: Vec<EpisodeTally>,
     /// Whether each instance's episode ended at the last step (it resets at the next, under autoreset).
     ended: Vec<bool>,
     actions: Vec<f32>,
     active: Vec<bool>,
-    proj: Vec<f32>,
 }
 
 /// The output arrays of one step, as slices.
@@ -196,7 +197,7 @@ impl Inner {
         }
         for i in 0..self.batch.len() {
             self.batch.reset(i, self.train_goals);
-            self.steps[i] = 0;
+            self.tally[i] = EpisodeTally::default();
             self.ended[i] = false;
             self.write_obs(i, obs, ach, des);
         }
@@ -223,14 +224,13 @@ impl Inner {
             self.active[i] = !(self.autoreset && self.ended[i]);
         }
         self.batch.step_where(&self.actions, &self.active);
-        self.proj.resize(gd, 0.0);
         for i in 0..n {
             o.task_success[i] = false;
             o.task_return[i] = f64::NAN;
             if !self.active[i] {
                 // Gymnasium's next-step autoreset: this step resets the instance and ignores its action.
                 self.batch.reset(i, self.train_goals);
-                self.steps[i] = 0;
+                self.tally[i] = EpisodeTally::default();
                 self.ended[i] = false;
                 self.write_obs(i, o.obs, o.achieved, o.desired);
                 o.reward[i] = 0.0;
@@ -239,15 +239,14 @@ impl Inner {
                 o.success[i] = false;
                 continue;
             }
-            self.steps[i] += 1;
             self.write_obs(i, o.obs, o.achieved, o.desired);
             let reached = goal_reached(row(o.desired, i, gd), row(o.achieved, i, gd), &spec.end_goal_thresholds);
-            o.reward[i] = if reached { 0.0 } else { -1.0 };
+            let end = self.rules.step(&mut self.tally[i], reached, self.batch.terminated(i));
+            o.reward[i] = end.reward;
             o.success[i] = reached;
-            let terminated = (spec.terminate_on_goal && reached) || self.batch.terminated(i);
-            o.terminated[i] = terminated;
-            o.truncated[i] = !terminated && self.steps[i] >= spec.max_actions;
-            self.ended[i] = terminated || o.truncated[i];
+            o.terminated[i] = end.terminated;
+            o.truncated[i] = end.truncated;
+            self.ended[i] = end.terminated || end.truncated;
             if self.ended[i] {
                 match self.batch.episode_metrics(i) {
                     Some(m) => {
@@ -326,11 +325,11 @@ impl VecCore {
                 stream,
                 train_goals,
                 autoreset,
-                steps: vec![0; num_envs],
+                rules: EpisodeRules::new(&s),
+                tally: vec![EpisodeTally::default(); num_envs],
                 ended: vec![false; num_envs],
                 actions: vec![0.0; num_envs * s.action_dim],
                 active: vec![true; num_envs],
-                proj: Vec::new(),
             }),
             num_envs,
             state_dim: s.state_dim,
@@ -497,7 +496,8 @@ fn reference_states(
     let mut b = BatchEnv::new(task.clone(), num_envs, seed, hacesak_env::streams::ENV_TRAIN, 1).map_err(value_error)?;
     let a = actions.as_slice().map_err(|_| value_error("actions: the array must be C-contiguous"))?;
     let mut states = Vec::new();
-    let mut steps = vec![0usize; num_envs];
+    let rules = EpisodeRules::new(&spec);
+    let mut tally = vec![EpisodeTally::default(); num_envs];
     let mut ended = vec![false; num_envs];
     for i in 0..num_envs {
         b.reset(i, true);
@@ -512,14 +512,14 @@ fn reference_states(
         for i in 0..num_envs {
             if ended[i] {
                 b.reset(i, true);
-                steps[i] = 0;
+                tally[i] = EpisodeTally::default();
                 ended[i] = false;
                 continue;
             }
-            steps[i] += 1;
             task.project_end(b.state(i), &mut proj);
             let reached = goal_reached(b.goal(i), &proj, &spec.end_goal_thresholds);
-            ended[i] = (spec.terminate_on_goal && reached) || b.terminated(i) || steps[i] >= spec.max_actions;
+            let end = rules.step(&mut tally[i], reached, b.terminated(i));
+            ended[i] = end.terminated || end.truncated;
         }
         states.push(b.states().to_vec());
     }
