@@ -2,8 +2,16 @@
 //! so one coordinator advances `n` environments in lock-step and evaluates each level's policy once per step,
 //! batched over the environments that need a decision from it.
 //!
+//! The episode core is stepped by its caller: [`IterHac::begin_episode`] (an environment the caller reset),
+//! [`IterHac::act`] (observations in, primitive actions out: phase 2 below) and [`IterHac::observe`] (the
+//! observations after the step: phase 4, with the episode rules of [`crate::episode`]). [`IterHac::step`] is
+//! the loop over it for a [`BatchEnv`] the coordinator steps itself (the runner's training and evaluation,
+//! `simulate --policy`); [`crate::GreedyPolicy`] drives it for environments someone else steps (`hacesak.load`).
+//! A batched task (the traffic engine's `Rings`, which steps many rings at once) would plug in behind
+//! [`Stepped`]: `act` for every ring, one batched step, `observe` on the batch's states and ends.
+//!
 //! One [`IterHac::step`]:
-//! 1. **reset** the environments whose episode ended (each on its own);
+//! 1. **reset** the environments whose episode ended (each on its own) and [`IterHac::begin_episode`] them;
 //! 2. **act, top-down**: for level `i = k−1 … 0`, gather the environments whose level `i` must choose (its
 //!    attempt just ended, or a parent just handed it a new goal), evaluate level `i`'s policy once on that
 //!    sub-batch, perturb each row with that environment's own random stream ([`crate::explore`]), and hand the
