@@ -234,4 +234,54 @@ mod tests {
             }
         }
     }
+
+    /// Steer's actions, and every transition stored, flattened, in order.
+    #[derive(Default)]
+    struct Recording(Vec<(usize, Vec<f32>)>);
+
+    impl Levels for Recording {
+        fn act(&mut self, level: usize, inputs: &[f32], n: usize, out: &mut Vec<f32>) {
+            Steer.act(level, inputs, n, out);
+        }
+        fn store(&mut self, level: usize, t: crate::coordinator::Transition<'_>) {
+            let mut v: Vec<f32> = [t.s, t.a, t.s2, t.g].concat();
+            v.extend([t.r, f32::from(u8::from(t.terminal))]);
+            self.0.push((level, v));
+        }
+    }
+
+    /// The core driven by a caller who steps the environments (reset, `begin_episode`, `act`, step, `observe`
+    /// on the caller's states) trains as [`IterHac::step`] does: the same transitions in the same order, the same
+    /// finished episodes.
+    #[test]
+    fn the_core_stepped_by_its_caller_trains_as_step() {
+        use crate::coordinator::Observed;
+        for (levels, terminate) in [(1, true), (2, true), (3, true), (2, false), (3, false)] {
+            let task: Arc<dyn Task> = Arc::new(Point::new(terminate));
+            let cfg = HacConfig { levels, horizon: 5, ..HacConfig::default() };
+            let n = 3;
+            let mut a = BatchEnv::new(task.clone(), n, 11, 7, 1).unwrap();
+            let mut b = BatchEnv::new(task.clone(), n, 11, 7, 1).unwrap();
+            let mut coord = IterHac::new(coord_spec(&cfg, task.spec(), true), &a, 5, 0);
+            let mut core = IterHac::for_task(coord_spec(&cfg, task.spec(), true), task.clone(), n, 5, 0);
+            let (mut ra, mut rb) = (Recording::default(), Recording::default());
+            let (mut da, mut db) = (Vec::new(), Vec::new());
+            let mut actions = vec![0.0; n * 2];
+            for _ in 0..300 {
+                coord.step(&mut a, &mut ra, &mut da);
+                for e in 0..n {
+                    if core.needs_reset(e) {
+                        b.reset(e, true);
+                        core.begin_episode(e, b.goal(e));
+                    }
+                }
+                core.act(b.states(), &mut rb, &mut actions);
+                b.step(&actions);
+                core.observe(&Observed { states: b.states(), state_dim: 2, terminated: &[] }, &mut rb, &mut db);
+            }
+            assert!(da.len() >= n && !ra.0.is_empty(), "episodes ended and transitions were stored");
+            assert_eq!(ra.0, rb.0, "the same transitions ({levels} levels)");
+            assert_eq!(da, db, "the same episodes");
+        }
+    }
 }
