@@ -32,9 +32,8 @@
 //! `n = 1` the same transitions come out in the same order as a recursive reference, and that `n` environments
 //! give the transitions of `n` separate runs.
 
-use std::time::Instant;
-
 use std::sync::Arc;
+use std::time::Instant;
 
 use hacesak_env::{BatchEnv, Rng, Task, TaskMetrics, goal_reached, make_rng};
 
@@ -180,7 +179,6 @@ pub struct IterHac {
     task: Arc<dyn Task>,
     n: usize,
     state_dim: usize,
-    terminate_on_goal: bool,
     /// The task's episode rules (reward, step budget, ends) and each environment's episode under them.
     rules: EpisodeRules,
     tally: Vec<EpisodeTally>,
@@ -239,7 +237,6 @@ impl IterHac {
         Self {
             n,
             state_dim: sd,
-            terminate_on_goal: task.terminate_on_goal,
             rules: EpisodeRules::new(task),
             tally: vec![EpisodeTally::default(); n],
             lv,
@@ -548,7 +545,7 @@ impl IterHac {
                 let (g, thresholds) = (self.spec.her_goals, &self.spec.levels[i].thresholds);
                 self.lv[i].her[e].finalize(i, g, thresholds, &mut self.rngs[e], levels);
             }
-            if self.spec.train && i == k - 1 && !self.terminate_on_goal && !out_of_steps {
+            if self.spec.train && i == k - 1 && !self.rules.terminate_on_goal && !out_of_steps {
                 // A task that runs its whole horizon (traffic): the top level's used-up sequence of H attempts
                 // is followed by a new one from the current state; only the budget ends the episode.
                 self.open_sequence(i, e, Mode::Free);
@@ -574,7 +571,7 @@ impl IterHac {
                 task.project_sub(s2, &mut self.proj[i]);
             }
             self.reached[i] = goal_reached(row(&self.lv[i].goal, e, l.goal_dim), &self.proj[i], &l.thresholds);
-            if self.reached[i] && (i < k - 1 || self.terminate_on_goal) {
+            if self.reached[i] && (i < k - 1 || self.rules.terminate_on_goal) {
                 highest = Some(i);
             }
         }
