@@ -5,6 +5,9 @@
 //! task and steps them together; each instance is reset on its own, so different episodes can end at different
 //! times. States, goals and actions live in contiguous row-major `f32` arrays (`n × dim`).
 //!
+//! A task declares itself to the registry (`hacesak_envs`) with a [`decl::TaskDecl`]: its parameters, presets
+//! and what its pictures need, so that the runner and the tools know no task by name.
+//!
 //! Determinism: every instance owns a random stream derived from `(seed, stream, index)` only, so results do not
 //! depend on how many threads step the batch.
 #![cfg_attr(test, allow(clippy::too_many_lines))]
@@ -13,6 +16,8 @@ use std::sync::Arc;
 
 use rand::SeedableRng;
 use rayon::prelude::*;
+
+pub mod decl;
 
 /// The random number generator used everywhere in hacesak (small, fast, serialisable state).
 pub type Rng = rand_pcg::Pcg64Mcg;
