@@ -13,7 +13,9 @@
 //! - budget 1000 actions; reaching the end goal ends the episode.
 
 use std::f32::consts::PI;
+use std::sync::Arc;
 
+use hacesak_env::decl::{Layer, TaskDecl, Value, maker};
 use hacesak_env::{Env, Rng, Task, TaskSpec};
 use rand::RngExt;
 
@@ -22,6 +24,30 @@ pub const NAME: &str = "pendulum";
 /// One-line description.
 pub const DESCRIPTION: &str =
     "HAC's inverted pendulum: swing up and balance (state 3, action 1, goal [angle, velocity])";
+
+/// The task's declaration: no parameters, no model file; its presets ([`presets`]).
+pub fn declaration() -> TaskDecl {
+    TaskDecl { presets, ..TaskDecl::new(NAME, DESCRIPTION, maker(|_, _| Ok(Arc::new(Pendulum::new())))) }
+}
+
+/// HAC's pendulum values [HAC §1.11]: horizon 32 for 2 levels (10 for 3, 6 for 4), noises 0.1, `ρ` 0.2, 3
+/// hindsight goals, 200 episodes' replay, and a budget of 400 training episodes.
+pub fn presets(levels: usize, _revision: u8, _pick: i64) -> Layer {
+    let h = match levels {
+        3 => 10,
+        4 => 6,
+        _ => 32,
+    };
+    vec![
+        ("hac.horizon", Value::Integer(h)),
+        ("hac.atomic_noise", 0.1.into()),
+        ("hac.subgoal_noise", 0.1.into()),
+        ("hac.random_action", 0.2.into()),
+        ("hac.her_goals", Value::Integer(3)),
+        ("hac.episodes_to_store", Value::Integer(200)),
+        ("train.episodes", Value::Integer(400)),
+    ]
+}
 
 const MASS: f64 = 1.0;
 const LENGTH: f64 = 0.5;

@@ -17,6 +17,9 @@
 //!   other rooms, drawn uniformly; the same rule in training and test;
 //! - budget 200 actions; reaching the end goal ends the episode.
 
+use std::sync::Arc;
+
+use hacesak_env::decl::{Layer, TaskDecl, TopDown, Value, maker};
 use hacesak_env::{Env, Rng, Task, TaskSpec};
 use rand::RngExt;
 
@@ -25,6 +28,37 @@ pub const NAME: &str = "point-four-rooms";
 /// One-line description.
 pub const DESCRIPTION: &str =
     "a point mass in the Ant Four Rooms walls: reach a goal in another room (state 2, action 2, goal [x, y])";
+
+/// The task's declaration: no parameters, no model file; its presets ([`presets`]); seen from above, the
+/// cage, the walls and [`blocked`].
+pub fn declaration() -> TaskDecl {
+    TaskDecl {
+        presets,
+        top_down: Some(TopDown { cage: CAGE, walls: &WALLS, blocked: Some(blocked) }),
+        ..TaskDecl::new(NAME, DESCRIPTION, maker(|_, _| Ok(Arc::new(PointFourRooms::new()))))
+    }
+}
+
+/// Horizon 10 for 2 levels (5 for 3, 4 for 4), atomic noise 0.2, subgoal noise 0.1, `ρ` 0.2, 3 hindsight
+/// goals, 500 episodes' replay; 300 training episodes, an evaluation and a checkpoint every 25.
+pub fn presets(levels: usize, _revision: u8, _pick: i64) -> Layer {
+    let h = match levels {
+        3 => 5,
+        4 => 4,
+        _ => 10,
+    };
+    vec![
+        ("hac.horizon", Value::Integer(h)),
+        ("hac.atomic_noise", 0.2.into()),
+        ("hac.subgoal_noise", 0.1.into()),
+        ("hac.random_action", 0.2.into()),
+        ("hac.her_goals", Value::Integer(3)),
+        ("hac.episodes_to_store", Value::Integer(500)),
+        ("train.episodes", Value::Integer(300)),
+        ("train.eval_every", Value::Integer(25)),
+        ("train.checkpoint_every", Value::Integer(25)),
+    ]
+}
 
 /// Half-width of the free interior.
 pub const CAGE: f32 = 8.0;

@@ -15,6 +15,7 @@
 //!   `|x|, |y| ~ U(3, 6.5)`. Thresholds `(0.4, 0.4, 0.2)` and `(0.4, 0.4, 0.2, 0.8, 0.8)`; 700 actions.
 //! - 15 physics steps of 0.02 s (RK4) per action.
 
+use hacesak_env::decl::{Layer, TaskDecl, TopDown, Value, maker};
 use hacesak_env::{Rng, TaskSpec};
 use rand::RngExt;
 
@@ -61,6 +62,64 @@ pub const FOUR_ROOMS_WALLS: [(f32, f32, f32, f32); 6] = [
     (-0.5, 0.5, -8.0, -6.5),
 ];
 
+/// Half-width of Ant Reacher's arena (m).
+pub const REACHER_CAGE: f32 = 11.75;
+/// Half-width of Ant Four Rooms' interior (m).
+pub const FOUR_ROOMS_CAGE: f32 = 8.0;
+
+/// [`REACHER`]'s declaration: a model file may replace its own (`env.model`); no parameters; its presets
+/// ([`presets`]); seen from above, its open arena.
+pub fn reacher_declaration() -> TaskDecl {
+    TaskDecl {
+        takes_model: true,
+        presets: |levels, _, _| presets(true, levels),
+        top_down: Some(TopDown { cage: REACHER_CAGE, walls: &[], blocked: None }),
+        ..TaskDecl::new(REACHER, REACHER_DESCRIPTION, maker(|_, model| crate::make_task(Ant::reacher(), model)))
+    }
+}
+
+/// [`FOUR_ROOMS`]'s declaration: as [`reacher_declaration`], its arena the four rooms' walls.
+pub fn four_rooms_declaration() -> TaskDecl {
+    TaskDecl {
+        takes_model: true,
+        presets: |levels, _, _| presets(false, levels),
+        top_down: Some(TopDown { cage: FOUR_ROOMS_CAGE, walls: &FOUR_ROOMS_WALLS, blocked: None }),
+        ..TaskDecl::new(
+            FOUR_ROOMS,
+            FOUR_ROOMS_DESCRIPTION,
+            maker(|_, model| crate::make_task(Ant::four_rooms(), model)),
+        )
+    }
+}
+
+/// The Ants' values for the level count (the 2020 values of HAC's Ant code, with its warm-up episodes):
+/// horizon 500 (Reacher) or 700 (Four Rooms) for 1 level, 23 or 27 for 2, 10 above; noises 0.2, `ρ` 0.3, 2
+/// hindsight goals, 500 episodes' replay, 25 or 30 episodes before the first update; updates once the buffer
+/// holds more than 250 (`hac.min_buffer`, as the Ant code; read by exploration revisions 2 and 3); a budget of
+/// 1 500 training episodes, a test every 100 (HAC's schedule) and a checkpoint every 50.
+pub fn presets(reacher: bool, levels: usize) -> Layer {
+    let h = match (levels, reacher) {
+        (1, true) => 500,
+        (1, false) => 700,
+        (2, true) => 23,
+        (2, false) => 27,
+        _ => 10,
+    };
+    vec![
+        ("hac.horizon", Value::Integer(h)),
+        ("hac.atomic_noise", 0.2.into()),
+        ("hac.subgoal_noise", 0.2.into()),
+        ("hac.random_action", 0.3.into()),
+        ("hac.her_goals", Value::Integer(2)),
+        ("hac.episodes_to_store", Value::Integer(500)),
+        ("hac.pretrain_episodes", Value::Integer(if reacher { 25 } else { 30 })),
+        ("hac.min_buffer", Value::Integer(250)),
+        ("train.episodes", Value::Integer(1500)),
+        ("train.eval_every", Value::Integer(100)),
+        ("train.checkpoint_every", Value::Integer(50)),
+    ]
+}
+
 /// Which of the two Ant tasks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Arena {
@@ -90,8 +149,8 @@ impl Ant {
 
     fn cage(&self) -> f32 {
         match self.arena {
-            Arena::Reacher => 11.75,
-            Arena::FourRooms => 8.0,
+            Arena::Reacher => REACHER_CAGE,
+            Arena::FourRooms => FOUR_ROOMS_CAGE,
         }
     }
 }

@@ -25,7 +25,7 @@
 use std::path::Path;
 use std::sync::Arc;
 
-use hacesak_env::{Env, Rng, Task, TaskSpec};
+use hacesak_env::{Env, EnvError, InvalidValue, Rng, Task, TaskSpec};
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_model::MjtObjBase;
 
@@ -202,6 +202,20 @@ fn layout<R: Robot>(robot: &R, model: &MjModel, origin: &str) -> Result<Layout, 
         }
     }
     Ok(Layout { joints, actuators, nq, nv })
+}
+
+/// `robot`'s task as the registry makes it (each task's declaration, [`ur5::declaration`],
+/// [`ant::reacher_declaration`], [`ant::four_rooms_declaration`]): on its shipped model, or on `model` (an MJCF
+/// file), loaded and checked; an error names `env.model`.
+pub fn make_task<R: Robot>(robot: R, model: Option<&Path>) -> Result<Arc<dyn Task>, EnvError> {
+    let task = match model {
+        None => MjTask::new(robot),
+        Some(p) => MjTask::from_file(robot, p),
+    };
+    match task {
+        Ok(t) => Ok(Arc::new(t)),
+        Err(e) => Err(EnvError::from(InvalidValue::new("env.model", e.to_string()))),
+    }
 }
 
 /// A MuJoCo task: a robot over a compiled model.

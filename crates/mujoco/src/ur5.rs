@@ -12,6 +12,7 @@
 
 use std::f32::consts::PI;
 
+use hacesak_env::decl::{Layer, TaskDecl, Value, maker};
 use hacesak_env::{Rng, TaskSpec};
 use rand::RngExt;
 
@@ -22,6 +23,36 @@ pub const NAME: &str = "ur5-reacher";
 /// One-line description.
 pub const DESCRIPTION: &str =
     "UR5 Reacher on MuJoCo 3.17: move 3 arm joints to a goal configuration (state 6, action 3, goal 3 angles)";
+
+/// The task's declaration: a model file may replace its own (`env.model`); no parameters; its presets
+/// ([`presets`]).
+pub fn declaration() -> TaskDecl {
+    TaskDecl {
+        takes_model: true,
+        presets,
+        ..TaskDecl::new(NAME, DESCRIPTION, maker(|_, model| crate::make_task(Ur5Reacher, model)))
+    }
+}
+
+/// HAC's values for the level count [HAC §1.11] (the root code's): horizon 600 for 1 level, 25 for 2, 10
+/// above; atomic noise 0.1, subgoal noise 0.03, `ρ` 0.2, 3 hindsight goals, 500 episodes' replay; a budget of
+/// 600 training episodes (a test every 50, HAC's schedule, is the default).
+pub fn presets(levels: usize, _revision: u8, _pick: i64) -> Layer {
+    let h = match levels {
+        1 => 600,
+        2 => 25,
+        _ => 10,
+    };
+    vec![
+        ("hac.horizon", Value::Integer(h)),
+        ("hac.atomic_noise", 0.1.into()),
+        ("hac.subgoal_noise", 0.03.into()),
+        ("hac.random_action", 0.2.into()),
+        ("hac.her_goals", Value::Integer(3)),
+        ("hac.episodes_to_store", Value::Integer(500)),
+        ("train.episodes", Value::Integer(600)),
+    ]
+}
 
 const JOINTS: &[(&str, JointKind)] = &[
     ("shoulder_pan_joint", JointKind::Hinge),

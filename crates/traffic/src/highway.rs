@@ -52,6 +52,8 @@ use serde::{Deserialize, Serialize};
 use hacesak_env::{Rng, make_rng, row, row_mut};
 
 use crate::idm::Idm;
+use hacesak_env::decl::{Param, param};
+
 use crate::ring::{NoiseScaling, SUMO_IDM, StepInfo, av_accel};
 use crate::{InvalidValue, bad};
 
@@ -153,6 +155,46 @@ pub struct HighwayParams {
     /// Steps between observation frames.
     pub frame_every: usize,
 }
+
+/// The rows of a highway's parameters (`env.highway.*` beside the task's, the configuration reference), the
+/// driver model's ([`crate::idm::PARAMS`]) aside: the bounds [`HighwayParams::validate`] checks and what each
+/// means.
+pub const PARAMS: [Param; 34] = [
+    param("length", "> 0, m; with `ghost_length` at most 10⁷", "the road before the ghost edge"),
+    param("speed_limit", "> 0, m/s", "the speed limit on it"),
+    param("ghost_length", "> 0, m", "the length of the ghost edge"),
+    param("end_speed", "> 0, m/s", "the speed limit on the ghost edge: the downstream bottleneck"),
+    param("inflow", "0 to 36 000 per hour", "vehicles entering per hour, humans and AVs together"),
+    param("av_share", "0 to 1", "the share of the inflow that is automated, `p`"),
+    param("depart_speed", "≥ 0, m/s", "the speed at which vehicles enter"),
+    param("min_gap", "≥ 0, m", "the smallest gap at insertion"),
+    param("insert_decel", "> 0, m/s²", "the braking the insertion test assumes"),
+    param("insert_tau", "≥ 0, s", "the reaction time the insertion test assumes"),
+    param("vehicle_length", "> 0, m", "the length of a vehicle"),
+    param("noise", "≥ 0, m/s²", "`σ` of the humans' acceleration noise"),
+    param("noise_scaling", "`sqrt-dt` or `per-step`", "the noise as `√dt·N(0, σ)` (Flow) or `N(0, σ)` per step"),
+    param("dt", "10⁻³ to 10, s", "the environment step"),
+    param("warmup", "0 to 10⁶", "steps before the episode, the AVs driving as humans"),
+    param("horizon", "1 to 10⁶", "steps per episode after the warm-up"),
+    param("max_accel", "≥ 0, m/s²", "an AV's acceleration per unit action"),
+    param("control_min", "0 to below `control_max`, m", "the start of the control range"),
+    param("control_max", "above `control_min`, to the road's end, m", "the end of the control range"),
+    param("num_rl", "at least 1", "control slots: AVs driven by actions at once"),
+    param("obey_speed_limit", "true or false", "Flow's `obey_speed_limit` failsafe"),
+    param("safe_velocity", "true or false", "Flow's `safe_velocity` failsafe"),
+    param("feasible_accel", "true or false", "Flow's `feasible_accel` failsafe"),
+    param("max_decel", "> 0, m/s²", "its deceleration bound"),
+    param("max_accel_feasible", "> 0, m/s²", "its acceleration bound"),
+    param("command_gain", "(0, 1]", "the share of a commanded speed change that takes effect (200/201: SUMO's)"),
+    param("av_safe_speed_cap", "true or false", "SUMO's safe-speed cap on the controlled AVs"),
+    param("av_action", "`accel` or `idm-residual`", "an action is the AV's acceleration, or a correction to a human's"),
+    param("stop_penalty", "true or false", "−5 per controlled AV at a speed of at most 1 m/s"),
+    param("accel_penalty", "true or false", "−Σ a² over the controlled AVs"),
+    param("speed_scale", "> 0", "observed speeds are divided by this"),
+    param("headway_scale", "> 0", "observed gaps are divided by this (and capped at 5)"),
+    param("frames", "1 to 1 000", "observation frames per slot, newest first"),
+    param("frame_every", "1 to 10⁶", "steps between observation frames"),
+];
 
 impl Default for HighwayParams {
     /// The canonical highway of `docs/reference/traffic.md` §6: a862042 (p = 1/22, 5 slots, one simulation step per

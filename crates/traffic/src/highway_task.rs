@@ -22,9 +22,12 @@
 
 use std::collections::VecDeque;
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 
-use hacesak_env::{Env, Rng, Task, TaskMetrics, TaskSpec};
+use hacesak_env::decl::{Layer, Param, Params, Table, TaskDecl, TaskParams, from_table, maker, param};
+use hacesak_env::{Env, EnvError, Rng, Task, TaskMetrics, TaskSpec};
 
 use crate::highway::{HighwayParams, Highways};
 use crate::task::EndGoal;
@@ -35,6 +38,62 @@ pub const NAME: &str = "highway";
 /// One-line description.
 pub const DESCRIPTION: &str = "Highway, native: inflow 2215 veh/h, 6 m/s bottleneck, 5 AV slots in [500, 2300] m, \
      smooth the waves (state 77, action 5, goal [mean speed, std])";
+
+/// The highway's declaration: its parameters (`env.highway.*`: the road's and the task's,
+/// [`HighwayTaskParams`]; one formulation, so no parameter picks presets), the traffic tasks' presets
+/// ([`crate::task::traffic_presets`]); its subgoals (the AVs' speeds) are not on the end goal's dimensions.
+pub fn declaration() -> TaskDecl {
+    TaskDecl {
+        params: Some(Params::typed::<HighwayTaskParams>(param_rows())),
+        presets,
+        subgoals_on_end_dims: false,
+        ..TaskDecl::new(NAME, DESCRIPTION, maker(|params, _| make(params)))
+    }
+}
+
+/// The highway's presets: the traffic tasks' ([`crate::task::traffic_presets`]).
+pub fn presets(levels: usize, _revision: u8, _pick: i64) -> Layer {
+    crate::task::traffic_presets(levels)
+}
+
+/// The task from its parameters' table (empty: the defaults); an error names its key (`env.highway.KEY`).
+fn make(params: &Table) -> Result<Arc<dyn Task>, EnvError> {
+    let under = |e: InvalidValue| EnvError::from(e.under("env"));
+    let p: HighwayTaskParams = from_table(NAME, params).map_err(under)?;
+    Ok(Arc::new(HighwayTask::new(p).map_err(under)?))
+}
+
+/// The rows of the task's own parameters (`env.highway.*` beside the road's, the configuration reference).
+pub const TASK_PARAMS: [Param; 10] = [
+    param("target_speed", "≥ 0, m/s", "the end goal's mean speed (its speed std is 0)"),
+    param("end_goal", "`mean-std` or `mean`", "what the end goal holds: speed mean and std, or the mean"),
+    param("end_thresholds", "two numbers > 0, m/s", "end-goal thresholds on (mean speed, speed std)"),
+    param(
+        "subgoal",
+        "`slot-speeds`, `mean-speed` or `speed-range`",
+        "what a subgoal holds: each slot's AV speed, their mean, or their range",
+    ),
+    param("sub_threshold", "> 0, m/s", "the subgoal threshold on a slot's speed (or the slots' mean speed)"),
+    param("sub_min", "0 to below `sub_max`, m/s", "the smallest subgoal speed"),
+    param("sub_max", "> 0, m/s", "the largest subgoal speed"),
+    param("success_window", "1 to `horizon`", "the final steps over which the task's own success is judged"),
+    param("success_min_speed", "≥ 0, m/s", "success: a mean speed over the window of at least this"),
+    param("success_max_std", "≥ 0, m/s", "success: a speed std, averaged over the window, of at most this"),
+];
+
+/// Every row of the highway's parameters: the road's, the driver model's, the task's.
+pub fn param_rows() -> Vec<Param> {
+    let mut rows = crate::highway::PARAMS.to_vec();
+    rows.extend(crate::idm::PARAMS);
+    rows.extend(TASK_PARAMS);
+    rows
+}
+
+impl TaskParams for HighwayTaskParams {
+    fn check(&self) -> Result<(), InvalidValue> {
+        self.validate()
+    }
+}
 
 /// What a highway subgoal holds (`env.highway.subgoal`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]

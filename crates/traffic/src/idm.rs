@@ -3,9 +3,20 @@
 //! `a = a_max [1 − (v/v0)^δ − (s*/h)²]`, `s* = s0 + max(0, v T + v (v − v_lead) / (2 √(a_max b)))`, where `h` is
 //! the bumper-to-bumper gap to the leader (at least 1e-3).
 
+use hacesak_env::decl::{Param, param};
 use serde::{Deserialize, Serialize};
 
 use crate::{InvalidValue, bad};
+
+/// The rows of the humans' driver model among a road's parameters (`idm.*`, the configuration reference).
+pub const PARAMS: [Param; 6] = [
+    param("idm.accel", "> 0, m/s²", "the humans' maximum acceleration `a`"),
+    param("idm.decel", "> 0, m/s²", "the humans' comfortable deceleration `b`"),
+    param("idm.v0", "> 0, m/s", "the humans' desired speed `v0`"),
+    param("idm.headway", "> 0, s", "the humans' time headway `T`"),
+    param("idm.s0", "≥ 0, m", "the humans' minimum gap `s0`"),
+    param("idm.delta", "> 0", "the IDM's acceleration exponent `δ`"),
+];
 
 /// IDM parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -32,6 +32,7 @@ use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use hacesak_env::decl::{Param, param};
 use hacesak_env::{Rng, make_rng, row, row_mut};
 
 use crate::idm::Idm;
@@ -112,6 +113,32 @@ pub struct RingParams {
     /// Flow; without it (false) nothing prevents collisions on the ring.
     pub safe_speed_cap: bool,
 }
+
+/// The rows of a ring's parameters (`env.ring.*` beside the task's, the configuration reference), the driver
+/// model's ([`crate::idm::PARAMS`]) aside: the bounds [`RingParams::validate`] checks and what each means.
+pub const PARAMS: [Param; 21] = [
+    param("length_min", "1 to `length_max`, m; room for the vehicles", "the smallest circumference, drawn per episode"),
+    param("length_max", "at least `length_min`, m", "the largest circumference (inclusive)"),
+    param("vehicles", "2 to 10 000, fitting in `length_min`", "vehicles in all"),
+    param("avs", "1 to `vehicles`", "automated vehicles among them"),
+    param("vehicle_length", "> 0, m", "the length of a vehicle"),
+    param("noise", "≥ 0, m/s²", "`σ` of the humans' acceleration noise"),
+    param("noise_scaling", "`sqrt-dt` or `per-step`", "the noise as `√dt·N(0, σ)` (Flow) or `N(0, σ)` per step"),
+    param("dt", "10⁻³ to 10, s", "the environment step"),
+    param("warmup", "0 to 10⁶", "steps before the episode, the AVs driving as humans"),
+    param("horizon", "1 to 10⁶", "steps per episode after the warm-up"),
+    param("max_accel", "≥ 0, m/s²", "the AV's acceleration per unit action"),
+    param("init_perturbation", "≥ 0, m", "std of the initial position offsets"),
+    param("reward", "`mean-speed-squared` or `target-velocity`", "the per-step reward (h-baselines' newer or older)"),
+    param("stop_penalty", "true or false", "−5 per AV at a speed of at most 1 m/s"),
+    param("accel_penalty", "true or false", "−Σ a² over the AVs"),
+    param("speed_scale", "> 0", "observed speeds are divided by this"),
+    param("headway_scale", "> 0", "observed gaps are divided by this (and capped at 5)"),
+    param("frames", "1 to 1 000", "observation frames per AV, newest first"),
+    param("frame_every", "1 to 10⁶", "steps between observation frames"),
+    param("command_gain", "(0, 1]", "the share of a commanded speed change that takes effect (200/201: SUMO's)"),
+    param("safe_speed_cap", "true or false", "SUMO's safe-speed cap of speed mode 25 on every vehicle"),
+];
 
 /// The IDM SUMO applies in its safe-speed check: accel 2.6, decel 4.5, v0 30, T 1, s0 = minGap 0.5, δ 4.
 pub const SUMO_IDM: Idm = Idm { accel: 2.6, decel: 4.5, v0: 30.0, headway: 1.0, s0: 0.5, delta: 4.0 };

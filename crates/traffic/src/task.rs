@@ -22,9 +22,12 @@
 
 use std::collections::VecDeque;
 
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 
-use hacesak_env::{Env, Rng, Task, TaskMetrics, TaskSpec};
+use hacesak_env::decl::{Layer, Param, Params, Pick, Table, TaskDecl, TaskParams, Value, from_table, maker, param};
+use hacesak_env::{Env, EnvError, Rng, Task, TaskMetrics, TaskSpec};
 
 use crate::ring::{RingParams, Rings};
 use crate::{InvalidValue, bad};
@@ -37,6 +40,162 @@ pub const DESCRIPTION: &str =
 
 /// The ring formulation new runs get ([`RingTaskParams::formulation`]; [`RingTaskParams::default`]).
 pub const FORMULATION: u8 = 2;
+
+/// The ring's declaration: its parameters (`env.ring.*`: the road's and the task's, [`RingTaskParams`]), the
+/// formulation that picks their presets and the training settings that go with them ([`FORMULATION_PICK`]),
+/// its presets ([`presets`]), its own migration of configurations written before the formulation key
+/// ([`migrate_v0`]); its subgoals (an AV's speed) are not on the end goal's dimensions.
+pub fn declaration() -> TaskDecl {
+    let params = Params::typed::<RingTaskParams>(param_rows()).with_pick(FORMULATION_PICK, |f| {
+        let p = u8::try_from(f).map_err(|_| bad("ring.formulation", format!("{f}: the formulations are 1 and 2")));
+        hacesak_env::decl::to_table(&RingTaskParams::preset(p?)?).map_err(|e| bad("ring", e))
+    });
+    TaskDecl {
+        params: Some(params),
+        presets,
+        migrate_v0: Some(migrate_v0),
+        subgoals_on_end_dims: false,
+        ..TaskDecl::new(NAME, DESCRIPTION, maker(|params, _| make(params)))
+    }
+}
+
+/// The ring's preset-picking parameter: `formulation`, 1 or 2, [`FORMULATION`] by default.
+pub const FORMULATION_PICK: Pick =
+    Pick { key: "formulation", noun: "formulation", values: &[1, 2], default: FORMULATION as i64 };
+
+/// The task from its parameters' table (empty: the defaults, [`RingTaskParams::default`]); an error names its
+/// key (`env.ring.KEY`).
+fn make(params: &Table) -> Result<Arc<dyn Task>, EnvError> {
+    let under = |e: InvalidValue| EnvError::from(e.under("env"));
+    let p: RingTaskParams = from_table(NAME, params).map_err(under)?;
+    Ok(Arc::new(RingTask::new(p).map_err(under)?))
+}
+
+/// The rows of the task's own parameters (`env.ring.*` beside the road's, the configuration reference).
+pub const TASK_PARAMS: [Param; 11] = [
+    param(
+        "formulation",
+        "1 or 2 (a file's own may not be switched)",
+        "the formulation whose values the other keys and the training settings start from (traffic.md §6)",
+    ),
+    param(
+        "end_goal",
+        "`mean-std`, `mean` or `window-mean`",
+        "what the end goal holds: speed mean and std, or the mean",
+    ),
+    param("end_thresholds", "two numbers > 0, m/s", "end-goal thresholds on (mean speed, speed std)"),
+    param("subgoal", "`speed`, `speed-ratio` or `speed-gap`", "what a subgoal is, per AV"),
+    param("sub_threshold", "> 0", "the subgoal threshold on an AV's speed (m/s, or a share of `v_eq(L)`)"),
+    param("sub_min", "0 to below `sub_max`", "the smallest subgoal speed"),
+    param("sub_max", "> 0", "the largest subgoal speed"),
+    param("sub_gap_max", "> 0, m", "with `speed-gap`: the largest subgoal gap"),
+    param("sub_gap_threshold", "> 0, m", "with `speed-gap`: the subgoal threshold on the gap"),
+    param("success_window", "1 to `horizon`", "the final steps over which the task's own success is judged"),
+    param("success_fraction", "> 0", "success: a mean speed over the window of at least this share of `v_eq(L)`"),
+];
+
+/// Every row of the ring's parameters: the road's, the driver model's, the task's.
+pub fn param_rows() -> Vec<Param> {
+    let mut rows = crate::ring::PARAMS.to_vec();
+    rows.extend(crate::idm::PARAMS);
+    rows.extend(TASK_PARAMS);
+    rows
+}
+
+/// The presets of the traffic tasks for `levels` levels: HAC's top level also has a horizon, so `H^levels`
+/// must cover the 1 000 steps (h-baselines' manager, with a meta period of 10, has none): 32 for 2 levels
+/// (6.4 s subgoals), 10 for 3; noises 0.1, `ρ` 0.2, 3 hindsight goals, 100 episodes' replay; 500 training
+/// episodes, an evaluation of 10 episodes on 10 environments every 25, a checkpoint every 10.
+pub fn traffic_presets(levels: usize) -> Layer {
+    let h = match levels {
+        1 => 1000,
+        2 => 32,
+        _ => 10,
+    };
+    vec![
+        ("hac.horizon", Value::Integer(h)),
+        ("hac.atomic_noise", 0.1.into()),
+        ("hac.subgoal_noise", 0.1.into()),
+        ("hac.random_action", 0.2.into()),
+        ("hac.her_goals", Value::Integer(3)),
+        ("hac.episodes_to_store", Value::Integer(100)),
+        ("train.episodes", Value::Integer(500)),
+        ("train.eval_every", Value::Integer(25)),
+        ("train.eval_episodes", Value::Integer(10)),
+        ("train.eval_envs", Value::Integer(10)),
+        ("train.checkpoint_every", Value::Integer(10)),
+    ]
+}
+
+/// The ring's presets: the traffic tasks' ([`traffic_presets`]) with formulation `formulation`'s training
+/// settings ([`formulation_training`]).
+pub fn presets(levels: usize, _revision: u8, formulation: i64) -> Layer {
+    let mut l = traffic_presets(levels);
+    l.extend(formulation_training(formulation));
+    l
+}
+
+/// The training settings that are part of the ring's formulation 2 (`env.ring.formulation`): an action
+/// penalty of 1 and learning rates 10⁻⁴ for every actor and critic (`docs/research/traffic-formulation.md`,
+/// candidate c9), the same for every method; formulation 1 keeps the traffic tasks' presets (nothing).
+pub fn formulation_training(formulation: i64) -> Layer {
+    if formulation >= 2 {
+        vec![("hac.action_l2", 1.0.into()), ("hac.lr_actor", 1e-4.into()), ("hac.lr_critic", 1e-4.into())]
+    } else {
+        Vec::new()
+    }
+}
+
+/// The ring's part of version 0's migration (`config.toml` before its format number), on a whole resolved
+/// ring configuration: one written before `env.ring.formulation` existed was made from formulation 1's
+/// preset, with whatever it set on top. Its missing ring keys and `hac.action_l2` take the values such a run
+/// ran with (formulation 1's, and 0), and it is labelled with the formulation whose values it holds (2 for
+/// the Figure-3 ring runs made before the key, which set all of formulation 2's values, task and training; 1
+/// otherwise), so that it repeats, resumes and compares as it ran.
+pub fn migrate_v0(t: &mut Table) {
+    if let Some(Value::Table(h)) = t.get_mut("hac") {
+        h.entry("action_l2").or_insert(Value::Float(0.0));
+    }
+    let Some(Value::Table(env)) = t.get_mut("env") else { return };
+    let Value::Table(ring) = env.entry(NAME).or_insert_with(|| Value::Table(Table::new())) else { return };
+    if ring.contains_key("formulation") {
+        return;
+    }
+    if let Ok(first) = hacesak_env::decl::to_table(&RingTaskParams::first()) {
+        for (k, v) in first {
+            ring.entry(k).or_insert(v);
+        }
+    }
+    let task_second = RingTaskParams::deserialize(Value::Table(ring.clone())).is_ok_and(|p| p.has_second_task_values());
+    let f = if task_second && holds(t, &formulation_training(2)) { 2 } else { 1 };
+    if let Some(Value::Table(env)) = t.get_mut("env")
+        && let Some(Value::Table(ring)) = env.get_mut(NAME)
+    {
+        ring.insert("formulation".into(), Value::Integer(f));
+    }
+}
+
+/// Whether the configuration `t` holds every setting of `layer` (numbers compared as numbers: `1` is `1.0`).
+fn holds(t: &Table, layer: &Layer) -> bool {
+    let number = |v: &Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+    layer.iter().all(|(key, want)| {
+        let mut parts = key.split('.');
+        let mut got = parts.next().and_then(|k| t.get(k));
+        for k in parts {
+            got = got.and_then(|v| v.get(k));
+        }
+        match (got.and_then(number), number(want)) {
+            (Some(a), Some(b)) => a == b,
+            _ => got == Some(want),
+        }
+    })
+}
+
+impl TaskParams for RingTaskParams {
+    fn check(&self) -> Result<(), InvalidValue> {
+        self.validate()
+    }
+}
 
 /// The ring and its goal-conditioning. In a run's configuration these are the keys under `env.ring` (the road's
 /// parameters and these task parameters side by side, e.g. `--set env.ring.noise=0.3`).
