@@ -264,6 +264,14 @@ pub enum Road {
     Highway(HighwayTaskParams),
 }
 
+/// The typed parameters of the task `name` in `sel` (its defaults where `sel` is another task's, or gives none).
+fn params_of<T: serde::de::DeserializeOwned + Default>(sel: &hacesak_runner::config::EnvSel, name: &str) -> T {
+    if sel.name != name {
+        return T::default();
+    }
+    hacesak_env::decl::from_table(name, &sel.params).unwrap_or_default()
+}
+
 /// The files [`simulate`] writes into its folder.
 pub const FILES: [&str; 3] = ["trajectory.csv", "time-space.png", "summary.json"];
 
@@ -300,9 +308,9 @@ pub fn plan(
     };
     let sel = RunConfig::resolve(&o)?.env;
     let road = if env == "ring" {
-        Road::Ring(sel.ring.unwrap_or_default())
+        Road::Ring(params_of(&sel, hacesak_traffic::task::NAME))
     } else {
-        Road::Highway(sel.highway.unwrap_or_default())
+        Road::Highway(params_of(&sel, hacesak_traffic::highway_task::NAME))
     };
     let mut runs = Vec::new();
     if let Some(p) = policy {
@@ -349,11 +357,11 @@ fn horizon_of(driver: &Driver, road: &Road) -> Result<(usize, &'static str, Flee
             let cfg = hacesak_runner::config::RunConfig::from_toml(&path.display().to_string(), &text)?;
             match cfg.env.name.as_str() {
                 hacesak_traffic::highway_task::NAME => {
-                    let p = cfg.env.highway.unwrap_or_default().highway;
+                    let p = params_of::<HighwayTaskParams>(&cfg.env, hacesak_traffic::highway_task::NAME).highway;
                     (p.horizon, "env.highway.horizon", Fleet::Highway(Box::new(p)))
                 }
                 _ => {
-                    let p = cfg.env.ring.unwrap_or_default().ring;
+                    let p = params_of::<RingTaskParams>(&cfg.env, hacesak_traffic::task::NAME).ring;
                     (p.horizon, "env.ring.horizon", Fleet::Ring(p.vehicles))
                 }
             }

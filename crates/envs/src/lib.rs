@@ -10,17 +10,24 @@
 //! | `ring` | [`hacesak_traffic::task`] | the Ring Road, simulated natively |
 //! | `highway` | [`hacesak_traffic::highway_task`] | the Highway, simulated natively |
 //!
-//! The MuJoCo tasks take an optional model file ([`make_with`]); the native ones have none. The traffic tasks
-//! take their parameters ([`Traffic`]).
+//! Each task declares itself in its own file ([`TaskDecl`], e.g. [`pendulum::declaration`]): its name and
+//! description, whether it takes a model file (the MuJoCo tasks, [`make_with`]), its parameters (the traffic
+//! tasks': `env.ring.*`, `env.highway.*`) with the one that picks presets (the ring's `formulation`), its presets
+//! per level count, its own migration of older configurations, how to make it, and what pictures of it need. The
+//! runner and the tools read the declarations ([`find`], [`declarations`]) and know no task by name.
 //!
-//! The registry is open: a program that uses the library adds a task of its own with [`register`], and from then
-//! on the runner trains, evaluates, checkpoints and resumes it by name like a built-in one
-//! (`crates/runner/examples/custom_task.rs`).
+//! The registry is open: a program that uses the library adds a task of its own with [`register`] (declared in
+//! full) or [`register_factory`] (a name, a description and a factory), and from then on the runner trains,
+//! evaluates, checkpoints and resumes it by name like a built-in one (`crates/runner/examples/custom_task.rs`).
 #![cfg_attr(test, allow(clippy::too_many_lines))]
 
 use std::path::Path;
-use std::sync::{Arc, RwLock};
+use std::sync::{Arc, LazyLock, RwLock};
 
+pub use hacesak_env::decl::{
+    Layer, MakeTask, Param, Params, Pick, Table, TaskDecl, TaskParams, TopDown, Value, from_table, maker, no_presets,
+    param,
+};
 use hacesak_env::{EnvError, InvalidValue, Task};
 pub use hacesak_mujoco::PhysicsBench;
 use hacesak_mujoco::{MjTask, Robot, ant, ur5};
@@ -28,84 +35,88 @@ use hacesak_mujoco::{MjTask, Robot, ant, ur5};
 pub mod pendulum;
 pub mod point_four_rooms;
 
-/// The built-in tasks' names and one-line descriptions.
-const BUILT_IN: [(&str, &str); 7] = [
-    (pendulum::NAME, pendulum::DESCRIPTION),
-    (point_four_rooms::NAME, point_four_rooms::DESCRIPTION),
-    (ur5::NAME, ur5::DESCRIPTION),
-    (ant::REACHER, ant::REACHER_DESCRIPTION),
-    (ant::FOUR_ROOMS, ant::FOUR_ROOMS_DESCRIPTION),
-    (hacesak_traffic::task::NAME, hacesak_traffic::task::DESCRIPTION),
-    (hacesak_traffic::highway_task::NAME, hacesak_traffic::highway_task::DESCRIPTION),
-];
+/// The task a run gets unless it names one (`env`).
+pub const DEFAULT_TASK: &str = point_four_rooms::NAME;
 
-/// Makes a task a program registered ([`register`]).
+/// The built-in tasks' declarations, each from its own file.
+static BUILT_IN: LazyLock<Vec<Arc<TaskDecl>>> = LazyLock::new(|| {
+    [
+        pendulum::declaration(),
+        point_four_rooms::declaration(),
+        ur5::declaration(),
+        ant::reacher_declaration(),
+        ant::four_rooms_declaration(),
+        hacesak_traffic::task::declaration(),
+        hacesak_traffic::highway_task::declaration(),
+    ]
+    .into_iter()
+    .map(Arc::new)
+    .collect()
+});
+
+/// Makes a task a program registered without parameters ([`register_factory`]).
 pub type TaskFactory = Arc<dyn Fn() -> Result<Arc<dyn Task>, EnvError> + Send + Sync>;
 
-/// The tasks registered by the program: name, description, factory.
-static REGISTERED: RwLock<Vec<(String, String, TaskFactory)>> = RwLock::new(Vec::new());
+/// The tasks registered by the program, in the order registered.
+static REGISTERED: RwLock<Vec<Arc<TaskDecl>>> = RwLock::new(Vec::new());
 
-/// Names and one-line descriptions of every task: the built-in ones, then those the program registered.
-pub fn list() -> Vec<(String, String)> {
-    let mut v: Vec<(String, String)> = BUILT_IN.iter().map(|(n, d)| (n.to_string(), d.to_string())).collect();
+/// Every task's declaration: the built-in ones, then those the program registered.
+pub fn declarations() -> Vec<Arc<TaskDecl>> {
+    let mut v = BUILT_IN.clone();
     if let Ok(r) = REGISTERED.read() {
-        v.extend(r.iter().map(|(n, d, _)| (n.clone(), d.clone())));
+        v.extend(r.iter().cloned());
     }
     v
 }
 
-/// Adds a task of the program's own under `name` (lower-case letters, digits and `-`, not a built-in task's
-/// name, not registered before), made by `factory` each time a run, an evaluation or a resume needs it; the
-/// runner then treats it like a built-in task (presets: HAC's defaults; `--set hac.*` and `train.*` apply). A run
-/// of it resumes only in a program that has registered it again under the same name.
-pub fn register(name: &str, description: &str, factory: TaskFactory) -> Result<(), EnvError> {
-    let bad = |msg: String| EnvError::from(InvalidValue::new("env", msg));
-    if name.is_empty() || !name.bytes().all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-') {
-        return Err(bad(format!("task name {name:?}: use lower-case letters, digits and `-`")));
+/// The declaration of the task `name`, built-in or registered.
+pub fn find(name: &str) -> Option<Arc<TaskDecl>> {
+    if let Some(d) = BUILT_IN.iter().find(|d| d.name == name) {
+        return Some(d.clone());
     }
-    if BUILT_IN.iter().any(|(n, _)| *n == name) {
+    REGISTERED.read().ok()?.iter().find(|d| d.name == name).cloned()
+}
+
+/// Names and one-line descriptions of every task: the built-in ones, then those the program registered.
+pub fn list() -> Vec<(String, String)> {
+    declarations().iter().map(|d| (d.name.clone(), d.description.clone())).collect()
+}
+
+/// Adds a task of the program's own, declared in full ([`TaskDecl`]: its name of lower-case letters, digits
+/// and `-`, not a built-in task's name, not registered before; its parameters, presets and pictures, checked
+/// by [`TaskDecl::check`]); its `make` runs each time a run, an evaluation or a resume needs the task. The
+/// runner then treats it like a built-in task: `env.NAME.*` sets its parameters, its presets apply under
+/// `--set hac.*` and `train.*`. A run of it resumes only in a program that has registered it again under the
+/// same name.
+pub fn register(decl: TaskDecl) -> Result<(), EnvError> {
+    let bad = |msg: String| EnvError::from(InvalidValue::new("env", msg));
+    decl.check()?;
+    let name = decl.name.clone();
+    if BUILT_IN.iter().any(|d| d.name == name) {
         return Err(bad(format!("task name `{name}` is a built-in task's")));
     }
     let mut r = REGISTERED.write().map_err(|_| bad("the task registry is poisoned".into()))?;
-    if r.iter().any(|(n, _, _)| n == name) {
+    if r.iter().any(|d| d.name == name) {
         return Err(bad(format!("task `{name}` is already registered")));
     }
-    r.push((name.to_string(), description.to_string(), factory));
+    r.push(Arc::new(decl));
     Ok(())
 }
 
-fn registered(name: &str) -> Option<TaskFactory> {
-    REGISTERED.read().ok()?.iter().find(|(n, _, _)| n == name).map(|(_, _, f)| f.clone())
+/// [`register`] for a task with no parameters, no model file and no presets (HAC's defaults), made by
+/// `factory` ([`TaskDecl::new`]).
+pub fn register_factory(name: &str, description: &str, factory: TaskFactory) -> Result<(), EnvError> {
+    register(TaskDecl::new(name, description, Arc::new(move |_: &Table, _: Option<&Path>| factory())))
 }
 
-/// Whether a task runs on MuJoCo (and so takes a model file).
+/// Whether a task runs on MuJoCo ([`physics_bench`] measures it).
 pub fn is_mujoco(name: &str) -> bool {
     [ur5::NAME, ant::REACHER, ant::FOUR_ROOMS].contains(&name)
 }
 
-/// Makes a task by its registry name, on its own model.
+/// Makes a task by its registry name, on its own model, with its default parameters.
 pub fn make(name: &str) -> Result<Arc<dyn Task>, EnvError> {
-    make_with(name, None, Traffic::default())
-}
-
-/// Parameters of the traffic tasks (each `None`: its defaults); giving one for another task is an error.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct Traffic<'a> {
-    /// The ring's (`env.ring.*`).
-    pub ring: Option<&'a hacesak_traffic::task::RingTaskParams>,
-    /// The highway's (`env.highway.*`).
-    pub highway: Option<&'a hacesak_traffic::highway_task::HighwayTaskParams>,
-}
-
-fn mujoco<R: Robot>(robot: R, model: Option<&Path>) -> Result<Arc<dyn Task>, EnvError> {
-    let task = match model {
-        None => MjTask::new(robot),
-        Some(p) => MjTask::from_file(robot, p),
-    };
-    match task {
-        Ok(t) => Ok(Arc::new(t)),
-        Err(e) => Err(EnvError::from(InvalidValue::new("env.model", e.to_string()))),
-    }
+    make_with(name, None, &Table::new())
 }
 
 /// For a MuJoCo task, [`hacesak_mujoco::physics_bench`] on its model; `None` for the native tasks.
@@ -136,49 +147,31 @@ pub fn physics_bench(
     }
 }
 
-/// Makes a task by its registry name; a MuJoCo task loads `model` (an MJCF file) instead of its own; the
-/// traffic tasks take their parameters from `traffic` (defaults otherwise).
-pub fn make_with(name: &str, model: Option<&Path>, traffic: Traffic<'_>) -> Result<Arc<dyn Task>, EnvError> {
-    use hacesak_traffic::{highway_task, task as ring};
-    for (given, key, owner) in
-        [(traffic.ring.is_some(), "ring", ring::NAME), (traffic.highway.is_some(), "highway", highway_task::NAME)]
-    {
-        if given && name != owner {
-            return Err(EnvError::from(InvalidValue::new(
-                format!("env.{key}"),
-                format!("{key} parameters given for task `{name}`"),
-            )));
-        }
+/// Makes a task by its registry name; one that takes a model file loads `model` instead of its own; `params`
+/// are its parameters (`env.NAME.*`: a table its declaration reads, or empty for its defaults).
+pub fn make_with(name: &str, model: Option<&Path>, params: &Table) -> Result<Arc<dyn Task>, EnvError> {
+    let decl = find(name);
+    if !params.is_empty() && decl.as_ref().is_some_and(|d| d.params.is_none()) {
+        return Err(EnvError::from(InvalidValue::new(
+            format!("env.{name}"),
+            format!("task `{name}` takes no parameters"),
+        )));
     }
-    let param_error = |e: InvalidValue| EnvError::from(e.under("env"));
-    if model.is_some() && !is_mujoco(name) {
+    if model.is_some() && !decl.as_ref().is_some_and(|d| d.takes_model) {
         return Err(EnvError::from(InvalidValue::new(
             "env.model",
             format!("task `{name}` is simulated natively and takes no model file"),
         )));
     }
-    match name {
-        pendulum::NAME => Ok(Arc::new(pendulum::Pendulum::new())),
-        point_four_rooms::NAME => Ok(Arc::new(point_four_rooms::PointFourRooms::new())),
-        ur5::NAME => mujoco(ur5::Ur5Reacher, model),
-        ant::REACHER => mujoco(ant::Ant::reacher(), model),
-        ant::FOUR_ROOMS => mujoco(ant::Ant::four_rooms(), model),
-        ring::NAME => ring::RingTask::new(traffic.ring.cloned().unwrap_or_default())
-            .map(|t| Arc::new(t) as Arc<dyn Task>)
-            .map_err(param_error),
-        highway_task::NAME => highway_task::HighwayTask::new(traffic.highway.cloned().unwrap_or_default())
-            .map(|t| Arc::new(t) as Arc<dyn Task>)
-            .map_err(param_error),
-        other => match registered(other) {
-            Some(factory) => factory(),
-            None => Err(EnvError::from(InvalidValue::new(
-                "env",
-                format!(
-                    "unknown task `{other}`; known tasks: {}",
-                    list().iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", ")
-                ),
-            ))),
-        },
+    match decl {
+        Some(d) => (d.make)(params, model),
+        None => Err(EnvError::from(InvalidValue::new(
+            "env",
+            format!(
+                "unknown task `{name}`; known tasks: {}",
+                list().iter().map(|(n, _)| n.as_str()).collect::<Vec<_>>().join(", ")
+            ),
+        ))),
     }
 }
 
@@ -197,11 +190,40 @@ mod tests {
 
     #[test]
     fn a_model_file_is_only_for_mujoco_tasks_and_must_exist() {
-        let e = make_with("pendulum", Some(Path::new("x.xml")), Traffic::default()).err().unwrap().to_string();
+        let none = Table::new();
+        let e = make_with("pendulum", Some(Path::new("x.xml")), &none).err().unwrap().to_string();
         assert!(e.contains("env.model") && e.contains("natively"), "{e}");
-        let e =
-            make_with("ant-four-rooms", Some(Path::new("/no/such.xml")), Traffic::default()).err().unwrap().to_string();
+        let e = make_with("ant-four-rooms", Some(Path::new("/no/such.xml")), &none).err().unwrap().to_string();
         assert!(e.contains("env.model") && e.contains("/no/such.xml") && e.contains("no such file"), "{e}");
+    }
+
+    /// Every built-in declaration passes its checks (a row for each parameter and no other, values that read
+    /// and check for every pick), makes its task from the values it reads, and its presets name keys of a run's
+    /// configuration only.
+    #[test]
+    fn every_declaration_is_whole() {
+        for d in declarations() {
+            d.check().unwrap_or_else(|e| panic!("{}: {e}", d.name));
+            if let Some(p) = &d.params {
+                let picks = p.pick.map_or(vec![0], |k| k.values.to_vec());
+                for v in picks {
+                    let t = (p.preset)(v).unwrap();
+                    assert_eq!((p.read)(Value::Table(t.clone())).unwrap(), t, "{}: a preset reads as itself", d.name);
+                    assert_eq!(make_with(&d.name, None, &t).unwrap().spec().name, d.name);
+                }
+            }
+            for levels in 1..=4 {
+                for (k, _) in (d.presets)(levels, 3, d.default_pick()) {
+                    assert!(k.starts_with("hac.") || k.starts_with("train."), "{}: {k}", d.name);
+                }
+            }
+        }
+        assert_eq!(find(DEFAULT_TASK).unwrap().name, "point-four-rooms");
+        let e = make_with("pendulum", None, &"x = 1".parse().unwrap()).err().unwrap().to_string();
+        assert!(e.contains("`env.pendulum`") && e.contains("takes no parameters"), "{e}");
+        let e = make_with("ring", None, &"noise = \"x\"".parse().unwrap()).err().unwrap().to_string();
+        // The road's keys are flattened into the ring's, which hides the key from serde (the runner finds it).
+        assert!(e.contains("`env.ring") && e.contains("expected f64"), "{e}");
     }
 
     #[test]

@@ -702,7 +702,7 @@ fn register_python_task(name: &str, description: &str) -> PyResult<()> {
     let owned = name.to_string();
     let factory: hacesak_envs::TaskFactory =
         Arc::new(move || Python::attach(|py| pytask::PyTask::build(py, &owned)).map(|t| Arc::new(t) as Arc<dyn Task>));
-    hacesak_envs::register(name, description, factory).map_err(value_error)
+    hacesak_envs::register_factory(name, description, factory).map_err(value_error)
 }
 
 /// The module `hacesak._core`.

@@ -12,7 +12,7 @@
 //! cpu_hours = 0.01                    # optional: the estimated cost, printed before starting
 //!
 //! [[task]]
-//! env = "pendulum"
+//! env = "TASK"                        # a task name (`hacesak envs`), e.g. pendulum
 //! episodes = 40                       # the budget for this task
 //! set = ["train.eval_every=10"]       # optional: settings for this task's runs (after the common ones)
 //! variants = ["hac-2l"]               # optional: only these variants on this task

@@ -1,6 +1,7 @@
-//! A task of the user's own, registered by name (`hacesak_envs::register`), goes through the whole runner as a
-//! built-in one does: it learns, its run folder resumes exactly, evaluation and the report read it; bad names
-//! are refused.
+//! A task of the user's own, declared in full and registered by name (`hacesak_envs::register`), goes through
+//! the whole runner as a built-in one does: its presets and its parameter (`env.point-reach.speed`) resolve,
+//! are checked naming the key and reach the task; it learns, its run folder resumes exactly with its
+//! parameter, evaluation and the report read it; bad names are refused.
 
 use std::sync::Arc;
 
@@ -15,12 +16,7 @@ mod example;
 fn register() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
-        hacesak_envs::register(
-            "point-reach",
-            "the example task",
-            Arc::new(|| Ok(Arc::new(example::PointReach::new()) as Arc<dyn Task>)),
-        )
-        .unwrap();
+        hacesak_envs::register(example::declaration()).unwrap();
     });
 }
 
@@ -34,6 +30,42 @@ fn tmp(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("hacesak-custom-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     d
+}
+
+#[test]
+fn a_registered_tasks_presets_and_parameters_resolve_like_a_built_in_ones() {
+    register();
+    // Its presets, under the user's settings.
+    let c = config(&[]);
+    assert_eq!((c.train.episodes, c.train.eval_every, c.hac.horizon), (200, 25, 10));
+    assert_eq!(config(&["train.episodes=7"]).train.episodes, 7);
+    // Its parameter: given in full once read, written under [env.point-reach], read back the same.
+    assert_eq!(c.env.params.get("speed").and_then(toml::Value::as_float), Some(0.5));
+    let c = config(&["env.point-reach.speed=0.25"]);
+    let text = c.to_toml();
+    assert!(text.contains("[env.point-reach]") && text.contains("speed = 0.25"), "{text}");
+    assert_eq!(RunConfig::from_toml("x", &text).unwrap(), c);
+    // It reaches the task: one step of action 1 moves the point by 0.25.
+    let task = c.env.make().unwrap();
+    let mut env = task.new_env();
+    let (mut s, mut g) = ([0f32; 2], [0f32; 2]);
+    let mut rng = hacesak_env::make_rng(0, 0, 0);
+    env.reset(&mut rng, true, &mut s, &mut g);
+    let before = s;
+    let a = [if before[0] < 0.0 { 1.0 } else { -1.0 }, 0.0];
+    env.step(&a, &mut s);
+    assert!(((s[0] - before[0]).abs() - 0.25).abs() < 1e-6, "{before:?} → {s:?}");
+    // Checked, naming the key.
+    let err = |set: &str| {
+        let o = Overrides { sets: vec!["env=point-reach".into(), set.into()], ..Default::default() };
+        RunConfig::resolve(&o).unwrap_err().to_string()
+    };
+    let e = err("env.point-reach.speed=-1");
+    assert!(e.contains("`env.point-reach.speed`") && e.contains("must be in"), "{e}");
+    let e = err("env.point-reach.sped=1");
+    assert!(e.contains("`env.point-reach.sped`"), "{e}");
+    let e = err("env.point-reach.speed=\"fast\"");
+    assert!(e.contains("`env.point-reach.speed`"), "{e}");
 }
 
 #[test]
@@ -56,8 +88,14 @@ fn a_registered_task_trains_resumes_and_reports_like_a_built_in_one() {
     assert!(e.success_hac >= 0.8, "the trained policy evaluated from its folder: {e:?}");
     let r = hacesak_analysis::report::report(&dir, Some(&dir.join("report"))).unwrap();
     assert_eq!((r.runs, r.tasks.clone()), (1, vec!["point-reach".to_string()]));
-    // Resumes exactly.
-    let small = ["hac.batch_size=64", "hac.min_buffer=32", "hac.updates_per_episode=5", "train.eval_every=3"];
+    // Resumes exactly, with its parameter.
+    let small = [
+        "hac.batch_size=64",
+        "hac.min_buffer=32",
+        "hac.updates_per_episode=5",
+        "train.eval_every=3",
+        "env.point-reach.speed=0.6",
+    ];
     let (a, b) = (tmp("a"), tmp("b"));
     let mut whole = Trainer::create(config(&[&small[..], &["train.episodes=12"]].concat()), a.clone()).unwrap();
     whole.run(true, &mut |_| {}).unwrap();
@@ -65,6 +103,7 @@ fn a_registered_task_trains_resumes_and_reports_like_a_built_in_one() {
     half.run(true, &mut |_| {}).unwrap();
     drop(half);
     let mut rest = Trainer::resume(b.clone(), Some(12)).unwrap();
+    assert_eq!(rest.config().env.params.get("speed").and_then(toml::Value::as_float), Some(0.6_f32 as f64));
     rest.run(true, &mut |_| {}).unwrap();
     let strip = |rows: &[hacesak_runner::run::MetricsRow]| {
         rows.iter().map(|r| (r.train_episodes, r.env_steps, r.eval.success_hac.to_bits())).collect::<Vec<_>>()
@@ -82,9 +121,15 @@ fn bad_task_names_are_refused() {
     for (name, why) in
         [("pendulum", "built-in"), ("point-reach", "already registered"), ("My Task", "lower-case"), ("", "lower-case")]
     {
-        let e = hacesak_envs::register(name, "x", f.clone()).unwrap_err().to_string();
+        let e = hacesak_envs::register_factory(name, "x", f.clone()).unwrap_err().to_string();
         assert!(e.contains(why), "{name:?}: {e}");
     }
+    // A declaration whose parameters lack a row is refused.
+    let mut d = example::declaration();
+    d.name = "point-reach-2".into();
+    d.params.as_mut().unwrap().rows.clear();
+    let e = hacesak_envs::register(d).unwrap_err().to_string();
+    assert!(e.contains("`speed` has no row"), "{e}");
     let e = RunConfig::resolve(&Overrides { sets: vec!["env=no-such-task".into()], ..Default::default() }).unwrap_err();
     assert!(e.to_string().contains("point-reach"), "the registered task is listed among the known ones: {e}");
 }

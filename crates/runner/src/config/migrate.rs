@@ -3,14 +3,12 @@
 //! A written configuration says its format's version in a top-level `schema = N` ([`SCHEMA`] for files this
 //! build writes). A file without it is version 0: every file written before the number existed. Reading a file
 //! applies the migrations from its version up, in order, to the table it holds; the file itself is never
-//! rewritten. A setting that picks presets (`hac.exploration_revision`, `env.ring.formulation`) stays a setting:
-//! a migration only makes explicit what an older file meant.
+//! rewritten. A setting that picks presets (`hac.exploration_revision`, a task's preset-picking parameter such
+//! as `env.ring.formulation`) stays a setting: a migration only makes explicit what an older file meant. A task
+//! migrates its own parameters: its declaration's part of version 0's migration
+//! ([`hacesak_envs::TaskDecl::migrate_v0`]) runs after the runner's.
 
-use serde::Deserialize;
 use toml::{Table, Value};
-
-use hacesak_hac::HacConfig;
-use hacesak_traffic::task::RingTaskParams;
 
 use super::{ConfigError, invalid};
 
@@ -32,15 +30,15 @@ pub struct Migration {
 pub const MIGRATIONS: [Migration; SCHEMA as usize] = [Migration {
     from: 0,
     what: "a whole configuration without `hac.exploration_revision` ran under revision 1 (it says so now, with \
-           revision 1's fallback and Lewis); a ring configuration without `env.ring.formulation` gets the \
-           formulation its values are (2 for the Figure-3 ring runs made before the key, 1 otherwise) and \
-           formulation 1's values for the keys it lacks",
+           revision 1's fallback and Lewis); then its task's own version-0 migration of its parameters (the \
+           ring's: a configuration without `env.ring.formulation` gets the formulation its values are, 2 for the \
+           Figure-3 ring runs made before the key, 1 otherwise, and formulation 1's values for the keys it lacks)",
     apply: version_0,
 }];
 
 fn version_0(t: &mut Table) {
     mark_revision_1(t);
-    mark_ring_formulation(t);
+    tasks_own_version_0(t);
 }
 
 /// The format version a configuration's table says (`schema`), removed from it: 0 without the key; a version
@@ -70,45 +68,14 @@ pub fn to_current(t: &mut Table) -> Result<u32, ConfigError> {
     Ok(v)
 }
 
-/// A resolved ring configuration written before `env.ring.formulation` existed was made from formulation 1's
-/// preset, with whatever it set on top: its missing ring keys and `hac.action_l2` take the values such a run
-/// ran with (formulation 1's, and 0), and it is labelled with the formulation whose values it holds (2 for
-/// the Figure-3 ring runs made before the key, which set all of formulation 2's values; 1 otherwise), so that
-/// it repeats, resumes and compares as it ran. Only a whole resolved configuration (every top-level key
-/// present) is taken to be one.
-fn mark_ring_formulation(t: &mut Table) {
+/// The task's own part of version 0's migration ([`hacesak_envs::TaskDecl::migrate_v0`]), on a whole resolved
+/// configuration (every top-level key present) whose `[env]` table names the task (the form a configuration
+/// with parameters is written in).
+fn tasks_own_version_0(t: &mut Table) {
     let whole = ["env", "variant", "seed", "levels", "train", "hac"].iter().all(|k| t.contains_key(*k));
-    let is_ring = t.get("env").and_then(|e| e.get("name")).and_then(Value::as_str) == Some(hacesak_traffic::task::NAME);
-    if !whole || !is_ring {
-        return;
-    }
-    if let Some(Value::Table(h)) = t.get_mut("hac") {
-        h.entry("action_l2").or_insert(Value::Float(0.0));
-    }
-    let Some(Value::Table(env)) = t.get_mut("env") else { return };
-    let Value::Table(ring) = env.entry("ring").or_insert_with(|| Value::Table(Table::new())) else { return };
-    if ring.contains_key("formulation") {
-        return;
-    }
-    if let Ok(Value::Table(first)) = Value::try_from(RingTaskParams::first()) {
-        for (k, v) in first {
-            ring.entry(k).or_insert(v);
-        }
-    }
-    let task_second = RingTaskParams::deserialize(Value::Table(ring.clone())).is_ok_and(|p| p.has_second_task_values());
-    let training_second = match t.get("hac").and_then(|h| HacConfig::deserialize(h.clone()).ok()) {
-        Some(h) => {
-            let mut second = h.clone();
-            super::presets::ring_formulation_training(2, &mut second);
-            (h.action_l2, h.lr_actor, h.lr_critic) == (second.action_l2, second.lr_actor, second.lr_critic)
-        }
-        None => false,
-    };
-    let f = if task_second && training_second { 2 } else { 1 };
-    if let Some(Value::Table(env)) = t.get_mut("env")
-        && let Some(Value::Table(ring)) = env.get_mut("ring")
-    {
-        ring.insert("formulation".into(), Value::Integer(f));
+    let name = t.get("env").and_then(|e| e.get("name")).and_then(Value::as_str);
+    if whole && let Some(migrate) = name.and_then(hacesak_envs::find).and_then(|d| d.migrate_v0) {
+        migrate(t);
     }
 }
 

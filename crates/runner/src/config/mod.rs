@@ -25,7 +25,7 @@ pub mod resolve;
 pub mod schema;
 
 pub use migrate::SCHEMA;
-pub use presets::{preset, ring_formulation_training};
+pub use presets::preset;
 pub use resolve::{Overrides, parse_set};
 pub use schema::{EnvSel, RunConfig, TrainConfig};
 
@@ -142,25 +142,29 @@ pub const MAX_ENVS: usize = 65_536;
 /// The most threads (`train.threads`).
 pub const MAX_THREADS: usize = 1_024;
 
-/// Deserializes `v` as `T`, naming the key at fault (`prefix` first) in the error. Messages that already name
-/// their key (`` `env.ring`: … ``, from [`EnvSel`]) are kept as they are.
+/// Deserializes `v` as `T`, naming the key at fault (`prefix` first) in the error ([`key_error`]).
 pub(crate) fn deserialize<T: serde::de::DeserializeOwned>(v: Value, prefix: &str) -> Result<T, ConfigError> {
-    serde_path_to_error::deserialize::<_, T>(v).map_err(|e| {
-        let msg = plain_types(e.inner().message());
-        if let Some(key) = msg.strip_prefix("unknown config key `").and_then(|r| r.strip_suffix('`')) {
-            return ConfigError::UnknownKey(key.to_string());
-        }
-        if let Some((key, m)) = msg.strip_prefix('`').and_then(|r| r.split_once("`: ")) {
-            return invalid(key, m);
-        }
-        let path = e.path().to_string();
-        let key = match (prefix.is_empty(), path.as_str()) {
-            (_, ".") => prefix.to_string(),
-            (true, p) => p.to_string(),
-            (false, p) => format!("{prefix}.{p}"),
-        };
-        invalid(&key, msg)
-    })
+    serde_path_to_error::deserialize::<_, T>(v)
+        .map_err(|e| key_error(prefix, &e.path().to_string(), e.inner().message()))
+}
+
+/// A deserialization error at serde's `path` under `prefix` (`.`: the value itself) as a configuration error
+/// naming its key. Messages that already name their key (`` `env.ring`: … ``, from [`EnvSel`]) are kept as
+/// they are.
+pub(crate) fn key_error(prefix: &str, path: &str, msg: &str) -> ConfigError {
+    let msg = plain_types(msg);
+    if let Some(key) = msg.strip_prefix("unknown config key `").and_then(|r| r.strip_suffix('`')) {
+        return ConfigError::UnknownKey(key.to_string());
+    }
+    if let Some((key, m)) = msg.strip_prefix('`').and_then(|r| r.split_once("`: ")) {
+        return invalid(key, m);
+    }
+    let key = match (prefix.is_empty(), path) {
+        (_, ".") => prefix.to_string(),
+        (true, p) => p.to_string(),
+        (false, p) => format!("{prefix}.{p}"),
+    };
+    invalid(&key, msg)
 }
 
 /// Parses a configuration's text into its table (the error on one line, naming where: [`toml_message`]).
@@ -189,6 +193,16 @@ mod tests {
     use super::*;
     use hacesak_traffic::task::RingTaskParams;
     use std::path::Path;
+
+    /// The task's parameters of a resolved configuration (given in full).
+    fn params<T: serde::de::DeserializeOwned>(c: &RunConfig) -> T {
+        assert!(!c.env.params.is_empty(), "{}: no parameters", c.env.name);
+        Value::Table(c.env.params.clone()).try_into().unwrap()
+    }
+
+    fn ring(c: &RunConfig) -> RingTaskParams {
+        params(c)
+    }
 
     fn sets(s: &[&str]) -> Overrides {
         Overrides { sets: s.iter().map(|x| x.to_string()).collect(), ..Default::default() }
@@ -252,15 +266,15 @@ mod tests {
     fn the_ring_defaults_to_formulation_2_and_formulation_1_is_one_key_away() {
         use hacesak_traffic::task::EndGoal;
         let two = RunConfig::resolve(&sets(&["env=ring"])).unwrap();
-        let r = two.env.ring.as_ref().unwrap();
+        let r = &ring(&two);
         assert_eq!((r.formulation, r.end_goal, r.sub_max, r.sub_threshold), (2, EndGoal::Mean, 6.0, 1.0));
         assert_eq!((two.hac.action_l2, two.hac.lr_actor, two.hac.lr_critic), (1.0, 1e-4, 1e-4));
         let one = RunConfig::resolve(&sets(&["env=ring", "env.ring.formulation=1"])).unwrap();
-        assert_eq!(one.env.ring.as_ref().unwrap(), &RingTaskParams::first());
+        assert_eq!(ring(&one), RingTaskParams::first());
         assert_eq!((one.hac.action_l2, one.hac.lr_actor, one.hac.lr_critic), (0.0, 1e-3, 1e-3));
         // A key set beside the formulation overrides its preset.
         let c = RunConfig::resolve(&sets(&["env=ring", "env.ring.sub_max=8", "hac.action_l2=0.5"])).unwrap();
-        assert_eq!((c.env.ring.as_ref().unwrap().sub_max, c.env.ring.as_ref().unwrap().formulation), (8.0, 2));
+        assert_eq!((ring(&c).sub_max, ring(&c).formulation), (8.0, 2));
         assert_eq!(c.hac.action_l2, 0.5);
         for bad in ["env.ring.formulation=3", "env.ring.formulation=0", "env.ring.formulation=\"two\""] {
             let e = RunConfig::resolve(&sets(&["env=ring", bad])).unwrap_err().to_string();
@@ -288,7 +302,7 @@ mod tests {
             (RunConfig::from_toml(rel, &text).unwrap(), text)
         };
         let (fig, fig_text) = read("docs/data/traffic/traffic-figure3/ring__hac-2l__0/config.toml");
-        assert_eq!(fig.env.ring.as_ref().unwrap().formulation, 2);
+        assert_eq!(ring(&fig).formulation, 2);
         // Resolving its experiment's settings today gives the same configuration, so the sweep resumes it.
         let mut o = sets(&[
             "env=ring",
@@ -306,10 +320,7 @@ mod tests {
         o.flags.push(("train.episodes".into(), Value::Integer(500)));
         assert_eq!(RunConfig::resolve(&o).unwrap(), fig);
         let (c0, c0_text) = read("docs/data/traffic/traffic-formulation-c0-baseline/ring__hac-2l__100/config.toml");
-        assert_eq!(
-            c0.env.ring.as_ref().unwrap(),
-            &RingTaskParams { ring: c0.env.ring.clone().unwrap().ring, ..RingTaskParams::first() }
-        );
+        assert_eq!(ring(&c0), RingTaskParams { ring: ring(&c0).ring, ..RingTaskParams::first() });
         assert_eq!((c0.hac.action_l2, c0.hac.lr_actor), (0.0, 1e-3));
         // Older still: no task keys under [env.ring] and no `hac.action_l2` (a run from before issue 17). It is
         // formulation 1, with that formulation's end goal and subgoal range and no action penalty.
@@ -319,7 +330,7 @@ mod tests {
             c0_text.lines().filter(|l| !task_keys.iter().any(|k| l.starts_with(k))).map(|l| format!("{l}\n")).collect();
         let c = RunConfig::from_toml("older/config.toml", &older).unwrap();
         assert_eq!(c, c0);
-        assert_eq!(c.env.ring.as_ref().unwrap().end_goal, EndGoal::MeanStd);
+        assert_eq!(ring(&c).end_goal, EndGoal::MeanStd);
         // Passed with --config it is the same run, and it may not be switched to the other formulation.
         let file = Overrides { file: Some(("older/config.toml".into(), older)), ..Default::default() };
         assert_eq!(RunConfig::resolve(&file).unwrap(), c0);
@@ -402,7 +413,7 @@ mod tests {
     #[test]
     fn highway_parameters_are_settings_under_env_highway() {
         let c = RunConfig::resolve(&sets(&["env=highway", "env.highway.end_speed=7", "env.highway.num_rl=3"])).unwrap();
-        let h = c.env.highway.clone().unwrap();
+        let h: hacesak_traffic::highway_task::HighwayTaskParams = params(&c);
         assert_eq!((h.highway.end_speed, h.highway.num_rl), (7.0, 3));
         assert_eq!(RunConfig::from_toml("x", &c.to_toml()).unwrap(), c);
         let spec = c.env.make().unwrap().spec().clone();
@@ -425,7 +436,7 @@ mod tests {
     fn ring_parameters_are_settings_under_env_ring() {
         let c =
             RunConfig::resolve(&sets(&["env=ring", "env.ring.noise=0.3", "env.ring.noise_scaling=per-step"])).unwrap();
-        let r = c.env.ring.clone().unwrap();
+        let r = ring(&c);
         assert_eq!((r.ring.noise, r.ring.noise_scaling), (0.3, hacesak_traffic::ring::NoiseScaling::PerStep));
         assert_eq!(RunConfig::from_toml("x", &c.to_toml()).unwrap(), c);
         assert_eq!(c.env.make().unwrap().spec().max_actions, 1000);

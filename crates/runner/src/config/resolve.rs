@@ -2,12 +2,10 @@
 //! layered presets ([`super::presets`]), checked against the schema: unknown keys are refused, every value is
 //! range-checked, naming the key.
 
-use serde::Deserialize;
 use toml::{Table, Value};
 
 use hacesak_env::InvalidValue;
-use hacesak_traffic::highway_task::HighwayTaskParams;
-use hacesak_traffic::task::RingTaskParams;
+use hacesak_envs::{DEFAULT_TASK, TaskDecl};
 
 use super::presets::{layered, variant_layer};
 use super::{ConfigError, DEFAULT_REVISION, EnvSel, MAX_SEED, REVISIONS, RunConfig, invalid, quote};
@@ -150,42 +148,34 @@ fn leaf_mut<'a>(t: &'a mut Table, path: &str) -> Option<&'a mut Value> {
     }
 }
 
-/// A road's check that relates two keys (`control_min < control_max`, `success_window ≤ horizon`) names one
-/// of them, which may not be the one the user wrote: when the key named is not among the user's `env.ring.*`
-/// or `env.highway.*` keys, the user's key whose preset value (from `presets`, the schema of `env`) makes the
-/// road valid is named instead, with the same message.
+/// A check of a task's parameters that relates two keys (a road's `control_min < control_max`,
+/// `success_window ≤ horizon`) names one of them, which may not be the one the user wrote: when the key named
+/// is not among the user's `env.NAME.*` keys, the user's key whose preset value (from `presets`, the schema of
+/// `env`) makes the parameters valid is named instead, with the same message.
 fn blame_written_key(e: ConfigError, user: &Table, presets: &Table, cfg: &RunConfig) -> ConfigError {
     let ConfigError::Invalid(InvalidValue { key, msg }) = &e else { return e };
-    for road in ["ring", "highway"] {
-        let prefix = format!("env.{road}.");
-        let Some(named) = key.strip_prefix(&prefix) else { continue };
-        let (Some(Value::Table(given)), Some(Value::Table(preset))) =
-            (user.get("env").and_then(|v| v.get(road)), presets.get(road))
-        else {
-            continue;
-        };
-        let mut written = Vec::new();
-        leaf_paths(given, "", &mut written);
-        if written.iter().any(|w| w == named) {
-            return e;
-        }
-        let current = match road {
-            "ring" => cfg.env.ring.as_ref().and_then(|p| Value::try_from(p).ok()),
-            _ => cfg.env.highway.as_ref().and_then(|p| Value::try_from(p).ok()),
-        };
-        let Some(Value::Table(current)) = current else { return e };
-        let valid = |t: Table| match road {
-            "ring" => RingTaskParams::deserialize(Value::Table(t)).is_ok_and(|p| p.validate().is_ok()),
-            _ => HighwayTaskParams::deserialize(Value::Table(t)).is_ok_and(|p| p.validate().is_ok()),
-        };
-        let mut preset = preset.clone();
-        for w in written {
-            let mut trial = current.clone();
-            if let (Some(default), Some(slot)) = (leaf_mut(&mut preset, &w), leaf_mut(&mut trial, &w)) {
-                *slot = default.clone();
-                if valid(trial) {
-                    return invalid(&format!("{prefix}{w}"), msg.clone());
-                }
+    let name = cfg.env.name.as_str();
+    let prefix = format!("env.{name}.");
+    let Some(named) = key.strip_prefix(&prefix) else { return e };
+    let Some(params) = hacesak_envs::find(name).and_then(|d| d.params.clone()) else { return e };
+    let (Some(Value::Table(given)), Some(Value::Table(preset))) =
+        (user.get("env").and_then(|v| v.get(name)), presets.get(name))
+    else {
+        return e;
+    };
+    let mut written = Vec::new();
+    leaf_paths(given, "", &mut written);
+    if written.iter().any(|w| w == named) {
+        return e;
+    }
+    let valid = |t: &Table| (params.read)(Value::Table(t.clone())).is_ok_and(|t| (params.check)(&t).is_ok());
+    let mut preset = preset.clone();
+    for w in written {
+        let mut trial = cfg.env.params.clone();
+        if let (Some(default), Some(slot)) = (leaf_mut(&mut preset, &w), leaf_mut(&mut trial, &w)) {
+            *slot = default.clone();
+            if valid(&trial) {
+                return invalid(&format!("{prefix}{w}"), msg.clone());
             }
         }
     }
@@ -203,16 +193,12 @@ pub struct Overrides {
     pub sets: Vec<String>,
 }
 
-/// What a `--config` file says of itself, before flags and sets: the revision of the exploration rule and the
-/// ring's formulation it is written for (named, or inferred for an old `config.toml`), which a flag or `--set`
-/// may not switch underneath its settings.
+/// What a `--config` file says of itself, before flags and sets: the revision of the exploration rule and its
+/// `env` (where a task's preset-picking parameter, the ring's formulation, sits: named, or inferred for an old
+/// `config.toml`), which a flag or `--set` may not switch underneath its settings.
 struct FileMarks {
     revision: Option<Value>,
-    formulation: Option<Value>,
-}
-
-fn ring_formulation(u: &Table) -> Option<Value> {
-    u.get("env").and_then(|e| e.get("ring")).and_then(|r| r.get("formulation")).cloned()
+    env: Option<Value>,
 }
 
 /// The user's settings as one table: the `--config` file (brought to the current schema), then the flags, then
@@ -228,7 +214,7 @@ fn user_settings(o: &Overrides) -> Result<(Table, FileMarks), ConfigError> {
     }
     let marks = FileMarks {
         revision: user.get("hac").and_then(|h| h.get("exploration_revision")).cloned(),
-        formulation: ring_formulation(&user),
+        env: user.get("env").cloned(),
     };
     for (k, v) in &o.flags {
         insert_setting(&mut user, &k.split('.').map(str::to_string).collect::<Vec<_>>(), v.clone());
@@ -240,12 +226,12 @@ fn user_settings(o: &Overrides) -> Result<(Table, FileMarks), ConfigError> {
     Ok((user, marks))
 }
 
-/// The task, variant and level count the user chose (the defaults: point-four-rooms, hac-2l, the variant's).
+/// The task, variant and level count the user chose (the defaults: [`DEFAULT_TASK`], hac-2l, the variant's).
 fn chosen(user: &Table) -> Result<(String, String, &'static Variant, usize), ConfigError> {
     let env = match user.get("env") {
-        None => "point-four-rooms".to_string(),
+        None => DEFAULT_TASK.to_string(),
         Some(Value::Table(t)) => match t.get("name") {
-            None => "point-four-rooms".to_string(),
+            None => DEFAULT_TASK.to_string(),
             Some(Value::String(s)) => s.clone(),
             Some(v) => return Err(invalid("env.name", format!("expected a string, got {v}"))),
         },
@@ -308,41 +294,43 @@ fn revision_of(user: &Table, marks: &FileMarks) -> Result<u8, ConfigError> {
     Ok(revision)
 }
 
-/// The ring's formulation, which picks its task presets and the training settings that go with it (`env.ring`
-/// given for another task is refused when the environment is built); a file's own may not be switched.
-fn formulation_of(user: &Table, is_ring: bool, marks: &FileMarks) -> Result<u8, ConfigError> {
-    let formulation = match ring_formulation(user).filter(|_| is_ring) {
-        None => hacesak_traffic::task::FORMULATION,
-        Some(Value::Integer(f)) if (1..=2).contains(&f) => f as u8,
-        Some(v) => return Err(invalid("env.ring.formulation", format!("{v}: the formulations are 1 and 2"))),
+/// The value of the task's preset-picking parameter ([`hacesak_envs::Pick`], the ring's formulation: its
+/// parameter presets and the training settings that go with them; 0 for a task without one); `env.OTHER`
+/// given for another task is refused by the merge. A file's own may not be switched.
+fn pick_of(user: &Table, decl: &TaskDecl, marks: &FileMarks) -> Result<i64, ConfigError> {
+    let Some(pick) = decl.pick() else { return Ok(0) };
+    let name = decl.name.as_str();
+    let at = |env: Option<&Value>| env.and_then(|e| e.get(name)).and_then(|p| p.get(pick.key)).cloned();
+    let key = format!("env.{name}.{}", pick.key);
+    let noun = pick.noun;
+    let value = match at(user.get("env")) {
+        None => pick.default,
+        Some(Value::Integer(v)) if pick.values.contains(&v) => v,
+        Some(v) => return Err(invalid(&key, format!("{v}: the {noun}s are {}", pick.values_in_words()))),
     };
-    if let Some(f) = marks.formulation.clone().filter(|_| is_ring)
-        && f.as_integer() != Some(i64::from(formulation))
+    if let Some(f) = at(marks.env.as_ref())
+        && f.as_integer() != Some(value)
     {
         return Err(invalid(
-            "env.ring.formulation",
+            &key,
             format!(
-                "the config file is a formulation-{f} configuration (its ring and training settings are that \
-                 formulation's); {formulation} would mix the two: start from the task's preset, or edit the file"
+                "the config file is a {noun}-{f} configuration (its {name} and training settings are that \
+                 {noun}'s); {value} would mix the two: start from the task's preset, or edit the file"
             ),
         ));
     }
-    Ok(formulation)
+    Ok(value)
 }
 
-/// The schema of `env` as a table, with the task's parameter presets; an empty model means the task's own.
-fn env_presets(env: &str, formulation: u8) -> Result<Table, ConfigError> {
+/// The schema of `env` as a table, with the task's parameter presets for `pick`; an empty model means the
+/// task's own.
+fn env_presets(decl: &TaskDecl, pick: i64) -> Result<Table, ConfigError> {
     let mut t = Table::new();
-    t.insert("name".into(), Value::String(env.to_string()));
+    t.insert("name".into(), Value::String(decl.name.clone()));
     t.insert("model".into(), Value::String(String::new()));
-    if env == hacesak_traffic::task::NAME {
-        let ring = RingTaskParams::preset(formulation).map_err(|e| invalid("env.ring.formulation", e.msg))?;
-        let ring = Value::try_from(ring).map_err(|e| invalid("env.ring", e.to_string()))?;
-        t.insert("ring".into(), ring);
-    }
-    if env == hacesak_traffic::highway_task::NAME {
-        let h = Value::try_from(HighwayTaskParams::default()).map_err(|e| invalid("env.highway", e.to_string()))?;
-        t.insert("highway".into(), h);
+    if let Some(p) = &decl.params {
+        let values = (p.preset)(pick).map_err(|e| ConfigError::Invalid(e.under("env")))?;
+        t.insert(decl.name.clone(), Value::Table(values));
     }
     Ok(t)
 }
@@ -354,14 +342,14 @@ impl RunConfig {
         let (user, marks) = user_settings(o)?;
         let (env, variant_name, variant, levels) = chosen(&user)?;
         let revision = revision_of(&user, &marks)?;
-        let is_ring = env == hacesak_traffic::task::NAME;
-        let formulation = formulation_of(&user, is_ring, &marks)?;
+        let decl = hacesak_envs::find(&env).ok_or_else(|| invalid("env", format!("unknown task `{env}`")))?;
+        let pick = pick_of(&user, &decl, &marks)?;
         surprise_keys_of(&user, revision)?;
-        let (mut hac, train) = layered(&env, levels, revision, formulation);
+        let (mut hac, train) = layered(&env, levels, revision, pick);
         variant_layer(variant, &mut hac);
         let base = RunConfig { env: EnvSel::named(&env), variant: variant_name, seed: 0, levels, train, hac };
         let mut table = Table::try_from(&base).map_err(|e| invalid("", e.to_string()))?;
-        let presets = env_presets(&env, formulation)?;
+        let presets = env_presets(&decl, pick)?;
         table.insert("env".into(), Value::Table(presets.clone()));
         merge(&mut table, &user, "")?;
         let cfg: RunConfig = super::deserialize(Value::Table(table), "")?;

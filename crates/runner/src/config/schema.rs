@@ -9,8 +9,7 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 use toml::{Table, Value};
 
 use hacesak_env::{EnvError, InvalidValue, Task};
-use hacesak_traffic::highway_task::HighwayTaskParams;
-use hacesak_traffic::task::RingTaskParams;
+use hacesak_envs::Params;
 
 use hacesak_hac::HacConfig;
 
@@ -44,33 +43,32 @@ pub struct TrainConfig {
     pub checkpoint_every: usize,
 }
 
-/// The task and, for a MuJoCo task, an optional model file in place of the shipped one.
+/// The task, its parameters and, for a task that takes one (the MuJoCo tasks), a model file in place of its
+/// own.
 ///
-/// Written `env = "NAME"`, or as a table `[env]` with `name = "NAME"` and `model = "PATH"`; on the command line
-/// `--env NAME --set env.model=PATH`. A model must have the task's joint and actuator names (see
-/// `hacesak_mujoco`).
+/// Written `env = "NAME"`, or as a table `[env]` with `name = "NAME"`, `model = "PATH"` and the task's
+/// parameters as the table `[env.NAME]` (`[env.ring]`); on the command line `--env NAME --set env.model=PATH
+/// --set env.NAME.KEY=VALUE`. A model must have the task's joint and actuator names (see `hacesak_mujoco`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct EnvSel {
     /// Task name (`hacesak envs`).
     pub name: String,
     /// An MJCF file to load instead of the task's own model.
     pub model: Option<String>,
-    /// The ring's parameters (`env.ring.*`; only for `ring`).
-    pub ring: Option<RingTaskParams>,
-    /// The highway's parameters (`env.highway.*`; only for `highway`).
-    pub highway: Option<HighwayTaskParams>,
+    /// The task's parameters (`env.NAME.*`) as its declaration reads them (every key it declares), or empty
+    /// when none were given (the task's defaults).
+    pub params: Table,
 }
 
 impl EnvSel {
-    /// The task, by name.
+    /// The task, by name, with its default parameters.
     pub fn named(name: &str) -> Self {
-        Self { name: name.into(), model: None, ring: None, highway: None }
+        Self { name: name.into(), model: None, params: Table::new() }
     }
 
     /// Builds the task (loading and checking the model file, if any).
     pub fn make(&self) -> Result<Arc<dyn Task>, EnvError> {
-        let traffic = hacesak_envs::Traffic { ring: self.ring.as_ref(), highway: self.highway.as_ref() };
-        hacesak_envs::make_with(&self.name, self.model.as_deref().map(Path::new), traffic)
+        hacesak_envs::make_with(&self.name, self.model.as_deref().map(Path::new), &self.params)
     }
 }
 
@@ -88,7 +86,7 @@ impl PartialEq<&str> for EnvSel {
 
 impl Serialize for EnvSel {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        if self.model.is_none() && self.ring.is_none() && self.highway.is_none() {
+        if self.model.is_none() && self.params.is_empty() {
             return s.serialize_str(&self.name);
         }
         let mut t = Table::new();
@@ -96,16 +94,16 @@ impl Serialize for EnvSel {
         if let Some(m) = &self.model {
             t.insert("model".into(), Value::String(m.clone()));
         }
-        if let Some(r) = &self.ring {
-            let v = Value::try_from(r).map_err(serde::ser::Error::custom)?;
-            t.insert("ring".into(), v);
-        }
-        if let Some(h) = &self.highway {
-            let v = Value::try_from(h).map_err(serde::ser::Error::custom)?;
-            t.insert("highway".into(), v);
+        if !self.params.is_empty() {
+            t.insert(self.name.clone(), Value::Table(self.params.clone()));
         }
         t.serialize(s)
     }
+}
+
+/// Whether `name` is a task with parameters (whose table may sit under `env`).
+fn has_params(name: &str) -> bool {
+    hacesak_envs::find(name).is_some_and(|d| d.params.is_some())
 }
 
 impl<'de> Deserialize<'de> for EnvSel {
@@ -114,7 +112,11 @@ impl<'de> Deserialize<'de> for EnvSel {
         match Value::deserialize(d)? {
             Value::String(name) => Ok(Self::named(&name)),
             Value::Table(t) => {
-                if let Some(k) = t.keys().find(|k| !["name", "model", "ring", "highway"].contains(&k.as_str())) {
+                // Besides `name` and `model`: a task's parameters (those of a task this program does not know,
+                // under its own name, are kept for the error that it is unknown).
+                let given = t.get("name").and_then(Value::as_str);
+                let fits = |k: &str| has_params(k) || (Some(k) == given && hacesak_envs::find(k).is_none());
+                if let Some(k) = t.keys().find(|k| !["name", "model"].contains(&k.as_str()) && !fits(k)) {
                     return Err(D::Error::custom(format!("unknown config key `env.{k}`")));
                 }
                 let text = |k: &str| match t.get(k) {
@@ -123,16 +125,17 @@ impl<'de> Deserialize<'de> for EnvSel {
                     Some(v) => Err(D::Error::custom(format!("`env.{k}` must be a string, got {v}"))),
                 };
                 let name = text("name")?.ok_or_else(|| D::Error::custom("`env` needs a `name`"))?;
+                if let Some(k) = t.keys().find(|k| !["name", "model", name.as_str()].contains(&k.as_str())) {
+                    return Err(D::Error::custom(format!("`env.{k}`: {k} parameters given for task `{name}`")));
+                }
                 let named = |e: ConfigError| D::Error::custom(e.to_string().replacen("invalid value for ", "", 1));
-                let ring = match t.get("ring") {
-                    None => None,
-                    Some(v) => Some(deserialize_params::<RingTaskParams>(v.clone(), "env.ring").map_err(named)?),
+                let params = match (t.get(&name), hacesak_envs::find(&name).and_then(|d| d.params.clone())) {
+                    (None, _) => Table::new(),
+                    (Some(v), Some(p)) => deserialize_params(&p, v.clone(), &format!("env.{name}")).map_err(named)?,
+                    (Some(Value::Table(raw)), None) => raw.clone(),
+                    (Some(v), None) => return Err(D::Error::custom(format!("`env.{name}` must be a table, got {v}"))),
                 };
-                let highway = match t.get("highway") {
-                    None => None,
-                    Some(v) => Some(deserialize_params::<HighwayTaskParams>(v.clone(), "env.highway").map_err(named)?),
-                };
-                Ok(Self { name, model: text("model")?.filter(|m| !m.is_empty()), ring, highway })
+                Ok(Self { name, model: text("model")?.filter(|m| !m.is_empty()), params })
             }
             v => Err(D::Error::custom(format!("`env` must be a task name or a table, got {v}"))),
         }
@@ -235,15 +238,15 @@ impl EnvSel {
     /// The task's parameters (built, so their checks run) and the model file (loaded and checked now, so a bad
     /// file is reported before a run folder exists).
     fn validate(&self) -> Result<(), ConfigError> {
-        let traffic = [hacesak_traffic::task::NAME, hacesak_traffic::highway_task::NAME];
-        if self.ring.is_some() || self.highway.is_some() || traffic.contains(&self.name.as_str()) {
+        let decl = hacesak_envs::find(&self.name);
+        if !self.params.is_empty() || decl.as_ref().is_some_and(|d| d.params.is_some()) {
             self.make().map_err(|e| match e {
                 EnvError::Invalid(e) => ConfigError::Invalid(e),
                 e => invalid("env", e.to_string()),
             })?;
         }
         if self.model.is_some() {
-            if !hacesak_envs::is_mujoco(&self.name) {
+            if !decl.as_ref().is_some_and(|d| d.takes_model) {
                 return Err(invalid("env.model", format!("task `{}` takes no model file", self.name)));
             }
             self.make().map_err(|e| {
@@ -258,22 +261,21 @@ impl EnvSel {
     }
 }
 
-/// [`super::deserialize`] for a traffic road's parameters, whose `#[serde(flatten)]` hides the failing key's path from
-/// serde: when the error names only the table, each value is replaced in turn by its default until the table
-/// deserializes, and that key (or that key inside a sub-table) is named.
-fn deserialize_params<T>(v: Value, prefix: &str) -> Result<T, ConfigError>
-where
-    T: serde::de::DeserializeOwned + Serialize + Default,
-{
-    let e = match super::deserialize::<T>(v.clone(), prefix) {
+/// A task's parameters read by its declaration ([`Params::read`]), naming the key at fault. Where the
+/// parameters flatten a sub-struct (the traffic roads' `#[serde(flatten)]`), serde loses the failing key's
+/// path: when the error names only the table, each value is replaced in turn by its default until the table
+/// reads, and that key (or that key inside a sub-table) is named.
+fn deserialize_params(p: &Params, v: Value, prefix: &str) -> Result<Table, ConfigError> {
+    let e = match (p.read)(v.clone()) {
         Ok(t) => return Ok(t),
-        Err(e) => e,
+        Err(e) => super::key_error(prefix, &e.path, &e.msg),
     };
     let ConfigError::Invalid(InvalidValue { key, msg }) = e else { return Err(e) };
-    let ok = |t: &Table| Value::Table(t.clone()).try_into::<T>().is_ok();
+    let ok = |t: &Table| (p.read)(Value::Table(t.clone())).is_ok();
     if key == prefix
-        && let (Value::Table(t), Ok(Value::Table(d))) = (&v, Value::try_from(T::default()))
+        && let Value::Table(t) = &v
     {
+        let d = (p.default)();
         for (k, given) in t {
             let Some(default) = d.get(k) else { continue };
             let mut trial = t.clone();
