@@ -1,7 +1,8 @@
 //! A task of the user's own, declared in full and registered by name (`hacesak_envs::register`), goes through
 //! the whole runner as a built-in one does: its presets and its parameter (`env.point-reach.speed`) resolve,
 //! are checked naming the key and reach the task; it learns, its run folder resumes exactly with its
-//! parameter, evaluation and the report read it; bad names are refused.
+//! parameter, evaluation and the report read it, the configuration reference lists its parameter; bad names
+//! are refused.
 
 use std::sync::Arc;
 
@@ -66,6 +67,9 @@ fn a_registered_tasks_presets_and_parameters_resolve_like_a_built_in_ones() {
     assert!(e.contains("`env.point-reach.sped`"), "{e}");
     let e = err("env.point-reach.speed=\"fast\"");
     assert!(e.contains("`env.point-reach.speed`"), "{e}");
+    // The configuration reference lists it.
+    let md = hacesak_runner::config::keys::reference().unwrap();
+    assert!(md.contains("| `env.point-reach.speed` | `0.5` | (0, 5] |"), "{md}");
 }
 
 #[test]

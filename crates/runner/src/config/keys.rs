@@ -1,11 +1,13 @@
-//! The configuration reference: every key of the schema with its bounds and meaning ([`KEYS`]); the defaults
-//! come from the presets themselves ([`reference`], `hacesak config`), so the reference cannot drift from them.
-//! The tasks' own parameters (`env.ring.*`, `env.highway.*`) are documented with their tasks
-//! (`docs/reference/traffic.md`).
+//! The configuration reference: every key of the schema with its bounds and meaning ([`KEYS`]), then every
+//! task's own parameters (`env.NAME.*`) with theirs, from the task's declaration ([`hacesak_envs::Params`]);
+//! the defaults come from the presets and the parameters' values themselves ([`reference`], `hacesak config`),
+//! so the reference cannot drift from them.
 
 use std::collections::BTreeMap;
 
 use toml::{Table, Value};
+
+use hacesak_envs::{DEFAULT_TASK, TaskDecl};
 
 use super::{ConfigError, Overrides, RunConfig};
 
@@ -24,7 +26,8 @@ const fn k(key: &'static str, bounds: &'static str, help: &'static str) -> Key {
     Key { key, bounds, help }
 }
 
-/// Every key of the schema but the tasks' own parameters, in the order of `config.toml`.
+/// Every key of the schema but the tasks' own parameters (`env.NAME.*`, [`param_rows`]), in the order of
+/// `config.toml`.
 pub const KEYS: [Key; 50] = [
     k("env", "a task name (`hacesak envs`)", "the task; `[env]` with `name` when it has settings"),
     k(
@@ -173,23 +176,58 @@ fn table_of(cfg: &RunConfig) -> Result<Table, ConfigError> {
     Ok(t)
 }
 
-/// The keys of `cfg` with its values, as a Markdown table (`hacesak config` with a configuration's flags).
+/// The keys of `cfg` with its values, its task's parameters last, as a Markdown table (`hacesak config` with a
+/// configuration's flags).
 pub fn values(cfg: &RunConfig) -> Result<String, ConfigError> {
     let t = table_of(cfg)?;
     let mut md = String::from("| key | value | bounds | meaning |\n|---|---|---|---|\n");
     for key in KEYS {
         md.push_str(&format!("| `{}` | `{}` | {} | {} |\n", key.key, value_at(&t, key.key), key.bounds, key.help));
     }
+    if let Some(p) = hacesak_envs::find(&cfg.env.name).and_then(|d| d.params.clone()) {
+        for row in &p.rows {
+            let key = format!("env.{}.{}", cfg.env.name, row.key);
+            md.push_str(&format!("| `{key}` | `{}` | {} | {} |\n", value_at(&t, &key), row.bounds, row.help));
+        }
+    }
+    Ok(md)
+}
+
+/// The reference's rows of a task's parameters (none for a task without any): each key under `env.NAME` with
+/// its value under the task's default pick, and under each other pick where that differs (the ring:
+/// `` `6`; formulation 1: `10` ``), its bounds and its meaning.
+pub fn param_rows(decl: &TaskDecl) -> Result<String, ConfigError> {
+    let Some(p) = &decl.params else { return Ok(String::new()) };
+    let values = |pick: i64| (p.preset)(pick).map_err(|e| ConfigError::Invalid(e.under("env")));
+    let default = values(decl.default_pick())?;
+    let mut others: Vec<(i64, Table)> = Vec::new();
+    for v in p.pick.iter().flat_map(|k| k.values.iter().filter(|v| **v != k.default)) {
+        others.push((*v, values(*v)?));
+    }
+    let mut md = String::new();
+    for row in &p.rows {
+        let v = value_at(&default, row.key);
+        let mut shown = format!("`{v}`");
+        for (pick, t) in others.iter().filter(|_| p.pick.is_some_and(|k| k.key != row.key)) {
+            let w = value_at(t, row.key);
+            if w != v {
+                let noun = p.pick.map_or("", |k| k.noun);
+                shown.push_str(&format!("; {noun} {pick}: `{w}`"));
+            }
+        }
+        md.push_str(&format!("| `env.{}.{}` | {shown} | {} | {} |\n", decl.name, row.key, row.bounds, row.help));
+    }
     Ok(md)
 }
 
 /// The reference (`hacesak config`, held in `docs/reference/configuration.md`): every key with its default
 /// under each task's preset (2 levels, hac-2l, revision 3; the surprise keys hac-e-sak's, under revision 2 for
-/// its own keys), grouped by value, the first group being point-four-rooms's, the default task.
+/// its own keys), grouped by value, the first group being the default task's ([`DEFAULT_TASK`]); then each
+/// task's parameters ([`param_rows`]).
 pub fn reference() -> Result<String, ConfigError> {
     let mut per_task: Vec<(String, Table, Table, Table)> = Vec::new();
     let mut names: Vec<String> = hacesak_envs::list().into_iter().map(|(n, _)| n).collect();
-    names.sort_by_key(|n| n != "point-four-rooms");
+    names.sort_by_key(|n| n != DEFAULT_TASK);
     for name in names {
         let resolve = |variant: &str, revision: u8| {
             let sets = vec![
@@ -222,6 +260,9 @@ pub fn reference() -> Result<String, ConfigError> {
             parts.join("; ")
         };
         md.push_str(&format!("| `{}` | {default} | {} | {} |\n", key.key, key.bounds, key.help));
+    }
+    for decl in hacesak_envs::declarations() {
+        md.push_str(&param_rows(&decl)?);
     }
     Ok(md)
 }
@@ -272,7 +313,11 @@ mod tests {
         assert!(md.contains("| `train.episodes` | `300`; ") && md.contains("pendulum: `400`"), "{md}");
         assert!(md.contains("| `hac.atomic_noise` | `0.2`; ") && md.contains("`action (revision 2)`"), "{md}");
         assert!(md.contains("ant-reacher, ant-four-rooms: `1500`"), "{md}");
-        assert_eq!(md.lines().count(), KEYS.len() + 2);
+        let params: usize =
+            hacesak_envs::declarations().iter().filter_map(|d| d.params.as_ref()).map(|p| p.rows.len()).sum();
+        assert_eq!(md.lines().count(), KEYS.len() + params + 2);
+        assert!(md.contains("| `env.ring.sub_max` | `6`; formulation 1: `10` | > 0 |"), "{md}");
+        assert!(md.contains("| `env.ring.formulation` | `2` |") && md.contains("| `env.highway.idm.accel` | `1.3` |"));
     }
 
     #[test]
