@@ -69,7 +69,7 @@ pub fn record(dir: &Path, seed: Option<u64>) -> Result<EpisodeTrace, RunError> {
         goal: Vec::new(),
         thresholds: spec.end_goal_thresholds.clone(),
         subgoals: vec![Vec::new(); levels.saturating_sub(1)],
-        subgoals_on_end_dims: !matches!(cfg.env.name.as_str(), "ring" | "highway"),
+        subgoals_on_end_dims: hacesak_envs::find(&cfg.env.name).is_none_or(|d| d.subgoals_on_end_dims),
         sub_achieved: Vec::new(),
         names: task.goal_names(),
         success: false,
@@ -186,14 +186,10 @@ const WALL: [u8; 3] = [70, 60, 55];
 /// Axis-aligned boxes `(x0, x1, y0, y1)`.
 type Boxes = Vec<(f32, f32, f32, f32)>;
 
-/// The arena of a top-down task: half-width of the interior and inner wall boxes.
+/// The arena of a task seen from above (its declaration's [`hacesak_envs::TopDown`]): half-width of the
+/// interior and inner wall boxes.
 fn arena(env: &str) -> Option<(f32, Boxes)> {
-    use hacesak_envs::point_four_rooms::{CAGE, WALLS};
-    match env {
-        "ant-four-rooms" | "point-four-rooms" => Some((CAGE, WALLS.to_vec())),
-        "ant-reacher" => Some((11.75, Vec::new())),
-        _ => None,
-    }
+    hacesak_envs::find(env).and_then(|d| d.top_down).map(|t| (t.cage, t.walls.to_vec()))
 }
 
 /// Draws `trace` into a PNG at `path`: with axes in the task's units, a legend and a title naming the task, the

@@ -1,47 +1,65 @@
-//! Pictures of exploration on `point-four-rooms`: a heat map of the positions visited in training, with the
-//! walls, and the share of free grid cells visited (coverage).
+//! Pictures of exploration on a task seen from above whose declaration can say where its body is blocked
+//! ([`hacesak_envs::TopDown::blocked`]: point-four-rooms): a heat map of the positions visited in training
+//! (the state's first two coordinates), with the walls, and the share of free grid cells visited (coverage).
 
 use std::path::Path;
 use std::sync::{Arc, Mutex};
-
-use hacesak_envs::point_four_rooms::{CAGE, blocked};
 
 use hacesak_runner::checkpoint::{CheckpointError, write_atomic};
 use hacesak_runner::config::RunConfig;
 use hacesak_runner::run::{RunError, Trainer};
 
-/// Grid cells per side over `[−8, 8]²` (0.2 units each).
+/// Grid cells per side over the interior `[−cage, cage]²` (0.2 m each on point-four-rooms's `[−8, 8]²`).
 pub const CELLS: usize = 80;
 /// Pixels per cell side in the PNG.
 const PX: usize = 4;
 
-/// Visit counts on a `CELLS × CELLS` grid (row 0 at the top, y = +8).
-#[derive(Debug, Clone, PartialEq)]
+/// Visit counts on a `CELLS × CELLS` grid over a task's interior (row 0 at the top, y = +cage).
+#[derive(Debug, Clone)]
 pub struct VisitMap {
     /// Visits per cell, row-major.
     pub counts: Vec<u64>,
+    /// Half-width of the interior (m).
+    cage: f32,
+    /// Whether the task's body at a position is blocked (its declaration's).
+    blocked: fn(f32, f32) -> bool,
 }
 
-fn cell_center(i: usize) -> f32 {
-    -CAGE + (i as f32 + 0.5) * (2.0 * CAGE / CELLS as f32)
+impl PartialEq for VisitMap {
+    /// The same counts over the same interior.
+    fn eq(&self, other: &Self) -> bool {
+        self.counts == other.counts && self.cage == other.cage
+    }
 }
 
 impl VisitMap {
-    /// An empty map.
-    pub fn new() -> Self {
-        Self { counts: vec![0; CELLS * CELLS] }
+    /// An empty map of an interior of half-width `cage` in which `blocked` says where the body cannot be.
+    pub fn new(cage: f32, blocked: fn(f32, f32) -> bool) -> Self {
+        Self { counts: vec![0; CELLS * CELLS], cage, blocked }
+    }
+
+    /// An empty map of the task `env`, if its declaration draws it from above with a blocked test.
+    pub fn of(env: &str) -> Option<Self> {
+        let t = hacesak_envs::find(env)?.top_down?;
+        Some(Self::new(t.cage, t.blocked?))
+    }
+
+    /// The centre of cell `i` along an axis.
+    fn cell_center(&self, i: usize) -> f32 {
+        -self.cage + (i as f32 + 0.5) * (2.0 * self.cage / CELLS as f32)
     }
 
     /// Counts a visit to `(x, y)`.
     pub fn visit(&mut self, x: f32, y: f32) {
-        let c = |v: f32| (((v + CAGE) / (2.0 * CAGE) * CELLS as f32).floor() as isize).clamp(0, CELLS as isize - 1);
+        let cage = self.cage;
+        let c = |v: f32| (((v + cage) / (2.0 * cage) * CELLS as f32).floor() as isize).clamp(0, CELLS as isize - 1);
         let (col, row) = (c(x) as usize, CELLS - 1 - c(y) as usize);
         self.counts[row * CELLS + col] += 1;
     }
 
     /// Whether the centre of a cell is free space.
-    pub fn free(row: usize, col: usize) -> bool {
-        !blocked(cell_center(col), cell_center(CELLS - 1 - row))
+    pub fn free(&self, row: usize, col: usize) -> bool {
+        !(self.blocked)(self.cell_center(col), self.cell_center(CELLS - 1 - row))
     }
 
     /// Share of free cells visited at least once.
@@ -49,7 +67,7 @@ impl VisitMap {
         let (mut free, mut seen) = (0usize, 0usize);
         for r in 0..CELLS {
             for c in 0..CELLS {
-                if Self::free(r, c) {
+                if self.free(r, c) {
                     free += 1;
                     seen += (self.counts[r * CELLS + c] > 0) as usize;
                 }
@@ -67,7 +85,7 @@ impl VisitMap {
         for r in 0..CELLS {
             for c in 0..CELLS {
                 let n = self.counts[r * CELLS + c];
-                let color = if Self::free(r, c) { visit_colour(n, max) } else { [60, 60, 60] };
+                let color = if self.free(r, c) { visit_colour(n, max) } else { [60, 60, 60] };
                 for dy in 0..PX {
                     for dx in 0..PX {
                         px[(r * PX + dy) * side + c * PX + dx] = color;
@@ -79,18 +97,18 @@ impl VisitMap {
     }
 }
 
-impl Default for VisitMap {
-    fn default() -> Self {
-        Self::new()
-    }
-}
-
-/// Trains `cfg` (nothing written) while recording visited positions.
+/// Trains `cfg` (nothing written) while recording visited positions; only for a task [`VisitMap::of`] draws.
 pub fn record(cfg: &RunConfig) -> Result<VisitMap, RunError> {
-    if cfg.env != "point-four-rooms" {
-        return Err(RunError::Folder(format!("exploration maps are drawn for point-four-rooms, not `{}`", cfg.env)));
-    }
-    let map = Arc::new(Mutex::new(VisitMap::new()));
+    let Some(empty) = VisitMap::of(&cfg.env.name) else {
+        let drawn: Vec<String> =
+            hacesak_envs::list().into_iter().map(|(n, _)| n).filter(|n| VisitMap::of(n).is_some()).collect();
+        return Err(RunError::Folder(format!(
+            "exploration maps are drawn for {}, not `{}`",
+            drawn.join(", "),
+            cfg.env
+        )));
+    };
+    let map = Arc::new(Mutex::new(empty.clone()));
     let mut t = Trainer::detached(cfg.clone())?;
     let m = map.clone();
     t.set_observer(Box::new(move |s: &[f32]| {
@@ -100,7 +118,7 @@ pub fn record(cfg: &RunConfig) -> Result<VisitMap, RunError> {
     }));
     t.run(false, &mut |_| {})?;
     drop(t);
-    Ok(Arc::try_unwrap(map).ok().and_then(|m| m.into_inner().ok()).unwrap_or_default())
+    Ok(Arc::try_unwrap(map).ok().and_then(|m| m.into_inner().ok()).unwrap_or(empty))
 }
 
 /// Writes maps side by side as one PNG, atomically: each panel with axes in m and its label (the variant and
@@ -156,8 +174,9 @@ fn charts(maps: &[(String, VisitMap)], title: &str) -> Result<crate::episode_plo
     let (w, h) = (maps.len() * panel + scale_w, panel + 90);
     let mut buf = vec![255u8; w * h * 3];
     let max = maps.iter().flat_map(|m| m.1.counts.iter().copied()).max().unwrap_or(0).max(1) as f64;
-    let cell = 2.0 * f64::from(CAGE) / CELLS as f64;
-    let half = f64::from(CAGE);
+    let cage = maps.first().map_or(1.0, |m| m.1.cage);
+    let cell = 2.0 * f64::from(cage) / CELLS as f64;
+    let half = f64::from(cage);
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w as u32, h as u32)).into_drawing_area();
         root.fill(&WHITE).map_err(chart_err)?;
@@ -185,7 +204,7 @@ fn charts(maps: &[(String, VisitMap)], title: &str) -> Result<crate::episode_plo
                 .draw_series(cells.map(|(r, c)| {
                     let x0 = -half + c as f64 * cell;
                     let y1 = half - r as f64 * cell;
-                    let col = if VisitMap::free(r, c) {
+                    let col = if map.free(r, c) {
                         let [a, b, d] = visit_colour(map.counts[r * CELLS + c], max);
                         RGBColor(a, b, d)
                     } else {
@@ -229,16 +248,17 @@ mod tests {
 
     #[test]
     fn coverage_counts_free_cells_and_walls_are_not_free() {
-        let mut m = VisitMap::new();
+        assert!(VisitMap::of("pendulum").is_none() && VisitMap::of("ant-four-rooms").is_none());
+        let mut m = VisitMap::of("point-four-rooms").unwrap();
         assert_eq!(m.coverage(), 0.0);
-        assert!(!VisitMap::free(CELLS / 2, CELLS / 2), "the centre of the cross is a wall");
+        assert!(!m.free(CELLS / 2, CELLS / 2), "the centre of the cross is a wall");
         m.visit(5.0, 5.0);
         m.visit(5.01, 5.01);
         let one = m.coverage();
         assert!(one > 0.0 && one < 0.001);
         for i in 0..CELLS {
             for j in 0..CELLS {
-                m.visit(cell_center(j), cell_center(i));
+                m.visit(m.cell_center(j), m.cell_center(i));
             }
         }
         assert_eq!(m.coverage(), 1.0);
