@@ -24,7 +24,7 @@ pub enum MemoryLimit {
 /// The memory this process may use, and the limit that sets it.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct MemoryBudget {
-    /// Bytes.
+    /// The memory, in bytes.
     pub bytes: u64,
     /// The limit they come from.
     pub limit: MemoryLimit,

@@ -90,13 +90,13 @@ pub const EXIT_INTERRUPTED: u8 = 75;
 /// `summary.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
-    /// Task.
+    /// The task's name (`env` of the configuration).
     pub env: String,
-    /// Variant.
+    /// The variant's name.
     pub variant: String,
-    /// Seed.
+    /// The run's seed.
     pub seed: u64,
-    /// Levels.
+    /// The number of levels.
     pub levels: usize,
     /// Training episodes finished.
     pub train_episodes: usize,
@@ -119,9 +119,9 @@ pub struct Summary {
 pub enum Event<'a> {
     /// Training episodes finished so far.
     Episodes {
-        /// Finished.
+        /// Training episodes finished so far.
         done: usize,
-        /// Budget.
+        /// The run's training budget, in episodes.
         total: usize,
         /// Training actions per second so far.
         actions_per_s: f64,
