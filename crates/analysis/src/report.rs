@@ -318,7 +318,11 @@ pub fn exploration_departures(cfg: &RunConfig) -> Vec<String> {
     fn text<T: serde::Serialize>(v: &T) -> String {
         toml::Value::try_from(v).map(|v| v.to_string().trim_matches('"').to_string()).unwrap_or_default()
     }
-    let (p, _) = hacesak_runner::config::preset(&cfg.env.name, cfg.levels, cfg.hac.exploration_revision);
+    // A run's configuration was resolved from these presets, so they apply (a registered task's that no longer
+    // does gives no departures rather than a wrong list).
+    let Ok((p, _)) = hacesak_runner::config::preset(&cfg.env.name, cfg.levels, cfg.hac.exploration_revision) else {
+        return Vec::new();
+    };
     let h = &cfg.hac;
     let mut out = Vec::new();
     if h.perturb_prob != p.perturb_prob {

@@ -80,6 +80,16 @@ impl EpisodeRules {
     }
 }
 
+impl EpisodeRules {
+    /// What a vector environment stepped by another algorithm reports of the task's own measures when an
+    /// episode ends (the Python package's `task_success` and `task_return`): the task's own where it has them;
+    /// otherwise the goal test of the last step (`reached_now`) and NaN, no return of the task's own. (HAC's
+    /// result, [`EpisodeTally::result`], counts success at any step and the end-goal return instead.)
+    pub fn reported_task_measures(own: Option<TaskMetrics>, reached_now: bool) -> (bool, f64) {
+        own.map_or((reached_now, f64::NAN), |m| (m.success, m.ret))
+    }
+}
+
 impl EpisodeTally {
     /// The finished episode of environment `env`: `final_dist` the distance `‖proj_end(s_T) − g‖₂` of its last
     /// state to the end goal, `own` the task's own measures where it has them.
@@ -94,5 +104,19 @@ impl EpisodeTally {
             steps: self.steps,
             ret: self.ret,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_vector_env_reports_the_tasks_own_measures_or_the_last_goal_test() {
+        let own = TaskMetrics { success: false, ret: -3.5, measure: 0.5 };
+        assert_eq!(EpisodeRules::reported_task_measures(Some(own), true), (false, -3.5));
+        let (success, ret) = EpisodeRules::reported_task_measures(None, true);
+        assert!(success && ret.is_nan());
+        assert!(!EpisodeRules::reported_task_measures(None, false).0);
     }
 }

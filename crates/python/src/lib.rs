@@ -248,13 +248,8 @@ impl Inner {
             o.truncated[i] = end.truncated;
             self.ended[i] = end.terminated || end.truncated;
             if self.ended[i] {
-                match self.batch.episode_metrics(i) {
-                    Some(m) => {
-                        o.task_success[i] = m.success;
-                        o.task_return[i] = m.ret;
-                    }
-                    None => o.task_success[i] = reached,
-                }
+                let own = self.batch.episode_metrics(i);
+                (o.task_success[i], o.task_return[i]) = EpisodeRules::reported_task_measures(own, reached);
             }
         }
     }

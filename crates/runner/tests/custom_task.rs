@@ -136,4 +136,13 @@ fn bad_task_names_are_refused() {
     assert!(e.contains("`speed` has no row"), "{e}");
     let e = RunConfig::resolve(&Overrides { sets: vec!["env=no-such-task".into()], ..Default::default() }).unwrap_err();
     assert!(e.to_string().contains("point-reach"), "the registered task is listed among the known ones: {e}");
+    // A declaration whose presets name a key the schema does not have is an error when a run of it is
+    // resolved, naming the task and the key (never a panic).
+    let mut d = example::declaration();
+    d.name = "point-reach-bad-preset".into();
+    d.presets = |_, _, _| vec![("hac.no_such_key", toml::Value::Integer(1))];
+    hacesak_envs::register(d).unwrap();
+    let o = Overrides { sets: vec!["env=point-reach-bad-preset".into()], ..Default::default() };
+    let e = RunConfig::resolve(&o).unwrap_err().to_string();
+    assert!(e.contains("point-reach-bad-preset") && e.contains("hac.no_such_key"), "{e}");
 }

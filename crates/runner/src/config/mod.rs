@@ -255,7 +255,7 @@ mod tests {
         }
         assert_eq!(DEFAULT_REVISION, 3);
         // Revisions 2 and 3 differ in the surprise explorer's settings only.
-        let (mut r2, r3) = (preset("ur5-reacher", 2, 2).0, preset("ur5-reacher", 2, 3).0);
+        let (mut r2, r3) = (preset("ur5-reacher", 2, 2).unwrap().0, preset("ur5-reacher", 2, 3).unwrap().0);
         assert_ne!(r2.surprise, r3.surprise);
         (r2.surprise, r2.exploration_revision) = (r3.surprise.clone(), 3);
         assert_eq!(r2, r3);

@@ -86,21 +86,21 @@ fn apply(layer: &Layer, h: &mut HacConfig, t: &mut TrainConfig) -> Result<(), Co
 /// The task's presets ([`task_layer`]) and the revision's for `levels` levels, with `pick` the value of the
 /// task's preset-picking parameter ([`hacesak_envs::Pick`]; ignored by a task without one), before the
 /// variant's.
-pub fn layered(env: &str, levels: usize, revision: u8, pick: i64) -> (HacConfig, TrainConfig) {
+///
+/// A task's preset that does not fit the schema (a registered task's declaration naming a key that does not
+/// exist, or a value of the wrong type) is an error naming the task and the key.
+pub fn layered(env: &str, levels: usize, revision: u8, pick: i64) -> Result<(HacConfig, TrainConfig), ConfigError> {
     let (mut h, mut t) = (HacConfig::default(), base_training());
     let task = task_layer(env, levels, revision, pick);
-    // The layers are built here from the schema's own keys and values of their types, so they apply.
-    if let Err(e) = apply(&task, &mut h, &mut t) {
-        unreachable!("the preset of `{env}` does not fit the schema: {e}");
-    }
+    apply(&task, &mut h, &mut t).map_err(|e| invalid("env", format!("the preset of task `{env}`: {e}")))?;
     revision_layer(revision, task.iter().any(|(k, _)| *k == "hac.min_buffer"), &mut h);
     h.levels = levels;
-    (h, t)
+    Ok((h, t))
 }
 
 /// The presets of a task, level count and revision ([`layered`] with the task's default pick): the
 /// configuration a run of it starts from before its variant and the user's settings.
-pub fn preset(env: &str, levels: usize, revision: u8) -> (HacConfig, TrainConfig) {
+pub fn preset(env: &str, levels: usize, revision: u8) -> Result<(HacConfig, TrainConfig), ConfigError> {
     let pick = hacesak_envs::find(env).map_or(0, |d| d.default_pick());
     layered(env, levels, revision, pick)
 }

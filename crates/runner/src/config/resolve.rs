@@ -345,7 +345,7 @@ impl RunConfig {
         let decl = hacesak_envs::find(&env).ok_or_else(|| invalid("env", format!("unknown task `{env}`")))?;
         let pick = pick_of(&user, &decl, &marks)?;
         surprise_keys_of(&user, revision)?;
-        let (mut hac, train) = layered(&env, levels, revision, pick);
+        let (mut hac, train) = layered(&env, levels, revision, pick)?;
         variant_layer(variant, &mut hac);
         let base = RunConfig { env: EnvSel::named(&env), variant: variant_name, seed: 0, levels, train, hac };
         let mut table = Table::try_from(&base).map_err(|e| invalid("", e.to_string()))?;
