@@ -11,20 +11,10 @@ use hacesak_envs::{DEFAULT_TASK, TaskDecl};
 
 use super::{ConfigError, Overrides, RunConfig};
 
-/// One key of the schema.
-#[derive(Debug, Clone, Copy)]
-pub struct Key {
-    /// The dotted key (`hac.horizon`).
-    pub key: &'static str,
-    /// The values it may take.
-    pub bounds: &'static str,
-    /// What it means.
-    pub help: &'static str,
-}
+/// One key of the schema: its dotted key, bounds and meaning (the rows the tasks' parameters have too).
+pub type Key = hacesak_env::decl::Param;
 
-const fn k(key: &'static str, bounds: &'static str, help: &'static str) -> Key {
-    Key { key, bounds, help }
-}
+use hacesak_env::decl::param as k;
 
 /// Every key of the schema but the tasks' own parameters (`env.NAME.*`, [`param_rows`]), in the order of
 /// `config.toml`.
