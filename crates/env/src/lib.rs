@@ -240,7 +240,18 @@ pub trait Task: Send + Sync {
     fn goal_names(&self) -> (Vec<String>, Vec<String>) {
         (Vec::new(), Vec::new())
     }
+    /// Takes the first error one of this task's environments met since the last call, if any: an exception of a
+    /// task written in Python, say, whose environment then ends its episode at once (the [`Env`] calls have no
+    /// error path). A trainer asks after every episode's end and stops there, with a checkpoint, reporting it;
+    /// none by default. Each task instance has its own: two trainings in one process never see each other's.
+    fn take_failure(&self) -> Option<TaskFailure> {
+        None
+    }
 }
+
+/// An error an environment of a [`Task`] met ([`Task::take_failure`]); the task's own error type, boxed (a
+/// Python exception for tasks defined in Python, which the Python package raises again as it was).
+pub type TaskFailure = Box<dyn std::error::Error + Send + Sync>;
 
 /// One simulator instance of a [`Task`].
 pub trait Env: Send {

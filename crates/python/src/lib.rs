@@ -404,10 +404,10 @@ impl VecCore {
         py.detach(|| {
             let mut g = inner.lock().map_err(|_| "the environment panicked earlier".to_string())?;
             g.reset_all(seed, obs, ach, des);
-            Ok::<(), String>(())
+            Ok::<_, String>(g.batch.task().take_failure())
         })
-        .map_err(PyRuntimeError::new_err)?;
-        pytask::take_error().map_or(Ok(()), Err)
+        .map_err(PyRuntimeError::new_err)?
+        .map_or(Ok(()), |f| Err(pytask::into_py_err(f)))
     }
 
     /// Steps every instance with its row of `actions` (`num_envs × action_dim`, float32; clipped to the
@@ -453,11 +453,11 @@ impl VecCore {
             let mut g = inner.lock().map_err(|_| "the environment panicked earlier".to_string())?;
             g.set_actions(a);
             g.step(o);
-            Ok::<(), String>(())
+            // An exception of a Python task's environment: that instance's episode ended; raised here.
+            Ok::<_, String>(g.batch.task().take_failure())
         })
-        .map_err(PyRuntimeError::new_err)?;
-        // An exception of a Python task's environment: that instance's episode ended; raise it here.
-        pytask::take_error().map_or(Ok(()), Err)
+        .map_err(PyRuntimeError::new_err)?
+        .map_or(Ok(()), |f| Err(pytask::into_py_err(f)))
     }
 }
 
@@ -558,10 +558,6 @@ fn train(
     };
     let cancel = Arc::new(AtomicBool::new(false));
     trainer.set_cancel(cancel.clone());
-    if let Ok(mut f) = pytask::FAILURES.lock() {
-        f.error = None;
-        f.cancel = Some(cancel.clone());
-    }
     let dir = trainer.dir().display().to_string();
     // The progress callback's own exception, if it raised one: training stops at the next episode's end and
     // the exception is raised once the checkpoint is written.
@@ -586,13 +582,9 @@ fn train(
         };
         trainer.run(true, &mut on_event).map(|s| serde_json::to_string_pretty(&s).unwrap_or_default())
     });
-    // An exception of a Python task's environment (it stopped the run, with a checkpoint) comes first.
-    let env_error = pytask::FAILURES.lock().ok().and_then(|mut f| {
-        f.cancel = None;
-        f.error.take()
-    });
-    let callback_error = env_error.or(callback_error);
     match (result, callback_error) {
+        // An exception of a Python task's environment (it stopped the run, with a checkpoint) comes first.
+        (Err(RunError::TaskFailed { source, .. }), _) => Err(pytask::into_py_err(source)),
         (Err(RunError::Interrupted { .. }), Some(e)) => Err(e),
         (Ok(_), Some(e)) => Err(e),
         (Err(e), _) => Err(run_error(e)),

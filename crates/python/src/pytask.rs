@@ -7,42 +7,40 @@
 //! steps them on one thread). An exception raised by an environment ends that episode at once and stops the
 //! training at the episode's end (with a checkpoint); the training then raises it.
 
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 
-use hacesak_env::{Env, EnvError, Rng, Task, TaskSpec};
+use hacesak_env::{Env, EnvError, Rng, Task, TaskFailure, TaskSpec};
 use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rand::RngExt;
 
-/// The first exception an environment of a Python task raised since the last training started, and the
-/// cancellation flag of the training in progress (set when an environment raises).
-pub struct Failures {
-    /// The first exception an environment raised since the training started (taken when it is reported).
-    pub error: Option<PyErr>,
-    /// The training's cancellation flag.
-    pub cancel: Option<Arc<AtomicBool>>,
+/// The first exception one of a [`PyTask`]'s environments raised and nobody took yet, shared by the task and its
+/// environments: each task instance has its own ([`Task::take_failure`] takes it).
+#[derive(Clone, Default)]
+struct Failure(Arc<Mutex<Option<PyErr>>>);
+
+impl Failure {
+    /// Keeps `e` unless an earlier exception is still untaken (the first one is the cause).
+    fn record(&self, e: PyErr) {
+        // A poisoned lock means a thread panicked holding it; the exception is then kept all the same.
+        let mut slot = self.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if slot.is_none() {
+            *slot = Some(e);
+        }
+    }
+
+    fn take(&self) -> Option<PyErr> {
+        self.0.lock().unwrap_or_else(std::sync::PoisonError::into_inner).take()
+    }
 }
 
-/// See [`Failures`].
-pub static FAILURES: Mutex<Failures> = Mutex::new(Failures { error: None, cancel: None });
-
-/// Takes the exception an environment of a Python task raised outside a training (a vector env stepped from
-/// Python), if any.
-pub fn take_error() -> Option<PyErr> {
-    let mut f = FAILURES.lock().ok()?;
-    if f.cancel.is_some() { None } else { f.error.take() }
-}
-
-fn record_failure(e: PyErr) {
-    if let Ok(mut f) = FAILURES.lock() {
-        if f.error.is_none() {
-            f.error = Some(e);
-        }
-        if let Some(c) = &f.cancel {
-            c.store(true, Ordering::SeqCst);
-        }
+/// The Python exception inside a [`TaskFailure`] a [`PyTask`] reported, as it was raised; any other error as a
+/// `RuntimeError` with its message.
+pub fn into_py_err(f: TaskFailure) -> PyErr {
+    match f.downcast::<PyErr>() {
+        Ok(e) => *e,
+        Err(other) => pyo3::exceptions::PyRuntimeError::new_err(other.to_string()),
     }
 }
 
@@ -56,6 +54,7 @@ pub struct PyTask {
     obs_dim: usize,
     sub: Vec<usize>,
     make_env: Py<PyAny>,
+    failure: Failure,
 }
 
 /// Reads a float vector out of any array-like Python object.
@@ -156,7 +155,7 @@ impl PyTask {
             terminate_on_goal,
         };
         spec.validate()?;
-        Ok(Self { spec, obs_dim: od, sub, make_env })
+        Ok(Self { spec, obs_dim: od, sub, make_env, failure: Failure::default() })
     }
 }
 
@@ -179,11 +178,15 @@ impl Task for PyTask {
         let env = Python::attach(|py| match self.make_env.call0(py) {
             Ok(e) => Some(e),
             Err(e) => {
-                record_failure(e);
+                self.failure.record(e);
                 None
             }
         });
-        Box::new(PyEnv { env, obs_dim: self.obs_dim, ended: false })
+        Box::new(PyEnv { env, obs_dim: self.obs_dim, ended: false, failure: self.failure.clone() })
+    }
+
+    fn take_failure(&self) -> Option<TaskFailure> {
+        self.failure.take().map(|e| Box::new(e) as TaskFailure)
     }
 }
 
@@ -192,6 +195,8 @@ struct PyEnv {
     env: Option<Py<PyAny>>,
     obs_dim: usize,
     ended: bool,
+    /// Its task's: where an exception this environment raises goes.
+    failure: Failure,
 }
 
 impl PyEnv {
@@ -215,7 +220,7 @@ impl PyEnv {
     }
 
     fn fail(&mut self, e: PyErr) {
-        record_failure(e);
+        self.failure.record(e);
         self.env = None;
         self.ended = true;
     }

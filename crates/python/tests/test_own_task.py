@@ -94,6 +94,36 @@ def test_an_exception_in_a_python_env_stepped_from_python_is_raised():
             env.step(np.zeros((2, 2), np.float32))
 
 
+def test_an_exception_is_raised_by_the_vector_env_whose_environment_raised_it_and_no_other(tmp_path):
+    hacesak.register_task("dot-fails-at-once", lambda: Dot(fail_after=0), end_goal_thresholds=[0.1, 0.1],
+                          max_actions=25)
+    hacesak.register_task("dot-sound", Dot, end_goal_thresholds=[0.1, 0.1], max_actions=25)
+    bad, good = hacesak.make_vec("dot-fails-at-once", 2, seed=0), hacesak.make_vec("dot-sound", 2, seed=0)
+    bad.reset()
+    good.reset()
+    zeros = np.zeros((2, 2), np.float32)
+    # The failing vector env is stepped while a training of another task runs (from its progress callback):
+    # its step raises its own exception, and the training neither takes it nor stops.
+    raised = []
+
+    def progress(done, total, rate):
+        if not raised:
+            try:
+                bad.step(zeros)
+                raised.append("nothing")
+            except RuntimeError as e:
+                raised.append(str(e))
+
+    s = hacesak.train(env="dot-sound", seed=0, episodes=5, out=tmp_path / "g", overrides=SETTINGS, progress=progress)
+    assert s["finished"] and raised and "fell off the table" in raised[0], raised
+    # A training of the failing task raises its exception; the other vector env steps on, before and after.
+    good.step(zeros)
+    with pytest.raises(RuntimeError, match="fell off the table"):
+        hacesak.train(env="dot-fails-at-once", seed=0, episodes=5, out=tmp_path / "f", overrides=SETTINGS)
+    for _ in range(30):
+        good.step(zeros)
+
+
 def test_bad_python_tasks_are_refused_naming_the_fact():
     with pytest.raises(ValueError, match="not callable"):
         hacesak.register_task("dot-x", 3, end_goal_thresholds=[0.1, 0.1], max_actions=5)

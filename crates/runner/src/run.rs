@@ -23,7 +23,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use hacesak_env::{BatchEnv, EnvError, Task};
+use hacesak_env::{BatchEnv, EnvError, Task, TaskFailure};
 use hacesak_hac::nets::NetError;
 use hacesak_hac::{Agent, EpisodeResult, IterHac, coord_spec};
 
@@ -79,6 +79,23 @@ pub enum RunError {
         done: usize,
         /// The budget.
         total: usize,
+    },
+    /// An environment of the run's task failed ([`Task::take_failure`]: a Python task's exception, say); the run
+    /// stopped at that episode's end, after writing its results and a checkpoint.
+    #[error(
+        "{dir}: an environment of task `{env}` failed after {done} of {total} training episodes: {source}; checkpoint written"
+    )]
+    TaskFailed {
+        /// The run folder.
+        dir: String,
+        /// The task's name.
+        env: String,
+        /// Training episodes done.
+        done: usize,
+        /// The budget.
+        total: usize,
+        /// The task's error.
+        source: TaskFailure,
     },
 }
 
@@ -221,6 +238,7 @@ impl Trainer {
         // Updates a checkpoint left due (overlap mode: the round that was to start right after it).
         self.start_due_updates(total)?;
         let mut done = Vec::new();
+        let mut failure = None;
         while self.train_episodes < total {
             self.step(total, &mut done);
             if done.is_empty() {
@@ -233,11 +251,13 @@ impl Trainer {
             if evaluated {
                 self.eval_row()?;
             }
-            // Asked after the evaluation: a signal that came during it stops the run here.
-            let stop = self.cancelled() && self.train_episodes < total;
+            // Asked after the evaluation: a signal that came during it, or an environment that failed in it, stops
+            // the run here.
+            failure = failure.or_else(|| self.task.take_failure());
+            let stop = (self.cancelled() || failure.is_some()) && self.train_episodes < total;
             self.checkpoint_and_write(evals, evaluated, stop, on_event)?;
             if stop {
-                return Err(self.interrupted());
+                return Err(self.stopped(failure));
             }
             // This episode's round of updates (overlap mode), now that its evaluation and checkpoint saw the levels.
             self.start_due_updates(total)?;
@@ -246,7 +266,10 @@ impl Trainer {
         if evals {
             self.write_results(true)?;
         }
-        Ok(self.summary(self.train_episodes >= total))
+        match failure.or_else(|| self.task.take_failure()) {
+            Some(source) => Err(self.stopped(Some(source))),
+            None => Ok(self.summary(self.train_episodes >= total)),
+        }
     }
 
     /// An evaluation on schedule: its row, the next one's date, the results written, and the row announced.
@@ -344,12 +367,13 @@ impl Trainer {
         Ok(())
     }
 
-    /// The error of a run that stopped when asked to ([`Trainer::set_cancel`]), its results and checkpoint written.
-    fn interrupted(&self) -> RunError {
-        RunError::Interrupted {
-            dir: self.dir.display().to_string(),
-            done: self.train_episodes,
-            total: self.cfg.train.episodes,
+    /// The error of a run that stopped, its results and checkpoint written: because an environment of its task
+    /// failed (`failure`), or when asked to ([`Trainer::set_cancel`]).
+    fn stopped(&self, failure: Option<TaskFailure>) -> RunError {
+        let (dir, done, total) = (self.dir.display().to_string(), self.train_episodes, self.cfg.train.episodes);
+        match failure {
+            Some(source) => RunError::TaskFailed { dir, env: self.cfg.env.name.clone(), done, total, source },
+            None => RunError::Interrupted { dir, done, total },
         }
     }
 

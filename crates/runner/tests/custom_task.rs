@@ -146,3 +146,120 @@ fn bad_task_names_are_refused() {
     let e = RunConfig::resolve(&o).unwrap_err().to_string();
     assert!(e.contains("point-reach-bad-preset") && e.contains("hac.no_such_key"), "{e}");
 }
+
+/// [`example::PointReach`] whose environments fail once, at the `after`-th step counted over the task (`None`:
+/// never; `fired` is shared by every instance the factory makes, so a resumed run does not fail again): the
+/// failing environment ends its episode at once and the task reports the error ([`Task::take_failure`]), as a
+/// Python task's environment does with its exception.
+struct Failing {
+    inner: example::PointReach,
+    after: Option<usize>,
+    fired: Arc<std::sync::atomic::AtomicBool>,
+    steps: Arc<std::sync::atomic::AtomicUsize>,
+    failure: Arc<std::sync::Mutex<Option<String>>>,
+}
+
+struct FailingEnv {
+    inner: Box<dyn hacesak_env::Env>,
+    after: Option<usize>,
+    fired: Arc<std::sync::atomic::AtomicBool>,
+    steps: Arc<std::sync::atomic::AtomicUsize>,
+    failure: Arc<std::sync::Mutex<Option<String>>>,
+    ended: bool,
+}
+
+impl Task for Failing {
+    fn spec(&self) -> &hacesak_env::TaskSpec {
+        self.inner.spec()
+    }
+    fn project_end(&self, state: &[f32], out: &mut [f32]) {
+        self.inner.project_end(state, out);
+    }
+    fn project_sub(&self, state: &[f32], out: &mut [f32]) {
+        self.inner.project_sub(state, out);
+    }
+    fn new_env(&self) -> Box<dyn hacesak_env::Env> {
+        Box::new(FailingEnv {
+            inner: self.inner.new_env(),
+            after: self.after,
+            fired: self.fired.clone(),
+            steps: self.steps.clone(),
+            failure: self.failure.clone(),
+            ended: false,
+        })
+    }
+    fn take_failure(&self) -> Option<hacesak_env::TaskFailure> {
+        self.failure.lock().unwrap().take().map(Into::into)
+    }
+}
+
+impl hacesak_env::Env for FailingEnv {
+    fn reset(&mut self, rng: &mut hacesak_env::Rng, train: bool, state: &mut [f32], goal: &mut [f32]) {
+        self.ended = false;
+        self.inner.reset(rng, train, state, goal);
+    }
+    fn step(&mut self, action: &[f32], state: &mut [f32]) {
+        let k = self.steps.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
+        if Some(k) == self.after && !self.fired.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            *self.failure.lock().unwrap() = Some(format!("the point fell off the plane at step {k}"));
+            self.ended = true;
+        }
+        self.inner.step(action, state);
+    }
+    fn terminated(&self) -> bool {
+        self.ended
+    }
+}
+
+#[test]
+fn an_environment_that_fails_stops_its_run_at_the_episodes_end_with_a_checkpoint_and_no_other_run_sees_it() {
+    register();
+    let failing = |after: Option<usize>| -> hacesak_envs::TaskFactory {
+        let fired = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        Arc::new(move || {
+            Ok(Arc::new(Failing {
+                inner: example::PointReach::new(),
+                after,
+                fired: fired.clone(),
+                steps: Default::default(),
+                failure: Default::default(),
+            }) as Arc<dyn Task>)
+        })
+    };
+    hacesak_envs::register_factory("point-reach-fails", "fails at its 500th step", failing(Some(500))).unwrap();
+    hacesak_envs::register_factory("point-reach-healthy", "never fails", failing(None)).unwrap();
+    let cfg = |env: &str| {
+        let sets = [
+            format!("env={env}"),
+            "train.episodes=30".into(),
+            "train.eval_every=10".into(),
+            "train.checkpoint_every=100".into(),
+            "hac.updates_per_episode=5".into(),
+        ];
+        RunConfig::resolve(&Overrides { sets: sets.to_vec(), ..Default::default() }).unwrap()
+    };
+    let (bad_dir, good_dir) = (tmp("fails"), tmp("healthy"));
+    // Two trainers in one process, at once: the healthy one goes on while the other's environment has failed,
+    // and neither takes the other's error.
+    let mut bad = Trainer::create(cfg("point-reach-fails"), bad_dir.clone()).unwrap();
+    let mut good = Trainer::create(cfg("point-reach-healthy"), good_dir.clone()).unwrap();
+    let (e, g) = std::thread::scope(|s| {
+        let g = s.spawn(|| good.run(true, &mut |_| {}));
+        (bad.run(true, &mut |_| {}).unwrap_err(), g.join().unwrap())
+    });
+    assert!(g.unwrap().finished);
+    let msg = e.to_string();
+    let hacesak_runner::RunError::TaskFailed { done, total, .. } = &e else { panic!("{e:?}") };
+    assert!(0 < *done && *done < *total, "{msg}");
+    assert!(msg.contains("point-reach-fails") && msg.contains("fell off the plane at step 500"), "{msg}");
+    // The source is the task's own error, for callers that raise it again (the Python package).
+    assert!(std::error::Error::source(&e).is_some_and(|s| s.to_string().contains("step 500")), "{msg}");
+    drop(bad);
+    // Stopped with a checkpoint at that episode's end: it resumes from there (the fault fired once) and finishes.
+    let mut again = Trainer::resume(bad_dir.clone(), None).unwrap();
+    assert_eq!(again.summary(false).train_episodes, *done);
+    assert!(again.run(true, &mut |_| {}).unwrap().finished);
+    for d in [bad_dir, good_dir] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
