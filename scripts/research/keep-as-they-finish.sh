@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Watches a sweep's folder while it runs: each run that finishes gets its greedy-episode picture drawn at once
+# (`hacesak plot-episode`, while its checkpoint exists: Ant checkpoints are too big to keep) and its small files
+# kept (`scripts/keep-runs.sh save`). Stops when PID (the sweep) has ended and every finished run is done.
+#   scripts/research/keep-as-they-finish.sh PID SWEEP STORE PICTURES [HACESAK]
+# e.g. (issue 33): scripts/research/keep-as-they-finish.sh "$(pgrep -f figure3-ants.toml)" figure3-ants \
+#        docs/data/ants docs/results/img/ants
+# SWEEP is the sweep's folder name under runs/; STORE the keep store (KEEP_STORE of keep-runs.sh); PICTURES
+# where RUN-episode.png go (an existing picture is never overwritten); HACESAK the binary (target/release/hacesak).
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+[ $# -ge 4 ] || { sed -n '2,9p' "$0" >&2; exit 2; }
+pid=$1 sweep=$2 store=$3 pics=$4 bin=${5:-target/release/hacesak}
+mkdir -p "$pics"
+once() {
+  local run name png
+  for run in runs/"$sweep"/*/; do
+    run=${run%/}
+    name=$(basename "$run")
+    [ -f "$run/summary.json" ] && grep -q '"finished": true' "$run/summary.json" || continue
+    png=$pics/$name-episode.png
+    if [ ! -e "$png" ] && [ -f "$run/checkpoint.bin" ]; then
+      nice -n 19 "$bin" plot-episode "$run" --out "$png.tmp.$$.png" && mv -n "$png.tmp.$$.png" "$png" \
+        && echo "keep-as-they-finish: drew $png"
+      rm -f "$png.tmp.$$.png"
+    fi
+  done
+  KEEP_STORE=$store scripts/keep-runs.sh save "$sweep" | grep -v ' 0 files copied, 0 left' || true
+}
+while kill -0 "$pid" 2>/dev/null; do
+  once
+  sleep 120
+done
+once
