@@ -52,6 +52,19 @@ pub enum ReportError {
     Io(String),
 }
 
+pub mod reference;
+pub use reference::{Reference, read_references};
+
+/// What a report draws beside its runs: reference controllers' success as level lines, and learning curves
+/// from elsewhere.
+#[derive(Debug, Clone, Default)]
+pub struct Overlays {
+    /// Level lines on the plots of the task's own success ([`read_baselines`]).
+    pub baselines: Vec<Baseline>,
+    /// Curves on the plots of their measure against episodes ([`read_references`]).
+    pub references: Vec<Reference>,
+}
+
 /// A reference controller's task success, drawn as a dashed level line on its task's plots of the task's own
 /// success and listed in `report.md` (e.g. the traffic tasks' all-human and FollowerStopper driving).
 #[derive(Debug, Clone, PartialEq)]
@@ -449,11 +462,16 @@ fn draw<DB: DrawingBackend>(
     xlabel: &str,
     ylabel: &str,
     curves: &[Curve],
-    baselines: &[&Baseline],
+    (baselines, references): (&[&Baseline], &[&Reference]),
 ) -> Result<(), String> {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
     area.fill(&WHITE).map_err(err)?;
-    let xmax = curves.iter().flat_map(|c| c.seeds.iter().flatten()).map(|p| p.0).fold(1.0f64, f64::max);
+    let xmax = curves
+        .iter()
+        .flat_map(|c| c.seeds.iter().flatten())
+        .map(|p| p.0)
+        .chain(references.iter().flat_map(|r| r.points.iter().map(|p| p.0)))
+        .fold(1.0f64, f64::max);
     let mut chart = ChartBuilder::on(&area)
         .caption(title, ("sans-serif", 18))
         .margin(12)
@@ -485,6 +503,14 @@ fn draw<DB: DrawingBackend>(
             .map_err(err)?
             .label(format!("{} ({} seeds)", c.variant, c.seeds.len()))
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], col.stroke_width(2)));
+    }
+    for (k, r) in references.iter().enumerate() {
+        let col = BLACK.mix(0.85 - 0.4 * (k % 2) as f64);
+        let line = DashedLineSeries::new(r.points.iter().copied(), 3, 3, col.stroke_width(2));
+        chart.draw_series(line).map_err(err)?.label(format!("{} (reference)", r.name)).legend(move |(x, y)| {
+            PathElement::new(vec![(x, y), (x + 3, y), (x + 6, y), (x + 9, y), (x + 16, y)], col.stroke_width(2))
+        });
+        chart.draw_series(r.points.iter().map(|&p| Circle::new(p, 2, col.filled()))).map_err(err)?;
     }
     for (k, b) in baselines.iter().enumerate() {
         let col = BLACK.mix(0.35 + 0.5 * (k % 2) as f64);
@@ -576,12 +602,13 @@ fn claim_report_dir(out: &Path) -> Result<(), ReportError> {
 
 /// Aggregates the runs under `root` into `out` (default `root/report`).
 pub fn report(root: &Path, out: Option<&Path>) -> Result<ReportSummary, ReportError> {
-    report_with(root, out, &[])
+    report_with(root, out, &Overlays::default())
 }
 
-/// [`report`] with `baselines` drawn on the plots of the task's own success of their tasks and listed in
-/// `report.md`.
-pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> Result<ReportSummary, ReportError> {
+/// [`report`] with `overlays` drawn on the plots of their tasks and listed in `report.md`: the baselines on the
+/// plots of the task's own success, the reference curves on those of their measure against episodes.
+pub fn report_with(root: &Path, out: Option<&Path>, overlays: &Overlays) -> Result<ReportSummary, ReportError> {
+    let baselines = &overlays.baselines[..];
     let (runs, skipped) = collect_all(root)?;
     let out = out.map(Path::to_path_buf).unwrap_or_else(|| default_out(root));
     claim_report_dir(&out)?;
@@ -606,7 +633,7 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
         .filter(|t| runs.iter().any(|r| &r.env == *t && r.rows.iter().any(|row| row.eval.task_measure.is_finite())))
         .collect();
     let applies = |name: &str, task: &String| name != SUCCESS_TASK.name || own.contains(&task);
-    draw_curves(&runs, &tasks, &applies, baselines, &out, png, &mut files)?;
+    draw_curves(&runs, &tasks, &applies, overlays, &out, png, &mut files)?;
 
     // The adversarial game over training: per task and label of revision 3's surprise explorer, its run of
     // the lowest seed.
@@ -622,6 +649,7 @@ pub fn report_with(root: &Path, out: Option<&Path>, baselines: &[Baseline]) -> R
     let mut md = String::new();
     overview(&mut md, root, &runs, &skipped, &tasks, variants.len());
     solved_and_baselines(&mut md, &runs, &own, &variants, baselines);
+    reference_table(&mut md, &tasks, &applies, &overlays.references);
     final_tables(&mut md, &runs, &tasks, &applies, &variants);
     speed_and_claims(&mut md, &runs, &tasks);
     game(&mut md, &runs, &tasks);
@@ -678,12 +706,13 @@ fn write_evaluations(runs: &[RunData], out: &Path) -> Result<PathBuf, ReportErro
 }
 
 /// Draws the curves of each success measure that `applies` to a task, against episodes and against steps,
-/// as SVG (and PNG when `png`) into `out`, the `baselines` on the task's own success; adds the files to `files`.
+/// as SVG (and PNG when `png`) into `out`, the baselines of `overlays` on the task's own success and its
+/// reference curves on their measure against episodes; adds the files to `files`.
 fn draw_curves(
     runs: &[RunData],
     tasks: &[String],
     applies: &dyn Fn(&str, &String) -> bool,
-    baselines: &[Baseline],
+    overlays: &Overlays,
     out: &Path,
     png: bool,
     files: &mut Vec<PathBuf>,
@@ -702,21 +731,27 @@ fn draw_curves(
                 let title = format!("{task}: greedy {name}, mean ± 1 std over seeds");
                 let stem = out.join(format!("{task}-{name}-{axis}"));
                 let svg_path = stem.with_extension("svg");
-                let refs: Vec<&Baseline> = if name == SUCCESS_TASK.name {
-                    baselines.iter().filter(|b| &b.env == task).collect()
+                let lines: Vec<&Baseline> = if name == SUCCESS_TASK.name {
+                    overlays.baselines.iter().filter(|b| &b.env == task).collect()
                 } else {
                     Vec::new()
                 };
+                let refs: Vec<&Reference> = if steps {
+                    Vec::new()
+                } else {
+                    overlays.references.iter().filter(|r| &r.env == task && r.measure == name).collect()
+                };
+                let refs = (&lines[..], &refs[..]);
                 {
                     let area = SVGBackend::new(&svg_path, (760, 460)).into_drawing_area();
-                    draw(area, &title, xlabel, label, &c, &refs).map_err(ReportError::Io)?;
+                    draw(area, &title, xlabel, label, &c, refs).map_err(ReportError::Io)?;
                 }
                 files.push(svg_path);
                 if png {
                     let png_path = stem.with_extension("png");
                     {
                         let area = BitMapBackend::new(&png_path, (760, 460)).into_drawing_area();
-                        draw(area, &title, xlabel, label, &c, &refs).map_err(ReportError::Io)?;
+                        draw(area, &title, xlabel, label, &c, refs).map_err(ReportError::Io)?;
                     }
                     files.push(png_path);
                 }
@@ -860,6 +895,32 @@ fn solved_and_baselines(
         }
         md.push('\n');
     }
+}
+
+/// The reference curves drawn on these tasks' plots: each one's points and last value.
+fn reference_table(md: &mut String, tasks: &[String], applies: &dyn Fn(&str, &String) -> bool, refs: &[Reference]) {
+    let shown: Vec<&Reference> =
+        refs.iter().filter(|r| tasks.contains(&r.env) && applies(&r.measure, &r.env)).collect();
+    if shown.is_empty() {
+        return;
+    }
+    let _ = writeln!(md, "## Reference curves (dashed, with dots, on the plots against episodes)\n");
+    let _ =
+        writeln!(md, "| task | measure | reference | points | episodes | last value |\n|---|---|---|---:|---:|---:|");
+    for r in shown {
+        let (first, last) = (r.points.first().map_or(0.0, |p| p.0), r.points.last().copied().unwrap_or_default());
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {first:.0}–{:.0} | {:.2} |",
+            r.env,
+            r.measure,
+            r.name,
+            r.points.len(),
+            last.0,
+            last.1
+        );
+    }
+    md.push('\n');
 }
 
 /// The tables of final success, per success measure that `applies`: per task and variant, and over the
@@ -1632,7 +1693,8 @@ mod tests {
             Baseline { env: "ring".into(), name: "FollowerStopper".into(), success: 0.9 },
             Baseline { env: "highway".into(), name: "not drawn".into(), success: 0.5 },
         ];
-        let r = report_with(&d, None, &refs).unwrap();
+        let overlays = Overlays { baselines: refs.to_vec(), ..Default::default() };
+        let r = report_with(&d, None, &overlays).unwrap();
         let md = std::fs::read_to_string(d.join("report/report.md")).unwrap();
         let finals: Vec<f64> = collect(&d).unwrap().iter().map(|r| r.rows.last().unwrap().eval.success_task).collect();
         let solved = finals.iter().filter(|x| **x >= SOLVED).count();
@@ -1644,6 +1706,44 @@ mod tests {
         let other = std::fs::read_to_string(d.join("report/ring-success_hac-episodes.svg")).unwrap();
         assert!(!other.contains("baseline"), "only the task-success plots carry baselines");
         assert!(r.files.iter().any(|f| f.ends_with("ring-success_task-steps.svg")));
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    #[test]
+    fn a_reference_curve_is_drawn_on_its_measures_plot_against_episodes_only_and_listed() {
+        let d = tmp("reference");
+        let sets = ["env=point-four-rooms", "train.episodes=2", "train.eval_every=1", "train.eval_episodes=2"];
+        let cfg = RunConfig::resolve(&hacesak_runner::config::Overrides {
+            sets: sets.iter().map(|s| s.to_string()).collect(),
+            ..Default::default()
+        })
+        .unwrap();
+        hacesak_runner::Trainer::create(cfg, d.join("p4r__hac-2l__0")).unwrap().run(true, &mut |_| {}).unwrap();
+        let refs = vec![
+            Reference {
+                env: "point-four-rooms".into(),
+                name: "their log".into(),
+                measure: SUCCESS_HAC.name.into(),
+                points: vec![(0.0, 0.0), (100.0, 0.5), (300.0, 0.75)],
+            },
+            Reference {
+                env: "ant-reacher".into(),
+                name: "not drawn".into(),
+                measure: "success_hac".into(),
+                points: vec![(0.0, 0.1)],
+            },
+        ];
+        report_with(&d, None, &Overlays { references: refs, ..Default::default() }).unwrap();
+        let md = std::fs::read_to_string(d.join("report/report.md")).unwrap();
+        assert!(md.contains("| point-four-rooms | success_hac | their log | 3 | 0–300 | 0.75 |"), "{md}");
+        assert!(!md.contains("not drawn"), "a reference of a task without runs is left out");
+        let svg = |f: &str| std::fs::read_to_string(d.join("report").join(f)).unwrap();
+        let episodes = svg("point-four-rooms-success_hac-episodes.svg");
+        assert!(episodes.contains("their log (reference)"), "the legend names it");
+        assert!(episodes.contains("\n300\n"), "the axis runs to the reference's 300 episodes, beyond the run's 2");
+        for other in ["point-four-rooms-success_hac-steps.svg", "point-four-rooms-success_final_l2-episodes.svg"] {
+            assert!(!svg(other).contains("(reference)"), "{other} carries no reference");
+        }
         let _ = std::fs::remove_dir_all(&d);
     }
 

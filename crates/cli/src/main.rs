@@ -169,6 +169,11 @@ enum Cmd {
         /// `env,name,success_task` (e.g. from `scripts/research/traffic-bar.py … --baselines FILE`).
         #[arg(long)]
         baselines: Option<PathBuf>,
+        /// Learning curves from elsewhere to draw on the plots against episodes: a CSV file with the header
+        /// `env,name,measure,train_episodes,success`, one row per point (e.g.
+        /// `docs/data/references/hac-authors.csv`: HAC's authors' logged Ant Four Rooms curve).
+        #[arg(long)]
+        references: Option<PathBuf>,
     },
     /// Measure training throughput and its breakdown, batched policy cost and replay memory.
     Bench {
@@ -596,7 +601,7 @@ fn run() -> Result<()> {
         }
         Cmd::Bench { c, tasks, ns, json } => bench_cmd(c, tasks, ns, json),
         Cmd::Sweep(a) => sweep(a),
-        Cmd::Report { runs_dir, out, baselines } => report_cmd(runs_dir, out, baselines),
+        Cmd::Report { runs_dir, out, baselines, references } => report_cmd(runs_dir, out, baselines, references),
         Cmd::Explore { c, out } => explore_cmd(c, out),
         Cmd::Simulate { env, steps, policy, controller, seed, sets, out } => {
             simulate_cmd(env, steps, policy, controller, seed, sets, out)
@@ -679,9 +684,18 @@ fn sweep(a: SweepArgs) -> Result<()> {
 }
 
 /// `hacesak report`: the tables and plots of a folder of runs.
-fn report_cmd(runs_dir: PathBuf, out: Option<PathBuf>, baselines: Option<PathBuf>) -> Result<()> {
-    let refs = baselines.map(|b| hacesak_analysis::report::read_baselines(&b)).transpose()?.unwrap_or_default();
-    let r = hacesak_analysis::report::report_with(&runs_dir, out.as_deref(), &refs)?;
+fn report_cmd(
+    runs_dir: PathBuf,
+    out: Option<PathBuf>,
+    baselines: Option<PathBuf>,
+    references: Option<PathBuf>,
+) -> Result<()> {
+    use hacesak_analysis::report::{Overlays, read_baselines, read_references};
+    let overlays = Overlays {
+        baselines: baselines.map(|b| read_baselines(&b)).transpose()?.unwrap_or_default(),
+        references: references.map(|r| read_references(&r)).transpose()?.unwrap_or_default(),
+    };
+    let r = hacesak_analysis::report::report_with(&runs_dir, out.as_deref(), &overlays)?;
     println!("report: {} runs, tasks {}; {} files:", r.runs, r.tasks.join(", "), r.files.len());
     for f in &r.files {
         println!("  {}", f.display());
