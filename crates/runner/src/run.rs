@@ -80,11 +80,10 @@ pub enum RunError {
         /// The budget.
         total: usize,
     },
-    /// An environment of the run's task failed ([`Task::take_failure`]: a Python task's exception, say); the run
-    /// stopped at that episode's end, after writing its results and a checkpoint.
-    #[error(
-        "{dir}: an environment of task `{env}` failed after {done} of {total} training episodes: {source}; checkpoint written"
-    )]
+    /// An environment of the run's task failed ([`Task::take_failure`]: a Python task's exception, say). A
+    /// training stops at that episode's end, after writing its results and a checkpoint (it resumes from there);
+    /// an evaluation of a saved run ([`eval_run`]) gives no result.
+    #[error("{dir}: an environment of task `{env}` failed, {done} of {total} training episodes done: {source}")]
     TaskFailed {
         /// The run folder.
         dir: String,

@@ -147,14 +147,15 @@ fn bad_task_names_are_refused() {
     assert!(e.contains("point-reach-bad-preset") && e.contains("hac.no_such_key"), "{e}");
 }
 
-/// [`example::PointReach`] whose environments fail once, at the `after`-th step counted over the task (`None`:
-/// never; `fired` is shared by every instance the factory makes, so a resumed run does not fail again): the
+/// [`example::PointReach`] whose environments fail once, at the `after`-th step counted over the task instance
+/// (`None`: never), if `armed` then (shared by every instance the factory makes, and cleared when the fault
+/// fires, so a resumed run does not fail again): the
 /// failing environment ends its episode at once and the task reports the error ([`Task::take_failure`]), as a
 /// Python task's environment does with its exception.
 struct Failing {
     inner: example::PointReach,
     after: Option<usize>,
-    fired: Arc<std::sync::atomic::AtomicBool>,
+    armed: Arc<std::sync::atomic::AtomicBool>,
     steps: Arc<std::sync::atomic::AtomicUsize>,
     failure: Arc<std::sync::Mutex<Option<String>>>,
 }
@@ -162,7 +163,7 @@ struct Failing {
 struct FailingEnv {
     inner: Box<dyn hacesak_env::Env>,
     after: Option<usize>,
-    fired: Arc<std::sync::atomic::AtomicBool>,
+    armed: Arc<std::sync::atomic::AtomicBool>,
     steps: Arc<std::sync::atomic::AtomicUsize>,
     failure: Arc<std::sync::Mutex<Option<String>>>,
     ended: bool,
@@ -182,7 +183,7 @@ impl Task for Failing {
         Box::new(FailingEnv {
             inner: self.inner.new_env(),
             after: self.after,
-            fired: self.fired.clone(),
+            armed: self.armed.clone(),
             steps: self.steps.clone(),
             failure: self.failure.clone(),
             ended: false,
@@ -200,7 +201,7 @@ impl hacesak_env::Env for FailingEnv {
     }
     fn step(&mut self, action: &[f32], state: &mut [f32]) {
         let k = self.steps.fetch_add(1, std::sync::atomic::Ordering::SeqCst) + 1;
-        if Some(k) == self.after && !self.fired.swap(true, std::sync::atomic::Ordering::SeqCst) {
+        if Some(k) == self.after && self.armed.swap(false, std::sync::atomic::Ordering::SeqCst) {
             *self.failure.lock().unwrap() = Some(format!("the point fell off the plane at step {k}"));
             self.ended = true;
         }
@@ -214,20 +215,26 @@ impl hacesak_env::Env for FailingEnv {
 #[test]
 fn an_environment_that_fails_stops_its_run_at_the_episodes_end_with_a_checkpoint_and_no_other_run_sees_it() {
     register();
-    let failing = |after: Option<usize>| -> hacesak_envs::TaskFactory {
-        let fired = Arc::new(std::sync::atomic::AtomicBool::new(false));
-        Arc::new(move || {
+    let failing = |after: Option<usize>, armed: bool| {
+        let armed = Arc::new(std::sync::atomic::AtomicBool::new(armed));
+        let handle = armed.clone();
+        let factory: hacesak_envs::TaskFactory = Arc::new(move || {
             Ok(Arc::new(Failing {
                 inner: example::PointReach::new(),
                 after,
-                fired: fired.clone(),
+                armed: armed.clone(),
                 steps: Default::default(),
                 failure: Default::default(),
             }) as Arc<dyn Task>)
-        })
+        });
+        (factory, handle)
     };
-    hacesak_envs::register_factory("point-reach-fails", "fails at its 500th step", failing(Some(500))).unwrap();
-    hacesak_envs::register_factory("point-reach-healthy", "never fails", failing(None)).unwrap();
+    let (fails, _) = failing(Some(500), true);
+    let (healthy, _) = failing(None, false);
+    let (later, arm) = failing(Some(1), false);
+    hacesak_envs::register_factory("point-reach-fails", "fails at its 500th step", fails).unwrap();
+    hacesak_envs::register_factory("point-reach-healthy", "never fails", healthy).unwrap();
+    hacesak_envs::register_factory("point-reach-fails-later", "fails at its first step once armed", later).unwrap();
     let cfg = |env: &str| {
         let sets = [
             format!("env={env}"),
@@ -259,7 +266,17 @@ fn an_environment_that_fails_stops_its_run_at_the_episodes_end_with_a_checkpoint
     let mut again = Trainer::resume(bad_dir.clone(), None).unwrap();
     assert_eq!(again.summary(false).train_episodes, *done);
     assert!(again.run(true, &mut |_| {}).unwrap().finished);
-    for d in [bad_dir, good_dir] {
+    // Evaluating a saved run whose environment fails gives the error, not a result counting that episode.
+    let eval_dir = tmp("fails-in-eval");
+    let mut t = Trainer::create(cfg("point-reach-fails-later"), eval_dir.clone()).unwrap();
+    assert!(t.run(true, &mut |_| {}).unwrap().finished);
+    drop(t);
+    assert!(hacesak_runner::eval_run(&eval_dir, 4).is_ok());
+    arm.store(true, std::sync::atomic::Ordering::SeqCst);
+    let e = hacesak_runner::eval_run(&eval_dir, 4).unwrap_err();
+    assert!(matches!(e, hacesak_runner::RunError::TaskFailed { done: 30, total: 30, .. }), "{e}");
+    assert!(e.to_string().contains("fell off the plane at step 1"), "{e}");
+    for d in [bad_dir, good_dir, eval_dir] {
         let _ = std::fs::remove_dir_all(d);
     }
 }

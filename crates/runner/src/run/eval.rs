@@ -72,7 +72,8 @@ fn summarise(r: &[EpisodeResult]) -> EvalResult {
     }
 }
 
-/// Evaluates a saved run from its checkpoint: `episodes` greedy episodes.
+/// Evaluates a saved run from its checkpoint: `episodes` greedy episodes ([`RunError::TaskFailed`] if an
+/// environment of its task failed in them).
 pub fn eval_run(dir: &Path, episodes: usize) -> Result<(RunConfig, EvalResult), RunError> {
     if episodes > crate::config::MAX_EVAL_EPISODES {
         return Err(RunError::Folder(format!(
@@ -84,6 +85,16 @@ pub fn eval_run(dir: &Path, episodes: usize) -> Result<(RunConfig, EvalResult), 
     let cfg = t.cfg.clone();
     let task = t.task.clone();
     let r = evaluate(t.learner.agent_mut(), &task, &cfg, episodes.max(1))?;
+    // An environment that failed ended its episode early: the result would count it as a failed episode.
+    if let Some(source) = task.take_failure() {
+        return Err(RunError::TaskFailed {
+            dir: dir.display().to_string(),
+            env: cfg.env.name.clone(),
+            done: t.train_episodes,
+            total: cfg.train.episodes,
+            source,
+        });
+    }
     Ok((cfg, r))
 }
 
