@@ -17,8 +17,9 @@
 //!   (`P(X > Y) + ½ P(X = Y)` over pairs of runs of the same task, averaged over tasks; Agarwal et al. 2021),
 //!   with its stratified bootstrap interval.
 //!
-//! Then learning speed, the report's three claims as pairs "A beats B" and the ablations, each run judged on
-//! `success_hac`, or on `success_task` where the task has a success of its own (the traffic tasks).
+//! Then learning speed, the report's three claims and HAC's paper's (3 levels beat 2) as pairs "A beats B" and
+//! the ablations, each run judged on `success_hac`, or on `success_task` where the task has a success of its own
+//! (the traffic tasks).
 //!
 //! It also states the training time spent, per task and in all. Unfinished runs are included in the curves up to where they got, and left out of the final-success tables
 //! (the table says how many runs each cell has). The bootstrap draws from a fixed seed: the same runs give the
@@ -381,8 +382,8 @@ pub fn first_pass(points: &[(f64, f64)], bar: f64) -> Option<f64> {
 }
 
 /// The report's three claims, each as the pairs "A beats B" that test it (the same explorer or the same
-/// synchronization on both sides).
-pub const CLAIMS: [(&str, &[(&str, &str)]); 3] = [
+/// synchronization on both sides), and HAC's paper's (§5.1: 3 levels beat 2 on every task).
+pub const CLAIMS: [(&str, &[(&str, &str)]); 4] = [
     (
         "synchronized beats independent exploration",
         &[("hac-e-snn", "hac-2l"), ("hac-e-son", "hac-e-on"), ("hac-e-sak", "hac-e-ak")],
@@ -395,6 +396,7 @@ pub const CLAIMS: [(&str, &[(&str, &str)]); 3] = [
         "2-level synchronized beats 3-level HAC",
         &[("hac-e-snn", "hac-3l"), ("hac-e-son", "hac-3l"), ("hac-e-sak", "hac-3l")],
     ),
+    ("3 levels beat 2 (HAC's paper)", &[("hac-3l", "hac-2l")]),
 ];
 
 fn colour(variant: &str) -> RGBColor {
@@ -1302,7 +1304,7 @@ fn comparison_cells(c: &[(f64, f64, f64); 3]) -> String {
     format!("{} | {} | {} | {} {} {}", fmt_ci(c[0]), fmt_ci(c[1]), fmt_ci(c[2]), mark(c[0]), mark(c[1]), mark(c[2]))
 }
 
-/// The report's sections on learning speed, the three claims and the ablations (finished runs, each judged on
+/// The report's sections on learning speed, the claims and the ablations (finished runs, each judged on
 /// [`judged_success`]).
 fn speed_and_claims(md: &mut String, runs: &[RunData], tasks: &[String]) {
     let mut groups: Groups = BTreeMap::new();
@@ -1797,6 +1799,10 @@ mod tests {
         assert!(l.ends_with("| > > > |"), "{l}");
         let l = line("| 2-level synchronized beats 3-level HAC | hac-e-snn vs hac-3l | t | 6/6 |");
         assert!(l.contains("| 0.50 [") && l.ends_with("| = = = |"), "{l}");
+        // HAC's paper's claim: 3-level HAC (here learning early) against 2-level HAC, with its verdict.
+        let l = line("| 3 levels beat 2 (HAC's paper) | hac-3l vs hac-2l | t | 6/6 |");
+        assert!(l.ends_with("| > > > |"), "{l}");
+        assert!(md.contains("| 3 levels beat 2 (HAC's paper) | t | 1 | **holds** | 1 | 0 |"), "{md}");
         // Pairs whose runs are missing are left out.
         assert!(!md.contains("hac-e-son vs"), "{md}");
         // Learning speed: episodes to 0.7 by seed, and the median.
