@@ -82,33 +82,52 @@ pub struct Baseline {
 /// ignored), one row per baseline. A missing file, a missing column, a value outside `[0, 1]` or a malformed row
 /// is an error naming the file and line.
 pub fn read_baselines(path: &Path) -> Result<Vec<Baseline>, ReportError> {
-    let bad = |msg: String| ReportError::Io(format!("{}: {msg}", path.display()));
+    let bad = |msg: String| overlay_error(path, msg);
+    let mut out = Vec::new();
+    for (line, [env, name, succ]) in read_columns(path, ["env", "name", "success_task"])? {
+        let success: f64 = succ.parse().map_err(|_| bad(format!("line {line}: `{succ}` is not a number")))?;
+        if !(0.0..=1.0).contains(&success) {
+            return Err(bad(format!("line {line}: success_task {success} is not in [0, 1]")));
+        }
+        if env.is_empty() || name.is_empty() {
+            return Err(bad(format!("line {line}: env and name must not be empty")));
+        }
+        out.push(Baseline { env, name, success });
+    }
+    Ok(out)
+}
+
+/// An error in the overlay file `path` ([`read_baselines`], [`read_references`]).
+fn overlay_error(path: &Path, msg: String) -> ReportError {
+    ReportError::Io(format!("{}: {msg}", path.display()))
+}
+
+/// The rows of the small CSV file `path` (at most [`hacesak_runner::files::MAX_TEXT_BYTES`]; blank lines
+/// skipped) as (line number, the fields of the columns `want`, in that order, trimmed); more columns are
+/// allowed and ignored. A file that cannot be read or is empty, a missing column, or a row whose field count
+/// differs from the header's is an error naming the file and line.
+fn read_columns<const N: usize>(path: &Path, want: [&str; N]) -> Result<Vec<(usize, [String; N])>, ReportError> {
+    let bad = |msg: String| overlay_error(path, msg);
     let text = hacesak_runner::files::read_text(path, hacesak_runner::files::MAX_TEXT_BYTES).map_err(|e| match e {
         hacesak_runner::files::FileError::Read { msg, .. } => bad(format!("cannot read: {msg}")),
         other => ReportError::Io(other.to_string()),
     })?;
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-    let (_, header) = lines.next().ok_or_else(|| bad("empty; expected the header env,name,success_task".into()))?;
+    let (_, header) = lines.next().ok_or_else(|| bad(format!("empty; expected the header {}", want.join(","))))?;
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-    let col = |name: &str| cols.iter().position(|c| *c == name).ok_or_else(|| bad(format!("no `{name}` column")));
-    let (ie, iname, isucc) = (col("env")?, col("name")?, col("success_task")?);
-    let mut out = Vec::new();
+    let mut idx = [0; N];
+    for (i, name) in idx.iter_mut().zip(want) {
+        *i = cols.iter().position(|c| *c == name).ok_or_else(|| bad(format!("no `{name}` column")))?;
+    }
+    let mut rows = Vec::new();
     for (k, line) in lines {
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
         if f.len() != cols.len() {
             return Err(bad(format!("line {}: {} fields, the header has {}", k + 1, f.len(), cols.len())));
         }
-        let success: f64 =
-            f[isucc].parse().map_err(|_| bad(format!("line {}: `{}` is not a number", k + 1, f[isucc])))?;
-        if !(0.0..=1.0).contains(&success) {
-            return Err(bad(format!("line {}: success_task {success} is not in [0, 1]", k + 1)));
-        }
-        if f[ie].is_empty() || f[iname].is_empty() {
-            return Err(bad(format!("line {}: env and name must not be empty", k + 1)));
-        }
-        out.push(Baseline { env: f[ie].to_string(), name: f[iname].to_string(), success });
+        rows.push((k + 1, idx.map(|i| f[i].to_string())));
     }
-    Ok(out)
+    Ok(rows)
 }
 
 /// A run "solves" a task with a success of its own when its final evaluation's task success is at least this

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use super::{ReportError, report_metrics};
+use super::{ReportError, overlay_error, read_columns, report_metrics};
 
 /// The most points a reference file may hold (a curve is a few dozen evaluations).
 pub const MAX_POINTS: usize = 100_000;
@@ -28,47 +28,31 @@ pub struct Reference {
 /// in the order of their first row. A missing file, a missing column, an unknown measure, a success outside
 /// `[0, 1]`, a negative or repeated episode count or a malformed row is an error naming the file and line.
 pub fn read_references(path: &Path) -> Result<Vec<Reference>, ReportError> {
-    let bad = |msg: String| ReportError::Io(format!("{}: {msg}", path.display()));
-    let text = hacesak_runner::files::read_text(path, hacesak_runner::files::MAX_TEXT_BYTES).map_err(|e| match e {
-        hacesak_runner::files::FileError::Read { msg, .. } => bad(format!("cannot read: {msg}")),
-        other => ReportError::Io(other.to_string()),
-    })?;
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
-    let header_want = "env,name,measure,train_episodes,success";
-    let (_, header) = lines.next().ok_or_else(|| bad(format!("empty; expected the header {header_want}")))?;
-    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
-    let col = |name: &str| cols.iter().position(|c| *c == name).ok_or_else(|| bad(format!("no `{name}` column")));
-    let idx = [col("env")?, col("name")?, col("measure")?, col("train_episodes")?, col("success")?];
+    let bad = |msg: String| overlay_error(path, msg);
+    let rows = read_columns(path, ["env", "name", "measure", "train_episodes", "success"])?;
+    if rows.len() > MAX_POINTS {
+        return Err(bad(format!("more than {MAX_POINTS} points")));
+    }
     let measures: Vec<&str> = report_metrics().iter().map(|m| m.0).collect();
     let mut out: Vec<Reference> = Vec::new();
     let mut at: BTreeMap<(String, String, String), usize> = BTreeMap::new();
-    for (n, (k, line)) in lines.enumerate() {
-        if n >= MAX_POINTS {
-            return Err(bad(format!("more than {MAX_POINTS} points")));
-        }
-        let line_no = k + 1;
-        let f: Vec<&str> = line.split(',').map(str::trim).collect();
-        if f.len() != cols.len() {
-            return Err(bad(format!("line {line_no}: {} fields, the header has {}", f.len(), cols.len())));
-        }
-        let [env, name, measure, x, y] = idx.map(|i| f[i]);
+    for (line_no, [env, name, measure, x, y]) in rows {
         if env.is_empty() || name.is_empty() {
             return Err(bad(format!("line {line_no}: env and name must not be empty")));
         }
-        if !measures.contains(&measure) {
+        if !measures.contains(&measure.as_str()) {
             return Err(bad(format!("line {line_no}: measure `{measure}` is not one of {}", measures.join(", "))));
         }
         let num = |s: &str| s.parse::<f64>().map_err(|_| bad(format!("line {line_no}: `{s}` is not a number")));
-        let (x, y) = (num(x)?, num(y)?);
+        let (x, y) = (num(&x)?, num(&y)?);
         if !(x.is_finite() && x >= 0.0) {
             return Err(bad(format!("line {line_no}: train_episodes {x} must be a finite count ≥ 0")));
         }
         if !(0.0..=1.0).contains(&y) {
             return Err(bad(format!("line {line_no}: success {y} is not in [0, 1]")));
         }
-        let key = (env.to_string(), name.to_string(), measure.to_string());
-        let i = *at.entry(key).or_insert_with(|| {
-            out.push(Reference { env: env.into(), name: name.into(), measure: measure.into(), points: Vec::new() });
+        let i = *at.entry((env.clone(), name.clone(), measure.clone())).or_insert_with(|| {
+            out.push(Reference { env, name: name.clone(), measure, points: Vec::new() });
             out.len() - 1
         });
         if out[i].points.iter().any(|p| p.0 == x) {
