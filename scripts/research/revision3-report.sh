@@ -6,9 +6,6 @@
 #   docs/results/revision3-reporting/  `hacesak report` over the reporting runs (HAC-E-SAK and HAC-E-AK under
 #                                      revision 3, seeds 0-9) beside every revision-2 variant run of the same
 #                                      tasks: the claims, their verdicts and the game table
-#   docs/results/revision3-figure3-ur5/ `hacesak report` over Figure 3's five methods on UR5 Reacher as they stand:
-#                                      HAC-E-SAK under revision 3, the four others' revision-2 runs (they explore
-#                                      the same under both), 10 seeds each (the README's picture)
 # The second pools three sweep folders, copied into a temporary folder each under its own name (their run
 # names are the same: point-four-rooms__hac-e-sak__0 is a run of each).
 # usage: scripts/research/revision3-report.sh [HACESAK]   (default: target/release/hacesak, built if absent;
@@ -19,7 +16,7 @@ bin=${1:-target/release/hacesak}
 [ -x "$bin" ] || cargo build --release -q -p hacesak
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
-rm -rf docs/results/revision3-report docs/results/revision3-reporting docs/results/revision3-figure3-ur5
+rm -rf docs/results/revision3-report docs/results/revision3-reporting
 "$bin" report docs/data/revision3 --out docs/results/revision3-report
 cp -r docs/data/revision2/revision2-variants docs/data/revision3/revision3-reporting \
   docs/data/revision3/revision3-reporting-ur5 "$tmp"/
@@ -27,12 +24,4 @@ cp -r docs/data/revision2/revision2-variants docs/data/revision3/revision3-repor
 # The report names the folder it read; name the kept data instead of the temporary copy.
 sed -i "1s|.*|# Report: docs/data/revision2/revision2-variants, docs/data/revision3/revision3-reporting{,-ur5}|" \
   docs/results/revision3-reporting/report.md
-mkdir "$tmp/ur5"
-for v in hac-2l hac-3l hac-e-snn hac-e-son; do
-  cp -r docs/data/revision2/revision2-variants/ur5-reacher__"$v"__* "$tmp/ur5/"
-done
-cp -r docs/data/revision3/revision3-reporting-ur5/ur5-reacher__hac-e-sak__* "$tmp/ur5/"
-"$bin" report "$tmp/ur5" --out docs/results/revision3-figure3-ur5
-sed -i "1s|.*|# Report: Figure 3's five methods on ur5-reacher (hac-e-sak: docs/data/revision3/revision3-reporting-ur5; \
-the others: docs/data/revision2/revision2-variants)|" docs/results/revision3-figure3-ur5/report.md
-echo "revision3-report: docs/results/revision3-{report,reporting,figure3-ur5}/report.md"
+echo "revision3-report: docs/results/revision3-{report,reporting}/report.md (Figure 3 as it stands: scripts/research/figure3-report.sh)"
