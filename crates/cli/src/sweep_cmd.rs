@@ -61,7 +61,7 @@ pub(crate) fn sweep_cmd(
         count(RunState::Finished),
         count(RunState::Resumable),
         count(RunState::Fresh),
-        exp.cpu_hours.map_or(String::new(), |h| format!("; estimated {h} CPU hours in all"))
+        exp.cpu_hours.map_or(String::new(), |h| format!("; estimated {h:.1} CPU hours for these runs"))
     );
     if dry_run {
         for (r, s) in exp.runs.iter().zip(&states) {

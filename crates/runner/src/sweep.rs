@@ -9,7 +9,7 @@
 //! variants = ["hac-2l", "hac-e-sak"]  # `hacesak variants`
 //! seeds = 3                           # seeds 0, 1, 2; or a list: seeds = [0, 5, 9]
 //! set = ["train.eval_episodes=20"]    # optional: settings for every run
-//! cpu_hours = 0.01                    # optional: the estimated cost, printed before starting
+//! cpu_hours = 0.01                    # optional: the estimated cost of all its runs (a subset prints its share)
 //!
 //! [[task]]
 //! env = "TASK"                        # a task name (`hacesak envs`), e.g. pendulum
@@ -219,7 +219,8 @@ pub struct Experiment {
     pub name: String,
     /// Its description (the file's `description`, free text; may be empty).
     pub description: String,
-    /// The estimated CPU hours given in the file.
+    /// The estimated CPU hours of its runs: the file's `cpu_hours`, for all its runs; after [`Self::retain`], the
+    /// share of the runs kept, by training episodes.
     pub cpu_hours: Option<f64>,
     /// Every run, tasks in file order, then variants, then seeds.
     pub runs: Vec<PlannedRun>,
@@ -243,23 +244,12 @@ impl Experiment {
         if f.name.is_empty() || f.name.contains(['/', '\\']) {
             return Err(bad(format!("`name` must be a plain folder name, got {:?}", f.name)));
         }
-        let seeds: Vec<u64> = match f.seeds {
-            Seeds::Count(n) if n > MAX_SEEDS as u64 => {
-                return Err(bad(format!("`seeds = {n}` is more than the limit of {MAX_SEEDS} seeds")));
-            }
-            Seeds::Count(n) => (0..n).collect(),
-            Seeds::List(v) if v.len() > MAX_SEEDS => {
-                return Err(bad(format!("`seeds` lists {} seeds, more than the limit of {MAX_SEEDS}", v.len())));
-            }
-            Seeds::List(v) => v,
-        };
-        if seeds.is_empty() || f.variants.is_empty() || f.task.is_empty() {
-            return Err(bad("an experiment needs at least one seed, one variant and one [[task]]".into()));
+        let seeds = checked_seeds(&f.seeds).map_err(bad)?;
+        if f.variants.is_empty() || f.task.is_empty() {
+            return Err(bad(EMPTY.into()));
         }
-        let mut sorted = seeds.clone();
-        sorted.sort_unstable();
-        if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
-            return Err(bad(format!("`seeds` repeats a seed: {}", w[0])));
+        if let Some(h) = f.cpu_hours.filter(|h| !(h.is_finite() && *h >= 0.0)) {
+            return Err(bad(format!("cpu_hours = {h}: the estimate must be a finite number of hours, at least 0")));
         }
         let out = out.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("runs").join(&f.name));
         let mut runs = Vec::new();
@@ -340,9 +330,15 @@ impl Experiment {
                 && (variants.is_empty() || variants.contains(&r.cfg.variant))
                 && (seeds.is_empty() || seeds.contains(&r.cfg.seed))
         };
+        let episodes = |runs: &[PlannedRun]| runs.iter().map(|r| r.cfg.train.episodes as f64).sum::<f64>();
+        let before = episodes(&self.runs);
         self.runs.retain(keep);
         if self.runs.is_empty() {
             return Err(bad("no run of the experiment matches all of --task, --variant and --seed".into()));
+        }
+        if before > 0.0 {
+            let share = episodes(&self.runs) / before;
+            self.cpu_hours = self.cpu_hours.map(|h| h * share);
         }
         Ok(())
     }
@@ -351,6 +347,32 @@ impl Experiment {
     pub fn out_dir(&self) -> PathBuf {
         self.runs[0].dir.parent().map(Path::to_path_buf).unwrap_or_default()
     }
+}
+
+/// The error for an experiment without seeds, variants or tasks.
+const EMPTY: &str = "an experiment needs at least one seed, one variant and one [[task]]";
+
+/// An experiment's seeds, bounded by [`MAX_SEEDS`], at least one and none twice.
+fn checked_seeds(seeds: &Seeds) -> Result<Vec<u64>, String> {
+    let seeds: Vec<u64> = match seeds {
+        Seeds::Count(n) if *n > MAX_SEEDS as u64 => {
+            return Err(format!("`seeds = {n}` is more than the limit of {MAX_SEEDS} seeds"));
+        }
+        Seeds::Count(n) => (0..*n).collect(),
+        Seeds::List(v) if v.len() > MAX_SEEDS => {
+            return Err(format!("`seeds` lists {} seeds, more than the limit of {MAX_SEEDS}", v.len()));
+        }
+        Seeds::List(v) => v.clone(),
+    };
+    if seeds.is_empty() {
+        return Err(EMPTY.into());
+    }
+    let mut sorted = seeds.clone();
+    sorted.sort_unstable();
+    if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+        return Err(format!("`seeds` repeats a seed: {}", w[0]));
+    }
+    Ok(seeds)
 }
 
 /// Whether `t` has the shape of a Slurm time limit: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M` or `D-H:M:S` (an
@@ -680,6 +702,7 @@ name = "t"
 variants = ["hac-2l", "hac-e-sak"]
 seeds = 2
 set = ["train.eval_episodes=3"]
+cpu_hours = 2.0
 [[task]]
 env = "pendulum"
 episodes = 4
@@ -724,8 +747,13 @@ set = ["train.eval_every=3"]
         let mut e = all.clone();
         e.retain(&[], &[], &[]).unwrap();
         assert_eq!(names(&e), names(&all));
+        assert_eq!(e.cpu_hours, all.cpu_hours);
         e.retain(&["pendulum".into()], &[], &[1]).unwrap();
         assert_eq!(names(&e), ["pendulum__hac-2l__1", "pendulum__hac-e-sak__1"]);
+        // The file's estimate is for all its runs; a subset gets its share by training episodes.
+        let share = |e: &Experiment| e.runs.iter().map(|r| r.cfg.train.episodes as f64).sum::<f64>();
+        let (h, h_all) = (e.cpu_hours.unwrap(), all.cpu_hours.unwrap());
+        assert!((h - h_all * share(&e) / share(&all)).abs() < 1e-12 && h < h_all, "{h} of {h_all}");
         let mut e = all.clone();
         e.retain(&[], &["hac-3l".into(), "hac-e-sak".into()], &[]).unwrap();
         assert_eq!(
@@ -758,6 +786,8 @@ set = ["train.eval_every=3"]
             (SMALL.replace("train.eval_episodes=3", "train.eval_episodes=0"), "train.eval_episodes"),
             (SMALL.replace("train.eval_episodes=3", "hac.nope=1"), "hac.nope"),
             (SMALL.replace("episodes = 4", "episodes = 0"), "at least 1"),
+            (SMALL.replace("cpu_hours = 2.0", "cpu_hours = -1.0"), "cpu_hours = -1"),
+            (SMALL.replace("cpu_hours = 2.0", "cpu_hours = nan"), "cpu_hours = NaN"),
             (SMALL.replace("seeds = 2", "seeds = [1, 1]"), "repeats a seed"),
             (SMALL.replace("name = \"t\"", "name = \"a/b\""), "plain folder name"),
             // A seed beyond the largest was taken as -1 (TOML's integer) and called negative; a wrong `seeds`
