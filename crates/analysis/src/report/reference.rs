@@ -36,6 +36,8 @@ pub fn read_references(path: &Path) -> Result<Vec<Reference>, ReportError> {
     let measures: Vec<&str> = report_metrics().iter().map(|m| m.0).collect();
     let mut out: Vec<Reference> = Vec::new();
     let mut at: BTreeMap<(String, String, String), usize> = BTreeMap::new();
+    // Each curve's points with the line they came from, until they are sorted and checked.
+    let mut lines: Vec<Vec<(f64, f64, usize)>> = Vec::new();
     for (line_no, [env, name, measure, x, y]) in rows {
         if env.is_empty() || name.is_empty() {
             return Err(bad(format!("line {line_no}: env and name must not be empty")));
@@ -52,16 +54,20 @@ pub fn read_references(path: &Path) -> Result<Vec<Reference>, ReportError> {
             return Err(bad(format!("line {line_no}: success {y} is not in [0, 1]")));
         }
         let i = *at.entry((env.clone(), name.clone(), measure.clone())).or_insert_with(|| {
-            out.push(Reference { env, name: name.clone(), measure, points: Vec::new() });
+            out.push(Reference { env, name, measure, points: Vec::new() });
+            lines.push(Vec::new());
             out.len() - 1
         });
-        if out[i].points.iter().any(|p| p.0 == x) {
-            return Err(bad(format!("line {line_no}: a second point of `{name}` at {x} episodes")));
-        }
-        out[i].points.push((x, y));
+        lines[i].push((x, y, line_no));
     }
-    for r in &mut out {
-        r.points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (r, mut points) in out.iter_mut().zip(lines) {
+        // Sorted by episodes (stable: a repeated count keeps its file order), so a repeat is a neighbour.
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some(w) = points.windows(2).find(|w| w[0].0 == w[1].0) {
+            let (x, line_no) = (w[1].0, w[0].2.max(w[1].2));
+            return Err(bad(format!("line {line_no}: a second point of `{}` at {x} episodes", r.name)));
+        }
+        r.points = points.into_iter().map(|(x, y, _)| (x, y)).collect();
     }
     Ok(out)
 }
@@ -102,6 +108,12 @@ mod tests {
             (format!("{h}a,b,success_hac,0\n"), "line 2: 4 fields, the header has 5".into()),
             (format!("{h},b,success_hac,0,0.5\n"), "must not be empty".into()),
             (format!("{h}a,b,success_hac,0,0.5\na,b,success_hac,0,0.6\n"), "line 3: a second point".into()),
+            (
+                format!(
+                    "{h}a,b,success_hac,0,0.5\na,b,success_hac,9,0.6\na,c,success_hac,0,0.6\na,b,success_hac,0,0.1\n"
+                ),
+                "line 5: a second point of `b` at 0 episodes".into(),
+            ),
         ] {
             std::fs::write(&p, &text).unwrap();
             let e = read_references(&p).unwrap_err().to_string();
