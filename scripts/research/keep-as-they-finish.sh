@@ -14,27 +14,25 @@ cd "$(dirname "$0")/../.."
 pid=$1 sweep=$2 store=$3 pics=$4 bin=${5:-target/release/hacesak}
 mkdir -p "$pics"
 once() {
-  local run name png
-  for run in runs/"$sweep"/*/; do
-    run=${run%/}
-    name=$(basename "$run")
-    [ -f "$run/summary.json" ] && grep -q '"finished": true' "$run/summary.json" || continue
-    png=$pics/$name-episode.png
-    if [ ! -e "$png" ] && [ -f "$run/checkpoint.bin" ]; then
-      nice -n 19 "$bin" plot-episode "$run" --out "$png.tmp.$$.png" && mv -n "$png.tmp.$$.png" "$png" \
-        && echo "keep-as-they-finish: drew $png"
-      rm -f "$png.tmp.$$.png"
-    fi
-  done
+  local run name png kept
   KEEP_STORE=$store scripts/keep-runs.sh save "$sweep" | grep -v ' 0 files copied, 0 left' || true
   for run in runs/"$sweep"/*/; do
     run=${run%/}
     name=$(basename "$run")
+    [ -f "$run/summary.json" ] && grep -q '"finished": true' "$run/summary.json" && [ -f "$run/checkpoint.bin" ] \
+      || continue
+    png=$pics/$name-episode.png
+    if [ ! -e "$png" ]; then
+      nice -n 19 "$bin" plot-episode "$run" --out "$png.tmp.$$.png" && mv -n "$png.tmp.$$.png" "$png" \
+        && echo "keep-as-they-finish: drew $png"
+      rm -f "$png.tmp.$$.png"
+    fi
     kept=$store/$sweep/$name
-    [ -f "$kept/summary.json" ] && [ -f "$run/checkpoint.bin" ] && [ ! -e "$kept/inspect.txt" ] || continue
-    nice -n 19 "$bin" inspect "$run" > "$kept/inspect.txt.tmp.$$" && mv -n "$kept/inspect.txt.tmp.$$" "$kept/inspect.txt" \
-      && echo "keep-as-they-finish: inspected $name"
-    rm -f "$kept/inspect.txt.tmp.$$"
+    if [ -f "$kept/summary.json" ] && [ ! -e "$kept/inspect.txt" ]; then
+      nice -n 19 "$bin" inspect "$run" > "$kept/inspect.txt.tmp.$$" \
+        && mv -n "$kept/inspect.txt.tmp.$$" "$kept/inspect.txt" && echo "keep-as-they-finish: inspected $name"
+      rm -f "$kept/inspect.txt.tmp.$$"
+    fi
   done
 }
 while kill -0 "$pid" 2>/dev/null; do

@@ -336,10 +336,9 @@ impl Experiment {
         if self.runs.is_empty() {
             return Err(bad("no run of the experiment matches all of --task, --variant and --seed".into()));
         }
-        if before > 0.0 {
-            let share = episodes(&self.runs) / before;
-            self.cpu_hours = self.cpu_hours.map(|h| h * share);
-        }
+        // Every run has at least one episode (`parse`), so `before` is positive.
+        let share = episodes(&self.runs) / before;
+        self.cpu_hours = self.cpu_hours.map(|h| h * share);
         Ok(())
     }
 

@@ -34,10 +34,10 @@ pub fn read_references(path: &Path) -> Result<Vec<Reference>, ReportError> {
         return Err(bad(format!("more than {MAX_POINTS} points")));
     }
     let measures: Vec<&str> = report_metrics().iter().map(|m| m.0).collect();
-    let mut out: Vec<Reference> = Vec::new();
+    // Each curve, with its points and the lines they came from until they are sorted and checked.
+    type Points = Vec<(f64, f64, usize)>;
+    let mut curves: Vec<(Reference, Points)> = Vec::new();
     let mut at: BTreeMap<(String, String, String), usize> = BTreeMap::new();
-    // Each curve's points with the line they came from, until they are sorted and checked.
-    let mut lines: Vec<Vec<(f64, f64, usize)>> = Vec::new();
     for (line_no, [env, name, measure, x, y]) in rows {
         if env.is_empty() || name.is_empty() {
             return Err(bad(format!("line {line_no}: env and name must not be empty")));
@@ -54,20 +54,22 @@ pub fn read_references(path: &Path) -> Result<Vec<Reference>, ReportError> {
             return Err(bad(format!("line {line_no}: success {y} is not in [0, 1]")));
         }
         let i = *at.entry((env.clone(), name.clone(), measure.clone())).or_insert_with(|| {
-            out.push(Reference { env, name, measure, points: Vec::new() });
-            lines.push(Vec::new());
-            out.len() - 1
+            curves.push((Reference { env, name, measure, points: Vec::new() }, Vec::new()));
+            curves.len() - 1
         });
-        lines[i].push((x, y, line_no));
+        curves[i].1.push((x, y, line_no));
     }
-    for (r, mut points) in out.iter_mut().zip(lines) {
-        // Sorted by episodes (stable: a repeated count keeps its file order), so a repeat is a neighbour.
+    let mut out = Vec::with_capacity(curves.len());
+    for (mut r, mut points) in curves {
+        // Sorted by episodes (stable: a repeated count keeps its file order), so a repeat is a neighbour and
+        // the second of the two is the later line.
         points.sort_by(|a, b| a.0.total_cmp(&b.0));
         if let Some(w) = points.windows(2).find(|w| w[0].0 == w[1].0) {
-            let (x, line_no) = (w[1].0, w[0].2.max(w[1].2));
+            let (x, line_no) = (w[1].0, w[1].2);
             return Err(bad(format!("line {line_no}: a second point of `{}` at {x} episodes", r.name)));
         }
         r.points = points.into_iter().map(|(x, y, _)| (x, y)).collect();
+        out.push(r);
     }
     Ok(out)
 }
