@@ -6,31 +6,18 @@
 //!   mostly reward 0 is mostly told "where you already are is where you should be", for example a low level
 //!   whose body does not move, so that every hindsight goal is its own position.
 //! - `penalty`: the share of subgoal-testing penalties (reward `−H`, levels above the bottom).
-//! - `saturated`: the share of greedy action components within 1 % of half the range of a bound, on
-//!   [`SAMPLE_STATES`] stored states, each paired with [`SAMPLE_GOALS`] stored goals.
-//! - `goal_sensitivity`: how much the greedy action changes with the goal, for a fixed state: the standard
-//!   deviation over the goals, as a fraction of the half-range, averaged over components and states.
-//! - `mean_q`: the critic's mean `Q(s, g, π(s, g))` on those pairs; `mean_action`: the mean greedy action.
-//!
-//! A level whose actor is saturated and barely depends on its goal (`saturated > 0.95`, `goal_sensitivity <
-//! 0.01`) has a *dead actor*: its tanh outputs sit at the bounds, where the gradient of the tanh is almost zero,
-//! so the actor's updates can hardly move it again. This is how the Ant Four Rooms seed 0 low level failed
-//! (docs/results/hac.md).
+//! - `saturated`, `goal_sensitivity` and the *dead actor* flag: [`hacesak_hac::health`]'s probe of the actor,
+//!   the measures training writes at every evaluation (`saturated_i`, `goal_sensitivity_i` in `metrics.csv`);
+//! - `mean_q`: the critic's mean `Q(s, g, π(s, g))` on the probe's pairs; `mean_action`: the mean greedy action.
 
 use std::path::Path;
 
 use hacesak_env::{make_rng, row};
 use hacesak_hac::agent::Level;
+use hacesak_hac::health::{Probe, SAMPLE_STATES, is_dead};
 use rand::RngExt;
 
 use hacesak_runner::run::{RunError, Trainer};
-
-/// Stored states sampled per level.
-pub const SAMPLE_STATES: usize = 256;
-/// Stored goals paired with each sampled state.
-pub const SAMPLE_GOALS: usize = 16;
-/// A component is saturated when it lies within this fraction of the half-range of a bound.
-pub const SATURATION_MARGIN: f32 = 0.01;
 
 /// The health of one level.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -133,38 +120,10 @@ fn explorer_health(level: &Level, rng: &mut hacesak_env::Rng) -> Option<Explorer
 }
 
 impl LevelHealth {
-    /// Whether the actor is saturated and barely depends on its goal.
+    /// Whether the actor is saturated and barely depends on its goal ([`is_dead`]).
     pub fn dead_actor(&self) -> bool {
-        self.saturated > 0.95 && self.goal_sensitivity < 0.01
+        is_dead(self.saturated, self.goal_sensitivity)
     }
-}
-
-/// Saturation share and goal sensitivity of `actions`: `states × goals` rows of `low.len()` components, the
-/// goals of one state consecutive.
-pub fn action_health(actions: &[f32], states: usize, goals: usize, low: &[f32], high: &[f32]) -> (f64, f64) {
-    let d = low.len();
-    if states == 0 || goals == 0 || d == 0 || actions.len() != states * goals * d {
-        return (0.0, 0.0);
-    }
-    let half: Vec<f32> = low.iter().zip(high).map(|(l, h)| ((h - l) / 2.0).max(f32::MIN_POSITIVE)).collect();
-    let mut sat = 0usize;
-    for row in actions.chunks(d) {
-        for ((&a, (&l, &h)), &b) in row.iter().zip(low.iter().zip(high)).zip(&half) {
-            if a - l <= SATURATION_MARGIN * b || h - a <= SATURATION_MARGIN * b {
-                sat += 1;
-            }
-        }
-    }
-    let mut sens = 0.0f64;
-    for block in actions.chunks(goals * d) {
-        for (c, &b) in half.iter().enumerate() {
-            let vals = block.iter().skip(c).step_by(d).map(|&v| f64::from(v)).collect::<Vec<_>>();
-            let mean = vals.iter().sum::<f64>() / goals as f64;
-            let var = vals.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / goals as f64;
-            sens += var.sqrt() / f64::from(b);
-        }
-    }
-    (sat as f64 / actions.len() as f64, sens / (states * d) as f64)
 }
 
 /// The health of one level; `seed` picks the sampled transitions.
@@ -185,28 +144,15 @@ pub fn level_health(index: usize, level: &Level, horizon: usize, seed: u64) -> L
     let spec = level.nets.spec();
     let (mut saturated, mut goal_sensitivity, mut mean_q) = (0.0, 0.0, 0.0);
     let mut mean_action = vec![0.0f32; spec.action];
-    if n > 0 {
-        let mut rng = make_rng(seed, hacesak_env::streams::INSPECT, index as u64);
-        let (sd, gd, ad) = (spec.state, spec.goal, spec.action);
-        let mut inputs = Vec::with_capacity(SAMPLE_STATES * SAMPLE_GOALS * (sd + gd));
-        for _ in 0..SAMPLE_STATES {
-            let s = buf.get(rng.random_range(0..n)).s.to_vec();
-            for _ in 0..SAMPLE_GOALS {
-                inputs.extend_from_slice(&s);
-                inputs.extend_from_slice(buf.get(rng.random_range(0..n)).g);
-            }
-        }
-        let rows = SAMPLE_STATES * SAMPLE_GOALS;
-        let mut actions = Vec::new();
-        level.nets.act(&inputs, rows, &mut actions);
-        (saturated, goal_sensitivity) =
-            action_health(&actions, SAMPLE_STATES, SAMPLE_GOALS, &spec.action_low, &spec.action_high);
-        let mut qin = Vec::with_capacity(rows * (sd + gd + ad));
-        for (x, a) in inputs.chunks(sd + gd).zip(actions.chunks(ad)) {
+    if let Some(p) = Probe::of(level, &mut make_rng(seed, hacesak_env::streams::INSPECT, index as u64)) {
+        (saturated, goal_sensitivity) = p.health(level);
+        let (sg, ad, rows) = (spec.state + spec.goal, spec.action, Probe::ROWS);
+        let mut qin = Vec::with_capacity(rows * (sg + ad));
+        for (x, a) in p.inputs.chunks(sg).zip(p.actions.chunks(ad)) {
             qin.extend_from_slice(x);
             qin.extend_from_slice(a);
         }
-        for a in actions.chunks(ad) {
+        for a in p.actions.chunks(ad) {
             for (m, v) in mean_action.iter_mut().zip(a) {
                 *m += v / rows as f32;
             }
@@ -246,34 +192,6 @@ pub fn inspect(dir: &Path) -> Result<(usize, Vec<LevelHealth>), RunError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn a_constant_action_at_the_bounds_is_saturated_and_goal_blind() {
-        let (low, high) = ([-1.0, -2.0], [1.0, 2.0]);
-        let actions: Vec<f32> = (0..3 * 4).flat_map(|_| [1.0, -2.0]).collect();
-        let (sat, sens) = action_health(&actions, 3, 4, &low, &high);
-        assert_eq!(sat, 1.0);
-        assert_eq!(sens, 0.0);
-    }
-
-    #[test]
-    fn goal_dependent_actions_have_their_spread_as_sensitivity() {
-        // One state, two goals: component 0 takes −0.5 and 0.5 (std 0.5 of half-range 1), component 1 is 0 for
-        // both; nothing is at a bound.
-        let actions = [-0.5, 0.0, 0.5, 0.0];
-        let (sat, sens) = action_health(&actions, 1, 2, &[-1.0, -1.0], &[1.0, 1.0]);
-        assert_eq!(sat, 0.0);
-        assert!((sens - 0.25).abs() < 1e-12, "{sens}");
-        // Half the components within 1 % of a bound.
-        let (sat, _) = action_health(&[0.995, 0.0, -0.999, 0.3], 1, 2, &[-1.0, -1.0], &[1.0, 1.0]);
-        assert_eq!(sat, 0.5);
-    }
-
-    #[test]
-    fn mismatched_shapes_give_zeros_not_a_panic() {
-        assert_eq!(action_health(&[0.0; 5], 1, 2, &[-1.0, -1.0], &[1.0, 1.0]), (0.0, 0.0));
-        assert_eq!(action_health(&[], 0, 2, &[-1.0], &[1.0]), (0.0, 0.0));
-    }
 
     #[test]
     fn the_dead_actor_flag_needs_both_signs() {

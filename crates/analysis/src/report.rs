@@ -19,7 +19,7 @@
 //!
 //! Then learning speed, the report's three claims and HAC's paper's (3 levels beat 2) as pairs "A beats B" and
 //! the ablations, each run judged on `success_hac`, or on `success_task` where the task has a success of its own
-//! (the traffic tasks).
+//! (the traffic tasks). The runs with a dead actor at some evaluation are listed with when it died ([`health`]).
 //!
 //! It also states the training time spent, per task and in all. Unfinished runs are included in the curves up to where they got, and left out of the final-success tables
 //! (the table says how many runs each cell has). The bootstrap draws from a fixed seed: the same runs give the
@@ -53,6 +53,7 @@ pub enum ReportError {
     Io(String),
 }
 
+pub mod health;
 pub mod reference;
 pub use reference::{Reference, read_references};
 
@@ -672,6 +673,7 @@ pub fn report_with(root: &Path, out: Option<&Path>, overlays: &Overlays) -> Resu
     solved_and_baselines(&mut md, &runs, &own, &variants, baselines);
     reference_table(&mut md, &tasks, &applies, &overlays.references);
     final_tables(&mut md, &runs, &tasks, &applies, &variants);
+    health::section(&mut md, &runs);
     speed_and_claims(&mut md, &runs, &tasks);
     game(&mut md, &runs, &tasks);
     for (task, variant, seed, path) in &game_pictures {

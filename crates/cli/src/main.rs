@@ -301,6 +301,8 @@ fn progress_printer(total: usize) -> impl FnMut(Event<'_>) {
     // Under a sweep, one `@episodes N` line per change on stdout feeds the sweep's progress bar.
     let sweep = std::env::var_os(hacesak_runner::sweep::PROGRESS_ENV).is_some();
     let mut last = usize::MAX;
+    // Which levels' actors were dead at the last evaluation: a warning is printed when that changes.
+    let mut dead: Vec<bool> = Vec::new();
     move |ev| match ev {
         Event::Episodes { done, actions_per_s, .. } => {
             if sweep && done != last {
@@ -326,11 +328,37 @@ fn progress_printer(total: usize) -> impl FnMut(Event<'_>) {
                 r.eval.mean_return,
                 r.env_steps as f64 / r.wall_s.max(1e-9)
             );
-            match &bar {
+            let say = |line: String| match &bar {
                 Some(b) => b.println(line),
                 None => eprintln!("{line}"),
+            };
+            say(line);
+            dead.resize(r.levels.len(), false);
+            for (i, (l, was)) in r.levels.iter().zip(dead.iter_mut()).enumerate() {
+                if l.dead_actor() != *was {
+                    *was = l.dead_actor();
+                    say(dead_actor_line(i, r.train_episodes, l));
+                }
             }
         }
+    }
+}
+
+/// The warning when a level's actor dies (or the note when it comes back), at an evaluation.
+fn dead_actor_line(level: usize, episodes: usize, l: &hacesak_runner::run::LevelRow) -> String {
+    if l.dead_actor() {
+        format!(
+            "warning: level {level}'s actor is dead at {episodes} episodes: saturated {:.3}, goal sensitivity {:.4}; \
+             it sends one command whatever its goal, and its updates can hardly move it again (`hacesak inspect` \
+             on the run folder shows it; docs/guide/troubleshooting.md)",
+            l.saturated, l.goal_sensitivity
+        )
+    } else {
+        format!(
+            "level {level}'s actor depends on its goal again at {episodes} episodes: saturated {:.3}, goal \
+             sensitivity {:.4}",
+            l.saturated, l.goal_sensitivity
+        )
     }
 }
 

@@ -88,7 +88,7 @@ pub(crate) fn sweep_cmd(
                 bar.println(format!("resuming {}", run.name));
             }
         }
-        SweepEvent::Finished { run, ok, interrupted, success_hac, wall_s } => {
+        SweepEvent::Finished { run, ok, interrupted, success_hac, wall_s, dead_actors } => {
             finished += usize::from(ok);
             if let Some(&i) = index.get(run.name.as_str())
                 && ok
@@ -97,7 +97,9 @@ pub(crate) fn sweep_cmd(
                 bar.set_position(done.iter().sum());
             }
             let line = match success_hac {
-                Some(s) => format!("done   {:<40} success_hac {s:.2}  {wall_s:.0} s", run.name),
+                Some(s) => {
+                    format!("done   {:<40} success_hac {s:.2}  {wall_s:.0} s{}", run.name, dead_note(&dead_actors))
+                }
                 None if interrupted => format!("stopped {:<39} checkpoint written; resumes next time", run.name),
                 None => format!("FAILED {:<40} (log: logs/{}.log)", run.name, run.name),
             };
@@ -116,6 +118,15 @@ pub(crate) fn sweep_cmd(
     }
     print_sweep_stats(&exp.name, &s);
     Ok(())
+}
+
+/// What a finished run's line adds for levels whose actor was dead at its last evaluation.
+fn dead_note(levels: &[usize]) -> String {
+    if levels.is_empty() {
+        return String::new();
+    }
+    let names: Vec<String> = levels.iter().map(ToString::to_string).collect();
+    format!("  (dead actor at level {}: saturated and blind to its goal; see `hacesak inspect`)", names.join(", "))
 }
 
 /// The sweep's progress bar over `total` episodes (hidden when standard error is not a terminal).

@@ -205,10 +205,22 @@ fn same_seed_same_metrics_and_run_folder_contents() {
         "final_success_hac",
         "final_success_final_l2",
         "actions_per_s",
+        "dead_actors",
     ] {
         assert!(summary.get(k).is_some(), "summary.json has {k}");
     }
     assert_eq!(summary["train_episodes"], 9);
+    // The actor probe ran at the last evaluation: a share and a spread, for every level.
+    let text = std::fs::read_to_string(a.join("metrics.csv")).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let last: Vec<&str> = text.lines().last().unwrap().split(',').collect();
+    let probe: Vec<f64> = header
+        .iter()
+        .zip(&last)
+        .filter(|(c, _)| c.starts_with("saturated_") || c.starts_with("goal_sensitivity_"))
+        .map(|(_, v)| v.parse().unwrap())
+        .collect();
+    assert!(probe.len() == 4 && probe.iter().all(|v| (0.0..=1.0).contains(v)), "{probe:?}");
     // A different seed gives a different run.
     let c = tmp("det-c");
     assert!(train(&c, 9, &["--seed", "6"]).status.success());

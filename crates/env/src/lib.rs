@@ -69,6 +69,9 @@ pub mod streams {
     /// Revision 3's surprise explorer: its training draws, Clark's minibatches and Lewis's `ε` (index: the
     /// level).
     pub const SURPRISE_TRAIN: u64 = 24;
+    /// The probe of each level's actor at an evaluation (`saturated_i`, `goal_sensitivity_i`; index: the
+    /// metrics row). It draws nothing training uses.
+    pub const HEALTH: u64 = 25;
     /// `hacesak bench`'s synthetic inputs.
     pub const BENCH: u64 = 99;
     /// `hacesak inspect`'s probe states (index: the probe).
@@ -79,7 +82,7 @@ pub mod streams {
     pub const BOOTSTRAP_IMPROVEMENT: u64 = 78;
 
     /// Every stream a run or a tool draws from, with its name.
-    pub const ALL: [(&str, u64); 14] = [
+    pub const ALL: [(&str, u64); 15] = [
         ("ENV_TRAIN", ENV_TRAIN),
         ("ENV_EVAL", ENV_EVAL),
         ("HELD_OUT", HELD_OUT),
@@ -90,6 +93,7 @@ pub mod streams {
         ("SAMPLE", SAMPLE),
         ("SURPRISE_ROUTE", SURPRISE_ROUTE),
         ("SURPRISE_TRAIN", SURPRISE_TRAIN),
+        ("HEALTH", HEALTH),
         ("BENCH", BENCH),
         ("INSPECT", INSPECT),
         ("BOOTSTRAP_IQM", BOOTSTRAP_IQM),

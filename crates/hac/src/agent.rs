@@ -747,4 +747,34 @@ mod tests {
             assert_ne!(after, before, "{explorer:?}: learning changed the actor");
         }
     }
+
+    #[test]
+    fn the_actor_probe_reads_the_buffer_and_flags_an_actor_stuck_at_its_bounds() {
+        use crate::dense::DenseNet;
+        use crate::health::{Probe, is_dead};
+        let mut a = agent(ExplorerKind::Gaussian);
+        let mut rng = make_rng(5, hacesak_env::streams::INSPECT, 0);
+        assert_eq!(Probe::of(&a.levels[0], &mut rng), None, "an empty buffer has nothing to probe");
+        for j in 0..40 {
+            fill(&mut a, j);
+        }
+        let probe = |a: &Agent| Probe::of(&a.levels[0], &mut make_rng(5, hacesak_env::streams::INSPECT, 0)).unwrap();
+        let p = probe(&a);
+        let spec = a.levels[0].nets.spec().clone();
+        assert_eq!(p.inputs.len(), Probe::ROWS * (spec.state + spec.goal));
+        assert_eq!(p.actions.len(), Probe::ROWS * spec.action);
+        assert_eq!(probe(&a), p, "the same stream probes the same rows");
+        // Freshly initialised: small outputs in the middle of the range, which move with the goal.
+        let (sat, sens) = p.health(&a.levels[0]);
+        assert!(sat < 0.5 && sens > 0.0 && !is_dead(sat, sens), "{sat} {sens}");
+        // Every weight and bias 1: the hidden units are at least 1 and the outputs at tanh(large) = 1, the upper
+        // bound, for every goal.
+        let mut stuck = DenseNet::new(spec.state + spec.goal, &spec.hidden, spec.action, &mut rng);
+        stuck.set_params(vec![1.0; stuck.params().len()]).unwrap();
+        let mut parts = a.levels[0].nets.to_bytes().unwrap();
+        parts[0] = stuck.to_bytes();
+        a.levels[0].nets.load_bytes(&parts).unwrap();
+        let (sat, sens) = probe(&a).health(&a.levels[0]);
+        assert!(sat == 1.0 && sens < 1e-6 && is_dead(sat, sens), "{sat} {sens}");
+    }
 }

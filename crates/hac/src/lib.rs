@@ -5,6 +5,7 @@
 //! - [`explore`]: exploration modes and how a level perturbs its action (Gaussian, OU, surprise);
 //! - [`shaped`]: the adversarial surprise explorer of revision 3 (Clark's ensemble, Lewis's noise shaping);
 //! - [`surprise`]: the Lewis/Clark networks of revision 2's literal reading;
+//! - [`health`]: whether a level's actor still depends on its goal (saturation, goal sensitivity);
 //! - [`levels`]: what the coordinator asks of the levels (batched actions, a transition store);
 //! - [`hindsight`]: hindsight-goal relabelling;
 //! - [`replay`]: per-level preallocated replay buffers;
@@ -21,6 +22,7 @@ pub mod coordinator;
 pub mod dense;
 pub mod episode;
 pub mod explore;
+pub mod health;
 pub mod hindsight;
 pub mod legacy;
 pub mod levels;

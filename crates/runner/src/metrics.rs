@@ -50,6 +50,19 @@ pub struct LevelRow {
     /// it, the realised surprise of the rows the explorer chose and of the others, and the entropy of
     /// `softmax(z)` over `ln d`.
     pub shaped: [f64; 5],
+    /// The share of the actor's greedy action components at a bound, on its probe at this evaluation
+    /// ([`hacesak_hac::health`]; NaN while its buffer is empty).
+    pub saturated: f64,
+    /// How much the actor's greedy action changes with the goal on that probe (NaN while its buffer is empty).
+    pub goal_sensitivity: f64,
+}
+
+impl LevelRow {
+    /// Whether the level's actor was dead at this evaluation: saturated and blind to its goal
+    /// ([`hacesak_hac::health::is_dead`]; false where it was not measured).
+    pub fn dead_actor(&self) -> bool {
+        hacesak_hac::health::is_dead(self.saturated, self.goal_sensitivity)
+    }
 }
 
 /// One row of `metrics.csv`.
@@ -246,7 +259,7 @@ pub const RUN_COLUMNS: [Column<MetricsRow>; 11] = [
 ];
 
 /// The columns of each level, in the file's order (suffixed with the level index, bottom first).
-pub const LEVEL_COLUMNS: [Column<LevelRow>; 16] = [
+pub const LEVEL_COLUMNS: [Column<LevelRow>; 18] = [
     column!(
         "critic_loss",
         None,
@@ -382,6 +395,24 @@ pub const LEVEL_COLUMNS: [Column<LevelRow>; 16] = [
         |l| l.shaped[4],
         f64,
         "Revision 3: the entropy of softmax(z) over ln d: 1 the Gaussian explorer's even noise, 0 all of it on one axis."
+    ),
+    column!(
+        "saturated",
+        None,
+        Decimals(4),
+        Value(f64::NAN),
+        |l| l.saturated,
+        f64,
+        "Share of the actor's greedy action components within 1 % of a bound, on 256 stored states × 16 stored goals at this evaluation; NaN while the buffer is empty."
+    ),
+    column!(
+        "goal_sensitivity",
+        None,
+        Decimals(4),
+        Value(f64::NAN),
+        |l| l.goal_sensitivity,
+        f64,
+        "How much the actor's greedy action changes with the goal on the same probe (std over goals / half-range). Saturated above 0.95 and sensitivity below 0.01: a dead actor."
     ),
 ];
 
@@ -598,6 +629,8 @@ mod tests {
             perturbation: 0.125,
             surprise: [0.5, 0.25, 0.0625],
             shaped: [0.125, 1.5, 0.25, 0.75, 0.875],
+            saturated: 0.5,
+            goal_sensitivity: 0.0625,
         };
         let eval = EvalResult {
             success_hac: 0.5,
@@ -614,20 +647,22 @@ mod tests {
     #[test]
     fn the_csv_has_the_historical_header_and_formats() {
         // The file format of every run folder written so far: its columns keep their names, order and formats,
-        // and new ones (revision 3's) come after them.
+        // and new ones (revision 3's, then the actor's probe) come after them.
         assert_eq!(
             MetricsRow::csv_header(1),
             "train_episodes,env_steps,wall_s,success_hac,success_final_l2,mean_return,mean_steps,train_success,\
              success_task,task_return,task_measure,critic_loss_0,actor_loss_0,mean_q_0,buffer_0,mode_test_0,\
              mode_explore_0,mode_free_0,perturbation_0,clark_loss_0,clark_held_out_0,lewis_objective_0,\
-             gauss_disagreement_0,disagreement_ratio_0,surprise_explorer_0,surprise_other_0,lewis_entropy_0"
+             gauss_disagreement_0,disagreement_ratio_0,surprise_explorer_0,surprise_other_0,lewis_entropy_0,\
+             saturated_0,goal_sensitivity_0"
         );
         let mut r = example();
         r.levels.truncate(1);
         assert_eq!(
             r.csv(),
             "20,400,1.500,0.5000,0.2500,-20.500,30.250,0.1000,0.7500,12.5000,3.2500,0.500000,-1.250000,-3.500000,7,\
-             0.2500,0.5000,0.2500,0.12500,0.500000,0.250000,0.062500,0.125000,1.5000,0.250000,0.750000,0.8750"
+             0.2500,0.5000,0.2500,0.12500,0.500000,0.250000,0.062500,0.125000,1.5000,0.250000,0.750000,0.8750,\
+             0.5000,0.0625"
         );
     }
 
@@ -656,8 +691,17 @@ mod tests {
         // A required column missing: no rows.
         assert!(parse_metrics(&text.replace("mean_steps", "other"), 2).is_empty());
         assert!(parse_metrics(&text.replace("buffer_1", "other"), 2).is_empty());
-        // A file from before revision 3's columns reads them as NaN (nothing measured).
-        let new = ["gauss_disagreement", "disagreement_ratio", "surprise_explorer", "surprise_other", "lewis_entropy"];
+        // A file from before revision 3's columns and the actor's probe reads them as NaN (nothing measured), and
+        // no level of it is called dead.
+        let new = [
+            "gauss_disagreement",
+            "disagreement_ratio",
+            "surprise_explorer",
+            "surprise_other",
+            "lewis_entropy",
+            "saturated",
+            "goal_sensitivity",
+        ];
         let header = MetricsRow::csv_header(2);
         let keep: Vec<bool> = header
             .split(',')
@@ -671,6 +715,7 @@ mod tests {
         let back = parse_metrics(&old, 2);
         assert_eq!(back.len(), 1, "{old}");
         assert!(back[0].levels.iter().all(|l| l.shaped.iter().all(|v| v.is_nan())), "{:?}", back[0].levels);
+        assert!(back[0].levels.iter().all(|l| l.saturated.is_nan() && l.goal_sensitivity.is_nan() && !l.dead_actor()));
         assert_eq!(back[0].levels[1].surprise, [0.5, 0.25, 0.0625]);
         // A malformed line is skipped.
         assert!(parse_metrics(&text.replace(",400,", ",4x0,"), 2).is_empty());

@@ -128,6 +128,10 @@ pub struct Summary {
     pub actions_per_s: f64,
     /// Whether the budget was used up.
     pub finished: bool,
+    /// The levels (bottom first, 0) whose actor was dead at the last evaluation: saturated and blind to its goal
+    /// ([`hacesak_hac::health`]). Empty in the summaries of older builds.
+    #[serde(default)]
+    pub dead_actors: Vec<usize>,
 }
 
 /// Progress events for the command line.
@@ -391,6 +395,9 @@ impl Trainer {
     /// The run's summary as it stands (the last evaluation's success).
     pub fn summary(&self, finished: bool) -> Summary {
         let last = self.rows.last().map(|r| r.eval).unwrap_or_default();
+        let dead_actors = self.rows.last().map_or_else(Vec::new, |r| {
+            r.levels.iter().enumerate().filter(|(_, l)| l.dead_actor()).map(|(i, _)| i).collect()
+        });
         Summary {
             env: self.cfg.env.name.clone(),
             variant: self.cfg.variant.clone(),
@@ -403,6 +410,7 @@ impl Trainer {
             final_success_final_l2: last.success_final_l2,
             actions_per_s: if self.wall_s > 0.0 { self.env_steps as f64 / self.wall_s } else { 0.0 },
             finished,
+            dead_actors,
         }
     }
 

@@ -456,6 +456,8 @@ pub enum SweepEvent<'a> {
         success_hac: Option<f64>,
         /// Its own training clock (s).
         wall_s: f64,
+        /// Its summary's `dead_actors`: the levels whose actor was dead at its last evaluation.
+        dead_actors: Vec<usize>,
     },
 }
 
@@ -557,6 +559,8 @@ struct Ending {
     success_hac: Option<f64>,
     /// Its summary's `wall_s` (NaN without one).
     wall_s: f64,
+    /// Its summary's `dead_actors` (empty without them).
+    dead_actors: Vec<usize>,
 }
 
 /// Waits for run `r`'s process `child`, whose output has closed, and reads how it ended.
@@ -576,6 +580,12 @@ fn ending(child: &mut Child, r: &PlannedRun) -> Result<Ending, SweepError> {
         interrupted,
         success_hac: get("final_success_hac").and_then(|v| v.as_f64()),
         wall_s: get("wall_s").and_then(|v| v.as_f64()).unwrap_or(f64::NAN),
+        dead_actors: get("dead_actors")
+            .and_then(|v| serde_json::from_value::<Vec<usize>>(v).ok())
+            .unwrap_or_default()
+            .into_iter()
+            .filter(|&l| l < r.cfg.levels)
+            .collect(),
     })
 }
 
@@ -655,6 +665,7 @@ pub fn run(
                     interrupted: end.interrupted && stopping,
                     success_hac: end.success_hac.filter(|_| ok),
                     wall_s: end.wall_s,
+                    dead_actors: end.dead_actors,
                 });
             }
         }

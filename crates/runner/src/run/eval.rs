@@ -5,6 +5,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use hacesak_env::{BatchEnv, Task};
+use hacesak_hac::health::Probe;
 use hacesak_hac::{Agent, EpisodeResult, IterHac, coord_spec};
 
 use super::{RunError, STREAM_AGENT_EVAL, STREAM_ENV_EVAL, STREAM_HELD_OUT, Trainer};
@@ -100,12 +101,14 @@ pub fn eval_run(dir: &Path, episodes: usize) -> Result<(RunConfig, EvalResult), 
 
 impl Trainer {
     /// Evaluates the policy and adds the metrics row (the evaluation's results, the training success since the
-    /// previous row, and each level's statistics since then, taken so that the next row starts afresh); the next
-    /// evaluation is due `train.eval_every` episodes on.
+    /// previous row, each level's statistics since then, taken so that the next row starts afresh, and the probe
+    /// of each level's actor, on a stream of its own that training never draws from); the next evaluation is due
+    /// `train.eval_every` episodes on.
     pub(super) fn eval_row(&mut self) -> Result<(), RunError> {
         let eval = evaluate(self.learner.agent_mut(), &self.task, &self.cfg, self.cfg.train.eval_episodes)?;
         let explore = self.coord.take_explore_stats();
         let mut held_rng = hacesak_env::make_rng(self.cfg.seed, STREAM_HELD_OUT, self.rows.len() as u64);
+        let mut probe_rng = hacesak_env::make_rng(self.cfg.seed, hacesak_env::streams::HEALTH, self.rows.len() as u64);
         let levels = self
             .learner
             .agent_mut()
@@ -114,6 +117,8 @@ impl Trainer {
             .zip(&explore)
             .map(|(l, x)| {
                 let s = l.take_stats();
+                let (saturated, goal_sensitivity) =
+                    Probe::of(l, &mut probe_rng).map_or((f64::NAN, f64::NAN), |p| p.health(l));
                 let (surprise, shaped) = match (&mut l.surprise, &mut l.shaped) {
                     (Some(sp), _) => {
                         let held = sp.held_out_error(&mut held_rng).unwrap_or(f32::NAN);
@@ -139,6 +144,8 @@ impl Trainer {
                     perturbation: x.mean_perturbation(),
                     surprise,
                     shaped,
+                    saturated,
+                    goal_sensitivity,
                 }
             })
             .collect();

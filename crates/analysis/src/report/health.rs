@@ -1,0 +1,156 @@
+//! The report's "Dead actors" section: the runs with a level whose actor was saturated and blind to its goal
+//! ([`hacesak_hac::health`]) at an evaluation, read from `metrics.csv`'s `saturated_i` and `goal_sensitivity_i`.
+
+use std::fmt::Write as _;
+
+use super::RunData;
+
+/// One level of one run whose actor was dead at some evaluation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DeadLevel {
+    /// The run's task, label and seed.
+    pub run: (String, String, u64),
+    /// The level, 0 at the bottom.
+    pub level: usize,
+    /// Training episodes at the first evaluation that found it dead.
+    pub first: usize,
+    /// Whether it was still dead at the run's last evaluation.
+    pub at_end: bool,
+    /// The run's last greedy `success_hac`.
+    pub final_success: f64,
+}
+
+/// Every dead level of `runs`, in their order, and how many runs have no probe columns (older builds).
+pub fn dead_levels(runs: &[RunData]) -> (Vec<DeadLevel>, usize) {
+    let mut out = Vec::new();
+    let mut unmeasured = 0;
+    for r in runs {
+        let measured = r.rows.iter().any(|row| row.levels.iter().any(|l| l.saturated.is_finite()));
+        if !measured {
+            unmeasured += 1;
+            continue;
+        }
+        let Some(last) = r.rows.last() else { continue };
+        for level in 0..last.levels.len() {
+            let first = r.rows.iter().find(|row| row.levels.get(level).is_some_and(|l| l.dead_actor()));
+            if let Some(first) = first {
+                out.push(DeadLevel {
+                    run: (r.env.clone(), r.variant.clone(), r.seed),
+                    level,
+                    first: first.train_episodes,
+                    at_end: last.levels[level].dead_actor(),
+                    final_success: last.eval.success_hac,
+                });
+            }
+        }
+    }
+    (out, unmeasured)
+}
+
+/// Writes the section to `md`.
+pub fn section(md: &mut String, runs: &[RunData]) {
+    let (dead, unmeasured) = dead_levels(runs);
+    let _ = writeln!(md, "## Dead actors\n");
+    let measured = runs.len() - unmeasured;
+    let _ = write!(
+        md,
+        "A level's actor is *dead* at an evaluation when more than 95 % of its greedy action components sit at a \
+         bound and its action barely changes with the goal (goal sensitivity below 0.01), on 256 stored states × 16 \
+         stored goals: it sends one command whatever its goal. {measured} of {} runs have these measures",
+        runs.len()
+    );
+    if unmeasured > 0 {
+        let _ = write!(
+            md,
+            " (the other {unmeasured}, from older builds, do not: `hacesak inspect` reads their last checkpoint)"
+        );
+    }
+    if dead.is_empty() {
+        let _ = writeln!(md, "; none of them had a dead actor at any evaluation.\n");
+        return;
+    }
+    let runs_hit = {
+        let mut v: Vec<_> = dead.iter().map(|d| &d.run).collect();
+        v.dedup();
+        v.len()
+    };
+    let _ = writeln!(md, "; {runs_hit} had one.\n");
+    let _ = writeln!(
+        md,
+        "| task | variant | seed | level | dead from (episodes) | still dead at the end | final success_hac |"
+    );
+    let _ = writeln!(md, "|---|---|---:|---:|---:|---|---:|");
+    for d in &dead {
+        let (t, v, s) = &d.run;
+        let _ = writeln!(
+            md,
+            "| {t} | {v} | {s} | {} | {} | {} | {:.2} |",
+            d.level,
+            d.first,
+            if d.at_end { "yes" } else { "no" },
+            d.final_success
+        );
+    }
+    md.push('\n');
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::PathBuf;
+
+    use hacesak_runner::metrics::{EvalResult, LevelRow, MetricsRow};
+
+    use super::*;
+
+    /// A 2-level run whose rows have these `(saturated, goal_sensitivity)` for level 0, level 1 healthy (NaN
+    /// where level 0 is: a file of an older build).
+    fn run(seed: u64, level0: &[(f64, f64)]) -> RunData {
+        let rows = level0
+            .iter()
+            .enumerate()
+            .map(|(i, &(saturated, goal_sensitivity))| MetricsRow {
+                train_episodes: 100 * (i + 1),
+                env_steps: 0,
+                wall_s: 0.0,
+                eval: EvalResult { success_hac: 0.25, ..Default::default() },
+                train_success: 0.0,
+                levels: vec![
+                    LevelRow { saturated, goal_sensitivity, ..Default::default() },
+                    if saturated.is_nan() {
+                        LevelRow { saturated, goal_sensitivity, ..Default::default() }
+                    } else {
+                        LevelRow { saturated: 0.5, goal_sensitivity: 0.3, ..Default::default() }
+                    },
+                ],
+            })
+            .collect();
+        RunData {
+            dir: PathBuf::from(format!("t__v__{seed}")),
+            env: "t".into(),
+            variant: "v".into(),
+            seed,
+            finished: true,
+            rows,
+        }
+    }
+
+    #[test]
+    fn dead_levels_are_found_with_when_they_died_and_whether_they_stayed_dead() {
+        let healthy = run(0, &[(0.5, 0.3), (0.9, 0.2)]);
+        let died = run(1, &[(0.5, 0.3), (0.99, 0.001), (1.0, 0.0)]);
+        let came_back = run(2, &[(0.97, 0.005), (0.6, 0.2)]);
+        let older = run(3, &[(f64::NAN, f64::NAN)]);
+        let (dead, unmeasured) = dead_levels(&[healthy.clone(), died, came_back, older]);
+        assert_eq!(unmeasured, 1);
+        let got: Vec<(u64, usize, usize, bool)> = dead.iter().map(|d| (d.run.2, d.level, d.first, d.at_end)).collect();
+        assert_eq!(got, vec![(1, 0, 200, true), (2, 0, 100, false)]);
+        let mut md = String::new();
+        section(&mut md, &[healthy.clone(), run(1, &[(1.0, 0.0)])]);
+        assert!(md.contains("2 of 2 runs have these measures; 1 had one."), "{md}");
+        assert!(md.contains("| t | v | 1 | 0 | 100 | yes | 0.25 |"), "{md}");
+        let mut md = String::new();
+        section(&mut md, &[healthy, run(3, &[(f64::NAN, f64::NAN)])]);
+        assert!(md.contains("1 of 2 runs have these measures (the other 1, from older builds"), "{md}");
+        assert!(md.contains("none of them had a dead actor"), "{md}");
+    }
+}
