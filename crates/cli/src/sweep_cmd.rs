@@ -210,12 +210,13 @@ pub(crate) fn status_cmd(path: &Path, out: Option<PathBuf>, subset: Subset<'_>) 
     for r in &rows {
         *counts.entry(r.standing.name()).or_insert(0) += 1;
         println!(
-            "{:<40} {:<12} {:<12} {:>15} {:>8}",
+            "{:<40} {:<12} {:<12} {:>15} {:>8}{}",
             r.name,
             r.standing.name(),
             r.slurm.as_deref().unwrap_or("-"),
             format!("{}/{}", r.episodes, r.budget),
-            r.success.map_or("-".into(), |s| format!("{s:.2}"))
+            r.success.map_or("-".into(), |s| format!("{s:.2}")),
+            dead_note(&r.dead_actors)
         );
         for l in &r.log_tail {
             println!("    | {l}");

@@ -423,6 +423,8 @@ pub struct RunStatus {
     pub budget: usize,
     /// Its last greedy success (HAC's), if evaluated.
     pub success: Option<f64>,
+    /// The levels whose actor was dead at its last evaluation (its summary's `dead_actors`).
+    pub dead_actors: Vec<usize>,
     /// For a failed run, the end of its log.
     pub log_tail: Vec<String>,
 }
@@ -470,6 +472,7 @@ pub fn status(exp: &Experiment, slurm: bool) -> Result<Vec<RunStatus>, SweepErro
             episodes,
             budget: r.cfg.train.episodes,
             success,
+            dead_actors: crate::sweep::dead_actors_of(summary.as_ref(), r.cfg.levels),
             log_tail,
         });
     }

@@ -580,13 +580,20 @@ fn ending(child: &mut Child, r: &PlannedRun) -> Result<Ending, SweepError> {
         interrupted,
         success_hac: get("final_success_hac").and_then(|v| v.as_f64()),
         wall_s: get("wall_s").and_then(|v| v.as_f64()).unwrap_or(f64::NAN),
-        dead_actors: get("dead_actors")
-            .and_then(|v| serde_json::from_value::<Vec<usize>>(v).ok())
-            .unwrap_or_default()
-            .into_iter()
-            .filter(|&l| l < r.cfg.levels)
-            .collect(),
+        dead_actors: dead_actors_of(summary.as_ref(), r.cfg.levels),
     })
+}
+
+/// A `summary.json`'s `dead_actors`: the levels below `levels` it lists (none where it lists none, or lists
+/// something else).
+pub(crate) fn dead_actors_of(summary: Option<&serde_json::Value>, levels: usize) -> Vec<usize> {
+    summary
+        .and_then(|v| v.get("dead_actors"))
+        .and_then(|v| serde_json::from_value::<Vec<usize>>(v.clone()).ok())
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|&l| l < levels)
+        .collect()
 }
 
 /// Runs every unfinished run of `exp` with at most `jobs` at once, `exe` being the `hacesak` binary. When
@@ -706,6 +713,17 @@ fn outcome(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_summary_lists_its_dead_actors_within_its_levels() {
+        let v = |t: &str| serde_json::from_str::<serde_json::Value>(t).unwrap();
+        assert_eq!(dead_actors_of(Some(&v(r#"{"dead_actors": [0, 2]}"#)), 3), vec![0, 2]);
+        assert_eq!(dead_actors_of(Some(&v(r#"{"dead_actors": [0, 7]}"#)), 2), vec![0], "a level it does not have");
+        for other in [r#"{}"#, r#"{"dead_actors": "0"}"#, r#"{"dead_actors": [-1]}"#] {
+            assert!(dead_actors_of(Some(&v(other)), 2).is_empty(), "{other}");
+        }
+        assert!(dead_actors_of(None, 2).is_empty());
+    }
 
     const SMALL: &str = r#"
 name = "t"
