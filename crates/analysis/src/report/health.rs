@@ -3,6 +3,8 @@
 
 use std::fmt::Write as _;
 
+use hacesak_hac::health::{DEAD_SATURATION, DEAD_SENSITIVITY, SAMPLE_GOALS, SAMPLE_STATES};
+
 use super::RunData;
 
 /// One level of one run whose actor was dead at some evaluation.
@@ -54,11 +56,21 @@ pub fn section(md: &mut String, runs: &[RunData]) {
     let measured = runs.len() - unmeasured;
     let _ = write!(
         md,
-        "A level's actor is *dead* at an evaluation when more than 95 % of its greedy action components sit at a \
-         bound and its action barely changes with the goal (goal sensitivity below 0.01), on 256 stored states × 16 \
-         stored goals: it sends one command whatever its goal. {measured} of {} runs have these measures",
-        runs.len()
+        "A level's actor is *dead* at an evaluation when more than {:.0} % of its greedy action components sit at a \
+         bound and its action barely changes with the goal (goal sensitivity below {DEAD_SENSITIVITY}), on \
+         {SAMPLE_STATES} stored states × {SAMPLE_GOALS} stored goals: it sends one command whatever its goal. ",
+        DEAD_SATURATION * 100.0
     );
+    if measured == 0 {
+        let _ = writeln!(
+            md,
+            "None of these {} runs has the measures: they come from builds older than the probe (`hacesak inspect` \
+             measures a run from its last checkpoint).\n",
+            runs.len()
+        );
+        return;
+    }
+    let _ = write!(md, "{measured} of {} runs have these measures", runs.len());
     if unmeasured > 0 {
         let _ = write!(
             md,
@@ -152,5 +164,9 @@ mod tests {
         section(&mut md, &[healthy, run(3, &[(f64::NAN, f64::NAN)])]);
         assert!(md.contains("1 of 2 runs have these measures (the other 1, from older builds"), "{md}");
         assert!(md.contains("none of them had a dead actor"), "{md}");
+        assert!(md.contains("more than 95 % of its greedy action components") && md.contains("256 stored states × 16"));
+        let mut md = String::new();
+        section(&mut md, &[run(3, &[(f64::NAN, f64::NAN)])]);
+        assert!(md.contains("None of these 1 runs has the measures"), "{md}");
     }
 }
