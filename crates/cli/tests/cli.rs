@@ -621,3 +621,45 @@ fn the_import_cycle_check_finds_cycles() {
     assert!(!ok && out.starts_with("demo: b → c → b\n"), "{out}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Actors learning at rate 1 saturate within their first updates: training warns at the evaluation that finds
+/// them dead, `summary.json` lists their levels, and the report's "Dead actors" section names the run; at the
+/// default rate nothing of the kind is said.
+#[test]
+fn a_dead_actor_is_warned_of_listed_in_the_summary_and_reported() {
+    let (dead, live) = (tmp("dead-actor"), tmp("live-actor"));
+    let o = train(&dead, 9, &["--seed", "1", "--set", "hac.lr_actor=1.0"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    for level in 0..2 {
+        assert!(
+            err.contains(&format!("warning: level {level}'s actor is dead at 3 episodes: saturated 1.000")),
+            "{err}"
+        );
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dead.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["dead_actors"], serde_json::json!([0, 1]));
+    let o = train(&live, 9, &["--seed", "1"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && !err.contains("dead"), "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(live.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["dead_actors"], serde_json::json!([]));
+    // The report over both.
+    let (runs, out) = (tmp("dead-actor-runs"), tmp("dead-actor-report"));
+    std::fs::create_dir_all(&runs).unwrap();
+    for (d, name) in [(&dead, "a"), (&live, "b")] {
+        std::fs::rename(d, runs.join(name)).unwrap();
+    }
+    let o = bin().arg("report").arg(&runs).arg("--out").arg(out.join("r")).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("r/report.md")).unwrap();
+    assert!(md.contains("2 of 2 runs have these measures; 1 had one."), "{md}");
+    for level in 0..2 {
+        assert!(md.contains(&format!("| point-four-rooms | hac-2l | 1 | {level} | 3 | yes |")), "{md}");
+    }
+    for d in [runs, out] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

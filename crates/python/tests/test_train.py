@@ -134,3 +134,16 @@ def test_ctrl_c_stops_training_with_a_checkpoint_and_it_resumes(tmp_path):
     assert 5 <= s["train_episodes"] < 400 and not s["finished"]
     assert (tmp_path / "c" / "checkpoint.bin").exists()
     assert hacesak.train(resume=tmp_path / "c", episodes=s["train_episodes"] + 5)["finished"]
+
+
+def test_a_dead_actor_is_a_warning(tmp_path):
+    # Actors learning at rate 1 saturate within their first updates (the command line's test of the same).
+    with pytest.warns(hacesak.DeadActorWarning, match=r"dead: the actors? of levels? 0\b.* dead at the last") as w:
+        s = hacesak.train(env="point-four-rooms", seed=1, episodes=10, out=tmp_path / "dead",
+                          overrides={**SMALL, "hac.lr_actor": 1.0})
+    assert s["dead_actors"][:1] == [0] and len(w) == 1
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", hacesak.DeadActorWarning)
+        s = hacesak.train(env="point-four-rooms", seed=1, episodes=10, out=tmp_path / "live", overrides=SMALL)
+    assert s["dead_actors"] == []

@@ -28,7 +28,7 @@ STREAM_ENV_EVAL: int = _core.STREAM_ENV_EVAL
 """The random-stream family of the runner's evaluation episodes."""
 
 __all__ = ["make", "make_vec", "train", "load", "tasks", "variants", "task_spec", "evaluate", "register_task", "Policy", "Run",
-           "HacesakEnv", "HacesakVectorEnv", "register_all"]
+           "HacesakEnv", "HacesakVectorEnv", "register_all", "DeadActorWarning"]
 
 
 def tasks() -> dict[str, str]:
@@ -125,7 +125,9 @@ def train(env: str = "point-four-rooms", variant: str = "hac-2l", seed: int = 0,
     an existing one instead (``episodes`` then raises its budget). ``progress(done, total, actions_per_s)``
     is called at most every 0.2 s; an exception it raises stops the run at the next episode's end, with a
     checkpoint, and is raised again. Ctrl-C does the same with ``KeyboardInterrupt``. The GIL is released while
-    the run trains. Returns ``summary.json`` as a dict, with ``run_dir`` added.
+    the run trains. Returns ``summary.json`` as a dict, with ``run_dir`` added. A run whose actor was dead at its
+    last evaluation (``summary["dead_actors"]``: saturated and blind to its goal) also issues a
+    :class:`DeadActorWarning` (docs/guide/troubleshooting.md).
 
     ``env`` may also be a function (or class) making a goal-conditioned Gymnasium environment of your own, with
     ``task`` the facts :func:`register_task` takes (``end_goal_thresholds``, ...; ``name`` optional, by default
@@ -142,7 +144,25 @@ def train(env: str = "point-four-rooms", variant: str = "hac-2l", seed: int = 0,
         run_dir, summary = _core.train(settings, None if out is None else os.fspath(out), None, episodes, progress)
     s = json.loads(summary)
     s["run_dir"] = run_dir
+    _warn_dead_actors(s)
     return s
+
+
+class DeadActorWarning(UserWarning):
+    """A trained run has a level whose actor was dead at its last evaluation: nearly all its greedy action
+    components at a bound, and its action blind to its goal (``saturated_i`` and ``goal_sensitivity_i`` in the
+    run's ``metrics.csv``; ``hacesak inspect RUN_DIR`` shows it)."""
+
+
+def _warn_dead_actors(summary: dict) -> None:
+    import warnings
+
+    dead = summary.get("dead_actors") or []
+    if dead:
+        levels = ", ".join(str(level) for level in dead)
+        which = f"the actor of level {levels} was" if len(dead) == 1 else f"the actors of levels {levels} were"
+        warnings.warn(f"{summary.get('run_dir', 'the run')}: {which} dead at the last evaluation (saturated and "
+                      "blind to its goal; see docs/guide/troubleshooting.md)", DeadActorWarning, stacklevel=3)
 
 
 def _register_from_train(env: Any, task: dict | None) -> str:
