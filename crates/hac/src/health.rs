@@ -3,8 +3,8 @@
 //!
 //! A DDPG actor ends in a tanh. When its outputs sit at the bounds, the tanh's gradient is almost zero there, so
 //! its updates can hardly move it again: the level then sends one command whatever its goal, a *dead actor*.
-//! This is how the 2-level HAC seed 0 of revision 1 and two synchronized runs of Ant Four Rooms failed
-//! (`docs/results/figure3.md`). Training measures it at every evaluation (`metrics.csv`'s `saturated_i` and
+//! This is how 2-level HAC's seed 0 of revision 1 and four of the six synchronized runs of Ant Four Rooms
+//! failed (`docs/results/figure3.md`). Training measures it at every evaluation (`metrics.csv`'s `saturated_i` and
 //! `goal_sensitivity_i`) and `hacesak inspect` from a checkpoint, both with the functions here.
 //!
 //! The probe: [`SAMPLE_STATES`] stored states drawn from the buffer, each paired with [`SAMPLE_GOALS`] stored
