@@ -5,7 +5,8 @@
 #                   revisions 2 and 3)
 #   Ring, Highway   docs/data/traffic/traffic-figure3 (HAC-E-SAK there under reading 2: labelled so)
 #   Ant Reacher,    docs/data/ants/figure3-ants (experiments/figure3-ants.toml, revision 3), with HAC's authors'
-#   Ant Four Rooms  logged 2-level Ant Four Rooms curve drawn beside (docs/data/references/hac-authors.csv)
+#   Ant Four Rooms  logged 2-level Ant Four Rooms curve drawn beside (docs/data/references/hac-authors.csv), and
+#                   the γ_0 = 0 ablation's runs where kept (docs/data/ants/figure3-ants-uniform0)
 # into docs/results/figure3-report/, then puts its tables into docs/results/figure3.md between the markers
 # `<!-- figure3:NAME -->` and `<!-- /figure3:NAME -->` (speed: the learning-speed table, which judges each task
 # on its own measure; verdicts: the claims' verdicts), so that those tables are the report's, never typed in.
@@ -23,6 +24,8 @@ done
 cp -r docs/data/revision3/revision3-reporting-ur5/ur5-reacher__hac-e-sak__* "$tmp/ur5/"
 cp -r docs/data/traffic/traffic-figure3 "$tmp/traffic"
 if [ -d docs/data/ants/figure3-ants ]; then cp -r docs/data/ants/figure3-ants "$tmp/ants"; fi
+# The ablation of γ_0 (experiments/figure3-ants-uniform0.toml): labelled with its setting in the report.
+if [ -d docs/data/ants/figure3-ants-uniform0 ]; then cp -r docs/data/ants/figure3-ants-uniform0 "$tmp/ants-uniform0"; fi
 rm -rf docs/results/figure3-report
 "$bin" report "$tmp" --out docs/results/figure3-report --baselines docs/data/traffic/traffic-baselines.csv \
   --references docs/data/references/hac-authors.csv
