@@ -8,7 +8,8 @@
 //! - `penalty`: the share of subgoal-testing penalties (reward `−H`, levels above the bottom).
 //! - `saturated`, `goal_sensitivity` and the *dead actor* flag: [`hacesak_hac::health`]'s probe of the actor,
 //!   the measures training writes at every evaluation (`saturated_i`, `goal_sensitivity_i` in `metrics.csv`);
-//! - `mean_q`: the critic's mean `Q(s, g, π(s, g))` on the probe's pairs; `mean_action`: the mean greedy action.
+//! - `mean_q`: the critic's mean `Q(s, g, π(s, g))` on the probe's pairs; `mean_action`: the mean greedy action;
+//! - from the checkpoint's metrics rows, the evaluations whose probe found the actor dead (`dead_at`).
 
 use std::path::Path;
 
@@ -40,6 +41,11 @@ pub struct LevelHealth {
     pub mean_action: Vec<f32>,
     /// Revision 3's surprise explorer, where the level has one.
     pub surprise: Option<ExplorerHealth>,
+    /// The run's evaluations whose probe measured this level (`metrics.csv`'s `saturated_i`; none in runs of
+    /// builds older than the probe).
+    pub probed: usize,
+    /// The training episodes of those evaluations that found its actor dead.
+    pub dead_at: Vec<usize>,
 }
 
 /// The state of a level's revision-3 surprise explorer (`docs/reference/algorithm.md` §4.1) at a checkpoint.
@@ -171,6 +177,8 @@ pub fn level_health(index: usize, level: &Level, horizon: usize, seed: u64) -> L
         mean_q,
         mean_action,
         surprise,
+        probed: 0,
+        dead_at: Vec::new(),
     }
 }
 
@@ -179,12 +187,25 @@ pub fn inspect(dir: &Path) -> Result<(usize, Vec<LevelHealth>), RunError> {
     let mut t = Trainer::open(dir)?;
     let seed = t.config().seed;
     let episodes = t.train_episodes();
+    // What the probe found at each evaluation, from the checkpoint's metrics rows.
+    let history: Vec<(usize, Vec<usize>)> = (0..t.agent().levels.len())
+        .map(|i| {
+            let measured = t.rows().iter().filter_map(|r| r.levels.get(i).map(|l| (r.train_episodes, l)));
+            let measured: Vec<_> = measured.filter(|(_, l)| l.saturated.is_finite()).collect();
+            (measured.len(), measured.iter().filter(|(_, l)| l.dead_actor()).map(|(e, _)| *e).collect())
+        })
+        .collect();
     let agent = t.agent_mut();
     let health = agent
         .levels
         .iter()
         .enumerate()
-        .map(|(i, l)| level_health(i, l, l.nets.spec().q_bound as usize, seed))
+        .zip(history)
+        .map(|((i, l), (probed, dead_at))| LevelHealth {
+            probed,
+            dead_at,
+            ..level_health(i, l, l.nets.spec().q_bound as usize, seed)
+        })
         .collect();
     Ok((episodes, health))
 }
@@ -205,6 +226,8 @@ mod tests {
             mean_q: -20.0,
             mean_action: vec![1.0],
             surprise: None,
+            probed: 0,
+            dead_at: Vec::new(),
         };
         assert!(h.dead_actor());
         h.goal_sensitivity = 0.2;

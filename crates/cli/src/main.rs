@@ -117,7 +117,8 @@ enum Cmd {
     /// Check the health of a run's levels from its last checkpoint (nothing is written): per level, the share
     /// of reached-goal (reward 0) and penalty transitions in its buffer, and on stored states and goals the
     /// share of saturated actor outputs, how much the action depends on the goal, and the mean Q. Flags dead
-    /// actors (saturated and blind to the goal).
+    /// actors (saturated and blind to the goal), and says at how many of the run's evaluations training found
+    /// each level's actor dead, and first when.
     Inspect {
         /// The run folder.
         run_dir: PathBuf,
@@ -801,6 +802,10 @@ fn inspect_cmd(run_dir: PathBuf, json: bool) -> Result<()> {
                 String::new()
             }
         );
+    }
+    for h in health.iter().filter(|h| h.probed > 0) {
+        let first = h.dead_at.first().map_or(String::new(), |e| format!(", first at {e} episodes"));
+        println!("level {} in training: dead at {} of {} evaluations{first}", h.level, h.dead_at.len(), h.probed);
     }
     for h in &health {
         if let Some(x) = &h.surprise {

@@ -640,12 +640,19 @@ fn a_dead_actor_is_warned_of_listed_in_the_summary_and_reported() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dead.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["dead_actors"], serde_json::json!([0, 1]));
+    // `inspect` flags it from the checkpoint, and tells when training first found it dead.
+    let o = bin().arg("inspect").arg(&dead).output().unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && out.contains("dead actor: saturated and blind to its goal"), "{out}");
+    assert!(out.contains("level 0 in training: dead at 3 of 3 evaluations, first at 3 episodes"), "{out}");
     let o = train(&live, 9, &["--seed", "1"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success() && !err.contains("dead"), "{err}");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(live.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["dead_actors"], serde_json::json!([]));
+    let out = String::from_utf8_lossy(&bin().arg("inspect").arg(&live).output().unwrap().stdout).to_string();
+    assert!(out.contains("level 0 in training: dead at 0 of 3 evaluations\n") && !out.contains("dead actor"), "{out}");
     // The report over both.
     let (runs, out) = (tmp("dead-actor-runs"), tmp("dead-actor-report"));
     std::fs::create_dir_all(&runs).unwrap();
