@@ -188,13 +188,8 @@ pub fn inspect(dir: &Path) -> Result<(usize, Vec<LevelHealth>), RunError> {
     let seed = t.config().seed;
     let episodes = t.train_episodes();
     // What the probe found at each evaluation, from the checkpoint's metrics rows.
-    let history: Vec<(usize, Vec<usize>)> = (0..t.agent().levels.len())
-        .map(|i| {
-            let measured = t.rows().iter().filter_map(|r| r.levels.get(i).map(|l| (r.train_episodes, l)));
-            let measured: Vec<_> = measured.filter(|(_, l)| l.saturated.is_finite()).collect();
-            (measured.len(), measured.iter().filter(|(_, l)| l.dead_actor()).map(|(e, _)| *e).collect())
-        })
-        .collect();
+    let history: Vec<(usize, Vec<usize>)> =
+        (0..t.agent().levels.len()).map(|i| hacesak_runner::metrics::probe_history(t.rows(), i)).collect();
     let agent = t.agent_mut();
     let health = agent
         .levels

@@ -62,9 +62,9 @@ impl Probe {
         let spec = level.nets.spec();
         let mut inputs = Vec::with_capacity(Self::ROWS * (spec.state + spec.goal));
         for _ in 0..SAMPLE_STATES {
-            let s = buf.get(rng.random_range(0..n)).s.to_vec();
+            let s = buf.get(rng.random_range(0..n)).s;
             for _ in 0..SAMPLE_GOALS {
-                inputs.extend_from_slice(&s);
+                inputs.extend_from_slice(s);
                 inputs.extend_from_slice(buf.get(rng.random_range(0..n)).g);
             }
         }

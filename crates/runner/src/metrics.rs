@@ -65,6 +65,15 @@ impl LevelRow {
     }
 }
 
+/// What the actor probe found for `level` over a run's `rows`: the evaluations that measured it (none in files
+/// of builds older than the probe, or while its buffer was empty), and the training episodes of those that
+/// found its actor dead.
+pub fn probe_history(rows: &[MetricsRow], level: usize) -> (usize, Vec<usize>) {
+    let measured = rows.iter().filter_map(|r| Some((r.train_episodes, r.levels.get(level)?)));
+    let measured: Vec<_> = measured.filter(|(_, l)| l.saturated.is_finite()).collect();
+    (measured.len(), measured.iter().filter(|(_, l)| l.dead_actor()).map(|&(e, _)| e).collect())
+}
+
 /// One row of `metrics.csv`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MetricsRow {

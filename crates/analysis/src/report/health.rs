@@ -5,44 +5,40 @@ use std::fmt::Write as _;
 
 use hacesak_hac::health::{DEAD_SATURATION, DEAD_SENSITIVITY, SAMPLE_GOALS, SAMPLE_STATES};
 
+use hacesak_runner::metrics::probe_history;
+
 use super::RunData;
 
 /// One level of one run whose actor was dead at some evaluation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DeadLevel {
-    /// The run's task, label and seed.
-    pub run: (String, String, u64),
+    /// The run, by its index in the runs given.
+    pub run: usize,
     /// The level, 0 at the bottom.
     pub level: usize,
     /// Training episodes at the first evaluation that found it dead.
     pub first: usize,
     /// Whether it was still dead at the run's last evaluation.
     pub at_end: bool,
-    /// The run's last greedy `success_hac`.
-    pub final_success: f64,
 }
 
 /// Every dead level of `runs`, in their order, and how many runs have no probe columns (older builds).
 pub fn dead_levels(runs: &[RunData]) -> (Vec<DeadLevel>, usize) {
     let mut out = Vec::new();
     let mut unmeasured = 0;
-    for r in runs {
-        let measured = r.rows.iter().any(|row| row.levels.iter().any(|l| l.saturated.is_finite()));
-        if !measured {
+    for (run, r) in runs.iter().enumerate() {
+        let Some(last) = r.rows.last() else {
+            unmeasured += 1;
+            continue;
+        };
+        let history: Vec<_> = (0..last.levels.len()).map(|level| probe_history(&r.rows, level)).collect();
+        if history.iter().all(|(probed, _)| *probed == 0) {
             unmeasured += 1;
             continue;
         }
-        let Some(last) = r.rows.last() else { continue };
-        for level in 0..last.levels.len() {
-            let first = r.rows.iter().find(|row| row.levels.get(level).is_some_and(|l| l.dead_actor()));
-            if let Some(first) = first {
-                out.push(DeadLevel {
-                    run: (r.env.clone(), r.variant.clone(), r.seed),
-                    level,
-                    first: first.train_episodes,
-                    at_end: last.levels[level].dead_actor(),
-                    final_success: last.eval.success_hac,
-                });
+        for (level, (_, dead_at)) in history.into_iter().enumerate() {
+            if let Some(&first) = dead_at.first() {
+                out.push(DeadLevel { run, level, first, at_end: last.levels[level].dead_actor() });
             }
         }
     }
@@ -82,7 +78,7 @@ pub fn section(md: &mut String, runs: &[RunData]) {
         return;
     }
     let runs_hit = {
-        let mut v: Vec<_> = dead.iter().map(|d| &d.run).collect();
+        let mut v: Vec<usize> = dead.iter().map(|d| d.run).collect();
         v.dedup();
         v.len()
     };
@@ -93,14 +89,17 @@ pub fn section(md: &mut String, runs: &[RunData]) {
     );
     let _ = writeln!(md, "|---|---|---:|---:|---:|---|---:|");
     for d in &dead {
-        let (t, v, s) = &d.run;
+        let r = &runs[d.run];
         let _ = writeln!(
             md,
-            "| {t} | {v} | {s} | {} | {} | {} | {:.2} |",
+            "| {} | {} | {} | {} | {} | {} | {:.2} |",
+            r.env,
+            r.variant,
+            r.seed,
             d.level,
             d.first,
             if d.at_end { "yes" } else { "no" },
-            d.final_success
+            r.rows.last().map_or(f64::NAN, |x| x.eval.success_hac)
         );
     }
     md.push('\n');
@@ -152,9 +151,11 @@ mod tests {
         let died = run(1, &[(0.5, 0.3), (0.99, 0.001), (1.0, 0.0)]);
         let came_back = run(2, &[(0.97, 0.005), (0.6, 0.2)]);
         let older = run(3, &[(f64::NAN, f64::NAN)]);
-        let (dead, unmeasured) = dead_levels(&[healthy.clone(), died, came_back, older]);
+        let runs = [healthy.clone(), died, came_back, older];
+        let (dead, unmeasured) = dead_levels(&runs);
         assert_eq!(unmeasured, 1);
-        let got: Vec<(u64, usize, usize, bool)> = dead.iter().map(|d| (d.run.2, d.level, d.first, d.at_end)).collect();
+        let got: Vec<(u64, usize, usize, bool)> =
+            dead.iter().map(|d| (runs[d.run].seed, d.level, d.first, d.at_end)).collect();
         assert_eq!(got, vec![(1, 0, 200, true), (2, 0, 100, false)]);
         let mut md = String::new();
         section(&mut md, &[healthy.clone(), run(1, &[(1.0, 0.0)])]);
